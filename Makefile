@@ -1,0 +1,46 @@
+# Two commands on a fresh machine: `make reproduce` (the study) and `make test` (the suite).
+# Both create or refresh the project's virtual environment from pyproject.toml first.
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+PROFILE ?= default
+# auto-sklearn 0.15 builds only on Python < 3.10: pyenv's 3.9 (see README, search backends)
+PY39   ?= $(shell ls -d $$HOME/.pyenv/versions/3.9*/bin/python 2>/dev/null | tail -n 1)
+ASKL   := .venv-autosklearn
+
+.PHONY: reproduce test status clean bench autosklearn-env install
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+reproduce: $(STAMP)
+	$(PY) -m pipeline run --profile $(PROFILE)
+
+status: $(STAMP)
+	$(PY) -m pipeline status --profile $(PROFILE)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_labelling.py
+
+autosklearn-env: $(ASKL)/.installed
+
+$(ASKL)/.installed:
+	@test -n "$(PY39)" || { echo "no Python 3.9 found (pyenv install 3.9); set PY39=/path/to/python3.9"; exit 2; }
+	$(PY39) -m venv $(ASKL)
+	$(ASKL)/bin/pip install --quiet --upgrade pip "setuptools<70" wheel
+	$(ASKL)/bin/pip install --quiet "auto-sklearn==0.15.0" "numpy<1.24" "scipy<1.11"
+	touch $@
+
+# Removes every stage's artefacts and caches; keeps the committed default-profile report.
+clean:
+	find results -mindepth 1 -maxdepth 1 ! -name report ! -name report.md -exec rm -rf {} +
+	rm -rf .pytest_cache

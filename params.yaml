@@ -1,0 +1,93 @@
+# The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
+# keys, wrong types and out-of-range values (naming the key) before doing any work.
+# The top-level sections are the default profile: the paper's study scaled to a 2-core machine
+# (`make reproduce`, about 40 minutes). `profiles:` at the bottom override only the keys that differ.
+
+robot:
+  urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
+  joints: null            # configuration joints = classifier inputs, in this order; null = the URDF's revolute joints (the 6 arm joints)
+  ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = [-pi, pi], as the paper samples
+  acm_samples: 2000       # random samples MoveIt-style ACM building uses to find always-colliding pairs (MoveIt's default density order)
+  acm_always_fraction: 0.95  # a pair colliding in at least this fraction of those samples is disabled (MoveIt Setup Assistant's rule)
+  acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes
+
+generate:
+  n_train: 30000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 30k keeps training fits ~10 s here
+  split:                  # train:test:validation fractions, each split balanced 1:1 collision/free (paper: 70:20:10)
+    train: 0.7
+    test: 0.2
+    validation: 0.1
+  seed: 0                 # seed of the uniform samples and of the split shuffle; same seed, same dataset
+  chunk_size: 20000       # configurations labelled per chunk: the unit of progress and of resuming after a kill
+
+encode:
+  L: [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20)
+
+search:
+  backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
+  families:               # family: the L values it is searched at; each incumbent is then trained on the whole L grid
+    mlp: [0, 1, 3, 6, 9, 12, 16]   # the paper's MLP0 ... MLP16
+    lda: [3]              # the paper searched every classical family at L = 3
+    gaussian_nb: [3]
+    random_forest: [3]
+    k_nearest_neighbors: [3]
+    libsvm_svc: [3]
+    gradient_boosting: [3]
+    xgboost: [3]          # not in the paper: XGBoost beside its gradient boosting
+  walltime_s: 60          # wall-clock budget per (family, L) search (paper: 6 hours); null = trials only
+  n_trials: 40            # trial budget per search; the search stops at whichever budget runs out first
+  max_samples: 8000       # training rows a search fits on, holdout 67/33 like auto-sklearn (paper: a 200k subset)
+  mlp_max_epochs: 30      # epoch cap of MLP trials (auto-sklearn: 512 with early stopping); short trials buy more of them
+  seed: 0                 # SMAC seed (SMAC runs deterministic, so with a trial budget the search repeats exactly)
+
+train:
+  repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
+  max_samples:            # training rows cap per family, for the ones that do not scale to the full split on 2 cores
+    random_forest: 6000   # 512 trees on 246 features
+    libsvm_svc: 5000      # kernel SVM is O(n^2) in memory and worse in time
+    k_nearest_neighbors: 20000  # prediction cost grows with the training set
+  mlp_max_epochs: 40      # epoch cap per MLP training, early stopping as searched (paper: 200)
+
+execution:
+  backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
+  scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
+  n_jobs: -1              # worker processes for labelling, searches and trainings; -1 = all cores
+
+report:
+  alpha: 0.05             # significance level of Welch's t-test, best L against L = 0 over the repeats
+
+profiles:
+  smoke:                  # the whole pipeline in about two minutes (the tests run it)
+    robot:
+      acm_samples: 300
+    generate:
+      n_train: 2000
+      chunk_size: 2000
+    encode:
+      L: [0, 1, 3]
+    search:
+      families: {mlp: [0, 1], lda: [1], gaussian_nb: [1], k_nearest_neighbors: [1]}
+      walltime_s: 15
+      n_trials: 3
+      max_samples: 1000
+      mlp_max_epochs: 5
+    train:
+      repeats: 2
+      max_samples: {}
+      mlp_max_epochs: 10
+  paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
+    generate:
+      n_train: 1000000
+    encode:
+      L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    search:
+      walltime_s: 21600   # 6 hours per model, as the paper
+      n_trials: null
+      max_samples: 200000
+      mlp_max_epochs: 512
+    train:
+      repeats: 10
+      max_samples: {}
+      mlp_max_epochs: 200
+    execution:
+      backend: dask

@@ -1,0 +1,228 @@
+"""params.yaml: load, apply a profile, validate before any work.
+
+Every key is required in params.yaml (it is the single source of truth, each value commented there);
+the models below only say what is allowed. Unknown keys, wrong types and out-of-range values raise
+ConfigError naming the dotted key path. A profile overrides keys of the base sections; a mapping value
+(e.g. search.families) is replaced whole, not merged.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from pipeline.errors import ConfigError
+
+FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost")
+Family = Literal["mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost"]
+DEFAULT_PROFILE = "default"
+MAX_L = 30  # 2^29 pi theta is already far below float64 resolution of sin
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RobotParams(_Section):
+    urdf: str | None
+    joints: list[str] | None
+    ranges: dict[str, tuple[float, float]] | None
+    acm_samples: int = Field(gt=0)
+    acm_always_fraction: float = Field(gt=0, le=1)
+    acm_seed: int = Field(ge=0)
+
+    @field_validator("ranges")
+    @classmethod
+    def _low_below_high(cls, v):
+        for joint, (lo, hi) in (v or {}).items():
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"range of {joint!r} needs finite low < high, got [{lo}, {hi}]")
+        return v
+
+
+class Split(_Section):
+    train: float = Field(gt=0, lt=1)
+    test: float = Field(gt=0, lt=1)
+    validation: float = Field(ge=0, lt=1)
+
+    @model_validator(mode="after")
+    def _sums_to_one(self):
+        total = self.train + self.test + self.validation
+        if abs(total - 1) > 1e-9:
+            raise ValueError(f"fractions must sum to 1, got {total}")
+        return self
+
+
+class GenerateParams(_Section):
+    n_train: int = Field(gt=1)
+    split: Split
+    seed: int = Field(ge=0)
+    chunk_size: int = Field(gt=0)
+
+
+class EncodeParams(_Section):
+    L: list[int]
+
+    @field_validator("L")
+    @classmethod
+    def _grid(cls, v):
+        if not v:
+            raise ValueError("must list at least L = 0")
+        bad = [x for x in v if not 0 <= x <= MAX_L]
+        if bad:
+            raise ValueError(f"values must be in 0..{MAX_L}, got {bad}")
+        if 0 not in v:
+            raise ValueError("must contain 0 (the no-encoding baseline every comparison needs)")
+        if len(set(v)) != len(v):
+            raise ValueError(f"values repeat: {v}")
+        return sorted(v)
+
+
+class SearchParams(_Section):
+    backend: Literal["smac", "autosklearn", "paper"]
+    families: dict[Family, list[int]]
+    walltime_s: float | None = Field(gt=0)
+    n_trials: int | None = Field(gt=0)
+    max_samples: int = Field(gt=1)
+    mlp_max_epochs: int = Field(gt=0)
+    seed: int = Field(ge=0)
+
+    @field_validator("families")
+    @classmethod
+    def _non_empty(cls, v):
+        if not v:
+            raise ValueError("must name at least one family")
+        for fam, grid in v.items():
+            if not grid:
+                raise ValueError(f"{fam}: list at least one L to search at")
+        return v
+
+    @model_validator(mode="after")
+    def _some_budget(self):
+        if self.walltime_s is None and self.n_trials is None:
+            raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
+        return self
+
+
+class TrainParams(_Section):
+    repeats: int = Field(gt=0)
+    max_samples: dict[Family, int]
+    mlp_max_epochs: int = Field(gt=0)
+
+    @field_validator("max_samples")
+    @classmethod
+    def _positive(cls, v):
+        bad = {k: n for k, n in v.items() if n <= 1}
+        if bad:
+            raise ValueError(f"must be > 1, got {bad}")
+        return v
+
+
+class ExecutionParams(_Section):
+    backend: Literal["local", "dask"]
+    scheduler_address: str | None
+    n_jobs: int
+
+    @field_validator("n_jobs")
+    @classmethod
+    def _jobs(cls, v):
+        if v == 0 or v < -1:
+            raise ValueError(f"must be -1 (all cores) or > 0, got {v}")
+        return v
+
+
+class ReportParams(_Section):
+    alpha: float = Field(gt=0, lt=1)
+
+
+class Params(_Section):
+    robot: RobotParams
+    generate: GenerateParams
+    encode: EncodeParams
+    search: SearchParams
+    train: TrainParams
+    execution: ExecutionParams
+    report: ReportParams
+
+    @model_validator(mode="after")
+    def _search_L_in_grid(self):
+        for fam, grid in self.search.families.items():
+            missing = sorted(set(grid) - set(self.encode.L))
+            if missing:
+                raise ValueError(f"search.families.{fam}: L {missing} not in the train grid encode.L {self.encode.L}")
+        return self
+
+
+def _format(exc: ValidationError, prefix: str = "") -> str:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        loc = f"{prefix}{loc}" if loc else prefix.rstrip(".") or "params"
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            lines.append(f"{loc}: unknown key")
+        elif kind == "missing":
+            lines.append(f"{loc}: missing key")
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            lines.append(f"{loc}: {msg}, got {err['input']!r}" if "got" not in msg else f"{loc}: {msg}")
+    return "\n".join(lines)
+
+
+def _apply_profile(base: dict, override: Any, where: str) -> dict:
+    if not isinstance(override, dict):
+        raise ConfigError(f"{where}: must be a mapping of sections, got {override!r}")
+    merged = copy.deepcopy(base)
+    for section, values in override.items():
+        if section not in base:
+            raise ConfigError(f"{where}.{section}: unknown key")
+        if not isinstance(values, dict) or not isinstance(base[section], dict):
+            raise ConfigError(f"{where}.{section}: must be a mapping of keys to override")
+        for key, value in values.items():
+            if key not in base[section]:
+                raise ConfigError(f"{where}.{section}.{key}: unknown key")
+            merged[section][key] = value
+    return merged
+
+
+def load_params(path: str | Path = "params.yaml", profile: str = DEFAULT_PROFILE) -> tuple[Params, dict]:
+    """Validated params for `profile`, plus the resolved plain dict (what gets saved beside artefacts)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"params file not found: {path}")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: must be a mapping of sections")
+    profiles = raw.pop("profiles", {}) or {}
+    if profile != DEFAULT_PROFILE:
+        if profile not in profiles:
+            raise ConfigError(f"profiles.{profile}: no such profile; choose one of {[DEFAULT_PROFILE, *profiles]}")
+        raw = _apply_profile(raw, profiles[profile], f"profiles.{profile}")
+    try:
+        params = Params.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(_format(exc)) from None
+    if params.robot.urdf is not None:  # relative URDF paths are relative to the params file
+        urdf = (path.parent / params.robot.urdf).resolve()
+        params = params.model_copy(update={"robot": params.robot.model_copy(update={"urdf": str(urdf)})})
+    resolved = {"profile": profile, **params.model_dump(mode="json")}
+    return params, resolved
+
+
+def params_slice(resolved: dict, keys: tuple[str, ...]) -> dict:
+    """The values of dotted keys ('generate' or 'search.backend') a stage depends on."""
+    out = {}
+    for key in keys:
+        value: Any = resolved
+        for part in key.split("."):
+            value = value[part]
+        out[key] = value
+    return out

@@ -1,0 +1,126 @@
+"""Labelled, balanced, split datasets of joint configurations, and loading them back encoded."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from pipeline.collision import SelfCollisionChecker
+from pipeline.encoding import positional_encoding
+
+SPLITS = ("train", "test", "validation")
+DATASET_FILE = "dataset.parquet"
+
+
+@dataclass(frozen=True)
+class SplitSizes:
+    """Per-class row counts of each split (every split is balanced 1:1)."""
+
+    train: int
+    test: int
+    validation: int
+
+    @classmethod
+    def from_fractions(cls, n_train: int, train: float, test: float, validation: float) -> "SplitSizes":
+        per_class = n_train // 2
+        return cls(per_class, round(per_class * test / train), round(per_class * validation / train))
+
+    @property
+    def per_class(self) -> int:
+        return self.train + self.test + self.validation
+
+
+@dataclass(frozen=True)
+class Labelled:
+    q: np.ndarray  # (n_raw, dof) every sample drawn, in draw order
+    precise: np.ndarray  # (n_raw,) ground-truth labels
+    simplified: np.ndarray  # (n_raw,) labels of the simplified model
+    seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
+
+
+def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def label_until_balanced(
+    precise: SelfCollisionChecker,
+    simplified: SelfCollisionChecker,
+    per_class: int,
+    seed: int,
+    chunk_size: int,
+    work: Path,
+    n_jobs: int = -1,
+    progress: bool = True,
+) -> Labelled:
+    """Draw uniform chunks (chunk i from rng([seed, i]), so results do not depend on timing or workers),
+    label each with both geometries and keep it in `work`, until both classes have `per_class` rows.
+    Chunks already in `work` (a killed run) are reused."""
+    robot = precise.robot
+    qs, ys, ss = [], [], []
+    seconds = {"precise": 0.0, "simplified": 0.0}
+    n_free = n_coll = 0
+    bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
+    i = 0
+    while min(n_free, n_coll) < per_class:
+        f = work / f"chunk_{i:05d}.npz"
+        if f.exists():
+            with np.load(f) as z:
+                q, y, s = z["q"], z["precise"], z["simplified"]
+        else:
+            q = robot.sample(chunk_size, np.random.default_rng([seed, i]))
+            t = time.perf_counter()
+            y = precise.check(q, n_jobs=n_jobs)
+            seconds["precise"] += time.perf_counter() - t
+            t = time.perf_counter()
+            s = simplified.check(q, n_jobs=n_jobs)
+            seconds["simplified"] += time.perf_counter() - t
+            _save_chunk(f, q=q, precise=y, simplified=s)
+        before = min(n_free, per_class) + min(n_coll, per_class)
+        n_coll += int(y.sum())
+        n_free += int((~y).sum())
+        bar.update(min(n_free, per_class) + min(n_coll, per_class) - before)
+        bar.set_postfix(drawn=(i + 1) * chunk_size, collision_rate=f"{n_coll / (n_coll + n_free):.3f}")
+        qs.append(q), ys.append(y), ss.append(s)
+        i += 1
+    bar.close()
+    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss), seconds)
+
+
+def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int) -> pd.DataFrame:
+    """First `sizes.per_class` samples of each class in draw order, each class split by a seeded shuffle,
+    rows shuffled. Columns: joint names, collision, collision_simplified, split."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for label in (True, False):
+        idx = np.flatnonzero(labelled.precise == label)[: sizes.per_class]
+        idx = rng.permutation(idx)
+        names = np.repeat(SPLITS, [sizes.train, sizes.test, sizes.validation])
+        parts.append((idx, names))
+    idx = np.concatenate([p[0] for p in parts])
+    split = np.concatenate([p[1] for p in parts])
+    order = rng.permutation(len(idx))
+    idx, split = idx[order], split[order]
+    df = pd.DataFrame(labelled.q[idx], columns=list(joint_names))
+    df["collision"] = labelled.precise[idx]
+    df["collision_simplified"] = labelled.simplified[idx]
+    df["split"] = pd.Categorical(split, categories=SPLITS)
+    return df
+
+
+def load_split(dataset_dir: Path, split: str, L: int, max_rows: int | None = None, joint_names: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(X float32 encoded at L, y bool) of one split; the first `max_rows` rows when given (rows are
+    already shuffled, so that is a uniform, still balanced-in-expectation subsample)."""
+    df = pd.read_parquet(dataset_dir / DATASET_FILE)
+    joints = joint_names or [c for c in df.columns if c not in ("collision", "collision_simplified", "split")]
+    part = df[df["split"] == split]
+    if max_rows is not None:
+        part = part.iloc[:max_rows]
+    return positional_encoding(part[joints].to_numpy(), L, dtype=np.float32), part["collision"].to_numpy()

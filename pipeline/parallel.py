@@ -1,0 +1,70 @@
+"""Fan-out of independent tasks (searches, training repeats) through joblib: local processes, or a Dask
+cluster via joblib's dask backend (a LocalCluster, or an existing scheduler). Results stream back as
+they finish, so the caller can save each one at once and a killed run loses only the tasks in flight."""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from typing import Any, Callable, Iterable, Iterator
+
+import joblib
+from tqdm.auto import tqdm
+
+from pipeline.config import ExecutionParams
+from pipeline.errors import PipelineError
+
+CONNECT_TIMEOUT_S = 5
+
+
+def n_workers(n_jobs: int) -> int:
+    return (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
+
+
+def check_scheduler(address: str) -> None:
+    """Fail fast, naming the address, when no Dask scheduler answers there."""
+    from dask.distributed import Client
+
+    try:
+        Client(address, timeout=f"{CONNECT_TIMEOUT_S}s").close()
+    except (OSError, TimeoutError) as exc:
+        raise PipelineError(f"execution.scheduler_address: no Dask scheduler answers at {address} within {CONNECT_TIMEOUT_S} s ({exc})") from None
+
+
+@contextmanager
+def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
+    """Enter the configured joblib backend; yields the n_jobs to give joblib.Parallel."""
+    if execution.backend == "local":
+        yield n_workers(n_jobs)
+        return
+    from dask.distributed import Client, LocalCluster
+
+    if execution.scheduler_address:
+        check_scheduler(execution.scheduler_address)
+        client = Client(execution.scheduler_address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        cluster = None
+    else:
+        cluster = LocalCluster(n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        with joblib.parallel_config(backend="dask"):
+            yield sum(client.nthreads().values())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def imap(fn: Callable[[Any], Any], tasks: Iterable[Any], n_jobs: int, desc: str) -> Iterator[Any]:
+    """fn(task) for every task, yielded as each finishes (any order), with a progress bar and rate."""
+    tasks = list(tasks)
+    if not tasks:
+        return
+    with tqdm(total=len(tasks), desc=desc, unit="task", dynamic_ncols=True) as bar:
+        if n_jobs == 1:
+            results: Iterable[Any] = map(fn, tasks)
+        else:
+            results = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(joblib.delayed(fn)(t) for t in tasks)
+        for result in results:
+            bar.update()
+            yield result

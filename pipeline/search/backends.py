@@ -1,0 +1,180 @@
+"""Search backends. Each returns a SearchResult for one (family, L) on one training matrix.
+
+- smac: SMAC3 2.x HyperparameterOptimizationFacade over auto-sklearn's space, deterministic, holdout as
+  auto-sklearn (stratified 67/33, random_state=1), default configuration first, resumable from its
+  output folder (a changed scenario starts over instead of SMAC's stdin prompt).
+- autosklearn: real auto-sklearn 0.15 in its own Python 3.9 environment, run as a subprocess.
+- paper: no search; the paper's Table 1 MLPs and each classical family's default configuration.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from unittest import mock
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sklearn.model_selection import StratifiedShuffleSplit
+
+from pipeline.errors import PipelineError
+from pipeline.search.builder import build_estimator
+from pipeline.search.spaces import configspace
+
+# The paper's Table 1: MLP found by auto-sklearn per search L -> (neurons per layer, activation), 3 layers.
+PAPER_MLP = {0: (106, "tanh"), 1: (176, "relu"), 3: (51, "relu"), 6: (38, "relu"), 9: (25, "tanh"), 12: (160, "tanh"), 16: (111, "tanh")}
+AUTOSKLEARN_ENV = Path(__file__).resolve().parents[2] / ".venv-autosklearn"
+AUTOSKLEARN_FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting")
+
+
+@dataclass(frozen=True)
+class Budget:
+    walltime_s: float | None
+    n_trials: int | None
+
+
+@dataclass
+class SearchResult:
+    family: str
+    L: int
+    backend: str
+    config: dict[str, Any]
+    val_accuracy: float | None
+    n_trials: int
+    seconds: float
+    history: pd.DataFrame = field(repr=False)
+
+    def to_json(self) -> dict:
+        return {k: getattr(self, k) for k in ("family", "L", "backend", "config", "val_accuracy", "n_trials", "seconds")}
+
+
+def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """auto-sklearn's holdout: StratifiedShuffleSplit(test_size=0.33, random_state=1)."""
+    tr, va = next(StratifiedShuffleSplit(n_splits=1, test_size=0.33, random_state=1).split(X, y))
+    return X[tr], y[tr], X[va], y[va]
+
+
+def holdout_accuracy(family: str, config: dict, X: np.ndarray, y: np.ndarray, max_epochs: int, seed: int) -> float:
+    X_tr, y_tr, X_va, y_va = holdout(X, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # convergence warnings are expected inside a budgeted search
+        model = build_estimator(family, config, X.shape[1], max_epochs, seed).fit(X_tr, y_tr)
+    return float((model.predict(X_va) == y_va).mean())
+
+
+class _Target:
+    """SMAC's target function: 1 - holdout accuracy of one configuration."""
+
+    def __init__(self, family: str, X: np.ndarray, y: np.ndarray, max_epochs: int):
+        self.family, self.X, self.y, self.max_epochs = family, X, y, max_epochs
+
+    def train(self, config, seed: int = 0) -> float:
+        return 1.0 - holdout_accuracy(self.family, dict(config), self.X, self.y, self.max_epochs, seed)
+
+
+def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, max_epochs: int, output_dir: Path) -> SearchResult:
+    from smac import HyperparameterOptimizationFacade, Scenario
+
+    cs = configspace(family, seed=seed)
+    walltime = budget.walltime_s if budget.walltime_s is not None else np.inf
+    scenario = Scenario(
+        cs,
+        name=f"{family}-L{L}",
+        output_directory=output_dir,
+        deterministic=True,
+        n_trials=budget.n_trials if budget.n_trials is not None else 10**9,
+        walltime_limit=walltime,
+        # one hopeless configuration (an SVC that never converges) may not eat the whole budget
+        trial_walltime_limit=None if budget.walltime_s is None else max(5.0, budget.walltime_s / 3),
+        crash_cost=1.0,
+        use_default_config=True,
+        seed=seed,
+    )
+    target = _Target(family, X, y, max_epochs)
+    start = time.perf_counter()
+    # A folder holding this same scenario resumes. One holding another makes SMAC ask on stdin, which
+    # blocks or dies without a terminal: answer "1" (start over) for it.
+    with mock.patch("builtins.input", return_value="1"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # SMAC's surrogate warns on its first few points
+        smac = HyperparameterOptimizationFacade(scenario, target.train, overwrite=False, logging_level=40)
+        incumbent = smac.optimize()
+    rows = []
+    for key, value in smac.runhistory.items():
+        cfg = smac.runhistory.get_config(key.config_id)
+        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": value.time, "status": value.status.name, "config": json.dumps(dict(cfg), default=str)})
+    history = pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
+    best = 1.0 - smac.runhistory.get_cost(incumbent)
+    return SearchResult(family, L, "smac", _plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, history)
+
+
+def _plain(config: dict) -> dict:
+    """JSON-friendly values (numpy scalars from ConfigSpace become Python numbers)."""
+    return {k: (v.item() if hasattr(v, "item") else v) for k, v in config.items()}
+
+
+def paper_configuration(family: str, L: int) -> dict:
+    """The paper's configuration: Table 1 for the MLP (other hyperparameters at auto-sklearn's defaults),
+    auto-sklearn's default configuration for the classical families (the paper lists no values)."""
+    config = dict(configspace(family).get_default_configuration())
+    if family == "mlp":
+        if L not in PAPER_MLP:
+            raise PipelineError(f"search.families.mlp: the paper's Table 1 has MLPs for L in {sorted(PAPER_MLP)} only, got {L}")
+        nodes, activation = PAPER_MLP[L]
+        config.update({"classifier:hidden_layer_depth": 3, "classifier:num_nodes_per_layer": nodes, "classifier:activation": activation})
+    return _plain(config)
+
+
+def paper_search(family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, max_epochs: int) -> SearchResult:
+    start = time.perf_counter()
+    config = paper_configuration(family, L)
+    acc = holdout_accuracy(family, config, X, y, max_epochs, seed)
+    history = pd.DataFrame([{"config_id": 1, "accuracy": acc, "seconds": time.perf_counter() - start, "status": "SUCCESS", "config": json.dumps(config)}])
+    return SearchResult(family, L, "paper", config, acc, 1, time.perf_counter() - start, history)
+
+
+def autosklearn_python(env: Path = AUTOSKLEARN_ENV) -> Path:
+    python = env / "bin" / "python"
+    if not python.exists():
+        raise PipelineError(f"search.backend autosklearn needs auto-sklearn 0.15 in {env}; create it with `make autosklearn-env`")
+    return python
+
+
+def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, work: Path) -> SearchResult:
+    """Run auto-sklearn 0.15 (one classifier, no_preprocessing, no ensemble, holdout) in its own env."""
+    if family not in AUTOSKLEARN_FAMILIES:
+        raise PipelineError(f"search.families.{family}: not an auto-sklearn 0.15 classifier (use backend smac)")
+    if budget.walltime_s is None:
+        raise PipelineError("search.walltime_s: the autosklearn backend budgets in wall seconds; set it")
+    python = autosklearn_python()
+    work.mkdir(parents=True, exist_ok=True)
+    data, out = work / f"{family}-L{L}.npz", work / f"{family}-L{L}.json"
+    if not out.exists():  # resume: a finished search is not rerun
+        np.savez(data, X=X, y=y)
+        worker = Path(__file__).with_name("autosklearn_worker.py")
+        args = [str(python), str(worker), str(data), family, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
+        proc = subprocess.run(args, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
+        if proc.returncode != 0:
+            raise RuntimeError(f"auto-sklearn search {family} L={L} failed:\n{proc.stderr[-3000:]}")
+        data.unlink()
+    res = json.loads(out.read_text())
+    names = set(configspace(family).keys())
+    config = {_our_name(k): v for k, v in res["config"].items() if _our_name(k) in names}
+    return SearchResult(family, L, "autosklearn", config, res["val_accuracy"], res["n_trials"], res["seconds"], pd.DataFrame(res["history"]))
+
+
+def _our_name(autosklearn_name: str) -> str:
+    """'classifier:mlp:alpha' -> 'classifier:alpha'; 'data_preprocessor:...:rescaling:__choice__' -> 'rescaling:__choice__'."""
+    parts = autosklearn_name.split(":")
+    if parts[0] == "classifier" and len(parts) == 3:
+        return f"classifier:{parts[2]}"
+    if parts[0] == "data_preprocessor" and "numerical_transformer" in parts:
+        return ":".join(parts[parts.index("numerical_transformer") + 1 :])
+    return autosklearn_name

@@ -1,0 +1,66 @@
+"""generate: uniform joint samples labelled by FCL on the precise model, balanced 1:1, split 70:20:10.
+
+Writes dataset.parquet (joint columns by name, collision, collision_simplified, split) and manifest.json.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+
+import numpy as np
+
+from pipeline import collision, dataset, robot
+from pipeline.runner import Context, write_json
+
+NAME = "generate"
+PARAMS = ("robot", "generate")
+DEPS: tuple[str, ...] = ()
+CODE = (robot, collision, dataset)
+
+
+def _rates(truth: np.ndarray, pred: np.ndarray) -> dict:
+    pos, neg = truth.sum(), (~truth).sum()
+    return {
+        "accuracy": float((truth == pred).mean()),
+        "false_negative_rate": float((truth & ~pred).sum() / pos) if pos else None,
+        "false_positive_rate": float((~truth & pred).sum() / neg) if neg else None,
+    }
+
+
+def run(ctx: Context) -> dict:
+    p, g = ctx.params.robot, ctx.params.generate
+    bot = robot.load_robot(p.urdf, p.joints, p.ranges)
+    checkers, acms = {}, {}
+    for geometry in robot.GEOMETRIES:
+        base = collision.SelfCollisionChecker(bot, geometry, collision.AllowedCollisionMatrix((), {}))
+        t = time.perf_counter()
+        acm = collision.compute_acm(bot, geometry, p.acm_samples, p.acm_always_fraction, p.acm_seed, checker=base)
+        acms[geometry] = {**acm.to_json(), "seconds": round(time.perf_counter() - t, 2)}
+        checkers[geometry] = collision.SelfCollisionChecker(bot, geometry, acm)
+
+    sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
+    labelled = dataset.label_until_balanced(checkers["precise"], checkers["simplified"], sizes.per_class, g.seed, g.chunk_size, ctx.work, ctx.n_jobs)
+    df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
+    df.to_parquet(ctx.out / dataset.DATASET_FILE, index=False)
+
+    n_raw = len(labelled.precise)
+    manifest = {
+        "robot": bot.name,
+        "urdf": str(bot.urdf_path),
+        "urdf_sha256": hashlib.sha256(bot.urdf_path.read_bytes()).hexdigest(),
+        "mesh_sha256": bot.mesh_hashes(),
+        "joints": list(bot.joint_names),
+        "sampling_ranges": {j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)},
+        "label_geometry": "precise",
+        "triangles": {k: c.n_triangles for k, c in checkers.items()},
+        "counts": {s: {"collision": int(((df.split == s) & df.collision).sum()), "free": int(((df.split == s) & ~df.collision).sum())} for s in dataset.SPLITS},
+        "n_raw_samples": n_raw,
+        "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.simplified.mean())},
+        "simplified_vs_precise": {"dataset": _rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": _rates(labelled.precise, labelled.simplified)},
+        "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
+        "n_jobs": ctx.n_jobs,
+        "allowed_collision_matrix": acms,
+    }
+    write_json(ctx.out / "manifest.json", manifest)
+    return {"rows": len(df), "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}

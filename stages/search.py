@@ -1,0 +1,60 @@
+"""search: the best configuration per (model family, L) with the configured backend.
+
+Writes <family>-L<L>/incumbent.json and history.csv per search, and incumbents.json for all.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import partial
+from pathlib import Path
+
+from pipeline import dataset, encoding, parallel
+from pipeline.runner import Context, write_json
+from pipeline.search import backends, builder, spaces
+from pipeline.search.backends import Budget
+
+NAME = "search"
+PARAMS = ("search",)
+DEPS = ("generate",)
+CODE = (backends, builder, spaces, dataset, encoding, parallel)
+
+
+def _search(task: tuple[str, int], dataset_dir: Path, params, work: Path) -> dict:
+    family, L = task
+    X, y = dataset.load_split(dataset_dir, "train", L, params.max_samples)
+    if params.backend == "smac":
+        res = backends.smac_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), params.seed, params.mlp_max_epochs, work / "smac")
+    elif params.backend == "autosklearn":
+        res = backends.autosklearn_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), params.seed, work / "autosklearn")
+    else:
+        res = backends.paper_search(family, L, X, y, params.seed, params.mlp_max_epochs)
+    folder = work / "done" / f"{family}-L{L}"
+    folder.mkdir(parents=True, exist_ok=True)
+    res.history.to_csv(folder / "history.csv", index=False)
+    write_json(folder / "incumbent.json", res.to_json())  # written last: its presence marks the search done
+    return res.to_json()
+
+
+def run(ctx: Context) -> dict:
+    p = ctx.params.search
+    if p.backend == "autosklearn":
+        backends.autosklearn_python()  # fail before any work when the environment is missing
+    tasks = [(fam, L) for fam, grid in p.families.items() for L in grid]
+    if p.backend == "paper":
+        for fam, L in tasks:
+            backends.paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
+    done = {t: ctx.work / "done" / f"{t[0]}-L{t[1]}" for t in tasks}
+    todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for _ in parallel.imap(partial(_search, dataset_dir=ctx.inputs["generate"], params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search"):
+            pass
+    incumbents = []
+    for t in tasks:
+        target = ctx.out / done[t].name
+        target.mkdir()
+        for f in ("incumbent.json", "history.csv"):
+            (target / f).write_bytes((done[t] / f).read_bytes())
+        incumbents.append(json.loads((done[t] / "incumbent.json").read_text()))
+    write_json(ctx.out / "incumbents.json", incumbents)
+    return {"searches": len(tasks), "resumed": len(tasks) - len(todo), "best": {f"{r['family']}-L{r['L']}": r["val_accuracy"] for r in incumbents}}

@@ -1,0 +1,58 @@
+"""train: every incumbent trained at every L of the grid, `repeats` times, scored on the test split.
+
+Writes runs.csv: one row per (model, L, repeat) with test accuracy, false-negative and false-positive
+rates, train accuracy, fit and predict seconds, and the seed that made the repeat differ.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import partial
+
+import pandas as pd
+
+from pipeline import dataset, encoding, parallel, train
+from pipeline.runner import Context, write_json
+from pipeline.search import builder
+
+NAME = "train"
+PARAMS = ("train",)
+DEPS = ("generate", "encode", "search")
+CODE = (train, builder, dataset, encoding, parallel)
+
+
+def _run_and_save(task: train.Task, dataset_dir, work) -> dict:
+    row = train.run_task(dataset_dir, task)
+    write_json(work / f"{task.key}.json", row)  # atomic: a killed run keeps every finished repeat
+    return row
+
+
+def run(ctx: Context) -> dict:
+    p = ctx.params.train
+    grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
+    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    tasks = [
+        train.Task(
+            model=train.model_name(inc["family"], inc["L"]),
+            family=inc["family"],
+            search_L=inc["L"],
+            config=tuple(sorted(inc["config"].items())),
+            L=L,
+            repeat=r,
+            seed=r,
+            max_samples=p.max_samples.get(inc["family"]),
+            max_epochs=p.mlp_max_epochs,
+        )
+        for inc in incumbents
+        for L in grid
+        for r in range(p.repeats)
+    ]
+    todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
+    # Longest first (MLPs and forests at large L) so that no straggler starts last.
+    todo.sort(key=lambda t: (t.family not in ("mlp", "random_forest", "libsvm_svc"), -t.L))
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for _ in parallel.imap(partial(_run_and_save, dataset_dir=ctx.inputs["generate"], work=ctx.work), todo, n_jobs, "train"):
+            pass
+    runs = pd.DataFrame([json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks])
+    runs.to_csv(ctx.out / "runs.csv", index=False)
+    return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}
