@@ -1,0 +1,66 @@
+"""Shared fixtures: hand-made URDFs (a 2-joint toy arm, a 7-joint chain) and tiny params files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def box_link(name: str, size: tuple[float, float, float] | None, xyz=(0.0, 0.0, 0.0)) -> str:
+    if size is None:
+        return f'<link name="{name}"/>'
+    geom = f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/><geometry><box size="{size[0]} {size[1]} {size[2]}"/></geometry>'
+    return f'<link name="{name}"><visual>{geom}</visual><collision>{geom}</collision></link>'
+
+
+def joint(name: str, parent: str, child: str, kind: str = "revolute", xyz=(0.0, 0.0, 0.0), axis="0 0 1") -> str:
+    limit = '<limit lower="-3.2" upper="3.2" effort="1" velocity="1"/>' if kind == "revolute" else ""
+    ax = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
+    return f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>{ax}{limit}</joint>'
+
+
+@pytest.fixture
+def toy_urdf(tmp_path: Path) -> Path:
+    """Base box at the origin; link1 (0.5 m) turns about z; link2 (0.8 m) turns about z at x = 0.7.
+    q = (0, 0) stretches out (free); q = (0, pi) folds link2 back through the base (collides)."""
+    body = [
+        box_link("base", (0.2, 0.2, 0.2)),
+        box_link("link1", (0.5, 0.05, 0.05), (0.45, 0, 0)),
+        box_link("link2", (0.8, 0.05, 0.05), (0.4, 0, 0)),
+        joint("j1", "base", "link1"),
+        joint("j2", "link1", "link2", xyz=(0.7, 0, 0)),
+    ]
+    path = tmp_path / "toy.urdf"
+    path.write_text(f'<?xml version="1.0"?><robot name="toy">{"".join(body)}</robot>')
+    return path
+
+
+@pytest.fixture
+def chain7_urdf(tmp_path: Path) -> Path:
+    """A 7-joint chain of 0.2 m boxes, alternating z and y axes, with a geometry-less link in the middle."""
+    body = [box_link("l0", (0.1, 0.1, 0.1))]
+    for i in range(1, 8):
+        empty = i == 4
+        body.append(box_link(f"l{i}", None if empty else (0.05, 0.05, 0.2), (0, 0, 0.1)))
+        body.append(joint(f"j{i}", f"l{i - 1}", f"l{i}", xyz=(0, 0, 0.0 if empty or i == 5 else 0.2), axis="0 0 1" if i % 2 else "0 1 0"))
+    path = tmp_path / "chain7.urdf"
+    path.write_text(f'<?xml version="1.0"?><robot name="chain7">{"".join(body)}</robot>')
+    return path
+
+
+def write_params(tmp_path: Path, profile: str = "smoke", **overrides: dict) -> Path:
+    """params.yaml of the repo with the profile's values folded in and section overrides applied;
+    saved in tmp_path so results/ lands there."""
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    profiles = raw.pop("profiles")
+    for section, values in profiles.get(profile, {}).items():
+        raw[section].update(values)
+    for section, values in overrides.items():
+        raw[section].update(values)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path

@@ -1,0 +1,94 @@
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from pipeline.config import load_params
+from pipeline.errors import ConfigError
+from tests.conftest import ROOT, write_params
+
+
+@pytest.mark.parametrize("profile", ["default", "smoke", "paper"])
+def test_profiles_load(profile):
+    params, resolved = load_params(ROOT / "params.yaml", profile)
+    assert resolved["profile"] == profile
+    assert 0 in params.encode.L
+
+
+def test_profile_overrides_only_what_differs():
+    default, _ = load_params(ROOT / "params.yaml")
+    paper, _ = load_params(ROOT / "params.yaml", "paper")
+    assert paper.generate.n_train == 1_000_000 and paper.encode.L == list(range(21)) and paper.train.repeats == 10
+    assert paper.generate.split == default.generate.split and paper.robot == default.robot
+
+
+def test_every_key_is_commented():
+    base = (ROOT / "params.yaml").read_text().split("\nprofiles:")[0]
+    keys = [line for line in base.splitlines() if line.startswith("  ") and not line.startswith("   ") and not line.lstrip().startswith("#")]
+    assert len(keys) >= 25
+    for line in keys:
+        assert "#" in line, f"uncommented key in params.yaml: {line!r}"
+
+
+def bad(tmp_path, section, key, value):
+    path = write_params(tmp_path, "smoke")
+    raw = yaml.safe_load(path.read_text())
+    raw[section][key] = value
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError) as err:
+        load_params(path)
+    return str(err.value)
+
+
+@pytest.mark.parametrize("section,key,value,message", [
+    ("generate", "n_train", -5, "generate.n_train: Input should be greater than 1, got -5"),
+    ("generate", "n_trian", 5, "generate.n_trian: unknown key"),
+    ("search", "walltime_s", "abc", "search.walltime_s: Input should be a valid number"),
+    ("search", "walltime_s", 0, "search.walltime_s: Input should be greater than 0"),
+    ("search", "n_trials", -1, "search.n_trials: Input should be greater than 0"),
+    ("search", "families", {"mlp": [0], "deep_forest": [0]}, "search.families.deep_forest"),
+    ("search", "backend", "optuna", "search.backend: Input should be 'smac', 'autosklearn' or 'paper'"),
+    ("encode", "L", [1, 2], "encode.L: must contain 0"),
+    ("encode", "L", [0, -1], "encode.L: values must be in 0..30"),
+    ("search", "families", {"mlp": [0, 7]}, "search.families.mlp: L [7] not in the train grid"),
+    ("robot", "ranges", {"elbow_joint": [1.0, -1.0]}, "robot.ranges: range of 'elbow_joint' needs finite low < high"),
+    ("execution", "backend", "ray", "execution.backend"),
+    ("execution", "n_jobs", 0, "execution.n_jobs: must be -1 (all cores) or > 0"),
+])
+def test_bad_values_name_the_key(tmp_path, section, key, value, message):
+    assert message in bad(tmp_path, section, key, value)
+
+
+def test_budget_needs_one_limit(tmp_path):
+    path = write_params(tmp_path, "smoke", search={"walltime_s": None, "n_trials": None})
+    with pytest.raises(ConfigError, match="search: set walltime_s, n_trials or both"):
+        load_params(path)
+
+
+def test_profile_errors(tmp_path):
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["profiles"]["smoke"]["generate"]["n_trian"] = 3
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match="profiles.smoke.generate.n_trian: unknown key"):
+        load_params(path, "smoke")
+    with pytest.raises(ConfigError, match="profiles.huge: no such profile"):
+        load_params(ROOT / "params.yaml", "huge")
+
+
+def test_cli_exit_code_2_and_nothing_written(tmp_path):
+    path = write_params(tmp_path, "smoke", generate={"n_train": -5})
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "generate.n_train: Input should be greater than 1, got -5" in proc.stderr
+    assert not (tmp_path / "results").exists()
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "fit", "--params", str(write_params(tmp_path))], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "unknown stage ['fit']" in proc.stderr
+
+
+def test_cli_missing_urdf_exit_2(tmp_path):
+    path = write_params(tmp_path, "smoke", robot={"urdf": "missing.urdf"})
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "URDF not found" in proc.stderr and "missing.urdf" in proc.stderr
+    assert not (tmp_path / "results" / "generate").exists()
