@@ -1,7 +1,7 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`, about 40 minutes). `profiles:` at the bottom override only the keys that differ.
+# (`make reproduce`, under an hour). `profiles:` at the bottom override only the keys that differ.
 
 robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
@@ -12,7 +12,7 @@ robot:
   acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes
 
 generate:
-  n_train: 30000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 30k keeps training fits ~10 s here
+  n_train: 20000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 20k keeps an MLP fit ~15 s here
   split:                  # train:test:validation fractions, each split balanced 1:1 collision/free (paper: 70:20:10)
     train: 0.7
     test: 0.2
@@ -26,7 +26,7 @@ encode:
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
   families:               # family: the L values it is searched at; each incumbent is then trained on the whole L grid
-    mlp: [0, 1, 3, 6, 9, 12, 16]   # the paper's MLP0 ... MLP16
+    mlp: [0, 1, 3, 6, 12] # five of the paper's MLP0 ... MLP16 (paper: [0, 1, 3, 6, 9, 12, 16]); MLPs dominate the run time
     lda: [3]              # the paper searched every classical family at L = 3
     gaussian_nb: [3]
     random_forest: [3]
@@ -46,7 +46,7 @@ train:
     random_forest: 6000   # 512 trees on 246 features
     libsvm_svc: 5000      # kernel SVM is O(n^2) in memory and worse in time
     k_nearest_neighbors: 20000  # prediction cost grows with the training set
-  mlp_max_epochs: 40      # epoch cap per MLP training, early stopping as searched (paper: 200)
+  mlp_max_epochs: 30      # epoch cap per MLP training, early stopping as searched (paper: 200)
 
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
@@ -81,6 +81,7 @@ profiles:
     encode:
       L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     search:
+      families: {mlp: [0, 1, 3, 6, 9, 12, 16], lda: [3], gaussian_nb: [3], random_forest: [3], k_nearest_neighbors: [3], libsvm_svc: [3], gradient_boosting: [3], xgboost: [3]}
       walltime_s: 21600   # 6 hours per model, as the paper
       n_trials: null
       max_samples: 200000

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pipeline import runner
+from pipeline import parallel, runner
 from pipeline.config import DEFAULT_PROFILE, load_params
 from pipeline.errors import PipelineError
 
@@ -39,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
         unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
         if unknown:
             raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
+        if params.execution.backend == "dask" and params.execution.scheduler_address:
+            parallel.check_scheduler(params.execution.scheduler_address)  # before any stage starts
         did = runner.run(root, params, resolved, args.stages or None, args.jobs)
         if not any(did.values()):
             print("everything is fresh: no work done")

@@ -82,6 +82,7 @@ class _Target:
 
 def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, max_epochs: int, output_dir: Path) -> SearchResult:
     from smac import HyperparameterOptimizationFacade, Scenario
+    from smac.initial_design import DefaultInitialDesign
 
     cs = configspace(family, seed=seed)
     walltime = budget.walltime_s if budget.walltime_s is not None else np.inf
@@ -95,16 +96,17 @@ def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budge
         # one hopeless configuration (an SVC that never converges) may not eat the whole budget
         trial_walltime_limit=None if budget.walltime_s is None else max(5.0, budget.walltime_s / 3),
         crash_cost=1.0,
-        use_default_config=True,
         seed=seed,
     )
+    # auto-sklearn's SMAC starts from the default configuration alone (meta-learning off): so do we.
+    initial = DefaultInitialDesign(scenario)
     target = _Target(family, X, y, max_epochs)
     start = time.perf_counter()
     # A folder holding this same scenario resumes. One holding another makes SMAC ask on stdin, which
     # blocks or dies without a terminal: answer "1" (start over) for it.
     with mock.patch("builtins.input", return_value="1"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # SMAC's surrogate warns on its first few points
-        smac = HyperparameterOptimizationFacade(scenario, target.train, overwrite=False, logging_level=40)
+        smac = HyperparameterOptimizationFacade(scenario, target.train, initial_design=initial, overwrite=False, logging_level=40)
         incumbent = smac.optimize()
     rows = []
     for key, value in smac.runhistory.items():

@@ -1,0 +1,160 @@
+"""Stages through the runner on a 2-joint toy robot: cache hits and misses, status, resume after a kill,
+the Dask backend, and bad execution settings."""
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import runner, train
+from pipeline.collision import SelfCollisionChecker
+from pipeline.config import load_params
+from pipeline.dataset import DATASET_FILE
+from pipeline.errors import PipelineError
+from pipeline.parallel import check_scheduler
+from tests.conftest import ROOT, write_params
+
+TINY = {
+    "generate": {"n_train": 400, "chunk_size": 300},
+    "encode": {"L": [0, 1, 2]},
+    "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
+    "train": {"repeats": 2, "mlp_max_epochs": 5, "max_samples": {}},
+}
+
+
+@pytest.fixture
+def tiny(tmp_path, toy_urdf):
+    def make(**over):
+        sections = {k: dict(v) for k, v in TINY.items()}
+        sections["robot"] = {"urdf": str(toy_urdf), "acm_samples": 100}
+        for k, v in over.items():
+            sections.setdefault(k, {}).update(v)
+        path = write_params(tmp_path, "smoke", **sections)
+        params, resolved = load_params(path)
+        return params, resolved
+
+    return make
+
+
+def run(tmp_path, params, resolved, stages=None, n_jobs=1):
+    logs = []
+    did = runner.run(tmp_path / "results", params, resolved, stages, n_jobs=n_jobs, log=logs.append)
+    return did, logs
+
+
+def test_generate_balance_split_and_determinism(tmp_path, tiny):
+    params, resolved = tiny()
+    run(tmp_path, params, resolved, ["generate"])
+    df = pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE)
+    assert list(df.columns) == ["j1", "j2", "collision", "collision_simplified", "split"]
+    counts = df.groupby(["split", "collision"], observed=True).size()
+    assert (counts.loc["train"] == 200).all() and (counts.loc["test"] == round(200 * 0.2 / 0.7)).all()
+    assert (counts.loc["validation"] == round(200 * 0.1 / 0.7)).all()  # 70:20:10, each split 1:1
+    manifest = json.loads((tmp_path / "results" / "generate" / "manifest.json").read_text())
+    assert 0 < manifest["raw_collision_rate"]["precise"] < 1 and manifest["urdf_sha256"]
+    assert {"disabled", "enabled"} <= set(manifest["allowed_collision_matrix"]["precise"])
+    assert (tmp_path / "results" / "generate" / runner.RESOLVED_PARAMS).exists()
+    # same params, fresh folder: the same dataset
+    other = tmp_path / "again"
+    runner.run(other, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
+    pd.testing.assert_frame_equal(df, pd.read_parquet(other / "generate" / DATASET_FILE))
+
+
+def test_cache_hit_miss_and_status(tmp_path, tiny):
+    params, resolved = tiny()
+    did, _ = run(tmp_path, params, resolved, ["encode"])
+    assert did == {"generate": True, "encode": True}
+    did, logs = run(tmp_path, params, resolved, ["encode"])
+    assert did == {"generate": False, "encode": False} and all("nothing to do" in l for l in logs)
+    params2, resolved2 = tiny(encode={"L": [0, 1, 3]})
+    states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2)}
+    assert states == {"generate": "fresh", "encode": "stale", "search": "missing", "train": "missing", "report": "missing"}
+    why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2))["encode"]
+    assert "params changed: encode" in why
+    did, _ = run(tmp_path, params2, resolved2, ["encode"])
+    assert did == {"generate": False, "encode": True}  # the L grid reruns encode, not generate
+
+
+def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
+    params, resolved = tiny(generate={"n_train": 1200, "chunk_size": 300})
+    real = SelfCollisionChecker.check
+    calls = {"n": 0, "die_at": None}
+
+    def counting(self, q, n_jobs=1):
+        calls["n"] += 1
+        if calls["n"] == calls["die_at"]:
+            raise KeyboardInterrupt
+        return real(self, q, n_jobs)
+
+    monkeypatch.setattr(SelfCollisionChecker, "check", counting)
+    clean = tmp_path / "clean"
+    runner.run(clean, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
+    full = calls["n"]  # two check calls (precise, simplified) per chunk
+    assert full >= 6
+
+    calls.update(n=0, die_at=5)  # chunks 0 and 1 are labelled and saved, chunk 2 dies
+    with pytest.raises(KeyboardInterrupt):
+        run(tmp_path, params, resolved, ["generate"])
+    assert not (tmp_path / "results" / "generate").exists()  # nothing a later run would trust
+    assert runner.status(tmp_path / "results", resolved)[0][1] == "missing"
+
+    calls.update(n=0, die_at=None)
+    run(tmp_path, params, resolved, ["generate"])
+    assert calls["n"] == full - 4  # the two saved chunks are reused
+    assert not list((tmp_path / "results" / ".work").glob("generate-*"))  # work folder removed on success
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE), pd.read_parquet(clean / "generate" / DATASET_FILE))
+
+
+def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeypatch):
+    params, resolved = tiny()
+    run(tmp_path, params, resolved, ["search"])
+    real = train.run_task
+    calls = {"n": 0}
+
+    def dying(dataset_dir, task):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real(dataset_dir, task)
+
+    monkeypatch.setattr(train, "run_task", dying)
+    with pytest.raises(KeyboardInterrupt):
+        run(tmp_path, params, resolved, ["train"])
+    monkeypatch.setattr(train, "run_task", real)
+    finished = list((tmp_path / "results" / ".work").glob("train-*/*.json"))
+    assert len(finished) == 3
+    count = {"n": 0}
+
+    def counting(dataset_dir, task):
+        count["n"] += 1
+        return real(dataset_dir, task)
+
+    monkeypatch.setattr(train, "run_task", counting)
+    run(tmp_path, params, resolved, ["train"])
+    runs = pd.read_csv(tmp_path / "results" / "train" / "runs.csv")
+    assert len(runs) == 2 * 3 * 2 and count["n"] == len(runs) - 3  # 2 models x 3 L x 2 repeats, 3 reused
+    assert set(runs.seed) == {0, 1} and runs.test_accuracy.between(0, 1).all()
+    assert {"false_negative_rate", "false_positive_rate", "train_accuracy", "fit_seconds", "predict_seconds"} <= set(runs.columns)
+
+    monkeypatch.setattr(train, "run_task", real)
+    dparams, dresolved = tiny(execution={"backend": "dask", "scheduler_address": None, "n_jobs": 2})
+    root = tmp_path / "dask"
+    runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
+    dask_runs = pd.read_csv(root / "train" / "runs.csv")
+    cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
+    pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
+
+
+def test_unreachable_dask_scheduler_fails_fast(tmp_path):
+    start = time.time()
+    with pytest.raises(PipelineError, match="tcp://127.0.0.1:9"):
+        check_scheduler("tcp://127.0.0.1:9")
+    assert time.time() - start < 15
+    path = write_params(tmp_path, "smoke", execution={"backend": "dask", "scheduler_address": "tcp://127.0.0.1:9", "n_jobs": 2})
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "tcp://127.0.0.1:9" in proc.stderr
+    assert not (tmp_path / "results").exists()

@@ -1,0 +1,40 @@
+"""The smoke profile end to end through the CLI, as `make reproduce PROFILE=smoke` runs it."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT
+
+
+@pytest.mark.slow
+def test_smoke_profile_end_to_end(tmp_path):
+    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    cmd = [sys.executable, "-m", "pipeline", "run", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")]
+    first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert first.returncode == 0, first.stderr[-3000:]
+    root = tmp_path / "results" / "smoke"
+    for stage in ("generate", "encode", "search", "train", "report"):
+        assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
+        assert (root / stage / "params.resolved.yaml").exists()
+    df = pd.read_parquet(root / "generate" / "dataset.parquet")
+    assert len(df[df.split == "train"]) == 2000 and df.collision.mean() == 0.5
+    manifest = json.loads((root / "generate" / "manifest.json").read_text())
+    assert manifest["label_geometry"] == "precise" and manifest["throughput_cfg_per_s"]["precise"] > 0
+    encoding = json.loads((root / "encode" / "encoding.json").read_text())
+    assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
+    runs = pd.read_csv(root / "train" / "runs.csv")
+    assert len(runs) == 5 * 3 * 2  # 5 searched models x 3 L x 2 repeats
+    text = (root / "report.md").read_text()
+    for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "Classical classifiers", "False negatives"):
+        assert heading in text
+    assert "(paper)" in text and (root / "report" / "accuracy-mlp.png").exists()
+
+    second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
+    status = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")], capture_output=True, text=True, cwd=ROOT)
+    assert status.stdout.count("fresh") == 5
