@@ -30,6 +30,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py
+	$(PY) benchmarks/bench_stages.py
 
 autosklearn-env: $(ASKL)/.installed
 

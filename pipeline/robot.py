@@ -179,13 +179,9 @@ class Robot:
         return meshes
 
     def mesh_hashes(self) -> dict[str, str]:
-        """sha256 of every mesh file either geometry references, keyed by path relative to its package."""
-        files = set()
-        for link in self._urdf.robot.links:
-            for e in [*link.visuals, *link.collisions]:
-                if e.geometry.mesh is not None:
-                    files.add(resolve_mesh_path(e.geometry.mesh.filename, self.urdf_path))
-        return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(files)}
+        """sha256 of every mesh file either geometry references, keyed as the URDF names it."""
+        names = {e.geometry.mesh.filename for link in self._urdf.robot.links for e in [*link.visuals, *link.collisions] if e.geometry.mesh is not None}
+        return {n: hashlib.sha256(resolve_mesh_path(n, self.urdf_path).read_bytes()).hexdigest() for n in sorted(names)}
 
     @property
     def urdf(self) -> yourdfpy.URDF:

@@ -1,0 +1,57 @@
+"""Per-stage wall times of the last default-profile run, and the train stage's wall time on 2 Dask
+workers against 1 on the same work (a LocalCluster each), measured in one run.
+
+The Dask workload: the smoke profile's dataset and searches, trained with 3 repeats and 40 MLP epochs.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from pipeline import runner
+from pipeline.config import load_params
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def default_stage_times() -> None:
+    print("default profile, seconds per stage (results/*/stage.json):")
+    for stage in runner.STAGE_ORDER:
+        record = runner.read_stage(ROOT / "results", stage)
+        print(f"  {stage:<9} {record['seconds']:>8.1f}" if record else f"  {stage:<9} (not run)")
+
+
+def dask_ratio() -> None:
+    work = Path(tempfile.mkdtemp(prefix="bench-dask-"))
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["profiles"]["smoke"]["train"].update(repeats=3, mlp_max_epochs=40)
+    params_file = work / "params.yaml"
+    params_file.write_text(yaml.safe_dump(raw))
+    seconds = {}
+    base = work / "upstream"
+    for n in (1, 2):
+        raw["execution"].update(backend="dask", scheduler_address=None, n_jobs=n)
+        params_file.write_text(yaml.safe_dump(raw))
+        params, resolved = load_params(params_file, "smoke")
+        if not base.exists():
+            runner.run(base, params, resolved, ["search", "encode"], log=lambda *_: None)
+        root = work / f"dask-{n}"
+        for stage in ("generate", "encode", "search"):
+            shutil.copytree(base / stage, root / stage)
+        t = time.perf_counter()
+        runner.run(root, params, resolved, ["train"], log=lambda *_: None)
+        seconds[n] = time.perf_counter() - t
+        tasks = json.loads((root / "train" / "stage.json").read_text())["summary"]["runs"]
+    print(f"train stage, {tasks} tasks: 1 Dask worker {seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up {seconds[1] / seconds[2]:.2f}x")
+    shutil.rmtree(work)
+
+
+if __name__ == "__main__":
+    default_stage_times()
+    dask_ratio()
