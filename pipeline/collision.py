@@ -7,6 +7,7 @@ Note FCL's mesh-mesh test is a surface test: a part wholly inside another does n
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -78,9 +79,10 @@ def adjacent_pairs(robot: Robot, links_with_geometry: Iterable[str]) -> set[Pair
 class SelfCollisionChecker:
     """Label configurations as self-colliding (True) or free with FCL on one geometry model.
 
-    `acm=None` computes the allowed-collision matrix for this robot and geometry with `compute_acm`."""
+    `acm=None` computes the allowed-collision matrix for this robot and geometry with `compute_acm`,
+    passing it `acm_options` (n_samples, always_fraction, seed)."""
 
-    def __init__(self, robot: Robot, geometry: Geometry = "precise", acm: AllowedCollisionMatrix | None = None):
+    def __init__(self, robot: Robot, geometry: Geometry = "precise", acm: AllowedCollisionMatrix | None = None, **acm_options):
         if geometry not in GEOMETRIES:
             raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
         self.robot = robot
@@ -108,7 +110,7 @@ class SelfCollisionChecker:
         self._obb = np.array(boxes)  # (links, 4, 4) box frame in the link frame
         self._half = np.array(halves)
         self._fk_links = list(self.links)
-        self.acm = acm if acm is not None else compute_acm(robot, geometry, checker=self)
+        self.acm = acm if acm is not None else compute_acm(robot, geometry, checker=self, **acm_options)
         self._set_pairs(self.acm.enabled)
 
     def _set_pairs(self, pairs: list[Pair]) -> None:
@@ -119,8 +121,8 @@ class SelfCollisionChecker:
 
     @property
     def spec(self) -> tuple:
-        """Picklable description a worker process rebuilds this checker from."""
-        return (self.robot.spec, self.geometry, tuple(sorted(self.acm.disabled.items())))
+        """Hashable, picklable description a worker process rebuilds this checker from."""
+        return (self.robot.spec, self.geometry, json.dumps(self.acm.to_json()))
 
     def _transforms(self, q: np.ndarray) -> np.ndarray:
         return self.robot.fk(q, self._fk_links)
@@ -228,10 +230,8 @@ def compute_acm(
 
 @lru_cache(maxsize=4)
 def _worker_checker(spec: tuple) -> SelfCollisionChecker:
-    (urdf, joints, ranges), geometry, disabled = spec
-    robot = load_robot(urdf, joints, ranges)
-    links = tuple(l for l in robot.link_names if l in robot.link_meshes(geometry))
-    return SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix(links, dict(disabled)))
+    (urdf, joints, ranges), geometry, acm = spec
+    return SelfCollisionChecker(load_robot(urdf, joints, ranges), geometry, AllowedCollisionMatrix.from_json(json.loads(acm)))
 
 
 def _check_in_worker(spec: tuple, q: np.ndarray) -> np.ndarray:

@@ -6,7 +6,6 @@ Writes dataset.parquet (joint columns by name, collision, collision_simplified, 
 from __future__ import annotations
 
 import hashlib
-import time
 
 import numpy as np
 
@@ -31,13 +30,10 @@ def _rates(truth: np.ndarray, pred: np.ndarray) -> dict:
 def run(ctx: Context) -> dict:
     p, g = ctx.params.robot, ctx.params.generate
     bot = robot.load_robot(p.urdf, p.joints, p.ranges)
-    checkers, acms = {}, {}
-    for geometry in robot.GEOMETRIES:
-        base = collision.SelfCollisionChecker(bot, geometry, collision.AllowedCollisionMatrix((), {}))
-        t = time.perf_counter()
-        acm = collision.compute_acm(bot, geometry, p.acm_samples, p.acm_always_fraction, p.acm_seed, checker=base)
-        acms[geometry] = {**acm.to_json(), "seconds": round(time.perf_counter() - t, 2)}
-        checkers[geometry] = collision.SelfCollisionChecker(bot, geometry, acm)
+    checkers = {
+        g: collision.SelfCollisionChecker(bot, g, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
+        for g in robot.GEOMETRIES
+    }
 
     sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
     labelled = dataset.label_until_balanced(checkers["precise"], checkers["simplified"], sizes.per_class, g.seed, g.chunk_size, ctx.work, ctx.n_jobs)
@@ -60,7 +56,7 @@ def run(ctx: Context) -> dict:
         "simplified_vs_precise": {"dataset": _rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": _rates(labelled.precise, labelled.simplified)},
         "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
         "n_jobs": ctx.n_jobs,
-        "allowed_collision_matrix": acms,
+        "allowed_collision_matrix": {g: c.acm.to_json() for g, c in checkers.items()},
     }
     write_json(ctx.out / "manifest.json", manifest)
     return {"rows": len(df), "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}
