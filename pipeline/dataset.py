@@ -16,6 +16,12 @@ from pipeline.encoding import positional_encoding
 
 SPLITS = ("train", "test", "validation")
 DATASET_FILE = "dataset.parquet"
+LABEL_COLUMNS = ("collision", "collision_simplified", "split")
+
+
+def joint_columns(df: pd.DataFrame) -> list[str]:
+    """The configuration-joint columns of a dataset, in joint order."""
+    return [c for c in df.columns if c not in LABEL_COLUMNS]
 
 
 @dataclass(frozen=True)
@@ -115,12 +121,11 @@ def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[
     return df
 
 
-def load_split(dataset_dir: Path, split: str, L: int, max_rows: int | None = None, joint_names: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def load_split(dataset_dir: Path, split: str, L: int, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(X float32 encoded at L, y bool) of one split; the first `max_rows` rows when given (rows are
     already shuffled, so that is a uniform, still balanced-in-expectation subsample)."""
     df = pd.read_parquet(dataset_dir / DATASET_FILE)
-    joints = joint_names or [c for c in df.columns if c not in ("collision", "collision_simplified", "split")]
     part = df[df["split"] == split]
     if max_rows is not None:
         part = part.iloc[:max_rows]
-    return positional_encoding(part[joints].to_numpy(), L, dtype=np.float32), part["collision"].to_numpy()
+    return positional_encoding(part[joint_columns(df)].to_numpy(), L, dtype=np.float32), part["collision"].to_numpy()

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.dataset import load_split
+from pipeline.metrics import rates
 from pipeline.search.builder import build_estimator
 
 SHORT = {"mlp": "MLP", "lda": "LDA", "gaussian_nb": "GNB", "random_forest": "RF", "k_nearest_neighbors": "KNN", "libsvm_svc": "SVM", "gradient_boosting": "GB", "xgboost": "XGB"}
@@ -39,17 +40,6 @@ class Task:
     @property
     def key(self) -> str:
         return f"{self.model}-L{self.L}-r{self.repeat}"
-
-
-def rates(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
-    """accuracy, false-negative rate (a collision predicted free: the dangerous error), false-positive rate."""
-    y_true, y_pred = np.asarray(y_true, bool), np.asarray(y_pred, bool)
-    pos, neg = y_true.sum(), (~y_true).sum()
-    return {
-        "accuracy": float((y_true == y_pred).mean()),
-        "false_negative_rate": float((y_true & ~y_pred).sum() / pos) if pos else float("nan"),
-        "false_positive_rate": float((~y_true & y_pred).sum() / neg) if neg else float("nan"),
-    }
 
 
 @lru_cache(maxsize=8)

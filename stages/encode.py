@@ -23,7 +23,7 @@ CODE = (encoding, dataset)
 
 def run(ctx: Context) -> dict:
     df = pd.read_parquet(ctx.inputs["generate"] / dataset.DATASET_FILE)
-    joints = [c for c in df.columns if c not in ("collision", "collision_simplified", "split")]
+    joints = dataset.joint_columns(df)
     theta = df[joints].to_numpy()
     grid = {}
     for L in ctx.params.encode.L:

@@ -7,24 +7,13 @@ from __future__ import annotations
 
 import hashlib
 
-import numpy as np
-
-from pipeline import collision, dataset, robot
+from pipeline import collision, dataset, metrics, robot
 from pipeline.runner import Context, write_json
 
 NAME = "generate"
 PARAMS = ("robot", "generate")
 DEPS: tuple[str, ...] = ()
-CODE = (robot, collision, dataset)
-
-
-def _rates(truth: np.ndarray, pred: np.ndarray) -> dict:
-    pos, neg = truth.sum(), (~truth).sum()
-    return {
-        "accuracy": float((truth == pred).mean()),
-        "false_negative_rate": float((truth & ~pred).sum() / pos) if pos else None,
-        "false_positive_rate": float((~truth & pred).sum() / neg) if neg else None,
-    }
+CODE = (robot, collision, dataset, metrics)
 
 
 def run(ctx: Context) -> dict:
@@ -53,7 +42,7 @@ def run(ctx: Context) -> dict:
         "counts": {s: {"collision": int(((df.split == s) & df.collision).sum()), "free": int(((df.split == s) & ~df.collision).sum())} for s in dataset.SPLITS},
         "n_raw_samples": n_raw,
         "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.simplified.mean())},
-        "simplified_vs_precise": {"dataset": _rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": _rates(labelled.precise, labelled.simplified)},
+        "simplified_vs_precise": {"dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": metrics.rates(labelled.precise, labelled.simplified)},
         "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
         "n_jobs": ctx.n_jobs,
         "allowed_collision_matrix": {g: c.acm.to_json() for g, c in checkers.items()},

@@ -11,14 +11,14 @@ from functools import partial
 
 import pandas as pd
 
-from pipeline import dataset, encoding, parallel, train
+from pipeline import dataset, encoding, metrics, parallel, train
 from pipeline.runner import Context, write_json
 from pipeline.search import builder
 
 NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
-CODE = (train, builder, dataset, encoding, parallel)
+CODE = (train, metrics, builder, dataset, encoding, parallel)
 
 
 def _run_and_save(task: train.Task, dataset_dir, work) -> dict:
