@@ -26,7 +26,7 @@ encode:
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
   families:               # family: the L values it is searched at; each incumbent is then trained on the whole L grid
-    mlp: [0, 1, 3, 6, 12] # five of the paper's MLP0 ... MLP16 (paper: [0, 1, 3, 6, 9, 12, 16]); MLPs dominate the run time
+    mlp: [0, 1, 3, 6, 9, 12, 16]  # the paper's MLP0 ... MLP16
     lda: [3]              # the paper searched every classical family at L = 3
     gaussian_nb: [3]
     random_forest: [3]
@@ -34,18 +34,17 @@ search:
     libsvm_svc: [3]
     gradient_boosting: [3]
     xgboost: [3]          # not in the paper: XGBoost beside its gradient boosting
-  walltime_s: 60          # wall-clock budget per (family, L) search (paper: 6 hours); null = trials only
-  n_trials: 40            # trial budget per search; the search stops at whichever budget runs out first
+  walltime_s: 90          # wall-clock budget per (family, L) search (paper: 6 hours); null = trials only
+  n_trials: 60            # trial budget per search; the search stops at whichever budget runs out first
   max_samples: 8000       # training rows a search fits on, holdout 67/33 like auto-sklearn (paper: a 200k subset)
   mlp_max_epochs: 30      # epoch cap of MLP trials (auto-sklearn: 512 with early stopping); short trials buy more of them
-  seed: 0                 # SMAC seed (SMAC runs deterministic, so with a trial budget the search repeats exactly)
+  seed: 0                 # SMAC seed, plus L for the search at L (deterministic: with a trial budget a search repeats exactly)
 
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
   max_samples:            # training rows cap per family, for the ones that do not scale to the full split on 2 cores
     random_forest: 6000   # 512 trees on 246 features
     libsvm_svc: 5000      # kernel SVM is O(n^2) in memory and worse in time
-    k_nearest_neighbors: 20000  # prediction cost grows with the training set
   mlp_max_epochs: 30      # epoch cap per MLP training, early stopping as searched (paper: 200)
 
 execution:
@@ -81,7 +80,6 @@ profiles:
     encode:
       L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     search:
-      families: {mlp: [0, 1, 3, 6, 9, 12, 16], lda: [3], gaussian_nb: [3], random_forest: [3], k_nearest_neighbors: [3], libsvm_svc: [3], gradient_boosting: [3], xgboost: [3]}
       walltime_s: 21600   # 6 hours per model, as the paper
       n_trials: null
       max_samples: 200000

@@ -33,15 +33,16 @@ RESOLVED_PARAMS = "params.resolved.yaml"
 
 @dataclass(frozen=True)
 class Context:
-    """What a stage's run() gets: validated params, its output folder (temporary until it returns),
-    its upstream stages' final folders, a work folder that survives a kill, and the worker count."""
+    """What a stage's run() gets: validated params (and their resolved plain form), its output folder
+    (temporary until it returns), its upstream stages' final folders, a work folder that survives a
+    kill, and the worker count."""
 
     params: Params
+    resolved: dict
     out: Path
     inputs: dict[str, Path]
     work: Path
     n_jobs: int
-    profile: str
 
 
 def stage_module(name: str) -> ModuleType:
@@ -132,7 +133,7 @@ def run(root: Path, params: Params, resolved: dict, targets: list[str] | None = 
         tmp.mkdir(parents=True)
         work = root / ".work" / f"{name}-{key[:16]}"
         work.mkdir(parents=True, exist_ok=True)
-        ctx = Context(params, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs, resolved["profile"])
+        ctx = Context(params, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
         start = time.time()
         try:
             summary = mod.run(ctx) or {}

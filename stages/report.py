@@ -37,10 +37,7 @@ def _scaled(resolved: dict) -> list[str]:
 
 
 def run(ctx: Context) -> dict:
-    import yaml
-
-    out, ins = ctx.out, ctx.inputs
-    resolved = yaml.safe_load((ins["train"] / "params.resolved.yaml").read_text())
+    out, ins, resolved = ctx.out, ctx.inputs, ctx.resolved
     manifest = json.loads((ins["generate"] / "manifest.json").read_text())
     incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
     runs = pd.read_csv(ins["train"] / "runs.csv")

@@ -23,12 +23,13 @@ CODE = (backends, builder, spaces, dataset, encoding, parallel)
 def _search(task: tuple[str, int], dataset_dir: Path, params, work: Path) -> dict:
     family, L = task
     X, y = dataset.load_split(dataset_dir, "train", L, params.max_samples)
+    seed = params.seed + L  # independent searches per L: one seed would replay one trajectory at every L
     if params.backend == "smac":
-        res = backends.smac_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), params.seed, params.mlp_max_epochs, work / "smac")
+        res = backends.smac_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), seed, params.mlp_max_epochs, work / "smac")
     elif params.backend == "autosklearn":
-        res = backends.autosklearn_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), params.seed, work / "autosklearn")
+        res = backends.autosklearn_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), seed, work / "autosklearn")
     else:
-        res = backends.paper_search(family, L, X, y, params.seed, params.mlp_max_epochs)
+        res = backends.paper_search(family, L, X, y, seed, params.mlp_max_epochs)
     folder = work / "done" / f"{family}-L{L}"
     folder.mkdir(parents=True, exist_ok=True)
     res.history.to_csv(folder / "history.csv", index=False)
