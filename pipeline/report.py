@@ -42,7 +42,13 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         best = enc.loc[enc.accuracy_mean.idxmax()] if len(enc) else base
         a = runs[(runs.model == model) & (runs.L == best.L)].test_accuracy
         b = runs[(runs.model == model) & (runs.L == 0)].test_accuracy
-        p = stats.ttest_ind(a, b, equal_var=False).pvalue if len(a) > 1 and len(b) > 1 and (a.std() > 0 or b.std() > 0) else float("nan")
+        if len(a) < 2 or len(b) < 2:
+            p, p_text = float("nan"), "n/a (1 repeat)"
+        elif a.std() == 0 and b.std() == 0:  # a seed-independent model (LDA, GNB, KNN, SVM, GB without early stopping)
+            p, p_text = float("nan"), "n/a (repeats identical)"
+        else:
+            p = stats.ttest_ind(a, b, equal_var=False).pvalue
+            p_text = f"{p:.2g}"
         rows.append({
             "model": model,
             "family": base.family,
@@ -52,6 +58,7 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
             "improvement_pct": 100 * (best.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
             "best_L": int(best.L),
             "p_value": p,
+            "p_text": p_text,
             "significant": bool(p < alpha) if np.isfinite(p) else False,
             "fnr_without": base.fnr_mean,
             "fnr_with": best.fnr_mean,
@@ -93,7 +100,7 @@ def comparison_table(cmp: pd.DataFrame, families: tuple[str, ...] | None, paper_
             "with pos. enc.": round(r.acc_best, 4),
             "improvement [%]": round(r.improvement_pct, 3),
             "best L": r.best_L,
-            "p-value (Welch, best L vs L=0)": f"{r.p_value:.2g}" if np.isfinite(r.p_value) else "n/a",
+            "p-value (Welch, best L vs L=0)": r.p_text,
             "FNR without": round(r.fnr_without, 4),
             "FNR with": round(r.fnr_with, 4),
             "without (paper)": ref[0] if ref else "",

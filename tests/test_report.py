@@ -61,3 +61,10 @@ def test_architecture_table_and_figures(runs, tmp_path):
     report.plot_accuracy(summary, ["MLP3", "GB3"], tmp_path / "acc.png", "t")
     report.plot_safety(report.compare(runs, 0.05), {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
     assert (tmp_path / "acc.png").stat().st_size > 10_000 and (tmp_path / "safety.png").stat().st_size > 10_000
+
+
+def test_identical_repeats_have_no_p_value(runs):
+    flat = runs.copy()
+    flat.loc[flat.model == "GB3", "test_accuracy"] = flat[flat.model == "GB3"].L.map({0: 0.9, 1: 0.91, 2: 0.92})
+    gb = report.compare(flat, 0.05).set_index("model").loc["GB3"]
+    assert gb.p_text == "n/a (repeats identical)" and not gb.significant and gb.best_L == 2
