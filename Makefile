@@ -26,7 +26,7 @@ status: $(STAMP)
 	$(PY) -m pipeline status --profile $(PROFILE)
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -rs
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py

@@ -1,7 +1,9 @@
 """Per-stage wall times of the last default-profile run, and the train stage's wall time on 2 Dask
 workers against 1 on the same work (a LocalCluster each), measured in one run.
 
-The Dask workload: the smoke profile's dataset and searches, trained with 3 repeats and 40 MLP epochs.
+The Dask workload: the smoke profile with 10,000 training rows, trained with 3 repeats and 100 MLP
+epochs (45 tasks, about a minute of fitting, so that starting the cluster and its workers' imports,
+a few seconds, do not dominate). Dask workers run single-threaded BLAS (Dask's default).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ def default_stage_times() -> None:
 def dask_ratio() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-dask-"))
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
-    raw["profiles"]["smoke"]["train"].update(repeats=3, mlp_max_epochs=40)
+    raw["profiles"]["smoke"]["generate"]["n_train"] = 10_000
+    raw["profiles"]["smoke"]["train"].update(repeats=3, mlp_max_epochs=100)
     params_file = work / "params.yaml"
     params_file.write_text(yaml.safe_dump(raw))
     seconds = {}
