@@ -109,23 +109,17 @@ class SelfCollisionChecker:
         self._radii = np.array(radii)
         self._obb = np.array(boxes)  # (links, 4, 4) box frame in the link frame
         self._half = np.array(halves)
-        self._fk_links = list(self.links)
         self.acm = acm if acm is not None else compute_acm(robot, geometry, checker=self, **acm_options)
-        self._set_pairs(self.acm.enabled)
+        self._pa, self._pb = self._pair_index(self.acm.enabled)
 
-    def _set_pairs(self, pairs: list[Pair]) -> None:
+    def _pair_index(self, pairs: list[Pair]) -> tuple[np.ndarray, np.ndarray]:
         index = {l: i for i, l in enumerate(self.links)}
-        self._pairs = list(pairs)
-        self._pa = np.array([index[a] for a, _ in pairs], int)
-        self._pb = np.array([index[b] for _, b in pairs], int)
+        return np.array([index[a] for a, _ in pairs], int), np.array([index[b] for _, b in pairs], int)
 
     @property
     def spec(self) -> tuple:
         """Hashable, picklable description a worker process rebuilds this checker from."""
         return (self.robot.spec, self.geometry, json.dumps(self.acm.to_json()))
-
-    def _transforms(self, q: np.ndarray) -> np.ndarray:
-        return self.robot.fk(q, self._fk_links)
 
     def _candidates(self, world: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
         """(n, n_pairs) bool: pairs FCL must decide. A conservative broad phase: bounding spheres first,
@@ -158,9 +152,9 @@ class SelfCollisionChecker:
 
     def _check_serial(self, q: np.ndarray) -> np.ndarray:
         out = np.zeros(len(q), bool)
-        if not self._pairs:
+        if not len(self._pa):
             return out
-        world = self._transforms(q)
+        world = self.robot.fk(q, self.links)
         cand = self._candidates(world, self._pa, self._pb)
         for i in np.flatnonzero(cand.any(axis=1)):
             for p in np.flatnonzero(cand[i]):
@@ -173,10 +167,8 @@ class SelfCollisionChecker:
     def pair_collisions(self, q: np.ndarray, pairs: list[Pair]) -> np.ndarray:
         """(n, len(pairs)) bool, every pair tested (no early exit): for building the ACM."""
         q = self.robot.validate_q(q)
-        index = {l: i for i, l in enumerate(self.links)}
-        pa = np.array([index[a] for a, _ in pairs], int)
-        pb = np.array([index[b] for _, b in pairs], int)
-        world = self._transforms(q)
+        pa, pb = self._pair_index(pairs)
+        world = self.robot.fk(q, self.links)
         out = np.zeros((len(q), len(pairs)), bool)
         for i, p in zip(*np.nonzero(self._candidates(world, pa, pb))):
             out[i, p] = self._collide(pairs[p][0], pairs[p][1], world[i, pa[p]], world[i, pb[p]])

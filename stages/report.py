@@ -61,7 +61,7 @@ def run(ctx: Context) -> dict:
            {"model": "FCL simplified model (paper)", "L": "-", "accuracy": paper_results.SIMPLIFIED_FCL_ACCURACY, "false-negative rate": "", "false-positive rate": ""}]
     ).set_index("model")
     md["safety"] = report.write_table(safety, out, "safety", "Best models by accuracy with their false-negative rates")
-    search = pd.DataFrame([{"family": i["family"], "L": i["L"], "backend": i["backend"], "validation accuracy": i["val_accuracy"], "trials": i["n_trials"], "seconds": round(i["seconds"], 1)} for i in incumbents]).set_index(["family", "L"])
+    search = pd.DataFrame([{"search": f"{i['family']} at L = {i['L']}", "backend": i["backend"], "validation accuracy": round(i["val_accuracy"], 4), "trials": i["n_trials"], "seconds": round(i["seconds"], 1)} for i in incumbents]).set_index("search")
     md["search"] = report.write_table(search, out, "search", "Hyperparameter searches")
     if mlp_models:
         report.plot_accuracy(summary, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")

@@ -182,3 +182,12 @@ def test_autosklearn_backend(tmp_path, tiny_data):
 def test_autosklearn_backend_missing_env_names_the_command(tmp_path):
     with pytest.raises(PipelineError, match="make autosklearn-env"):
         backends.autosklearn_python(tmp_path / "nowhere")
+
+
+def test_same_seed_same_model_even_when_rescaling_subsamples():
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(12_000, 3))  # above QuantileTransformer's 10k-row subsample
+    y = X[:, 0] > 0
+    cfg = dict(configspace("lda").get_default_configuration()) | {"rescaling:__choice__": "quantile_transformer", "rescaling:quantile_transformer:n_quantiles": 1000, "rescaling:quantile_transformer:output_distribution": "normal"}
+    a, b = (build_estimator("lda", cfg, 3, seed=7).fit(X, y)["rescaling"].quantiles_ for _ in range(2))
+    np.testing.assert_array_equal(a, b)

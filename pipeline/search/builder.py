@@ -36,12 +36,13 @@ def _bool(value: Any) -> bool:
     return value in (True, "True")
 
 
-def _rescaler(cfg: Mapping[str, Any]):
+def _rescaler(cfg: Mapping[str, Any], seed: int):
     choice = cfg["rescaling:__choice__"]
     if choice == "quantile_transformer":
         return QuantileTransformer(
             n_quantiles=int(cfg["rescaling:quantile_transformer:n_quantiles"]),
             output_distribution=cfg["rescaling:quantile_transformer:output_distribution"],
+            random_state=seed,  # it subsamples 10k rows to fit: unseeded, repeats would differ by chance
         )
     if choice == "robust_scaler":
         q = (100 * cfg["rescaling:robust_scaler:q_min"], 100 * cfg["rescaling:robust_scaler:q_max"])
@@ -149,6 +150,6 @@ def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max
     return Pipeline([
         ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
         ("variance", VarianceThreshold(0.0)),
-        ("rescaling", _rescaler(config)),
+        ("rescaling", _rescaler(config, seed)),
         ("classifier", _classifier(family, clf_params, n_features, max_epochs, seed, weighted)),
     ])
