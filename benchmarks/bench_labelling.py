@@ -11,7 +11,6 @@ import argparse
 import json
 import time
 
-import fcl
 import numpy as np
 import yourdfpy
 

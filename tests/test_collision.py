@@ -1,4 +1,3 @@
-import itertools
 
 import fcl
 import numpy as np
