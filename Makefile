@@ -9,15 +9,29 @@ PROFILE ?= default
 PY39   ?= $(shell ls -d $$HOME/.pyenv/versions/3.9*/bin/python 2>/dev/null | tail -n 1)
 ASKL   := .venv-autosklearn
 
-.PHONY: reproduce test status clean bench autosklearn-env install
+LOCK   := requirements.lock
 
+.PHONY: reproduce test status clean bench autosklearn-env install lock
+
+# Exact versions from the lock file, then the project itself without resolving anything again.
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
+
+# Re-resolve pyproject.toml's ranges in a scratch environment and pin the result.
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install --quiet --upgrade pip
+	.venv-lock/bin/pip install --quiet '.[test]'
+	{ echo "# Exact versions of every dependency (make lock regenerates it from pyproject.toml; make install installs from it)"; \
+	  .venv-lock/bin/pip freeze --exclude-editable | grep -v '^pe-selfcollision'; } > $(LOCK)
+	rm -rf .venv-lock build *.egg-info
 
 reproduce: $(STAMP)
 	$(PY) -m pipeline run --profile $(PROFILE)

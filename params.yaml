@@ -34,18 +34,25 @@ search:
     libsvm_svc: [3]
     gradient_boosting: [3]
     xgboost: [3]          # not in the paper: XGBoost beside its gradient boosting
-  walltime_s: 90          # wall-clock budget per (family, L) search (paper: 6 hours); null = trials only
-  n_trials: 60            # trial budget per search; the search stops at whichever budget runs out first
+  n_trials: 30            # trial budget per search: a search that ends on trials repeats exactly (paper: 6 hours of wall time instead)
+  family_trials:          # trial budget of the families whose trials are slow on 2 cores (the rest take n_trials)
+    random_forest: 6      # ~17 s a trial (512 trees)
+    libsvm_svc: 12
+    gradient_boosting: 15
+  walltime_s: 400         # wall-clock safety net per search (and a third of it per trial); the report names any search it ended, as that one is not deterministic; null = none
   max_samples: 8000       # training rows a search fits on, holdout 67/33 like auto-sklearn (paper: a 200k subset)
-  mlp_max_epochs: 30      # epoch cap of MLP trials (auto-sklearn: 512 with early stopping); short trials buy more of them
+  mlp_max_epochs: 30      # epoch cap of MLP trials (auto-sklearn: 512); short trials buy more of them
+  mlp_patience: 8         # MLP trials stop after this many epochs without improvement (auto-sklearn: 32 of 512); must be below the cap
   seed: 0                 # SMAC seed, plus L for the search at L (deterministic: with a trial budget a search repeats exactly)
 
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
+  paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
   max_samples:            # training rows cap per family, for the ones that do not scale to the full split on 2 cores
     random_forest: 6000   # 512 trees on 246 features
     libsvm_svc: 5000      # kernel SVM is O(n^2) in memory and worse in time
-  mlp_max_epochs: 30      # epoch cap per MLP training, early stopping as searched (paper: 200)
+  mlp_max_epochs: 30      # epoch cap per MLP training (paper: 200)
+  mlp_patience: 10        # an MLP training stops after this many epochs without improvement (tol 1e-4); must be below the cap
 
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
@@ -56,7 +63,7 @@ report:
   alpha: 0.05             # significance level of Welch's t-test, best L against L = 0 over the repeats
 
 profiles:
-  smoke:                  # the whole pipeline in about two minutes (the tests run it)
+  smoke:                  # the whole pipeline in about a minute (the tests run it)
     robot:
       acm_samples: 300
     generate:
@@ -66,27 +73,34 @@ profiles:
       L: [0, 1, 3]
     search:
       families: {mlp: [0, 1], lda: [1], gaussian_nb: [1], k_nearest_neighbors: [1]}
-      walltime_s: 15
       n_trials: 3
+      family_trials: {}
+      walltime_s: 60
       max_samples: 1000
       mlp_max_epochs: 5
+      mlp_patience: 2
     train:
       repeats: 2
+      paper_architectures: [3]
       max_samples: {}
       mlp_max_epochs: 10
+      mlp_patience: 3
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000
     encode:
       L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     search:
-      walltime_s: 21600   # 6 hours per model, as the paper
+      walltime_s: 21600   # 6 hours per model, as the paper (wall-clock budgeted: not deterministic)
       n_trials: null
+      family_trials: {}
       max_samples: 200000
       mlp_max_epochs: 512
+      mlp_patience: 32
     train:
       repeats: 10
       max_samples: {}
       mlp_max_epochs: 200
+      mlp_patience: 32
     execution:
       backend: dask

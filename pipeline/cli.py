@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         params, resolved = load_params(args.params, args.profile)
         root = args.root or results_root(args.params, args.profile)
         if args.command == "status":
-            for name, state, why in runner.status(root, resolved):
+            for name, state, why in runner.status(root, resolved, params):
                 print(f"{name:<9} {state:<8} {why}")
             return 0
         unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]

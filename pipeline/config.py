@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from pipeline.errors import ConfigError
+from pipeline.paper_results import ARCHITECTURES
 
 FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost")
 Family = Literal["mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost"]
@@ -88,9 +89,23 @@ class SearchParams(_Section):
     families: dict[Family, list[int]]
     walltime_s: float | None = Field(gt=0)
     n_trials: int | None = Field(gt=0)
+    family_trials: dict[Family, int]
     max_samples: int = Field(gt=1)
     mlp_max_epochs: int = Field(gt=0)
+    mlp_patience: int = Field(gt=0)
     seed: int = Field(ge=0)
+
+    @field_validator("family_trials")
+    @classmethod
+    def _positive_trials(cls, v):
+        bad = {k: n for k, n in v.items() if n <= 0}
+        if bad:
+            raise ValueError(f"must be > 0, got {bad}")
+        return v
+
+    def trials(self, family: str) -> int | None:
+        """The trial budget of one family's searches."""
+        return self.family_trials.get(family, self.n_trials)
 
     @field_validator("families")
     @classmethod
@@ -106,13 +121,30 @@ class SearchParams(_Section):
     def _some_budget(self):
         if self.walltime_s is None and self.n_trials is None:
             raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
-        return self
+        return _patience_below_cap(self)
+
+
+def _patience_below_cap(section):
+    if section.mlp_patience >= section.mlp_max_epochs:
+        raise ValueError(f"mlp_patience ({section.mlp_patience}) must be below mlp_max_epochs ({section.mlp_max_epochs}), or early stopping can never fire")
+    return section
 
 
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
+    paper_architectures: list[int]
     max_samples: dict[Family, int]
     mlp_max_epochs: int = Field(gt=0)
+    mlp_patience: int = Field(gt=0)
+
+    @field_validator("paper_architectures")
+    @classmethod
+    def _in_table_1(cls, v):
+        table = sorted(a["L"] for a in ARCHITECTURES.values())
+        bad = [L for L in v if L not in table]
+        if bad:
+            raise ValueError(f"the paper's Table 1 has MLPs for L in {table} only, got {bad}")
+        return v
 
     @field_validator("max_samples")
     @classmethod
@@ -121,6 +153,10 @@ class TrainParams(_Section):
         if bad:
             raise ValueError(f"must be > 1, got {bad}")
         return v
+
+    @model_validator(mode="after")
+    def _early_stopping(self):
+        return _patience_below_cap(self)
 
 
 class ExecutionParams(_Section):

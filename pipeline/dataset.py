@@ -48,6 +48,7 @@ class Labelled:
     precise: np.ndarray  # (n_raw,) ground-truth labels
     simplified: np.ndarray  # (n_raw,) labels of the simplified model
     seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
+    chunks_reused: int  # chunks a killed run had labelled already
 
 
 def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
@@ -72,7 +73,7 @@ def label_until_balanced(
     robot = precise.robot
     qs, ys, ss = [], [], []
     seconds = {"precise": 0.0, "simplified": 0.0}
-    n_free = n_coll = 0
+    n_free = n_coll = reused = 0
     bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
     i = 0
     while min(n_free, n_coll) < per_class:
@@ -80,6 +81,7 @@ def label_until_balanced(
         if f.exists():
             with np.load(f) as z:
                 q, y, s = z["q"], z["precise"], z["simplified"]
+            reused += 1
         else:
             q = robot.sample(chunk_size, np.random.default_rng([seed, i]))
             t = time.perf_counter()
@@ -97,7 +99,7 @@ def label_until_balanced(
         qs.append(q), ys.append(y), ss.append(s)
         i += 1
     bar.close()
-    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss), seconds)
+    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss), seconds, reused)
 
 
 def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int) -> pd.DataFrame:

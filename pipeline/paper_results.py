@@ -41,11 +41,13 @@ SIMPLIFIED_FCL_ACCURACY = 0.947  # FCL on the simplified model scored against th
 SIMPLIFIED_TRIANGLES, PRECISE_TRIANGLES = 7_000, 91_000
 
 # The paper's protocol, to state what a scaled profile changed.
+# search.n_trials: the paper budgeted each search in wall time only (6 hours); ours count trials.
 PROTOCOL = {
     "generate.n_train": 1_000_000,
     "encode.L": list(range(21)),
-    "search.walltime_s": 21_600,
+    "search.n_trials": "none (6 hours of wall time per search)",
     "search.max_samples": 200_000,
+    "search.mlp_max_epochs": 512,
     "train.repeats": 10,
     "train.mlp_max_epochs": 200,
 }

@@ -43,6 +43,10 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
         check_scheduler(execution.scheduler_address)
         client = Client(execution.scheduler_address, timeout=f"{CONNECT_TIMEOUT_S}s")
         cluster = None
+        salted = [w for w, seed in client.run(os.environ.get, "PYTHONHASHSEED").items() if seed != "0"]
+        if salted:  # a LocalCluster inherits the CLI's PYTHONHASHSEED=0; workers started by hand may not
+            client.close()
+            raise PipelineError(f"Dask workers {salted} run without PYTHONHASHSEED=0: start them with it set, or their searches will not repeat")
     else:
         cluster = LocalCluster(n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)

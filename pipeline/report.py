@@ -13,12 +13,14 @@ import pandas as pd
 from scipy import stats
 
 from pipeline import paper_results as paper
+from pipeline.train import PAPER_SUFFIX
 
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
-    """Mean and std over repeats per (model, L)."""
-    g = runs.groupby(["model", "family", "search_L", "L"], sort=True)
+    """Mean and std over repeats per (model, L), on the validation and the test split."""
+    g = runs.groupby(["model", "family", "architecture", "search_L", "L"], sort=True)
     out = g.agg(
+        val_accuracy_mean=("validation_accuracy", "mean"),
         accuracy_mean=("test_accuracy", "mean"),
         accuracy_std=("test_accuracy", "std"),
         fnr_mean=("false_negative_rate", "mean"),
@@ -31,43 +33,83 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index()
 
 
+def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, str]:
+    """Two-sided Welch t-test of a against b: (p, text), p NaN with the reason where it is undefined."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or len(b) < 2:
+        return float("nan"), "n/a (1 repeat)"
+    # Equal repeats have no spread. Their float variance is round-off (~1e-33, from the mean of equal
+    # values), which would make any difference in means look infinitely significant.
+    sa, sb = (0.0 if np.ptp(x) == 0 else float(x.std(ddof=1)) for x in (a, b))
+    if sa == 0 and sb == 0:
+        return float("nan"), "n/a (repeats identical)"
+    p = float(stats.ttest_ind_from_stats(a.mean(), sa, len(a), b.mean(), sb, len(b), equal_var=False).pvalue)
+    return p, f"{p:.2g}"
+
+
+def _model_order(name: str) -> tuple:
+    """MLP0, MLP0 (paper), MLP1, ..., then GB3, KNN3, ...: family prefix, search L, ours before the paper's."""
+    base = name.removesuffix(PAPER_SUFFIX)
+    prefix = base.rstrip("0123456789")
+    return (prefix, int(base[len(prefix):] or 0), name.endswith(PAPER_SUFFIX))
+
+
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
-    """Per model: mean accuracy at L = 0, the best mean at L > 0 and its L, improvement %, and Welch's
-    t-test of the best L's repeats against L = 0's (two-sided)."""
+    """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation, with its mean
+    test accuracy, improvement % and Welch's t-test of its test repeats against L = 0's; the paper's way
+    beside it (the L > 0 of best mean test accuracy); and the operating L over the whole grid (L = 0
+    included) chosen on validation, with its test accuracy and error rates."""
     summary = summarise(runs)
     rows = []
     for model, s in summary.groupby("model", sort=False):
+        s = s.sort_values("L")  # ties go to the smaller L
         base = s[s.L == 0].iloc[0]
-        enc = s[s.L > 0]
-        best = enc.loc[enc.accuracy_mean.idxmax()] if len(enc) else base
-        a = runs[(runs.model == model) & (runs.L == best.L)].test_accuracy
-        b = runs[(runs.model == model) & (runs.L == 0)].test_accuracy
-        if len(a) < 2 or len(b) < 2:
-            p, p_text = float("nan"), "n/a (1 repeat)"
-        elif a.std() == 0 and b.std() == 0:  # a seed-independent model (LDA, GNB, KNN, SVM, GB without early stopping)
-            p, p_text = float("nan"), "n/a (repeats identical)"
-        else:
-            p = stats.ttest_ind(a, b, equal_var=False).pvalue
-            p_text = f"{p:.2g}"
+        enc = s[s.L > 0] if (s.L > 0).any() else s
+        chosen = enc.loc[enc.val_accuracy_mean.idxmax()]
+        test_best = enc.loc[enc.accuracy_mean.idxmax()]
+        operating = s.loc[s.val_accuracy_mean.idxmax()]
+        of = runs[runs.model == model]
+        p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
         rows.append({
             "model": model,
             "family": base.family,
+            "architecture": base.architecture,
             "search_L": int(base.search_L),
             "acc_L0": base.accuracy_mean,
-            "acc_best": best.accuracy_mean,
-            "improvement_pct": 100 * (best.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
-            "best_L": int(best.L),
+            "chosen_L": int(chosen.L),
+            "val_chosen": chosen.val_accuracy_mean,
+            "acc_chosen": chosen.accuracy_mean,
+            "improvement_pct": 100 * (chosen.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
             "p_value": p,
-            "p_text": p_text,
-            "significant": bool(p < alpha) if np.isfinite(p) else False,
+            "p_text": p_text + (" *" if p < alpha else ""),
+            "significant": bool(p < alpha),
+            "test_best_L": int(test_best.L),
+            "acc_test_best": test_best.accuracy_mean,
+            "improvement_test_best_pct": 100 * (test_best.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
             "fnr_without": base.fnr_mean,
-            "fnr_with": best.fnr_mean,
-            "fpr_with": best.fpr_mean,
-            "repeats": int(best.repeats),
+            "fnr_with": chosen.fnr_mean,
+            "fpr_with": chosen.fpr_mean,
+            "operating_L": int(operating.L),
+            "val_operating": operating.val_accuracy_mean,
+            "acc_operating": operating.accuracy_mean,
+            "fnr_operating": operating.fnr_mean,
+            "fpr_operating": operating.fpr_mean,
+            "repeats": int(chosen.repeats),
         })
     out = pd.DataFrame(rows)
-    order = {m: i for i, m in enumerate(sorted(out.model, key=lambda m: (m.rstrip("0123456789"), int(m[len(m.rstrip("0123456789")):] or 0))))}
-    return out.sort_values("model", key=lambda c: c.map(order)).reset_index(drop=True)
+    return out.sort_values("model", key=lambda c: c.map(_model_order)).reset_index(drop=True)
+
+
+def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
+    """How many models the encoding improves significantly at their validation-chosen L."""
+    gain = cmp[cmp.significant & (cmp.improvement_pct > 0)]
+    loss = cmp[cmp.significant & (cmp.improvement_pct < 0)]
+    untestable = int(cmp.p_value.isna().sum())
+    text = f"At the L chosen on validation, positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly (Welch p < {alpha}, marked *)"
+    text += f" and lowers it significantly for {len(loss)}" + (f": {', '.join(loss.model)}" if len(loss) else "")
+    if untestable:
+        text += f"; {untestable} cannot be tested (repeats identical: the model does not depend on the seed)"
+    return text + "."
 
 
 def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
@@ -82,7 +124,7 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
             "L": inc["L"],
             **{f"N{k}": (nodes if k <= depth else "-") for k in (1, 2, 3)},
             "f_a": c["classifier:activation"],
-            "validation accuracy": round(inc["val_accuracy"], 4) if inc["val_accuracy"] is not None else None,
+            "search holdout accuracy": round(inc["holdout_accuracy"], 4) if inc["holdout_accuracy"] is not None else None,
             **{f"N{k} (paper)": (ref["N"] if ref else "") for k in (1, 2, 3)},
             "f_a (paper)": ref["activation"] if ref else "",
         }
@@ -90,17 +132,21 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
 
 
 def comparison_table(cmp: pd.DataFrame, families: tuple[str, ...] | None, paper_rows: dict) -> pd.DataFrame:
-    """Paper Table 2/4 layout: one column per model; our rows, then the paper's for the same column."""
+    """Paper Table 2/4 layout: one column per model; our rows (L chosen on validation, then the paper's
+    way of choosing on test), then the paper's for the same architecture."""
     sel = cmp[cmp.family.isin(families)] if families else cmp
     cols = {}
     for r in sel.itertuples():
-        ref = paper_rows.get(r.model) or (paper_rows.get(r.family) if r.family != "mlp" else None)
+        ref = paper_rows.get(r.model.removesuffix(PAPER_SUFFIX)) or (paper_rows.get(r.family) if r.family != "mlp" else None)
         cols[r.model] = {
             "without pos. enc.": round(r.acc_L0, 4),
-            "with pos. enc.": round(r.acc_best, 4),
+            "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
             "improvement [%]": round(r.improvement_pct, 3),
-            "best L": r.best_L,
-            "p-value (Welch, best L vs L=0)": r.p_text,
+            "best L (validation)": r.chosen_L,
+            "p-value (Welch, chosen L vs L=0)": r.p_text,
+            "with pos. enc. (best test mean, the paper's way)": round(r.acc_test_best, 4),
+            "improvement [%] (the paper's way)": round(r.improvement_test_best_pct, 3),
+            "best L (best test mean)": r.test_best_L,
             "FNR without": round(r.fnr_without, 4),
             "FNR with": round(r.fnr_with, 4),
             "without (paper)": ref[0] if ref else "",
@@ -111,26 +157,55 @@ def comparison_table(cmp: pd.DataFrame, families: tuple[str, ...] | None, paper_
     return pd.DataFrame(cols)
 
 
-def plot_accuracy(summary: pd.DataFrame, models: list[str], path: Path, title: str) -> None:
-    """Mean accuracy +/- std versus L, one panel per model, with the L = 0 (red) and best-L (green) lines."""
-    n = len(models)
-    cols = min(3, n)
-    rows = -(-n // cols)
+def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFrame:
+    """The n best models by validation accuracy at their operating L (chosen on validation over the
+    whole grid), with test accuracy and error rates; FCL on the simplified model beside them."""
+    best = cmp.sort_values("val_operating", ascending=False).head(n)
+    rows = [{"model": r.model, "L (validation)": r.operating_L, "validation accuracy": round(r.val_operating, 4), "test accuracy": round(r.acc_operating, 4),
+             "false-negative rate": round(r.fnr_operating, 4), "false-positive rate": round(r.fpr_operating, 4)} for r in best.itertuples()]
+    rows.append({"model": "FCL simplified model", "L (validation)": "-", "validation accuracy": "", "test accuracy": round(simplified["accuracy"], 4),
+                 "false-negative rate": round(simplified["false_negative_rate"], 4), "false-positive rate": round(simplified["false_positive_rate"], 4)})
+    rows.append({"model": "FCL simplified model (paper)", "L (validation)": "-", "validation accuracy": "", "test accuracy": paper.SIMPLIFIED_FCL_ACCURACY, "false-negative rate": "", "false-positive rate": ""})
+    return pd.DataFrame(rows).set_index("model")
+
+
+def search_table(incumbents: list[dict]) -> pd.DataFrame:
+    """One row per search: its backend, the accuracy on its own holdout, trials, time, which budget ended it."""
+    return pd.DataFrame([{"search": f"{i['family']} at L = {i['L']}", "backend": i["backend"], "search holdout accuracy": round(i["holdout_accuracy"], 4),
+                          "trials": i["n_trials"], "seconds": round(i["seconds"], 1), "ended by": i["ended_by"]} for i in incumbents]).set_index("search")
+
+
+COLOURS = {"searched": "tab:blue", "paper": "tab:purple"}
+
+
+def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], path: Path, title: str) -> None:
+    """Mean test accuracy +/- std versus L, one panel per searched model with the paper's architecture of
+    the same name beside it; dashed: each curve's L = 0 level; star: the L chosen on validation."""
+    chosen = cmp.set_index("model").chosen_L
+    panels = sorted({m.removesuffix(PAPER_SUFFIX) for m in models}, key=_model_order)
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
-    for ax, model in zip(axes.flat, models):
-        s = summary[summary.model == model].sort_values("L")
-        ax.errorbar(s.L, s.accuracy_mean, yerr=s.accuracy_std.fillna(0), fmt="o-", ms=3, capsize=2, color="tab:blue")
-        base = s[s.L == 0].accuracy_mean.iloc[0]
-        best = s[s.L > 0].accuracy_mean.max() if (s.L > 0).any() else base
-        ax.axhline(base, color="tab:red", lw=1, label="L = 0")
-        ax.axhline(best, color="tab:green", lw=1, ls="--", label="best L > 0")
-        ax.set_title(model)
+    for ax, panel in zip(axes.flat, panels):
+        for model in (panel, panel + PAPER_SUFFIX):
+            s = summary[summary.model == model].sort_values("L")
+            if s.empty:
+                continue
+            colour = COLOURS[s.architecture.iloc[0]]
+            label = "paper's architecture" if model.endswith(PAPER_SUFFIX) else "searched"
+            ax.errorbar(s.L, s.accuracy_mean, yerr=s.accuracy_std.fillna(0), fmt="o-", ms=3, capsize=2, color=colour, label=label)
+            ax.axhline(s[s.L == 0].accuracy_mean.iloc[0], color=colour, lw=0.8, ls="--")
+            at = s[s.L == chosen[model]]
+            ax.plot(at.L, at.accuracy_mean, "*", ms=12, color=colour, markeredgecolor="black")
+        ax.set_title(panel)
         ax.set_xlabel("L")
         ax.set_ylabel("test accuracy")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[n:]:
+    for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=8)
+    axes.flat[0].plot([], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation")
+    axes.flat[0].plot([], [], "--", color="gray", label="L = 0 level")
+    axes.flat[0].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -138,16 +213,16 @@ def plot_accuracy(summary: pd.DataFrame, models: list[str], path: Path, title: s
 
 
 def plot_safety(cmp: pd.DataFrame, simplified: dict, path: Path) -> None:
-    """Accuracy against false-negative rate at each model's best L, and FCL on the simplified model."""
+    """Test accuracy against false-negative rate at each model's operating L, and FCL on the simplified model."""
     fig, ax = plt.subplots(figsize=(6, 4))
     for r in cmp.itertuples():
-        ax.scatter(r.fnr_with, r.acc_best, color="tab:blue" if r.family == "mlp" else "tab:orange")
-        ax.annotate(r.model, (r.fnr_with, r.acc_best), fontsize=7, xytext=(3, 2), textcoords="offset points")
+        ax.scatter(r.fnr_operating, r.acc_operating, color=COLOURS[r.architecture] if r.family == "mlp" else "tab:orange")
+        ax.annotate(r.model, (r.fnr_operating, r.acc_operating), fontsize=7, xytext=(3, 2), textcoords="offset points")
     ax.scatter(simplified["false_negative_rate"], simplified["accuracy"], marker="s", color="tab:gray")
     ax.annotate("FCL simplified", (simplified["false_negative_rate"], simplified["accuracy"]), fontsize=7, xytext=(3, 2), textcoords="offset points")
     ax.set_xlabel("false-negative rate (collision predicted free)")
     ax.set_ylabel("test accuracy")
-    ax.set_title("accuracy vs false negatives at each model's best L")
+    ax.set_title("accuracy vs false negatives at each model's L chosen on validation")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

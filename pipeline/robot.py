@@ -178,14 +178,36 @@ class Robot:
                 meshes[link.name] = trimesh.util.concatenate([_element_mesh(e, self.urdf_path)[0] for e in elements])
         return meshes
 
-    def mesh_hashes(self) -> dict[str, str]:
-        """sha256 of every mesh file either geometry references, keyed as the URDF names it."""
-        names = {e.geometry.mesh.filename for link in self._urdf.robot.links for e in [*link.visuals, *link.collisions] if e.geometry.mesh is not None}
-        return {n: hashlib.sha256(resolve_mesh_path(n, self.urdf_path).read_bytes()).hexdigest() for n in sorted(names)}
+    def source_hashes(self) -> dict[str, str]:
+        """sha256 of the URDF and of every mesh file it references (see `source_hashes`)."""
+        return _source_hashes(self.urdf_path, self._urdf)
 
     @property
     def urdf(self) -> yourdfpy.URDF:
         return self._urdf
+
+
+def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
+    if not urdf_path.is_file():
+        raise RobotError(f"URDF not found: {urdf_path}")
+    try:
+        return yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy/lxml raise assorted types on malformed XML
+        raise RobotError(f"URDF {urdf_path}: cannot be parsed ({exc})") from exc
+
+
+def _source_hashes(urdf_path: Path, model: yourdfpy.URDF) -> dict[str, str]:
+    names = {e.geometry.mesh.filename for link in model.robot.links for e in [*link.visuals, *link.collisions] if e.geometry.mesh is not None}
+    files = {"urdf": urdf_path, **{n: resolve_mesh_path(n, urdf_path) for n in sorted(names)}}
+    return {n: hashlib.sha256(f.read_bytes()).hexdigest() for n, f in files.items()}
+
+
+def source_hashes(urdf: str | Path | None = None) -> dict[str, str]:
+    """sha256 of the URDF ('urdf') and of every mesh file either geometry references (keyed as the URDF
+    names it), without loading any mesh: what a labelled dataset depends on besides the code, for the
+    bundled robot too (an edited URDF, an upgraded mesh package)."""
+    urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
+    return _source_hashes(urdf_path, _parse_urdf(urdf_path))
 
 
 def load_robot(
@@ -197,12 +219,7 @@ def load_robot(
     revolute/continuous joints (the six arm joints for the default robot); ranges None -> [-pi, pi] each
     (the paper's sampling range). `ranges` maps joint name -> (low, high) or lists them in joint order."""
     urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
-    if not urdf_path.is_file():
-        raise RobotError(f"URDF not found: {urdf_path}")
-    try:
-        model = yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
-    except Exception as exc:  # yourdfpy/lxml raise assorted types on malformed XML
-        raise RobotError(f"URDF {urdf_path}: cannot be parsed ({exc})") from exc
+    model = _parse_urdf(urdf_path)
     joint_map = {j.name: j for j in model.robot.joints}
     if joints is None:
         joints = DEFAULT_JOINTS if urdf is None else [j.name for j in model.robot.joints if j.type in _CONFIG_JOINT_TYPES and j.mimic is None]

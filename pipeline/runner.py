@@ -1,34 +1,44 @@
-"""Cached, atomic, resumable stage execution (what `python -m pipeline run|status` drives).
+"""Cached, atomic, resumable, locked stage execution (what `python -m pipeline run|status` drives).
 
 A stage is a module in `stages/` declaring NAME, PARAMS (dotted params keys it reads), DEPS (upstream
-stages), CODE (library modules it calls) and run(ctx). Its key is a content hash of those params values,
-the upstream keys and the source of its code; its artefacts live in <root>/<stage>/ with stage.json
-(key, params, timing, summary) written last. Work happens in a temporary folder renamed into place on
-success, so a killed run leaves nothing a later run would trust. Long stages keep finished units in
-<root>/.work/<stage>-<key>/ and a rerun after a kill continues from them.
+stages), PACKAGES (distributions its results depend on), optionally fingerprint(params) (content hashes
+of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
+source of every project module it imports directly or not, the package versions and the fingerprint;
+stage.json records each part, so `status` can say which one changed. Work happens in a temporary folder
+renamed into place on success, so a killed run leaves nothing a later run would trust. Long stages keep
+finished units in <root>/.work/<stage>-<key>/ and a rerun after a kill continues from them. One run at a
+time holds <root>/.lock.
 """
 
 from __future__ import annotations
 
+import ast
+import fcntl
 import hashlib
 import importlib
-import inspect
+import importlib.metadata
 import json
 import os
 import shutil
+import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Any, Iterator
 
 import yaml
 
 from pipeline.config import Params, params_slice
+from pipeline.errors import PipelineError
 
 STAGE_ORDER = ("generate", "encode", "search", "train", "report")
 STAGE_FILE = "stage.json"
 RESOLVED_PARAMS = "params.resolved.yaml"
+LOCK_FILE = ".lock"
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_PACKAGES = ("pipeline", "stages")
 
 
 @dataclass(frozen=True)
@@ -49,27 +59,79 @@ def stage_module(name: str) -> ModuleType:
     return importlib.import_module(f"stages.{name}")
 
 
-def code_hash(modules: tuple[ModuleType, ...]) -> str:
-    h = hashlib.sha256()
-    for m in sorted(modules, key=lambda m: m.__name__):
-        h.update(m.__name__.encode())
-        h.update(inspect.getsource(m).encode())
-    return h.hexdigest()
+def _module_file(name: str) -> Path | None:
+    """The source file of a project module name, or None when the name is not a project module."""
+    if name.split(".")[0] not in PROJECT_PACKAGES:
+        return None
+    base = PROJECT_ROOT.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
 
 
-def stage_keys(resolved: dict) -> dict[str, str]:
-    """Content key of every stage, upstream first."""
-    keys: dict[str, str] = {}
+def _imports(name: str, path: Path) -> set[str]:
+    """Project modules that a module's source imports, at any depth of its code (static, via ast)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parent = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                base = f"{parent}.{base}" if base else parent
+            found.add(base)
+            found |= {f"{base}.{a.name}" for a in node.names}  # `from pipeline import dataset` names a module
+    out = set()
+    for mod in found:
+        parts = mod.split(".")
+        out |= {".".join(parts[:i]) for i in range(1, len(parts) + 1) if _module_file(".".join(parts[:i]))}
+    return out
+
+
+def code_closure(name: str) -> dict[str, str]:
+    """sha256 of the source of `name` and of every project module it imports, directly or not, keyed by
+    the file's path relative to the project root."""
+    seen, stack = set(), [name]
+    while stack:
+        mod = stack.pop()
+        if mod in seen:
+            continue
+        seen.add(mod)
+        stack.extend(_imports(mod, _module_file(mod)) - seen)
+    files = sorted({_module_file(m) for m in seen})
+    return {str(f.relative_to(PROJECT_ROOT)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
+
+
+def package_versions(distributions: tuple[str, ...]) -> dict[str, str]:
+    """Installed version of each distribution (results change when e.g. scikit-learn does)."""
+    out = {"python": ".".join(map(str, sys.version_info[:3]))}
+    for dist in distributions:
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
+    """Per stage, upstream first, what its key hashes: params slice, upstream keys, code, packages,
+    input fingerprint; plus the key itself."""
+    parts: dict[str, dict] = {}
     for name in STAGE_ORDER:
         mod = stage_module(name)
-        payload = {
-            "stage": name,
+        part = {
             "params": params_slice(resolved, mod.PARAMS),
-            "deps": {d: keys[d] for d in mod.DEPS},
-            "code": code_hash((mod, *mod.CODE)),
+            "deps": {d: parts[d]["key"] for d in mod.DEPS},
+            "code": code_closure(mod.__name__),
+            "packages": package_versions(mod.PACKAGES),
+            "inputs": mod.fingerprint(params) if hasattr(mod, "fingerprint") else {},
         }
-        keys[name] = hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
-    return keys
+        part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()
+        parts[name] = part
+    return parts
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -87,20 +149,64 @@ def read_stage(root: Path, name: str) -> dict | None:
         return None
 
 
-def status(root: Path, resolved: dict) -> list[tuple[str, str, str]]:
+def _changes(old: dict, new: dict) -> list[str]:
+    """Keys whose value differs between two flat dicts, added and removed ones included."""
+    return sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
+
+
+def why_stale(done: dict, part: dict) -> str:
+    """Which parts of a stage's key changed since `done` (its stage.json) was written."""
+    reasons = []
+    for label, field in (("params changed", "params"), ("code changed", "code"), ("package versions changed", "packages"), ("input files changed", "inputs"), ("upstream stage rebuilt", "deps")):
+        changed = _changes(done.get(field, {}), part[field])
+        if changed:
+            reasons.append(f"{label}: {', '.join(changed)}")
+    return "; ".join(reasons) or "key changed"
+
+
+def status(root: Path, resolved: dict, params: Params) -> list[tuple[str, str, str]]:
     """(stage, 'fresh' | 'stale' | 'missing', why) for every stage."""
     rows = []
-    for name, key in stage_keys(resolved).items():
+    for name, part in stage_parts(resolved, params).items():
         done = read_stage(root, name)
         if done is None:
             rows.append((name, "missing", "never run (or its last run did not finish)"))
-        elif done["key"] != key:
-            changed = [k for k, v in params_slice(resolved, stage_module(name).PARAMS).items() if done["params"].get(k) != v]
-            why = f"params changed: {', '.join(changed)}" if changed else "code or an upstream stage changed"
-            rows.append((name, "stale", why))
+        elif done["key"] != part["key"]:
+            rows.append((name, "stale", why_stale(done, part)))
         else:
-            rows.append((name, "fresh", f"key {key[:12]}, built {done['finished']}"))
+            rows.append((name, "fresh", f"key {part['key'][:12]}, built {done['finished']}"))
     return rows
+
+
+@contextmanager
+def results_lock(root: Path, log=print) -> Iterator[None]:
+    """Hold <root>/.lock for one run. A second run on the same folder stops at once (PipelineError),
+    naming the holder; a lock left by a killed run is free (the kernel drops flock with the process)
+    and is taken over, saying whose it was."""
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        previous = os.read(fd, 4096).decode(errors="replace").strip()
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = json.loads(previous) if previous.startswith("{") else {}
+            raise PipelineError(
+                f"results folder {root} is in use by another run: pid {holder.get('pid', '?')}, started {holder.get('started', '?')} "
+                f"({holder.get('command', '?')}); wait for it to finish or stop it"
+            ) from None
+        if previous:
+            log(f"taking over the stale lock of a run that no longer exists: {previous}")
+        me = {"pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": " ".join(sys.argv)}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode(), 0)
+        try:
+            yield
+        finally:
+            os.ftruncate(fd, 0)  # an empty lock file reads as "released cleanly"
+    finally:
+        os.close(fd)
 
 
 def _with_upstream(targets: list[str]) -> list[str]:
@@ -115,49 +221,51 @@ def _with_upstream(targets: list[str]) -> list[str]:
 
 
 def run(root: Path, params: Params, resolved: dict, targets: list[str] | None = None, n_jobs: int | None = None, log=print) -> dict[str, bool]:
-    """Run `targets` (default all) and whatever stale stages they depend on. Returns stage -> did work."""
-    root.mkdir(parents=True, exist_ok=True)
-    keys = stage_keys(resolved)
-    did: dict[str, bool] = {}
-    for name in _with_upstream(list(targets or STAGE_ORDER)):
-        mod = stage_module(name)
-        key = keys[name]
-        done = read_stage(root, name)
-        if done is not None and done["key"] == key:
-            log(f"[{name}] fresh (key {key[:12]}): nothing to do")
-            did[name] = False
-            continue
-        log(f"[{name}] running (key {key[:12]})")
-        tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
+    """Run `targets` (default all) and whatever stale stages they depend on, holding the results
+    folder's lock. Returns stage -> did work."""
+    parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
+    with results_lock(root, log):
+        did: dict[str, bool] = {}
+        for name in _with_upstream(list(targets or STAGE_ORDER)):
+            did[name] = _run_stage(root, name, parts[name], params, resolved, n_jobs, log)
+        return did
+
+
+def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log) -> bool:
+    mod = stage_module(name)
+    key = part["key"]
+    done = read_stage(root, name)
+    if done is not None and done["key"] == key:
+        log(f"[{name}] fresh (key {key[:12]}): nothing to do")
+        return False
+    log(f"[{name}] running (key {key[:12]})" + (f": {why_stale(done, part)}" if done else ""))
+    tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    work = root / ".work" / f"{name}-{key[:16]}"
+    work.mkdir(parents=True, exist_ok=True)
+    ctx = Context(params, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
+    start = time.time()
+    try:
+        summary = mod.run(ctx) or {}
+    except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        work = root / ".work" / f"{name}-{key[:16]}"
-        work.mkdir(parents=True, exist_ok=True)
-        ctx = Context(params, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
-        start = time.time()
-        try:
-            summary = mod.run(ctx) or {}
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        (tmp / RESOLVED_PARAMS).write_text(yaml.safe_dump(resolved, sort_keys=False))
-        record = {
-            "stage": name,
-            "key": key,
-            "params": params_slice(resolved, mod.PARAMS),
-            "deps": {d: keys[d] for d in mod.DEPS},
-            "seconds": round(time.time() - start, 3),
-            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "summary": summary,
-        }
-        write_json(tmp / STAGE_FILE, record)
-        final = root / name
-        trash = root / ".tmp" / f"{name}-old-{os.getpid()}"
-        if final.exists():
-            os.replace(final, trash)
-        os.replace(tmp, final)
-        shutil.rmtree(trash, ignore_errors=True)
-        shutil.rmtree(work, ignore_errors=True)
-        log(f"[{name}] done in {record['seconds']:.1f} s")
-        did[name] = True
-    return did
+        raise
+    (tmp / RESOLVED_PARAMS).write_text(yaml.safe_dump(resolved, sort_keys=False))
+    record = {
+        "stage": name,
+        **part,
+        "seconds": round(time.time() - start, 3),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "summary": summary,
+    }
+    write_json(tmp / STAGE_FILE, record)
+    final = root / name
+    trash = root / ".tmp" / f"{name}-old-{os.getpid()}"
+    if final.exists():
+        os.replace(final, trash)
+    os.replace(tmp, final)
+    shutil.rmtree(trash, ignore_errors=True)
+    shutil.rmtree(work, ignore_errors=True)
+    log(f"[{name}] done in {record['seconds']:.1f} s")
+    return True

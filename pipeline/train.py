@@ -1,4 +1,5 @@
-"""Repeated training of searched configurations across the L grid, and the metrics of one run."""
+"""Repeated training of searched (and the paper's) configurations across the L grid, and the metrics of
+one run on the validation split (where every choice is made) and the test split (what is reported)."""
 
 from __future__ import annotations
 
@@ -16,19 +17,22 @@ from pipeline.metrics import rates
 from pipeline.search.builder import build_estimator
 
 SHORT = {"mlp": "MLP", "lda": "LDA", "gaussian_nb": "GNB", "random_forest": "RF", "k_nearest_neighbors": "KNN", "libsvm_svc": "SVM", "gradient_boosting": "GB", "xgboost": "XGB"}
+PAPER_SUFFIX = " (paper)"
 
 
-def model_name(family: str, search_L: int) -> str:
-    """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there."""
-    return f"{SHORT[family]}{search_L}"
+def model_name(family: str, search_L: int, architecture: str = "searched") -> str:
+    """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
+    'MLP3 (paper)' the paper's Table 1 architecture for L = 3."""
+    return f"{SHORT[family]}{search_L}" + (PAPER_SUFFIX if architecture == "paper" else "")
 
 
 @dataclass(frozen=True)
 class Task:
-    """One training run: a searched configuration trained at L with one seed."""
+    """One training run: a configuration trained at L with one seed."""
 
     model: str
     family: str
+    architecture: str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1)
     search_L: int
     config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict
     L: int
@@ -36,10 +40,11 @@ class Task:
     seed: int
     max_samples: int | None
     max_epochs: int
+    patience: int
 
     @property
     def key(self) -> str:
-        return f"{self.model}-L{self.L}-r{self.repeat}"
+        return f"{self.model.replace(PAPER_SUFFIX, '-paper')}-L{self.L}-r{self.repeat}"
 
 
 @lru_cache(maxsize=8)
@@ -48,30 +53,42 @@ def _data(dataset_dir: str, split: str, L: int, max_rows: int | None) -> tuple[n
     return load_split(Path(dataset_dir), split, L, max_rows)
 
 
+def _iterations(classifier) -> int | None:
+    n_iter = getattr(classifier, "n_iter_", None)  # SVC keeps one count per class pair
+    return None if n_iter is None else int(np.max(n_iter))
+
+
 def run_task(dataset_dir: Path, task: Task) -> dict[str, Any]:
-    """Fit on the training split (first max_samples rows), score on the test split."""
+    """Fit on the training split (first max_samples rows), score on the validation and test splits."""
     X, y = _data(str(dataset_dir), "train", task.L, task.max_samples)
-    X_test, y_test = _data(str(dataset_dir), "test", task.L, None)
-    model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.seed)
+    model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed)
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol, not a fault
         model.fit(X, y)
     fit_s = time.perf_counter() - t
-    t = time.perf_counter()
-    pred = model.predict(X_test)
-    predict_s = time.perf_counter() - t
-    test = rates(y_test, pred)
-    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "max_epochs")}
+    scores = {}
+    for split in ("validation", "test"):
+        X_s, y_s = _data(str(dataset_dir), split, task.L, None)
+        t = time.perf_counter()
+        pred = model.predict(X_s)
+        scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))
+    (val, _, _), (test, predict_s, n_test) = scores["validation"], scores["test"]
+    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "max_epochs", "patience")}
     return {
         **row,
         "width": X.shape[1],
         "n_train_rows": len(y),
+        # epochs an MLP ran (early stopping may end it before the cap), boosting rounds for GB
+        "n_iter": _iterations(model[-1]),
+        "validation_accuracy": val["accuracy"],
+        "validation_false_negative_rate": val["false_negative_rate"],
+        "validation_false_positive_rate": val["false_positive_rate"],
         "test_accuracy": test["accuracy"],
         "false_negative_rate": test["false_negative_rate"],
         "false_positive_rate": test["false_positive_rate"],
         "train_accuracy": float((model.predict(X) == y).mean()),
         "fit_seconds": fit_s,
         "predict_seconds": predict_s,
-        "predict_us_per_sample": 1e6 * predict_s / len(y_test),
+        "predict_us_per_sample": 1e6 * predict_s / n_test,
     }

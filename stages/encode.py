@@ -18,7 +18,7 @@ from pipeline.runner import Context, write_json
 NAME = "encode"
 PARAMS = ("encode",)
 DEPS = ("generate",)
-CODE = (encoding, dataset)
+PACKAGES = ("numpy",)  # distributions whose versions its results depend on
 
 
 def run(ctx: Context) -> dict:

@@ -5,15 +5,19 @@ Writes dataset.parquet (joint columns by name, collision, collision_simplified, 
 
 from __future__ import annotations
 
-import hashlib
-
 from pipeline import collision, dataset, metrics, robot
-from pipeline.runner import Context, write_json
+from pipeline.config import Params
+from pipeline.runner import Context, package_versions, write_json
 
 NAME = "generate"
 PARAMS = ("robot", "generate")
 DEPS: tuple[str, ...] = ()
-CODE = (robot, collision, dataset, metrics)
+PACKAGES = ("numpy", "scipy", "python-fcl", "trimesh", "yourdfpy", "airo-models")  # distributions whose versions its results depend on
+
+
+def fingerprint(params: Params) -> dict[str, str]:
+    """The bytes the labels depend on besides code and params: the URDF and every mesh it loads."""
+    return robot.source_hashes(params.robot.urdf)
 
 
 def run(ctx: Context) -> dict:
@@ -30,11 +34,13 @@ def run(ctx: Context) -> dict:
     df.to_parquet(ctx.out / dataset.DATASET_FILE, index=False)
 
     n_raw = len(labelled.precise)
+    sources = bot.source_hashes()
     manifest = {
         "robot": bot.name,
         "urdf": str(bot.urdf_path),
-        "urdf_sha256": hashlib.sha256(bot.urdf_path.read_bytes()).hexdigest(),
-        "mesh_sha256": bot.mesh_hashes(),
+        "urdf_sha256": sources.pop("urdf"),
+        "mesh_sha256": sources,
+        "versions": package_versions(PACKAGES),
         "joints": list(bot.joint_names),
         "sampling_ranges": {j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)},
         "label_geometry": "precise",
@@ -48,4 +54,4 @@ def run(ctx: Context) -> dict:
         "allowed_collision_matrix": {g: c.acm.to_json() for g, c in checkers.items()},
     }
     write_json(ctx.out / "manifest.json", manifest)
-    return {"rows": len(df), "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}
+    return {"rows": len(df), "chunks_resumed": labelled.chunks_reused, "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}

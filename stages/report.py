@@ -1,6 +1,7 @@
 """report: report.md with the paper's tables beside ours, each table as CSV and LaTeX, figures as PNG.
 
-Writes into its folder: report.md, architectures / comparison-mlp / comparison-other / safety / search
+Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
+split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-other / safety / search
 (.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png, accuracy-other.png, safety.png;
 and <results>/report.md, the same text with links into report/.
 """
@@ -18,26 +19,30 @@ from pipeline.runner import STAGE_FILE, Context
 NAME = "report"
 PARAMS = ("report",)
 DEPS = ("generate", "encode", "search", "train")
-CODE = (report, paper_results)
+PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 
 
 def _scaled(resolved: dict) -> list[str]:
     """What this profile changed from the paper's protocol."""
-    ours = {
-        "generate.n_train": resolved["generate"]["n_train"],
-        "encode.L": resolved["encode"]["L"],
-        "search.walltime_s": resolved["search"]["walltime_s"],
-        "search.max_samples": resolved["search"]["max_samples"],
-        "train.repeats": resolved["train"]["repeats"],
-        "train.mlp_max_epochs": resolved["train"]["mlp_max_epochs"],
-    }
+    ours = {k: resolved[k.split(".")[0]][k.split(".")[1]] for k in paper_results.PROTOCOL}
     out = [f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})" for k, v in ours.items() if v != paper_results.PROTOCOL[k]]
     out += [f"`train.max_samples.{f}` = {n} training rows (paper: all)" for f, n in resolved["train"]["max_samples"].items()]
     return out
 
 
+def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
+    """What the MLP fits really ran: cap, patience, and the epochs early stopping left them."""
+    s, t = resolved["search"], resolved["train"]
+    epochs = runs[runs.family == "mlp"].n_iter
+    ran = f"; they ran {epochs.mean():.1f} epochs on average (min {epochs.min():.0f}, max {epochs.max():.0f})" if len(epochs) else ""
+    return (f"Adam, up to {t['mlp_max_epochs']} epochs per training with early stopping after {t['mlp_patience']} epochs without "
+            f"improvement (tol 1e-4; on a 10% validation cut or the training loss, as each configuration says){ran}. "
+            f"Search trials: up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} (auto-sklearn: 512 and 32).")
+
+
 def run(ctx: Context) -> dict:
     out, ins, resolved = ctx.out, ctx.inputs, ctx.resolved
+    alpha = ctx.params.report.alpha
     manifest = json.loads((ins["generate"] / "manifest.json").read_text())
     incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
     runs = pd.read_csv(ins["train"] / "runs.csv")
@@ -45,38 +50,36 @@ def run(ctx: Context) -> dict:
 
     summary = report.summarise(runs)
     summary.to_csv(out / "summary.csv", index=False)
-    cmp = report.compare(runs, ctx.params.report.alpha)
+    cmp = report.compare(runs, alpha)
     mlp_models = cmp[cmp.family == "mlp"].model.tolist()
     other_models = cmp[cmp.family != "mlp"].model.tolist()
     sim = manifest["simplified_vs_precise"]["dataset"]
+    walltime_hit = [f"{i['family']} at L = {i['L']}" for i in incumbents if i["ended_by"] == "walltime"]
 
     md = {}
     md["architectures"] = report.write_table(report.architecture_table(incumbents), out, "architectures", "MLP found per search L (ours), beside the paper's Table 1")
-    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp, ("mlp",), paper_results.COMPARISON_MLP), out, "comparison-mlp", "Best mean accuracy without and with positional encoding, MLPs")
-    md["comparison-other"] = report.write_table(report.comparison_table(cmp, tuple(f for f in cmp.family.unique() if f != "mlp"), paper_results.COMPARISON_OTHER), out, "comparison-other", "Best mean accuracy without and with positional encoding, classical classifiers")
-    best = cmp.sort_values("acc_best", ascending=False).head(6)
-    safety = pd.DataFrame(
-        [{"model": r.model, "L": r.best_L, "accuracy": round(r.acc_best, 4), "false-negative rate": round(r.fnr_with, 4), "false-positive rate": round(r.fpr_with, 4)} for r in best.itertuples()]
-        + [{"model": "FCL simplified model", "L": "-", "accuracy": round(sim["accuracy"], 4), "false-negative rate": round(sim["false_negative_rate"], 4), "false-positive rate": round(sim["false_positive_rate"], 4)},
-           {"model": "FCL simplified model (paper)", "L": "-", "accuracy": paper_results.SIMPLIFIED_FCL_ACCURACY, "false-negative rate": "", "false-positive rate": ""}]
-    ).set_index("model")
-    md["safety"] = report.write_table(safety, out, "safety", "Best models by accuracy with their false-negative rates")
-    search = pd.DataFrame([{"search": f"{i['family']} at L = {i['L']}", "backend": i["backend"], "validation accuracy": round(i["val_accuracy"], 4), "trials": i["n_trials"], "seconds": round(i["seconds"], 1)} for i in incumbents]).set_index("search")
-    md["search"] = report.write_table(search, out, "search", "Hyperparameter searches")
+    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp, ("mlp",), paper_results.COMPARISON_MLP), out, "comparison-mlp", "Mean test accuracy without and with positional encoding, MLPs")
+    md["comparison-other"] = report.write_table(report.comparison_table(cmp, tuple(f for f in cmp.family.unique() if f != "mlp"), paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
+    md["safety"] = report.write_table(report.safety_table(cmp, sim), out, "safety", "Best models chosen on validation, with their test false-negative rates")
+    md["search"] = report.write_table(report.search_table(incumbents), out, "search", "Hyperparameter searches")
     if mlp_models:
-        report.plot_accuracy(summary, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
+        report.plot_accuracy(summary, cmp, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
     if other_models:
-        report.plot_accuracy(summary, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
+        report.plot_accuracy(summary, cmp, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
     report.plot_safety(cmp, sim, out / "safety.png")
 
     counts = manifest["counts"]
+    s = resolved["search"]
+    trials = f"{s['n_trials']} trials" + (f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else "")
     header = {
         "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model {manifest['triangles']['precise']:,} triangles, simplified {manifest['triangles']['simplified']:,})",
         "profile": resolved["profile"],
         "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items()) + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
         "L grid (train)": resolved["encode"]["L"],
-        "search": f"backend {resolved['search']['backend']}, {resolved['search']['walltime_s']} s and/or {resolved['search']['n_trials']} trials per (family, L), on {resolved['search']['max_samples']:,} training rows; " + ", ".join(f"{f} at L {g}" for f, g in resolved["search"]["families"].items()),
+        "search": f"backend {s['backend']}, {trials} per (family, L), wall-clock safety net {s['walltime_s']} s, on {s['max_samples']:,} training rows; " + ", ".join(f"{f} at L {g}" for f, g in s["families"].items()),
         "repeats": resolved["train"]["repeats"],
+        "MLP training": _mlp_protocol(resolved, runs),
+        "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
         "compute time per stage [s]": ", ".join(f"{s} {t:.0f}" for s, t in seconds.items()),
     }
 
@@ -87,15 +90,20 @@ def run(ctx: Context) -> dict:
         scaled = _scaled(resolved)
         if scaled:
             lines += ["", "Scaled from the paper's protocol: " + "; ".join(scaled) + "."]
-        lines += ["", "## MLP architectures per search L (paper Table 1)", "", md["architectures"]]
-        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", md["comparison-mlp"]]
+        lines += ["", "**How L is chosen.** Each model's encoded L is the one of best mean *validation* accuracy; the tables give the *test* accuracy there, "
+                  "and the Welch test compares that L's test repeats with L = 0's. The paper picked the L of best mean test accuracy; that column stays "
+                  "beside ours so our rows compare with the paper's, but a choice made on the test split overstates what a user would get."]
+        if walltime_hit:
+            lines += ["", f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed."]
+        lines += ["", "## MLP architectures per search L (paper Table 1)", "", "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L (its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.", "", md["architectures"]]
+        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[cmp.family == "mlp"], alpha), "", md["comparison-mlp"]]
         if mlp_models:
             lines += ["", f"![MLP accuracy vs L]({prefix}accuracy-mlp.png)"]
-        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", md["comparison-other"]]
+        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", report.significance_sentence(cmp[cmp.family != "mlp"], alpha), "", md["comparison-other"]]
         if other_models:
             lines += ["", f"![Classical accuracy vs L]({prefix}accuracy-other.png)"]
-        lines += ["", "## False negatives of the best models", "", "A false negative is a collision predicted free, the dangerous error for a planner.", "", md["safety"], "", f"![accuracy vs false negatives]({prefix}safety.png)"]
-        lines += ["", "## Searches", "", md["search"], ""]
+        lines += ["", "## False negatives of the best models", "", "A false negative is a collision predicted free, the dangerous error for a planner. Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation accuracy.", "", md["safety"], "", f"![accuracy vs false negatives]({prefix}safety.png)"]
+        lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]
         return "\n".join(lines)
 
     (out / "report.md").write_text(render(""))
@@ -103,4 +111,5 @@ def run(ctx: Context) -> dict:
     tmp = top.with_name(f".report.md.{os.getpid()}.tmp")
     tmp.write_text(render("report/"))
     os.replace(tmp, top)
-    return {"models": len(cmp), "best": cmp.sort_values("acc_best").iloc[-1].model}
+    best = cmp.sort_values("val_operating").iloc[-1]
+    return {"models": len(cmp), "best (validation)": best.model, "best L": int(best.operating_L)}

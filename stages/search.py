@@ -9,27 +9,29 @@ import json
 from functools import partial
 from pathlib import Path
 
-from pipeline import dataset, encoding, parallel
+from pipeline import dataset, parallel
 from pipeline.runner import Context, write_json
-from pipeline.search import backends, builder, spaces
-from pipeline.search.backends import Budget
+from pipeline.search import backends
+from pipeline.search.backends import Budget, MLPSchedule
 
 NAME = "search"
 PARAMS = ("search",)
 DEPS = ("generate",)
-CODE = (backends, builder, spaces, dataset, encoding, parallel)
+PACKAGES = ("numpy", "scipy", "scikit-learn", "smac", "ConfigSpace", "xgboost-cpu")  # distributions whose versions its results depend on
 
 
 def _search(task: tuple[str, int], dataset_dir: Path, params, work: Path) -> dict:
     family, L = task
     X, y = dataset.load_split(dataset_dir, "train", L, params.max_samples)
     seed = params.seed + L  # independent searches per L: one seed would replay one trajectory at every L
+    budget = Budget(params.walltime_s, params.trials(family))
+    mlp = MLPSchedule(params.mlp_max_epochs, params.mlp_patience)
     if params.backend == "smac":
-        res = backends.smac_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), seed, params.mlp_max_epochs, work / "smac")
+        res = backends.smac_search(family, L, X, y, budget, seed, mlp, work / "smac")
     elif params.backend == "autosklearn":
-        res = backends.autosklearn_search(family, L, X, y, Budget(params.walltime_s, params.n_trials), seed, work / "autosklearn")
+        res = backends.autosklearn_search(family, L, X, y, budget, seed, work / "autosklearn")
     else:
-        res = backends.paper_search(family, L, X, y, seed, params.mlp_max_epochs)
+        res = backends.paper_search(family, L, X, y, seed, mlp)
     folder = work / "done" / f"{family}-L{L}"
     folder.mkdir(parents=True, exist_ok=True)
     res.history.to_csv(folder / "history.csv", index=False)
@@ -58,4 +60,4 @@ def run(ctx: Context) -> dict:
             (target / f).write_bytes((done[t] / f).read_bytes())
         incumbents.append(json.loads((done[t] / "incumbent.json").read_text()))
     write_json(ctx.out / "incumbents.json", incumbents)
-    return {"searches": len(tasks), "resumed": len(tasks) - len(todo), "best": {f"{r['family']}-L{r['L']}": r["val_accuracy"] for r in incumbents}}
+    return {"searches": len(tasks), "resumed": len(tasks) - len(todo), "best": {f"{r['family']}-L{r['L']}": r["holdout_accuracy"] for r in incumbents}, "ended_by_walltime": [f"{r['family']}-L{r['L']}" for r in incumbents if r["ended_by"] == "walltime"]}

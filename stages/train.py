@@ -1,7 +1,9 @@
-"""train: every incumbent trained at every L of the grid, `repeats` times, scored on the test split.
+"""train: every incumbent, and the paper's Table 1 MLPs, trained at every L of the grid, `repeats` times,
+scored on the validation split (for the report's choices) and the test split (for its figures).
 
-Writes runs.csv: one row per (model, L, repeat) with test accuracy, false-negative and false-positive
-rates, train accuracy, fit and predict seconds, and the seed that made the repeat differ.
+Writes runs.csv: one row per (model, L, repeat) with validation and test accuracy and false-negative /
+false-positive rates, train accuracy, iterations run, fit and predict seconds, and the seed that made
+the repeat differ.
 """
 
 from __future__ import annotations
@@ -11,14 +13,14 @@ from functools import partial
 
 import pandas as pd
 
-from pipeline import dataset, encoding, metrics, parallel, train
+from pipeline import parallel, train
 from pipeline.runner import Context, write_json
-from pipeline.search import builder
+from pipeline.search import backends
 
 NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
-CODE = (train, metrics, builder, dataset, encoding, parallel)
+PACKAGES = ("numpy", "scipy", "scikit-learn", "xgboost-cpu")  # distributions whose versions its results depend on
 
 
 def _run_and_save(task: train.Task, dataset_dir, work) -> dict:
@@ -31,19 +33,23 @@ def run(ctx: Context) -> dict:
     p = ctx.params.train
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    configs = [(inc["family"], "searched", inc["L"], inc["config"]) for inc in incumbents]
+    configs += [("mlp", "paper", L, backends.paper_configuration("mlp", L)) for L in p.paper_architectures]
     tasks = [
         train.Task(
-            model=train.model_name(inc["family"], inc["L"]),
-            family=inc["family"],
-            search_L=inc["L"],
-            config=tuple(sorted(inc["config"].items())),
+            model=train.model_name(family, search_L, architecture),
+            family=family,
+            architecture=architecture,
+            search_L=search_L,
+            config=tuple(sorted(config.items())),
             L=L,
             repeat=r,
             seed=r,
-            max_samples=p.max_samples.get(inc["family"]),
+            max_samples=p.max_samples.get(family),
             max_epochs=p.mlp_max_epochs,
+            patience=p.mlp_patience,
         )
-        for inc in incumbents
+        for family, architecture, search_L, config in configs
         for L in grid
         for r in range(p.repeats)
     ]

@@ -55,6 +55,11 @@ def bad(tmp_path, section, key, value):
     ("robot", "ranges", {"elbow_joint": [1.0, -1.0]}, "robot.ranges: range of 'elbow_joint' needs finite low < high"),
     ("execution", "backend", "ray", "execution.backend"),
     ("execution", "n_jobs", 0, "execution.n_jobs: must be -1 (all cores) or > 0"),
+    ("train", "mlp_patience", 10, "train: mlp_patience (10) must be below mlp_max_epochs (10), or early stopping can never fire"),
+    ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
+    ("train", "paper_architectures", [3, 4], "train.paper_architectures: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got [4]"),
+    ("search", "family_trials", {"random_forest": 0}, "search.family_trials: must be > 0"),
+    ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
     assert message in bad(tmp_path, section, key, value)

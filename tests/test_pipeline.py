@@ -21,7 +21,7 @@ TINY = {
     "generate": {"n_train": 400, "chunk_size": 300},
     "encode": {"L": [0, 1, 2]},
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {"repeats": 2, "mlp_max_epochs": 5, "max_samples": {}},
+    "train": {"repeats": 2, "mlp_max_epochs": 5, "mlp_patience": 2, "max_samples": {}, "paper_architectures": []},
 }
 
 
@@ -70,9 +70,9 @@ def test_cache_hit_miss_and_status(tmp_path, tiny):
     did, logs = run(tmp_path, params, resolved, ["encode"])
     assert did == {"generate": False, "encode": False} and all("nothing to do" in l for l in logs)
     params2, resolved2 = tiny(encode={"L": [0, 1, 3]})
-    states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2)}
+    states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2, params2)}
     assert states == {"generate": "fresh", "encode": "stale", "search": "missing", "train": "missing", "report": "missing"}
-    why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2))["encode"]
+    why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2, params2))["encode"]
     assert "params changed: encode" in why
     did, _ = run(tmp_path, params2, resolved2, ["encode"])
     assert did == {"generate": False, "encode": True}  # the L grid reruns encode, not generate
@@ -99,7 +99,7 @@ def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         run(tmp_path, params, resolved, ["generate"])
     assert not (tmp_path / "results" / "generate").exists()  # nothing a later run would trust
-    assert runner.status(tmp_path / "results", resolved)[0][1] == "missing"
+    assert runner.status(tmp_path / "results", resolved, params)[0][1] == "missing"
 
     calls.update(n=0, die_at=None)
     run(tmp_path, params, resolved, ["generate"])

@@ -1,70 +1,96 @@
-"""The report built from a small fixture of metrics (no training), checked against scipy and by hand."""
+"""The report built from a small fixture of metrics (no training), checked against scipy and by hand:
+choices on the validation split, accuracies from the test split, the p-value guard."""
 
 import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
 
-from pipeline import report
+from pipeline import paper_results, report
+
+# per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.
+# Validation and test disagree on MLP3's best L on purpose: validation picks 2, test would pick 1.
+TRUTH = {
+    "MLP3": (("mlp", "searched", 3), [0.90, 0.93, 0.95], [0.90, 0.95, 0.93]),
+    "MLP3 (paper)": (("mlp", "paper", 3), [0.91, 0.92, 0.90], [0.91, 0.93, 0.92]),
+    "GB3": (("gradient_boosting", "searched", 3), [0.97, 0.96, 0.965], [0.97, 0.96, 0.965]),
+}
 
 
 @pytest.fixture
 def runs():
     rng = np.random.default_rng(0)
     rows = []
-    truth = {("MLP3", "mlp", 3): [0.90, 0.95, 0.93], ("GB3", "gradient_boosting", 3): [0.97, 0.96, 0.965]}
-    for (model, family, sL), means in truth.items():
-        for L, m in zip([0, 1, 2], means):
+    for model, ((family, arch, sL), val, test) in TRUTH.items():
+        for L, v, t in zip([0, 1, 2], val, test):
             for r in range(4):
-                acc = m + rng.normal(0, 0.003)
-                rows.append({"model": model, "family": family, "search_L": sL, "L": L, "repeat": r, "seed": r, "test_accuracy": acc,
-                             "false_negative_rate": 1 - acc, "false_positive_rate": 0.5 * (1 - acc), "train_accuracy": acc + 0.01,
+                acc = t + rng.normal(0, 0.003)
+                rows.append({"model": model, "family": family, "architecture": arch, "search_L": sL, "L": L, "repeat": r, "seed": r,
+                             "validation_accuracy": v + rng.normal(0, 0.001), "test_accuracy": acc,
+                             "false_negative_rate": 1 - acc, "false_positive_rate": 0.5 * (1 - acc), "train_accuracy": acc + 0.01, "n_iter": 10,
                              "fit_seconds": 1.0, "predict_seconds": 0.01, "predict_us_per_sample": 2.0, "width": 6 * (1 + 2 * L), "n_train_rows": 100})
     return pd.DataFrame(rows)
 
 
-def test_compare_best_L_improvement_and_welch(runs):
+def test_L_is_chosen_on_validation_and_reported_on_test(runs):
     cmp = report.compare(runs, alpha=0.05).set_index("model")
     mlp = cmp.loc["MLP3"]
-    base = runs[(runs.model == "MLP3") & (runs.L == 0)].test_accuracy
-    best = runs[(runs.model == "MLP3") & (runs.L == 1)].test_accuracy
-    assert mlp.best_L == 1
-    assert mlp.acc_L0 == pytest.approx(base.mean()) and mlp.acc_best == pytest.approx(best.mean())
-    assert mlp.improvement_pct == pytest.approx(100 * (best.mean() - base.mean()) / base.mean())
-    assert mlp.p_value == pytest.approx(stats.ttest_ind(best, base, equal_var=False).pvalue)
-    assert mlp.significant
+    of = runs[runs.model == "MLP3"]
+    base, at2, at1 = (of[of.L == L].test_accuracy for L in (0, 2, 1))
+    assert mlp.chosen_L == 2 and mlp.test_best_L == 1  # validation's choice, and the paper's way beside it
+    assert mlp.acc_chosen == pytest.approx(at2.mean()) and mlp.acc_test_best == pytest.approx(at1.mean())
+    assert mlp.acc_L0 == pytest.approx(base.mean())
+    assert mlp.improvement_pct == pytest.approx(100 * (at2.mean() - base.mean()) / base.mean())
+    assert mlp.p_value == pytest.approx(stats.ttest_ind(at2, base, equal_var=False).pvalue)  # the chosen L's test repeats
+    assert mlp.significant and mlp.p_text.endswith(" *")
     gb = cmp.loc["GB3"]
-    assert gb.best_L == 2 and gb.improvement_pct < 0  # encoding hurts GB in this fixture: reported as negative
-    assert list(cmp.index) == ["GB3", "MLP3"]
+    assert gb.chosen_L == 2 and gb.improvement_pct < 0  # encoding hurts GB in this fixture: reported as negative
+    assert gb.operating_L == 0 and gb.acc_operating == pytest.approx(runs[(runs.model == "GB3") & (runs.L == 0)].test_accuracy.mean())
+    assert list(cmp.index) == ["GB3", "MLP3", "MLP3 (paper)"]
+
+
+def test_identical_repeats_read_na_not_a_tiny_p_value():
+    """5421/5714 three times against 5400/5714 three times: the float std of equal values is ~1e-16,
+    which scipy turns into p ~ 1e-28; there is no spread to test."""
+    a, b = [5421 / 5714] * 3, [5400 / 5714] * 3
+    p, text = report.welch(a, b)
+    assert np.isnan(p) and text == "n/a (repeats identical)"
+    p, text = report.welch(a, [0.94, 0.95, 0.96])  # one group varies: the test is defined
+    assert p == pytest.approx(stats.ttest_ind_from_stats(a[0], 0, 3, 0.95, 0.01, 3, equal_var=False).pvalue)
+    assert report.welch([0.9], [0.8, 0.85])[1] == "n/a (1 repeat)"
+
+
+def test_alpha_marks_and_counts(runs):
+    strict = report.compare(runs, alpha=1e-300)
+    assert not strict.significant.any() and not any(t.endswith("*") for t in strict.p_text)
+    loose = report.compare(runs, alpha=0.05)
+    text = report.significance_sentence(loose, 0.05)
+    gains = int((loose.significant & (loose.improvement_pct > 0)).sum())
+    assert gains >= 1 and f"of {len(loose)} models significantly" in text and f"raises the test accuracy of {gains} " in text
 
 
 def test_tables_carry_paper_rows(runs, tmp_path):
     cmp = report.compare(runs, 0.05)
-    from pipeline import paper_results
-
     table = report.comparison_table(cmp, ("mlp",), paper_results.COMPARISON_MLP)
-    assert list(table.columns) == ["MLP3"]
-    assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["best L (paper)", "MLP3"] == 3
+    assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
+    assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
+    assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
     other = report.comparison_table(cmp, ("gradient_boosting",), paper_results.COMPARISON_OTHER)
     assert other.loc["without (paper)", "GB3"] == 0.9763
     md = report.write_table(table, tmp_path, "comparison-mlp", "caption")
     assert "with (paper)" in md and (tmp_path / "comparison-mlp.csv").exists()
     assert "\\caption{caption}" in (tmp_path / "comparison-mlp.tex").read_text()
+    safety = report.safety_table(cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13})
+    assert safety.index[0] == "GB3" and safety.loc["GB3", "L (validation)"] == 0  # ranked on validation
 
 
 def test_architecture_table_and_figures(runs, tmp_path):
-    incumbents = [{"family": "mlp", "L": 3, "val_accuracy": 0.9, "config": {"classifier:hidden_layer_depth": 2, "classifier:num_nodes_per_layer": 64, "classifier:activation": "tanh"}}]
+    incumbents = [{"family": "mlp", "L": 3, "holdout_accuracy": 0.9, "config": {"classifier:hidden_layer_depth": 2, "classifier:num_nodes_per_layer": 64, "classifier:activation": "tanh"}}]
     arch = report.architecture_table(incumbents)
     assert arch["MLP3"].tolist()[:5] == [3, 64, 64, "-", "tanh"]
     assert arch.loc["N1 (paper)", "MLP3"] == 51 and arch.loc["f_a (paper)", "MLP3"] == "relu"
     summary = report.summarise(runs)
-    report.plot_accuracy(summary, ["MLP3", "GB3"], tmp_path / "acc.png", "t")
-    report.plot_safety(report.compare(runs, 0.05), {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
+    cmp = report.compare(runs, 0.05)
+    report.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
+    report.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
     assert (tmp_path / "acc.png").stat().st_size > 10_000 and (tmp_path / "safety.png").stat().st_size > 10_000
-
-
-def test_identical_repeats_have_no_p_value(runs):
-    flat = runs.copy()
-    flat.loc[flat.model == "GB3", "test_accuracy"] = flat[flat.model == "GB3"].L.map({0: 0.9, 1: 0.91, 2: 0.92})
-    gb = report.compare(flat, 0.05).set_index("model").loc["GB3"]
-    assert gb.p_text == "n/a (repeats identical)" and not gb.significant and gb.best_L == 2

@@ -20,7 +20,7 @@ def test_default_robot(robot):
     arm = ["base_link_inertia", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"]
     assert 120_000 < sum(len(precise[l].faces) for l in arm) < 130_000  # UR5e visual meshes, ~126k triangles
     assert sum(len(m.faces) for m in simplified.values()) < sum(len(m.faces) for m in precise.values()) / 10
-    assert all("airo_models" in p for p in robot.mesh_hashes())  # meshes come from the installed package
+    assert all("airo_models" in p for p in robot.source_hashes() if p != "urdf")  # meshes come from the installed package
 
 
 def test_batch_fk_matches_yourdfpy(robot):

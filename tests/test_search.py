@@ -146,21 +146,49 @@ def tiny_data():
     return X, np.sin(2 * X[:, 0]) + X[:, 1] > 0
 
 
-def test_two_trial_smac_search_is_deterministic_and_resumes(tmp_path, tiny_data):
+MLP = backends.MLPSchedule(5, 2)
+
+
+def test_two_trial_smac_search_is_deterministic(tmp_path, tiny_data):
     X, y = tiny_data
-    res = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, 5, tmp_path)
-    assert res.n_trials == 2 and len(res.history) == 2 and 0.5 < res.val_accuracy <= 1
-    assert res.history.accuracy.max() == pytest.approx(res.val_accuracy)
+    res = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, MLP, tmp_path)
+    assert res.n_trials == 2 and len(res.history) == 2 and 0.5 < res.holdout_accuracy <= 1 and res.ended_by == "trials"
+    assert res.history.accuracy.max() == pytest.approx(res.holdout_accuracy)
     assert json.loads(res.history.config[0]) == dict(configspace("lda").get_default_configuration())  # default first, as auto-sklearn
-    again = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, 5, tmp_path / "other")
-    assert again.config == res.config and again.val_accuracy == res.val_accuracy
-    resumed = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, 5, tmp_path)
-    assert resumed.config == res.config and resumed.seconds < res.seconds + 5
+    again = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, MLP, tmp_path / "other")
+    assert again.config == res.config and again.holdout_accuracy == res.holdout_accuracy
+
+
+def test_search_resumes_without_running_a_trial_twice(tmp_path, tiny_data, monkeypatch):
+    """Killed during its 4th of 6 trials, the rerun fits exactly the 3 missing ones and ends where an
+    uninterrupted search ends."""
+    X, y = tiny_data
+    budget = backends.Budget(None, 6)
+    full = backends.smac_search("lda", 0, X, y, budget, 0, MLP, tmp_path / "full")
+    real, fits = backends.holdout_accuracy, {"n": 0, "die_at": 4}
+
+    def counting(*args, **kwargs):
+        fits["n"] += 1
+        if fits["n"] == fits["die_at"]:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(backends, "holdout_accuracy", counting)
+    with pytest.raises(KeyboardInterrupt):
+        backends.smac_search("lda", 0, X, y, budget, 0, MLP, tmp_path / "killed")
+    fits.update(n=0, die_at=None)
+    resumed = backends.smac_search("lda", 0, X, y, budget, 0, MLP, tmp_path / "killed")
+    assert fits["n"] == 3 and resumed.n_trials == 6
+    assert resumed.history.config.tolist() == full.history.config.tolist()
+    assert resumed.config == full.config and resumed.holdout_accuracy == full.holdout_accuracy
+    fits["n"] = 0
+    backends.smac_search("lda", 0, X, y, budget, 0, MLP, tmp_path / "killed")
+    assert fits["n"] == 0  # a finished search is all replay
 
 
 def test_paper_backend(tiny_data):
     X, y = tiny_data
-    res = backends.paper_search("mlp", 3, X, y, 0, 3)
+    res = backends.paper_search("mlp", 3, X, y, 0, MLP)
     c = res.config
     assert (c["classifier:hidden_layer_depth"], c["classifier:num_nodes_per_layer"], c["classifier:activation"]) == (3, 51, "relu")
     assert backends.paper_configuration("gradient_boosting", 3) == dict(configspace("gradient_boosting").get_default_configuration())
@@ -175,7 +203,7 @@ def test_autosklearn_backend(tmp_path, tiny_data):
         pytest.skip(f"auto-sklearn environment missing: {exc}")
     X, y = tiny_data
     res = backends.autosklearn_search("lda", 0, X, y, backends.Budget(30, None), 0, tmp_path)
-    assert res.backend == "autosklearn" and res.n_trials >= 1 and 0.5 < res.val_accuracy <= 1
+    assert res.backend == "autosklearn" and res.n_trials >= 1 and 0.5 < res.holdout_accuracy <= 1
     build_estimator("lda", dict(configspace("lda").get_default_configuration()) | res.config, 6).fit(X, y)
 
 

@@ -1,8 +1,9 @@
 """Search backends. Each returns a SearchResult for one (family, L) on one training matrix.
 
 - smac: SMAC3 2.x HyperparameterOptimizationFacade over auto-sklearn's space, deterministic, holdout as
-  auto-sklearn (stratified 67/33, random_state=1), default configuration first, resumable from its
-  output folder (a changed scenario starts over instead of SMAC's stdin prompt).
+  auto-sklearn (stratified 67/33, random_state=1), default configuration first. Resumable without
+  changing the result: every finished trial is kept, and a rerun replays SMAC's trajectory from the start,
+  reading those trials back instead of fitting them again.
 - autosklearn: real auto-sklearn 0.15 in its own Python 3.9 environment, run as a subprocess.
 - paper: no search; the paper's Table 1 MLPs and each classical family's default configuration.
 """
@@ -14,7 +15,6 @@ import os
 import subprocess
 import time
 import warnings
-from unittest import mock
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,11 +24,12 @@ import pandas as pd
 from sklearn.model_selection import StratifiedShuffleSplit
 
 from pipeline.errors import PipelineError
+from pipeline.paper_results import ARCHITECTURES
+from pipeline.search import autosklearn_worker  # run as a script in its own env; imported so the search key covers it
 from pipeline.search.builder import build_estimator
 from pipeline.search.spaces import configspace
 
-# The paper's Table 1: MLP found by auto-sklearn per search L -> (neurons per layer, activation), 3 layers.
-PAPER_MLP = {0: (106, "tanh"), 1: (176, "relu"), 3: (51, "relu"), 6: (38, "relu"), 9: (25, "tanh"), 12: (160, "tanh"), 16: (111, "tanh")}
+PAPER_MLP = {a["L"]: a for a in ARCHITECTURES.values()}  # the paper's Table 1 by search L
 AUTOSKLEARN_ENV = Path(__file__).resolve().parents[2] / ".venv-autosklearn"
 AUTOSKLEARN_FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting")
 
@@ -38,6 +39,19 @@ class Budget:
     walltime_s: float | None
     n_trials: int | None
 
+    def ended_by(self, n_trials: int) -> str:
+        """'trials' when the trial budget ran out (a deterministic search), else 'walltime' (the safety
+        net fired: the trial count, and so the incumbent, depends on the machine's speed)."""
+        return "trials" if self.n_trials is not None and n_trials >= self.n_trials else "walltime"
+
+
+@dataclass(frozen=True)
+class MLPSchedule:
+    """Epoch cap and early-stopping patience of MLP fits (auto-sklearn: 512 and 32)."""
+
+    max_epochs: int
+    patience: int
+
 
 @dataclass
 class SearchResult:
@@ -45,13 +59,14 @@ class SearchResult:
     L: int
     backend: str
     config: dict[str, Any]
-    val_accuracy: float | None
+    holdout_accuracy: float | None  # on the search's own 33% holdout of its training rows
     n_trials: int
     seconds: float
+    ended_by: str  # 'trials' | 'walltime' | 'fixed' (no search)
     history: pd.DataFrame = field(repr=False)
 
     def to_json(self) -> dict:
-        return {k: getattr(self, k) for k in ("family", "L", "backend", "config", "val_accuracy", "n_trials", "seconds")}
+        return {k: getattr(self, k) for k in ("family", "L", "backend", "config", "holdout_accuracy", "n_trials", "seconds", "ended_by")}
 
 
 def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -60,25 +75,54 @@ def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return X[tr], y[tr], X[va], y[va]
 
 
-def holdout_accuracy(family: str, config: dict, X: np.ndarray, y: np.ndarray, max_epochs: int, seed: int) -> float:
+def holdout_accuracy(family: str, config: dict, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, seed: int) -> float:
     X_tr, y_tr, X_va, y_va = holdout(X, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # convergence warnings are expected inside a budgeted search
-        model = build_estimator(family, config, X.shape[1], max_epochs, seed).fit(X_tr, y_tr)
+        model = build_estimator(family, config, X.shape[1], mlp.max_epochs, mlp.patience, seed).fit(X_tr, y_tr)
     return float((model.predict(X_va) == y_va).mean())
 
 
-class _Target:
-    """SMAC's target function: 1 - holdout accuracy of one configuration."""
+def _trial_key(config: dict, seed: int) -> str:
+    return json.dumps([_plain(config), seed], sort_keys=True, default=str)
 
-    def __init__(self, family: str, X: np.ndarray, y: np.ndarray, max_epochs: int):
-        self.family, self.X, self.y, self.max_epochs = family, X, y, max_epochs
+
+def _finished_trials(path: Path) -> dict[str, dict]:
+    """Trials kept in `path` (JSON lines); a line cut short by a kill is ignored."""
+    done = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            done[row["key"]] = row
+    return done
+
+
+class _Target:
+    """SMAC's target function: 1 - holdout accuracy of one configuration. Each finished trial is
+    appended to `trials_file`; a trial found there is read back, not fitted again. SMAC is deterministic,
+    so a rerun after a kill proposes the same configurations in the same order as an uninterrupted run."""
+
+    def __init__(self, family: str, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, trials_file: Path):
+        self.family, self.X, self.y, self.mlp, self.trials_file = family, X, y, mlp, trials_file
 
     def train(self, config, seed: int = 0) -> float:
-        return 1.0 - holdout_accuracy(self.family, dict(config), self.X, self.y, self.max_epochs, seed)
+        key = _trial_key(dict(config), seed)
+        done = _finished_trials(self.trials_file).get(key)
+        if done is not None:
+            return 1.0 - done["accuracy"]
+        t = time.perf_counter()
+        accuracy = holdout_accuracy(self.family, dict(config), self.X, self.y, self.mlp, seed)
+        with open(self.trials_file, "a") as f:
+            f.write(json.dumps({"key": key, "accuracy": accuracy, "seconds": time.perf_counter() - t}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        return 1.0 - accuracy
 
 
-def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, max_epochs: int, output_dir: Path) -> SearchResult:
+def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, mlp: MLPSchedule, output_dir: Path) -> SearchResult:
     from smac import HyperparameterOptimizationFacade, Scenario
     from smac.initial_design import DefaultInitialDesign
 
@@ -98,21 +142,25 @@ def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budge
     )
     # auto-sklearn's SMAC starts from the default configuration alone (meta-learning off): so do we.
     initial = DefaultInitialDesign(scenario)
-    target = _Target(family, X, y, max_epochs)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    trials_file = output_dir / f"{family}-L{L}.trials.jsonl"
+    target = _Target(family, X, y, mlp, trials_file)
     start = time.perf_counter()
-    # A folder holding this same scenario resumes. One holding another makes SMAC ask on stdin, which
-    # blocks or dies without a terminal: answer "1" (start over) for it.
-    with mock.patch("builtins.input", return_value="1"), warnings.catch_warnings():
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # SMAC's surrogate warns on its first few points
-        smac = HyperparameterOptimizationFacade(scenario, target.train, initial_design=initial, overwrite=False, logging_level=40)
+        # overwrite: SMAC's own resume would re-seed its generator and propose other configurations than
+        # an uninterrupted run; replaying from the start over the kept trials does not
+        smac = HyperparameterOptimizationFacade(scenario, target.train, initial_design=initial, overwrite=True, logging_level=40)
         incumbent = smac.optimize()
+    kept = _finished_trials(trials_file)
     rows = []
     for key, value in smac.runhistory.items():
-        cfg = smac.runhistory.get_config(key.config_id)
-        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": value.time, "status": value.status.name, "config": json.dumps(dict(cfg), default=str)})
+        cfg = dict(smac.runhistory.get_config(key.config_id))
+        trial = kept.get(_trial_key(cfg, key.seed), {})  # our own fit time: a replayed trial takes none
+        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": trial.get("seconds", value.time), "status": value.status.name, "config": json.dumps(_plain(cfg), default=str)})
     history = pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
     best = 1.0 - smac.runhistory.get_cost(incumbent)
-    return SearchResult(family, L, "smac", _plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, history)
+    return SearchResult(family, L, "smac", _plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, budget.ended_by(len(rows)), history)
 
 
 def _plain(config: dict) -> dict:
@@ -127,17 +175,17 @@ def paper_configuration(family: str, L: int) -> dict:
     if family == "mlp":
         if L not in PAPER_MLP:
             raise PipelineError(f"search.families.mlp: the paper's Table 1 has MLPs for L in {sorted(PAPER_MLP)} only, got {L}")
-        nodes, activation = PAPER_MLP[L]
-        config.update({"classifier:hidden_layer_depth": 3, "classifier:num_nodes_per_layer": nodes, "classifier:activation": activation})
+        arch = PAPER_MLP[L]
+        config.update({"classifier:hidden_layer_depth": 3, "classifier:num_nodes_per_layer": arch["N"], "classifier:activation": arch["activation"]})
     return _plain(config)
 
 
-def paper_search(family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, max_epochs: int) -> SearchResult:
+def paper_search(family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, mlp: MLPSchedule) -> SearchResult:
     start = time.perf_counter()
     config = paper_configuration(family, L)
-    acc = holdout_accuracy(family, config, X, y, max_epochs, seed)
+    acc = holdout_accuracy(family, config, X, y, mlp, seed)
     history = pd.DataFrame([{"config_id": 1, "accuracy": acc, "seconds": time.perf_counter() - start, "status": "SUCCESS", "config": json.dumps(config)}])
-    return SearchResult(family, L, "paper", config, acc, 1, time.perf_counter() - start, history)
+    return SearchResult(family, L, "paper", config, acc, 1, time.perf_counter() - start, "fixed", history)
 
 
 def autosklearn_python(env: Path = AUTOSKLEARN_ENV) -> Path:
@@ -158,8 +206,7 @@ def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget
     data, out = work / f"{family}-L{L}.npz", work / f"{family}-L{L}.json"
     if not out.exists():  # resume: a finished search is not rerun
         np.savez(data, X=X, y=y)
-        worker = Path(__file__).with_name("autosklearn_worker.py")
-        args = [str(python), str(worker), str(data), family, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
+        args = [str(python), autosklearn_worker.__file__, str(data), family, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
         proc = subprocess.run(args, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
         if proc.returncode != 0:
             raise RuntimeError(f"auto-sklearn search {family} L={L} failed:\n{proc.stderr[-3000:]}")
@@ -167,7 +214,7 @@ def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget
     res = json.loads(out.read_text())
     names = set(configspace(family).keys())
     config = {_our_name(k): v for k, v in res["config"].items() if _our_name(k) in names}
-    return SearchResult(family, L, "autosklearn", config, res["val_accuracy"], res["n_trials"], res["seconds"], pd.DataFrame(res["history"]))
+    return SearchResult(family, L, "autosklearn", config, res["val_accuracy"], res["n_trials"], res["seconds"], "walltime", pd.DataFrame(res["history"]))
 
 
 def _our_name(autosklearn_name: str) -> str:

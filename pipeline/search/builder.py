@@ -4,8 +4,8 @@ scikit-learn Pipeline, used by every backend, the train stage and the paper's co
 Mapped for scikit-learn >= 1.x as auto-sklearn 0.15 meant it:
 - MLP: auto-sklearn grows epochs by warm start (2, 2, 4, 8, ... up to 512); modern scikit-learn resets
   n_iter_ on every warm-started fit, so that loop is one fit of up to `max_epochs` epochs with the same
-  early-stopping rule (n_iter_no_change=32, tol=1e-4; 'valid' holds out 10%, 'train' watches the training
-  loss). Adam uses its published betas (0.9, 0.999); auto-sklearn's wrapper passes them swapped.
+  early-stopping rule (tol=1e-4; 'valid' holds out 10%, 'train' watches the training loss) and a patience
+  of `patience` epochs (auto-sklearn: 32 of 512; scaled with the cap, or early stopping could never fire). Adam uses its published betas (0.9, 0.999); auto-sklearn's wrapper passes them swapped.
 - HistGradientBoosting: loss='log_loss' (not 'auto'), early_stop 'off' -> early_stopping=False,
   'train' -> scored on the training data (validation_fraction=None), max_iter=512.
 - SVC: max_iter is the int -1 (modern scikit-learn rejects -1.0).
@@ -51,7 +51,7 @@ def _rescaler(cfg: Mapping[str, Any], seed: int):
     return "passthrough" if choice == "none" else simple[choice]()
 
 
-def _classifier(family: str, c: Mapping[str, Any], n_features: int, max_epochs: int, seed: int, weighted: bool):
+def _classifier(family: str, c: Mapping[str, Any], n_features: int, max_epochs: int, patience: int, seed: int, weighted: bool):
     balanced = "balanced" if weighted else None
     if family == "mlp":
         return MLPClassifier(
@@ -61,7 +61,7 @@ def _classifier(family: str, c: Mapping[str, Any], n_features: int, max_epochs: 
             learning_rate_init=c["learning_rate_init"],
             early_stopping=c["early_stopping"] == "valid",
             validation_fraction=0.1,
-            n_iter_no_change=32,
+            n_iter_no_change=patience,
             tol=1e-4,
             solver="adam",
             batch_size="auto",
@@ -143,7 +143,7 @@ def _classifier(family: str, c: Mapping[str, Any], n_features: int, max_epochs: 
     raise ValueError(f"unknown family {family!r}")
 
 
-def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 200, seed: int = 0) -> Pipeline:
+def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0) -> Pipeline:
     """Unfitted Pipeline(imputation, VarianceThreshold, rescaling, classifier) for one configuration."""
     clf_params = {k.split(":", 1)[1]: v for k, v in config.items() if k.startswith("classifier:")}
     weighted = config["balancing:strategy"] == "weighting"
@@ -151,5 +151,5 @@ def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max
         ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
         ("variance", VarianceThreshold(0.0)),
         ("rescaling", _rescaler(config, seed)),
-        ("classifier", _classifier(family, clf_params, n_features, max_epochs, seed, weighted)),
+        ("classifier", _classifier(family, clf_params, n_features, max_epochs, patience, seed, weighted)),
     ])

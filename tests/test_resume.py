@@ -1,0 +1,72 @@
+"""Resume after a real SIGKILL: the CLI runs as a subprocess on the default robot, is killed in the middle
+of generate, then of search, then of train; each rerun reuses the finished units, and the final results
+equal those of a run that was never interrupted."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from tests.conftest import ROOT, write_params
+
+SECTIONS = {
+    "robot": {"acm_samples": 200},
+    "generate": {"n_train": 4000, "chunk_size": 500},
+    "encode": {"L": [0, 1]},
+    "search": {"backend": "smac", "families": {"lda": [0, 1], "gaussian_nb": [0, 1], "mlp": [1]}, "n_trials": 4, "family_trials": {}, "walltime_s": None, "max_samples": 600},
+    "train": {"repeats": 2, "paper_architectures": [3], "max_samples": {}, "mlp_max_epochs": 6, "mlp_patience": 2},
+}
+
+
+def cli(params: Path) -> list[str]:
+    return [sys.executable, "-m", "pipeline", "run", "--params", str(params), "--jobs", "1"]
+
+
+def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> None:
+    """Start a run and SIGKILL its whole process group once `count` files match `pattern` under the
+    results folder; fail if the run ends first (then nothing was interrupted)."""
+    root = params.parent / "results"
+    proc = subprocess.Popen(cli(params), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.time() + timeout
+    while len(list(root.glob(pattern))) < count:
+        assert proc.poll() is None, f"the run ended before it could be killed:\n{proc.stderr.read().decode()[-2000:]}"
+        assert time.time() < deadline, "the run made no progress"
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+
+def summary(root: Path, stage: str) -> dict:
+    return json.loads((root / stage / "stage.json").read_text())["summary"]
+
+
+@pytest.mark.slow
+def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
+    clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
+    clean_dir.mkdir(), killed_dir.mkdir()
+    clean, killed = write_params(clean_dir, "smoke", **SECTIONS), write_params(killed_dir, "smoke", **SECTIONS)
+    done = subprocess.run(cli(clean), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+    kill_when(killed, ".work/generate-*/chunk_*.npz", 3)
+    kill_when(killed, ".work/search-*/done/*/incumbent.json", 2)
+    assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
+    kill_when(killed, ".work/train-*/*.json", 3)
+    assert summary(killed_dir / "results", "search")["resumed"] >= 2
+    final = subprocess.run(cli(killed), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert final.returncode == 0, final.stderr[-3000:]
+    assert summary(killed_dir / "results", "train")["resumed"] >= 3
+
+    a, b = clean_dir / "results", killed_dir / "results"
+    pd.testing.assert_frame_equal(pd.read_parquet(a / "generate" / "dataset.parquet"), pd.read_parquet(b / "generate" / "dataset.parquet"))
+    strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
+    assert strip(json.loads((a / "search" / "incumbents.json").read_text())) == strip(json.loads((b / "search" / "incumbents.json").read_text()))
+    cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy", "n_iter"]
+    pd.testing.assert_frame_equal(pd.read_csv(a / "train" / "runs.csv")[cols], pd.read_csv(b / "train" / "runs.csv")[cols])
