@@ -1,7 +1,10 @@
 
+import itertools
+
 import fcl
 import numpy as np
 import pytest
+import yourdfpy
 
 from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs, compute_acm
 from pipeline.errors import RobotError
@@ -21,6 +24,46 @@ def precise(robot):
 @pytest.fixture(scope="module")
 def simplified(robot):
     return SelfCollisionChecker(robot, "simplified")
+
+
+def independent_labels(robot, acm, geometry: str, q: np.ndarray) -> np.ndarray:
+    """Shares nothing with the checker's batch FK or broad phase: yourdfpy's own transforms per sample,
+    a fresh FCL object per link, every enabled pair through fcl.collide."""
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_scene_graph=True, load_meshes=False)
+    meshes = robot.link_meshes(geometry)
+    models = {}
+    for link, mesh in meshes.items():
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+        bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
+        bvh.endModel()
+        models[link] = bvh
+    pairs = [p for p in itertools.combinations(sorted(meshes), 2) if tuple(sorted(p)) not in {tuple(sorted(d)) for d in acm.disabled}]
+    out = np.zeros(len(q), bool)
+    for i, row in enumerate(q):
+        urdf.update_cfg(dict(zip(robot.joint_names, row)))
+        for a, b in pairs:
+            Ta, Tb = urdf.get_transform(a), urdf.get_transform(b)
+            oa = fcl.CollisionObject(models[a], fcl.Transform(Ta[:3, :3], Ta[:3, 3]))
+            ob = fcl.CollisionObject(models[b], fcl.Transform(Tb[:3, :3], Tb[:3, 3]))
+            if fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+                out[i] = True
+                break
+    return out
+
+
+@pytest.mark.parametrize("which", ["default", "chain7"])
+def test_labels_match_an_independent_reference(which, robot, precise, simplified, chain7_urdf):
+    if which == "default":
+        cases = [(robot, precise, 300), (robot, simplified, 300)]
+    else:
+        chain = load_robot(chain7_urdf)
+        cases = [(chain, SelfCollisionChecker(chain, "precise", n_samples=200), 400)]
+    for bot, checker, n in cases:
+        q = bot.sample(n, np.random.default_rng(11))
+        truth = independent_labels(bot, checker.acm, checker.geometry, q)
+        assert 0.05 < truth.mean() < 0.95  # a real mix of both labels
+        np.testing.assert_array_equal(checker.check(q), truth)
 
 
 def brute_force(checker: SelfCollisionChecker, q: np.ndarray) -> np.ndarray:

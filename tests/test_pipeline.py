@@ -2,6 +2,7 @@
 the Dask backend, and bad execution settings."""
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -157,3 +158,66 @@ def test_unreachable_dask_scheduler_fails_fast(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "tcp://127.0.0.1:9" in proc.stderr
     assert not (tmp_path / "results").exists()
+
+
+def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
+    params, resolved = tiny()
+    path = tmp_path / "params.yaml"  # written by tiny()
+    root = tmp_path / "results"
+    holder = subprocess.Popen([sys.executable, "-c", f"import time; from pathlib import Path; from pipeline.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)"],
+                              cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert proc.returncode == 2 and f"pid {holder.pid}" in proc.stderr and "in use by another run" in proc.stderr
+        assert "Traceback" not in proc.stderr and not (root / "generate").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    # the killed holder left its record in the lock file, but the kernel released its flock
+    assert f'"pid": {holder.pid}' in (root / runner.LOCK_FILE).read_text()
+    did, logs = run(tmp_path, params, resolved, ["generate"])
+    assert did == {"generate": True} and any("taking over the stale lock" in line and str(holder.pid) in line for line in logs)
+    assert (root / runner.LOCK_FILE).read_text() == ""  # released cleanly
+
+
+def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
+    from pipeline import robot
+
+    copy = tmp_path / "bundled.urdf"
+    copy.write_text(robot.DEFAULT_URDF.read_text())
+    monkeypatch.setattr(robot, "DEFAULT_URDF", copy)  # robot.urdf: null resolves here
+    params, resolved = load_params(write_params(tmp_path, "smoke"))
+    before = runner.stage_parts(resolved, params)
+    meshes = set(before["generate"]["inputs"]) - {"urdf"}
+    assert "urdf" in before["generate"]["inputs"] and len(meshes) > 10 and all(m.startswith("package://airo_models/") for m in meshes)
+    record = {"key": before["generate"]["key"], **before["generate"], "finished": "now"}
+    (tmp_path / "results" / "generate").mkdir(parents=True)
+    (tmp_path / "results" / "generate" / runner.STAGE_FILE).write_text(json.dumps(record))
+    assert runner.status(tmp_path / "results", resolved, params)[0][1] == "fresh"
+    copy.write_text(copy.read_text().replace("<robot ", "<!-- edited -->\n<robot ", 1))
+    state, why = runner.status(tmp_path / "results", resolved, params)[0][1:]
+    assert state == "stale" and why == "input files changed: urdf"
+
+
+def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
+    """A copy of the project: editing pipeline/errors.py (which no stage imports directly) makes every
+    stage stale, and `status` names the file; a package upgrade would be named the same way."""
+    import shutil
+
+    project = tmp_path / "project"
+    for folder in ("pipeline", "stages"):
+        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
+    assert "errors" not in (ROOT / "stages" / "encode.py").read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
+    status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
+    env = {**os.environ, "PYTHONPATH": str(project)}
+    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
+             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
+    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
+    assert fresh.stdout.count("fresh") == 5, fresh.stdout + fresh.stderr
+    errors = project / "pipeline" / "errors.py"
+    errors.write_text(errors.read_text() + "\n# an edit\n")
+    stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
+    assert len(stale) == 5 and all(" stale " in line and "code changed: pipeline/errors.py" in line for line in stale), stale

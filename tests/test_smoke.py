@@ -28,7 +28,8 @@ def test_smoke_profile_end_to_end(tmp_path):
     encoding = json.loads((root / "encode" / "encoding.json").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
     runs = pd.read_csv(root / "train" / "runs.csv")
-    assert len(runs) == 5 * 3 * 2  # 5 searched models x 3 L x 2 repeats
+    assert len(runs) == (5 + 1) * 3 * 2  # (5 searched models + MLP3 (paper)) x 3 L x 2 repeats
+    assert set(runs.architecture) == {"searched", "paper"} and runs.validation_accuracy.between(0, 1).all()
     text = (root / "report.md").read_text()
     for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "Classical classifiers", "False negatives"):
         assert heading in text
@@ -38,3 +39,14 @@ def test_smoke_profile_end_to_end(tmp_path):
     assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
     status = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")], capture_output=True, text=True, cwd=ROOT)
     assert status.stdout.count("fresh") == 5
+
+    # a second run from scratch, in another folder: the same searches and the same accuracies
+    other = tmp_path / "again"
+    other.mkdir()
+    shutil.copy(ROOT / "params.yaml", other / "params.yaml")
+    again = subprocess.run([*cmd[:-1], str(other / "params.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
+    assert strip(json.loads((root / "search" / "incumbents.json").read_text())) == strip(json.loads((other / "results" / "smoke" / "search" / "incumbents.json").read_text()))
+    cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy"]
+    pd.testing.assert_frame_equal(runs[cols], pd.read_csv(other / "results" / "smoke" / "train" / "runs.csv")[cols])
