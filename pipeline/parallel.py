@@ -11,6 +11,7 @@ from typing import Any, Callable, Iterable, Iterator
 import joblib
 from tqdm.auto import tqdm
 
+from pipeline import HASH_SEED
 from pipeline.config import ExecutionParams
 from pipeline.errors import PipelineError
 
@@ -43,10 +44,11 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
         check_scheduler(execution.scheduler_address)
         client = Client(execution.scheduler_address, timeout=f"{CONNECT_TIMEOUT_S}s")
         cluster = None
-        salted = [w for w, seed in client.run(os.environ.get, "PYTHONHASHSEED").items() if seed != "0"]
-        if salted:  # a LocalCluster inherits the CLI's PYTHONHASHSEED=0; workers started by hand may not
+        probe = "string hashing probe"  # this process runs with HASH_SEED (the CLI re-executes with it)
+        salted = [w for w, h in client.run(hash, probe).items() if h != hash(probe)]
+        if salted:  # Dask's nanny gives workers HASH_SEED unless its pre-spawn-environ config says otherwise
             client.close()
-            raise PipelineError(f"Dask workers {salted} run without PYTHONHASHSEED=0: start them with it set, or their searches will not repeat")
+            raise PipelineError(f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat")
     else:
         cluster = LocalCluster(n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
