@@ -5,8 +5,9 @@
 
 robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
+  packages: {}            # {NAME: folder} for package://NAME/... mesh paths, looked up before ROS_PACKAGE_PATH and installed Python packages
   joints: null            # configuration joints = classifier inputs, in this order; null = the URDF's revolute joints (the 6 arm joints)
-  ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = [-pi, pi], as the paper samples
+  ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = its URDF limits within [-pi, pi] (the paper's range)
   acm_samples: 2000       # random samples MoveIt-style ACM building uses to find always-colliding pairs (MoveIt's default density order)
   acm_always_fraction: 0.95  # a pair colliding in at least this fraction of those samples is disabled (MoveIt Setup Assistant's rule)
   acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes
@@ -19,6 +20,7 @@ generate:
     validation: 0.1
   seed: 0                 # seed of the uniform samples and of the split shuffle; same seed, same dataset
   chunk_size: 20000       # configurations labelled per chunk: the unit of progress and of resuming after a kill
+  max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
   L: [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20)
@@ -88,6 +90,7 @@ profiles:
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000
+      max_draws: 50000000
     encode:
       L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     search:

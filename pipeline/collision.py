@@ -8,17 +8,18 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Iterable
 
 import fcl
 import numpy as np
+import trimesh
 from joblib import Parallel, delayed
 
 from pipeline.errors import RobotError
-from pipeline.robot import GEOMETRIES, Geometry, Robot, load_robot
+from pipeline.parallel import n_workers
+from pipeline.robot import GEOMETRIES, Element, Geometry, Robot, load_robot
 
 Pair = tuple[str, str]
 REASONS = ("adjacent", "default", "always")
@@ -87,28 +88,25 @@ class SelfCollisionChecker:
             raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
         self.robot = robot
         self.geometry = geometry
-        meshes = robot.link_meshes(geometry)
-        self.links = tuple(l for l in robot.link_names if l in meshes)
-        self.n_triangles = sum(len(m.faces) for m in meshes.values())
-        self._objects = {}
+        elements = robot.link_elements(geometry)
+        self.links = tuple(l for l in robot.link_names if l in elements)
+        self.n_triangles = sum(len(e.mesh.faces) for els in elements.values() for e in els if e.kind == "mesh")
+        self.n_primitives = sum(e.kind != "mesh" for els in elements.values() for e in els)
+        self._objects: dict[str, list[tuple[fcl.CollisionObject, np.ndarray]]] = {}
         centres, radii, boxes, halves = [], [], [], []
         for link in self.links:
-            mesh = meshes[link]
-            bvh = fcl.BVHModel()
-            bvh.beginModel(len(mesh.vertices), len(mesh.faces))
-            bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
-            bvh.endModel()
-            self._objects[link] = fcl.CollisionObject(bvh, fcl.Transform())
-            centre = mesh.bounds.mean(axis=0)
+            self._objects[link] = _fcl_objects(elements[link])
+            points = np.concatenate([e.enclosing_points() for e in elements[link]])
+            centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
             centres.append(centre)
-            radii.append(float(np.linalg.norm(mesh.vertices - centre, axis=1).max()))
-            obb = mesh.bounding_box_oriented.primitive
+            radii.append(float(np.linalg.norm(points - centre, axis=1).max()))
+            obb = trimesh.PointCloud(points).bounding_box_oriented.primitive
             boxes.append(obb.transform)
             halves.append(np.asarray(obb.extents) / 2 + 1e-6)  # pad against round-off at touching faces
-        self._centres = np.array(centres)
+        self._centres = np.array(centres).reshape(-1, 3)
         self._radii = np.array(radii)
-        self._obb = np.array(boxes)  # (links, 4, 4) box frame in the link frame
-        self._half = np.array(halves)
+        self._obb = np.array(boxes).reshape(-1, 4, 4)  # (links, 4, 4) box frame in the link frame
+        self._half = np.array(halves).reshape(-1, 3)
         self.acm = acm if acm is not None else compute_acm(robot, geometry, checker=self, **acm_options)
         self._pa, self._pb = self._pair_index(self.acm.enabled)
 
@@ -134,21 +132,25 @@ class SelfCollisionChecker:
         return cand
 
     def _collide(self, a: str, b: str, Ta: np.ndarray, Tb: np.ndarray) -> bool:
-        oa, ob = self._objects[a], self._objects[b]
-        oa.setTransform(fcl.Transform(Ta[:3, :3], Ta[:3, 3]))
-        ob.setTransform(fcl.Transform(Tb[:3, :3], Tb[:3, 3]))
-        return fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+        """Any element of link a against any element of link b, at link poses Ta and Tb."""
+        for oa, Ea in self._objects[a]:
+            W = Ta @ Ea
+            oa.setTransform(fcl.Transform(W[:3, :3], W[:3, 3]))
+        for ob, Eb in self._objects[b]:
+            W = Tb @ Eb
+            ob.setTransform(fcl.Transform(W[:3, :3], W[:3, 3]))
+        return any(fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for oa, _ in self._objects[a] for ob, _ in self._objects[b])
 
     def check(self, q: np.ndarray, n_jobs: int = 1) -> np.ndarray:
         """(n,) bool, True where any enabled pair collides. `n_jobs` splits the batch over processes
         (-1: all cores); each worker rebuilds the checker once from `spec` and keeps it."""
         q = self.robot.validate_q(q)
-        workers = os.cpu_count() if n_jobs == -1 else max(1, n_jobs)
+        workers = n_workers(n_jobs)
         if workers > 1 and len(q) >= 2 * workers:
             chunks = np.array_split(q, workers * 4)
             parts = Parallel(n_jobs=workers)(delayed(_check_in_worker)(self.spec, c) for c in chunks)
             return np.concatenate(parts)
-        return self._check_serial(q)
+        return _in_blocks(self._check_serial, q)
 
     def _check_serial(self, q: np.ndarray) -> np.ndarray:
         out = np.zeros(len(q), bool)
@@ -173,6 +175,23 @@ class SelfCollisionChecker:
         for i, p in zip(*np.nonzero(self._candidates(world, pa, pb))):
             out[i, p] = self._collide(pairs[p][0], pairs[p][1], world[i, pa[p]], world[i, pb[p]])
         return out
+
+
+def _fcl_objects(elements: list[Element]) -> list[tuple[fcl.CollisionObject, np.ndarray]]:
+    """One FCL object per link for all its meshes (a single BVH), one per primitive (FCL's exact Box,
+    Cylinder or Sphere, not a tessellation), each with its pose in the link frame."""
+    out = []
+    meshes = [e.mesh for e in elements if e.kind == "mesh"]
+    if meshes:
+        mesh = trimesh.util.concatenate(meshes)
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+        bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
+        bvh.endModel()
+        out.append((fcl.CollisionObject(bvh, fcl.Transform()), np.eye(4)))
+    shapes = {"box": lambda s: fcl.Box(*s), "cylinder": lambda s: fcl.Cylinder(*s), "sphere": lambda s: fcl.Sphere(*s)}
+    out += [(fcl.CollisionObject(shapes[e.kind](e.size), fcl.Transform()), e.origin) for e in elements if e.kind != "mesh"]
+    return out
 
 
 def _obb_separated(A: np.ndarray, ea: np.ndarray, B: np.ndarray, eb: np.ndarray) -> np.ndarray:
@@ -222,9 +241,16 @@ def compute_acm(
 
 @lru_cache(maxsize=4)
 def _worker_checker(spec: tuple) -> SelfCollisionChecker:
-    (urdf, joints, ranges), geometry, acm = spec
-    return SelfCollisionChecker(load_robot(urdf, joints, ranges), geometry, AllowedCollisionMatrix.from_json(json.loads(acm)))
+    (urdf, joints, ranges, packages), geometry, acm = spec
+    return SelfCollisionChecker(load_robot(urdf, joints, ranges, packages), geometry, AllowedCollisionMatrix.from_json(json.loads(acm)))
 
 
 def _check_in_worker(spec: tuple, q: np.ndarray) -> np.ndarray:
-    return _worker_checker(spec)._check_serial(q)
+    return _in_blocks(_worker_checker(spec)._check_serial, q)
+
+
+SERIAL_BLOCK = 2048  # configurations per FK batch: bounds the (block, links, 4, 4) arrays whatever the batch size
+
+
+def _in_blocks(check, q: np.ndarray) -> np.ndarray:
+    return np.concatenate([check(q[i : i + SERIAL_BLOCK]) for i in range(0, len(q), SERIAL_BLOCK)]) if len(q) else np.zeros(0, bool)

@@ -14,7 +14,14 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from pipeline.errors import ConfigError
 from pipeline.paper_results import ARCHITECTURES
@@ -31,6 +38,7 @@ class _Section(BaseModel):
 
 class RobotParams(_Section):
     urdf: str | None
+    packages: dict[str, str]
     joints: list[str] | None
     ranges: dict[str, tuple[float, float]] | None
     acm_samples: int = Field(gt=0)
@@ -64,6 +72,7 @@ class GenerateParams(_Section):
     split: Split
     seed: int = Field(ge=0)
     chunk_size: int = Field(gt=0)
+    max_draws: int = Field(gt=0)
 
 
 class EncodeParams(_Section):
@@ -246,9 +255,10 @@ def load_params(path: str | Path = "params.yaml", profile: str = DEFAULT_PROFILE
         params = Params.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(_format(exc)) from None
-    if params.robot.urdf is not None:  # relative URDF paths are relative to the params file
-        urdf = (path.parent / params.robot.urdf).resolve()
-        params = params.model_copy(update={"robot": params.robot.model_copy(update={"urdf": str(urdf)})})
+    # relative URDF and package paths are relative to the params file
+    urdf = None if params.robot.urdf is None else str((path.parent / params.robot.urdf).resolve())
+    packages = {name: str((path.parent / folder).resolve()) for name, folder in params.robot.packages.items()}
+    params = params.model_copy(update={"robot": params.robot.model_copy(update={"urdf": urdf, "packages": packages})})
     resolved = {"profile": profile, **params.model_dump(mode="json")}
     return params, resolved
 

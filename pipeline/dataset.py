@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import os
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from pipeline.atomic import replacing
 from pipeline.collision import SelfCollisionChecker
 from pipeline.encoding import positional_encoding
+from pipeline.errors import RobotError
 
 SPLITS = ("train", "test", "validation")
 DATASET_FILE = "dataset.parquet"
@@ -52,9 +54,8 @@ class Labelled:
 
 
 def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        np.savez(tmp, **arrays)
 
 
 def label_until_balanced(
@@ -65,18 +66,32 @@ def label_until_balanced(
     chunk_size: int,
     work: Path,
     n_jobs: int = -1,
+    max_draws: int = 10**8,
     progress: bool = True,
 ) -> Labelled:
     """Draw uniform chunks (chunk i from rng([seed, i]), so results do not depend on timing or workers),
     label each with both geometries and keep it in `work`, until both classes have `per_class` rows.
-    Chunks already in `work` (a killed run) are reused."""
+    Chunks already in `work` (a killed run) are reused. Raises RobotError when no link pair can collide,
+    or when `max_draws` samples leave a class short (a robot that almost never, or almost always, collides)."""
     robot = precise.robot
+    if not precise.acm.enabled:
+        raise RobotError(
+            f"robot {robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(precise.links)} links with geometry; "
+            f"disabled: {dict(Counter(precise.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
+        )
     qs, ys, ss = [], [], []
     seconds = {"precise": 0.0, "simplified": 0.0}
     n_free = n_coll = reused = 0
     bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
     i = 0
     while min(n_free, n_coll) < per_class:
+        if i * chunk_size >= max_draws:
+            bar.close()
+            rate = n_coll / max(1, n_coll + n_free)
+            raise RobotError(
+                f"robot {robot.name!r}: {n_coll + n_free:,} draws (generate.max_draws = {max_draws:,}) gave {n_coll:,} collisions and {n_free:,} "
+                f"free configurations (collision rate {rate:.2e}); balancing needs {per_class:,} of each. Raise generate.max_draws, lower generate.n_train, or check robot.ranges"
+            )
         f = work / f"chunk_{i:05d}.npz"
         if f.exists():
             with np.load(f) as z:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import os
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -34,20 +36,53 @@ GEOMETRIES: tuple[str, ...] = ("precise", "simplified")
 _CONFIG_JOINT_TYPES = ("revolute", "continuous")
 
 
-def resolve_mesh_path(filename: str, urdf_path: Path) -> Path:
+PackageMap = tuple[tuple[str, str], ...]  # (ROS package name, directory), hashable for worker specs
+
+
+def _ros_packages(ros_package_path: str) -> dict[str, Path]:
+    """Packages under ROS_PACKAGE_PATH as catkin/ament lay them out: every folder holding a package.xml,
+    named by its <name> tag (the folder name when the tag is missing); the first root wins, as in ROS."""
+    found: dict[str, Path] = {}
+    for root in filter(None, ros_package_path.split(os.pathsep)):
+        for folder, subdirs, files in os.walk(root):
+            if "package.xml" in files:
+                subdirs.clear()  # a package does not hold packages (rospack stops here too)
+                match = re.search(r"<name>\s*([^<\s]+)\s*</name>", Path(folder, "package.xml").read_text(errors="replace"))
+                found.setdefault(match.group(1) if match else Path(folder).name, Path(folder))
+    return found
+
+
+def package_dir(package: str, packages: PackageMap = (), where: str = "") -> Path:
+    """A package:// NAME's folder: robot.packages first, then ROS_PACKAGE_PATH, then an installed
+    Python package of that name. The error lists every place it looked."""
+    explicit = dict(packages)
+    if package in explicit:
+        return Path(explicit[package])
+    ros_path = os.environ.get("ROS_PACKAGE_PATH", "")
+    ros = _ros_packages(ros_path)
+    if package in ros:
+        return ros[package]
+    spec = importlib.util.find_spec(package) if package.isidentifier() else None
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    raise RobotError(
+        f"{where}package {package!r} not found; looked in robot.packages ({sorted(explicit) or 'empty'}), "
+        f"ROS_PACKAGE_PATH ({ros_path or 'not set'}: packages {sorted(ros) or 'none'}) and the installed Python packages"
+    )
+
+
+def resolve_mesh_path(filename: str, urdf_path: Path, packages: PackageMap = ()) -> Path:
     """Turn a URDF mesh reference into an existing file path, or raise naming the reference."""
+    where = f"mesh {filename!r} in {urdf_path}: "
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://") :].partition("/")
-        spec = importlib.util.find_spec(package)
-        if spec is None or not spec.submodule_search_locations:
-            raise RobotError(f"mesh {filename!r} in {urdf_path}: Python package {package!r} is not installed")
-        path = Path(next(iter(spec.submodule_search_locations))) / rest
+        path = package_dir(package, packages, where) / rest
     elif filename.startswith("file://"):
         path = Path(filename[len("file://") :])
     else:
         path = Path(filename) if Path(filename).is_absolute() else urdf_path.parent / filename
     if not path.is_file():
-        raise RobotError(f"mesh {filename!r} in {urdf_path}: file not found ({path})")
+        raise RobotError(f"{where}file not found ({path})")
     return path
 
 
@@ -62,26 +97,65 @@ def _load_mesh_file(path: Path) -> trimesh.Trimesh:
     return mesh
 
 
-def _element_mesh(element: yourdfpy.Visual | yourdfpy.Collision, urdf_path: Path) -> tuple[trimesh.Trimesh, Path | None]:
-    """One visual/collision element as a triangle mesh in its link frame (primitives tessellated)."""
+CYLINDER_SECTIONS = 32
+_ICOSPHERE = trimesh.creation.icosphere(subdivisions=2)
+# an icosphere's faces lie inside the sphere through its vertices: scaled by this, it encloses the sphere
+_ICOSPHERE_OUT = 1.0 / float(np.min(np.abs(np.einsum("ij,ij->i", _ICOSPHERE.face_normals, _ICOSPHERE.triangles_center))))
+
+
+@dataclass(frozen=True)
+class Element:
+    """One visual or collision element in its link frame: a triangle mesh (kind 'mesh', vertices already
+    in the link frame) or an exact primitive ('box' extents, 'cylinder' (radius, length) along z,
+    'sphere' (radius,)) centred at `origin`."""
+
+    kind: str
+    origin: np.ndarray  # (4, 4) pose in the link frame (identity for meshes)
+    size: tuple[float, ...] = ()
+    mesh: trimesh.Trimesh | None = field(default=None, repr=False)
+
+    def tessellation(self) -> trimesh.Trimesh:
+        """Triangles in the link frame, for drawing and counting (a primitive's are inscribed in it)."""
+        if self.kind == "mesh":
+            return self.mesh
+        if self.kind == "box":
+            m = trimesh.creation.box(extents=self.size)
+        elif self.kind == "cylinder":
+            m = trimesh.creation.cylinder(radius=self.size[0], height=self.size[1], sections=CYLINDER_SECTIONS)
+        else:
+            m = trimesh.creation.icosphere(subdivisions=2, radius=self.size[0])
+        return m.apply_transform(self.origin)
+
+    def enclosing_points(self) -> np.ndarray:
+        """(k, 3) points in the link frame whose convex hull contains the element: for bounds and
+        hulls that may never be smaller than the shape (the unsafe direction)."""
+        if self.kind == "mesh":
+            return np.asarray(self.mesh.vertices, float)
+        if self.kind == "box":
+            local = trimesh.creation.box(extents=self.size).vertices
+        elif self.kind == "cylinder":
+            r, length = self.size
+            local = trimesh.creation.cylinder(radius=r / np.cos(np.pi / CYLINDER_SECTIONS), height=length, sections=CYLINDER_SECTIONS).vertices
+        else:
+            local = _ICOSPHERE.vertices * self.size[0] * _ICOSPHERE_OUT
+        return trimesh.transform_points(np.asarray(local, float), self.origin)
+
+
+def _element(element: yourdfpy.Visual | yourdfpy.Collision, urdf_path: Path, packages: PackageMap) -> Element:
     g = element.geometry
-    source: Path | None = None
+    origin = np.eye(4) if element.origin is None else np.asarray(element.origin, float)
     if g.mesh is not None:
-        source = resolve_mesh_path(g.mesh.filename, urdf_path)
-        mesh = _load_mesh_file(source).copy()
+        mesh = _load_mesh_file(resolve_mesh_path(g.mesh.filename, urdf_path, packages)).copy()
         if g.mesh.scale is not None:
             mesh.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), 3))
-    elif g.box is not None:
-        mesh = trimesh.creation.box(extents=g.box.size)
-    elif g.cylinder is not None:
-        mesh = trimesh.creation.cylinder(radius=g.cylinder.radius, height=g.cylinder.length, sections=32)
-    elif g.sphere is not None:
-        mesh = trimesh.creation.icosphere(subdivisions=3, radius=g.sphere.radius)
-    else:
-        raise RobotError(f"{urdf_path}: a geometry element has no mesh, box, cylinder or sphere")
-    if element.origin is not None:
-        mesh.apply_transform(element.origin)
-    return mesh, source
+        return Element("mesh", np.eye(4), mesh=mesh.apply_transform(origin))
+    if g.box is not None:
+        return Element("box", origin, tuple(float(v) for v in g.box.size))
+    if g.cylinder is not None:
+        return Element("cylinder", origin, (float(g.cylinder.radius), float(g.cylinder.length)))
+    if g.sphere is not None:
+        return Element("sphere", origin, (float(g.sphere.radius),))
+    raise RobotError(f"{urdf_path}: a geometry element has no mesh, box, cylinder or sphere")
 
 
 def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -121,6 +195,7 @@ class Robot:
     lower: np.ndarray  # (dof,) sampling range low per configuration joint
     upper: np.ndarray  # (dof,) sampling range high
     link_names: tuple[str, ...]  # topological order, root first
+    packages: PackageMap  # explicit package:// folders (robot.packages); ROS_PACKAGE_PATH is read at use
     _kin: tuple[_LinkKinematics, ...] = field(repr=False)
     _urdf: yourdfpy.URDF = field(repr=False, compare=False)
 
@@ -129,9 +204,9 @@ class Robot:
         return len(self.joint_names)
 
     @property
-    def spec(self) -> tuple[str, tuple[str, ...], tuple[tuple[float, float], ...]]:
+    def spec(self) -> tuple[str, tuple[str, ...], tuple[tuple[float, float], ...], PackageMap]:
         """Hashable, picklable description that `load_robot` rebuilds the same robot from."""
-        return (str(self.urdf_path), self.joint_names, tuple(zip(self.lower.tolist(), self.upper.tolist())))
+        return (str(self.urdf_path), self.joint_names, tuple(zip(self.lower.tolist(), self.upper.tolist())), self.packages)
 
     def default_configuration(self) -> np.ndarray:
         """Zero pose, moved to mid-range for a joint whose sampling range excludes zero (as MoveIt does)."""
@@ -167,24 +242,47 @@ class Robot:
         index = range(len(self.link_names)) if links is None else [self.link_names.index(l) for l in links]
         return np.ascontiguousarray(world[list(index)].transpose(1, 0, 2, 3))
 
-    def link_meshes(self, geometry: Geometry) -> dict[str, trimesh.Trimesh]:
-        """Every link that has geometry of this kind, its elements merged into one mesh in the link frame."""
+    @property
+    def has_collision_geometry(self) -> bool:
+        return any(link.collisions for link in self._urdf.robot.links)
+
+    @property
+    def simplified_source(self) -> str:
+        """How the simplified model is made: the URDF's collision elements, or, for a URDF with visual
+        elements only, the convex hull of each link's visual geometry (as the paper made its own)."""
+        return "collision elements" if self.has_collision_geometry else "convex hulls of the visual geometry"
+
+    def link_elements(self, geometry: Geometry) -> dict[str, list[Element]]:
+        """Every link that has geometry of this kind, with its elements in the link frame."""
         if geometry not in GEOMETRIES:
             raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
-        meshes = {}
+        collisions = geometry == "simplified" and self.has_collision_geometry
+        out = {}
         for link in self._urdf.robot.links:
-            elements = link.visuals if geometry == "precise" else link.collisions
+            elements = [_element(e, self.urdf_path, self.packages) for e in (link.collisions if collisions else link.visuals)]
+            if elements and geometry == "simplified" and not collisions:
+                hull = trimesh.Trimesh(np.concatenate([e.enclosing_points() for e in elements])).convex_hull
+                elements = [Element("mesh", np.eye(4), mesh=hull)]
             if elements:
-                meshes[link.name] = trimesh.util.concatenate([_element_mesh(e, self.urdf_path)[0] for e in elements])
-        return meshes
+                out[link.name] = elements
+        return out
+
+    def link_meshes(self, geometry: Geometry) -> dict[str, trimesh.Trimesh]:
+        """Every link that has geometry of this kind, its elements tessellated and merged in the link frame."""
+        return {link: trimesh.util.concatenate([e.tessellation() for e in els]) for link, els in self.link_elements(geometry).items()}
 
     def source_hashes(self) -> dict[str, str]:
         """sha256 of the URDF and of every mesh file it references (see `source_hashes`)."""
-        return _source_hashes(self.urdf_path, self._urdf)
+        return _source_hashes(self.urdf_path, self._urdf, self.packages)
 
     @property
     def urdf(self) -> yourdfpy.URDF:
         return self._urdf
+
+
+def _package_map(packages: Mapping[str, str] | PackageMap | None) -> PackageMap:
+    items = packages.items() if isinstance(packages, Mapping) else (packages or ())
+    return tuple(sorted((name, str(Path(folder).resolve())) for name, folder in items))
 
 
 def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
@@ -196,28 +294,41 @@ def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
         raise RobotError(f"URDF {urdf_path}: cannot be parsed ({exc})") from exc
 
 
-def _source_hashes(urdf_path: Path, model: yourdfpy.URDF) -> dict[str, str]:
+def _source_hashes(urdf_path: Path, model: yourdfpy.URDF, packages: PackageMap) -> dict[str, str]:
     names = {e.geometry.mesh.filename for link in model.robot.links for e in [*link.visuals, *link.collisions] if e.geometry.mesh is not None}
-    files = {"urdf": urdf_path, **{n: resolve_mesh_path(n, urdf_path) for n in sorted(names)}}
+    files = {"urdf": urdf_path, **{n: resolve_mesh_path(n, urdf_path, packages) for n in sorted(names)}}
     return {n: hashlib.sha256(f.read_bytes()).hexdigest() for n, f in files.items()}
 
 
-def source_hashes(urdf: str | Path | None = None) -> dict[str, str]:
+def source_hashes(urdf: str | Path | None = None, packages: Mapping[str, str] | None = None) -> dict[str, str]:
     """sha256 of the URDF ('urdf') and of every mesh file either geometry references (keyed as the URDF
     names it), without loading any mesh: what a labelled dataset depends on besides the code, for the
     bundled robot too (an edited URDF, an upgraded mesh package)."""
     urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
-    return _source_hashes(urdf_path, _parse_urdf(urdf_path))
+    return _source_hashes(urdf_path, _parse_urdf(urdf_path), _package_map(packages))
+
+
+def _default_range(joint: yourdfpy.Joint) -> tuple[float, float]:
+    """The joint's URDF limits intersected with the paper's [-pi, pi] (continuous joints: [-pi, pi])."""
+    if joint.type == "continuous" or joint.limit is None or joint.limit.lower is None or joint.limit.upper is None:
+        return (-np.pi, np.pi)
+    lo, hi = max(float(joint.limit.lower), -np.pi), min(float(joint.limit.upper), np.pi)
+    if not lo < hi:
+        raise RobotError(f"joint {joint.name!r}: its URDF limits [{joint.limit.lower}, {joint.limit.upper}] do not meet [-pi, pi]; give its range in robot.ranges")
+    return (lo, hi)
 
 
 def load_robot(
     urdf: str | Path | None = None,
     joints: Sequence[str] | None = None,
     ranges: Mapping[str, tuple[float, float]] | Sequence[tuple[float, float]] | None = None,
+    packages: Mapping[str, str] | PackageMap | None = None,
 ) -> Robot:
     """Load a robot. None -> the bundled mobile UR5e + Robotiq 2F-85; joints None -> the URDF's
-    revolute/continuous joints (the six arm joints for the default robot); ranges None -> [-pi, pi] each
-    (the paper's sampling range). `ranges` maps joint name -> (low, high) or lists them in joint order."""
+    revolute/continuous joints (the six arm joints for the default robot); ranges None (or a joint
+    missing from the mapping) -> the joint's URDF limits intersected with [-pi, pi], the paper's
+    sampling range. `ranges` maps joint name -> (low, high) or lists them in joint order. `packages` maps
+    package:// names to folders, ahead of ROS_PACKAGE_PATH and installed Python packages."""
     urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
     model = _parse_urdf(urdf_path)
     joint_map = {j.name: j for j in model.robot.joints}
@@ -234,13 +345,11 @@ def load_robot(
     if len(set(joints)) != len(joints):
         raise RobotError(f"configuration joints repeat a name: {list(joints)}")
 
-    if ranges is None:
-        bounds = [(-np.pi, np.pi)] * len(joints)
-    elif isinstance(ranges, Mapping):
-        unknown = set(ranges) - set(joints)
+    if ranges is None or isinstance(ranges, Mapping):
+        unknown = set(ranges or {}) - set(joints)
         if unknown:
             raise RobotError(f"sampling range given for {sorted(unknown)}, which are not configuration joints {list(joints)}")
-        bounds = [tuple(ranges.get(j, (-np.pi, np.pi))) for j in joints]
+        bounds = [tuple((ranges or {}).get(j) or _default_range(joint_map[j])) for j in joints]
     else:
         bounds = [tuple(r) for r in ranges]
         if len(bounds) != len(joints):
@@ -278,6 +387,7 @@ def load_robot(
         lower=np.array([b[0] for b in bounds], float),
         upper=np.array([b[1] for b in bounds], float),
         link_names=tuple(order),
+        packages=_package_map(packages),
         _kin=tuple(kin),
         _urdf=model,
     )

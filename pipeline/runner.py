@@ -26,10 +26,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Iterator
+from typing import Iterator
 
 import yaml
 
+from pipeline.atomic import write_json
 from pipeline.config import Params, params_slice
 from pipeline.errors import PipelineError
 
@@ -132,13 +133,6 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
         part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()
         parts[name] = part
     return parts
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (temp file + rename): readers see the old file or the new one, never half."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
-    os.replace(tmp, path)
 
 
 def read_stage(root: Path, name: str) -> dict | None:

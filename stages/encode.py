@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline import dataset, encoding
-from pipeline.runner import Context, write_json
+from pipeline.atomic import write_json
+from pipeline.runner import Context
 
 NAME = "encode"
 PARAMS = ("encode",)

@@ -5,9 +5,10 @@ Writes dataset.parquet (joint columns by name, collision, collision_simplified, 
 
 from __future__ import annotations
 
-from pipeline import collision, dataset, metrics, robot
+from pipeline import collision, dataset, metrics, parallel, robot
+from pipeline.atomic import write_json
 from pipeline.config import Params
-from pipeline.runner import Context, package_versions, write_json
+from pipeline.runner import Context, package_versions
 
 NAME = "generate"
 PARAMS = ("robot", "generate")
@@ -17,19 +18,20 @@ PACKAGES = ("numpy", "scipy", "python-fcl", "trimesh", "yourdfpy", "airo-models"
 
 def fingerprint(params: Params) -> dict[str, str]:
     """The bytes the labels depend on besides code and params: the URDF and every mesh it loads."""
-    return robot.source_hashes(params.robot.urdf)
+    return robot.source_hashes(params.robot.urdf, params.robot.packages)
 
 
 def run(ctx: Context) -> dict:
     p, g = ctx.params.robot, ctx.params.generate
-    bot = robot.load_robot(p.urdf, p.joints, p.ranges)
+    bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
     checkers = {
-        g: collision.SelfCollisionChecker(bot, g, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
-        for g in robot.GEOMETRIES
+        geometry: collision.SelfCollisionChecker(bot, geometry, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
+        for geometry in robot.GEOMETRIES
     }
 
     sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
-    labelled = dataset.label_until_balanced(checkers["precise"], checkers["simplified"], sizes.per_class, g.seed, g.chunk_size, ctx.work, ctx.n_jobs)
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:  # labelling fans out like every other stage
+        labelled = dataset.label_until_balanced(checkers["precise"], checkers["simplified"], sizes.per_class, g.seed, g.chunk_size, ctx.work, n_jobs, g.max_draws)
     df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
     df.to_parquet(ctx.out / dataset.DATASET_FILE, index=False)
 
@@ -44,14 +46,16 @@ def run(ctx: Context) -> dict:
         "joints": list(bot.joint_names),
         "sampling_ranges": {j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)},
         "label_geometry": "precise",
+        "simplified_model": bot.simplified_source,
         "triangles": {k: c.n_triangles for k, c in checkers.items()},
+        "primitives": {k: c.n_primitives for k, c in checkers.items()},
         "counts": {s: {"collision": int(((df.split == s) & df.collision).sum()), "free": int(((df.split == s) & ~df.collision).sum())} for s in dataset.SPLITS},
         "n_raw_samples": n_raw,
         "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.simplified.mean())},
         "simplified_vs_precise": {"dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": metrics.rates(labelled.precise, labelled.simplified)},
         "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
         "n_jobs": ctx.n_jobs,
-        "allowed_collision_matrix": {g: c.acm.to_json() for g, c in checkers.items()},
+        "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
     }
     write_json(ctx.out / "manifest.json", manifest)
     return {"rows": len(df), "chunks_resumed": labelled.chunks_reused, "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}

@@ -9,11 +9,10 @@ and <results>/report.md, the same text with links into report/.
 from __future__ import annotations
 
 import json
-import os
 
 import pandas as pd
 
-from pipeline import paper_results, report
+from pipeline import atomic, paper_results, report
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
@@ -72,7 +71,9 @@ def run(ctx: Context) -> dict:
     s = resolved["search"]
     trials = f"{s['n_trials']} trials" + (f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else "")
     header = {
-        "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model {manifest['triangles']['precise']:,} triangles, simplified {manifest['triangles']['simplified']:,})",
+        "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model: visual geometry, {manifest['triangles']['precise']:,} triangles, "
+                 f"{manifest['primitives']['precise']} primitives; simplified model: {manifest['simplified_model']}, {manifest['triangles']['simplified']:,} triangles, {manifest['primitives']['simplified']} primitives)",
+        "sampling ranges [rad]": ", ".join(f"{j} [{lo:.3f}, {hi:.3f}]" for j, (lo, hi) in manifest["sampling_ranges"].items()),
         "profile": resolved["profile"],
         "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items()) + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
         "L grid (train)": resolved["encode"]["L"],
@@ -108,8 +109,6 @@ def run(ctx: Context) -> dict:
 
     (out / "report.md").write_text(render(""))
     top = ins["generate"].parent / "report.md"  # <results>/report.md, links into report/
-    tmp = top.with_name(f".report.md.{os.getpid()}.tmp")
-    tmp.write_text(render("report/"))
-    os.replace(tmp, top)
+    atomic.write_text(top, render("report/"))
     best = cmp.sort_values("val_operating").iloc[-1]
     return {"models": len(cmp), "best (validation)": best.model, "best L": int(best.operating_L)}

@@ -10,7 +10,8 @@ from functools import partial
 from pathlib import Path
 
 from pipeline import dataset, parallel
-from pipeline.runner import Context, write_json
+from pipeline.atomic import write_json
+from pipeline.runner import Context
 from pipeline.search import backends
 from pipeline.search.backends import Budget, MLPSchedule
 

@@ -14,7 +14,8 @@ from functools import partial
 import pandas as pd
 
 from pipeline import parallel, train
-from pipeline.runner import Context, write_json
+from pipeline.atomic import write_json
+from pipeline.runner import Context
 from pipeline.search import backends
 
 NAME = "train"

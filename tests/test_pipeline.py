@@ -145,6 +145,7 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     root = tmp_path / "dask"
     runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
     dask_runs = pd.read_csv(root / "train" / "runs.csv")
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE), pd.read_parquet(root / "generate" / DATASET_FILE))  # labelled on Dask
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
 

@@ -25,7 +25,9 @@ from sklearn.model_selection import StratifiedShuffleSplit
 
 from pipeline.errors import PipelineError
 from pipeline.paper_results import ARCHITECTURES
-from pipeline.search import autosklearn_worker  # run as a script in its own env; imported so the search key covers it
+from pipeline.search import (
+    autosklearn_worker,  # run as a script in its own env; imported so the search key covers it
+)
 from pipeline.search.builder import build_estimator
 from pipeline.search.spaces import configspace
 

@@ -25,7 +25,14 @@ from sklearn.naive_bayes import GaussianNB
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
-from sklearn.preprocessing import MinMaxScaler, Normalizer, PowerTransformer, QuantileTransformer, RobustScaler, StandardScaler
+from sklearn.preprocessing import (
+    MinMaxScaler,
+    Normalizer,
+    PowerTransformer,
+    QuantileTransformer,
+    RobustScaler,
+    StandardScaler,
+)
 from sklearn.svm import SVC
 
 RF_TREES = 512  # auto-sklearn's final forest size
@@ -125,7 +132,9 @@ def _classifier(family: str, c: Mapping[str, Any], n_features: int, max_epochs: 
             random_state=seed,
         )
     if family == "xgboost":
-        from xgboost import XGBClassifier  # imported here: xgboost is slow to import and only this family needs it
+        from xgboost import (
+            XGBClassifier,  # imported here: xgboost is slow to import and only this family needs it
+        )
 
         return XGBClassifier(
             n_estimators=int(c["n_estimators"]),

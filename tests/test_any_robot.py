@@ -1,0 +1,146 @@
+"""Robots as users have them: ROS package paths, joint limits, visual-only URDFs, exact primitives,
+robots that cannot or almost never self-collide."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from pipeline import dataset
+from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs
+from pipeline.errors import RobotError
+from pipeline.robot import load_robot
+from tests.conftest import ROOT, box_link, joint, write_params
+
+
+def ros_package(tmp_path: Path) -> Path:
+    """A catkin-like workspace src/ with a package `example-robot-data` (the folder name differs, as in
+    ament installs: the name comes from package.xml) holding a mesh and an unmodified-style URDF."""
+    pkg = tmp_path / "ws" / "src" / "erd"
+    meshes = pkg / "robots" / "panda_description" / "meshes"
+    meshes.mkdir(parents=True)
+    (pkg / "package.xml").write_text('<?xml version="1.0"?><package format="3"><name>example-robot-data</name><version>4.0.0</version></package>')
+    trimesh.creation.box(extents=(0.1, 0.1, 0.4)).apply_translation((0, 0, 0.2)).export(meshes / "link.stl")
+    mesh = '<geometry><mesh filename="package://example-robot-data/robots/panda_description/meshes/link.stl"/></geometry>'
+    links = "".join(f'<link name="l{i}"><visual>{mesh}</visual><collision>{mesh}</collision></link>' for i in range(4))
+    joints = "".join(joint(f"j{i}", f"l{i - 1}", f"l{i}", xyz=(0, 0, 0.4), axis="0 1 0") for i in range(1, 4))
+    urdf = pkg / "robots" / "panda_description" / "urdf" / "panda.urdf"
+    urdf.parent.mkdir(parents=True)
+    urdf.write_text(f'<?xml version="1.0"?><robot name="panda_like">{links}{joints}</robot>')
+    return urdf
+
+
+def test_package_paths_resolve_like_ros(tmp_path, monkeypatch):
+    urdf = ros_package(tmp_path)
+    elsewhere = tmp_path / "copy.urdf"  # outside the package: only package:// can find the mesh
+    elsewhere.write_text(urdf.read_text())
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    with pytest.raises(RobotError) as err:
+        load_robot(elsewhere).link_meshes("precise")
+    for place in ("'example-robot-data' not found", "robot.packages (empty)", "ROS_PACKAGE_PATH (not set", "installed Python packages"):
+        assert place in str(err.value)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", f"{tmp_path / 'nothing'}:{tmp_path / 'ws'}")
+    via_ros = load_robot(elsewhere).link_meshes("precise")
+    assert len(via_ros) == 4 and all(len(m.faces) == 12 for m in via_ros.values())
+    monkeypatch.delenv("ROS_PACKAGE_PATH")
+    via_map = load_robot(elsewhere, packages={"example-robot-data": str(tmp_path / "ws" / "src" / "erd")})
+    assert len(via_map.link_meshes("precise")) == 4 and "package://example-robot-data/robots/panda_description/meshes/link.stl" in via_map.source_hashes()
+
+
+def test_ranges_default_to_urdf_limits_within_pi(tmp_path):
+    body = ('<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
+            '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
+            '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
+            '<joint name="spin" type="continuous"><parent link="c"/><child link="d"/><axis xyz="0 0 1"/></joint>')
+    path = tmp_path / "limits.urdf"
+    path.write_text(f'<robot name="limits">{body}</robot>')
+    robot = load_robot(path)
+    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])
+    np.testing.assert_allclose(robot.upper, [2, np.pi, np.pi])
+    assert load_robot(path, ranges={"wide": (0.0, 1.0)}).lower.tolist() == [-1, 0.0, -np.pi]
+    far = tmp_path / "far.urdf"
+    far.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="3.5" upper="5"'))
+    with pytest.raises(RobotError, match="joint 'narrow': its URDF limits \\[3.5, 5.0\\] do not meet \\[-pi, pi\\]"):
+        load_robot(far)
+
+
+def test_visual_only_urdf_gets_convex_hulls(tmp_path):
+    """A visual-only arm whose links are L-shaped (non-convex): the simplified model is each link's
+    convex hull, which labels at least every precise collision as a collision on these samples."""
+    def ell(name):
+        a = trimesh.creation.box(extents=(0.3, 0.05, 0.05)).apply_translation((0.15, 0, 0))
+        b = trimesh.creation.box(extents=(0.05, 0.3, 0.05)).apply_translation((0.3, 0.15, 0))
+        trimesh.util.concatenate([a, b]).export(tmp_path / f"{name}.stl")
+        return f'<link name="{name}"><visual><geometry><mesh filename="{name}.stl"/></geometry></visual></link>'
+    body = ell("l0") + ell("l1") + ell("l2") + joint("j1", "l0", "l1", xyz=(0.35, 0.3, 0.0)) + joint("j2", "l1", "l2", xyz=(0.35, 0.3, 0.0))
+    path = tmp_path / "visual_only.urdf"
+    path.write_text(f'<robot name="visual_only">{body}</robot>')
+    robot = load_robot(path)
+    assert robot.simplified_source == "convex hulls of the visual geometry"
+    hulls = robot.link_meshes("simplified")
+    assert set(hulls) == {"l0", "l1", "l2"} and all(m.is_convex for m in hulls.values())
+    precise, simplified = (SelfCollisionChecker(robot, g, n_samples=100) for g in ("precise", "simplified"))
+    q = robot.sample(400, np.random.default_rng(0))
+    p, s = precise.check(q), simplified.check(q)
+    assert 0 < p.sum() < s.sum() and not (p & ~s).any()
+
+
+def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
+    """A fixed primitive at the origin and a 1 cm sphere carried on a circle of radius d around the z axis."""
+    body = (f'<link name="base"><collision>{base}</collision></link>'
+            '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>'
+            '<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>'
+            + joint("turn", "base", "arm") + joint("weld", "arm", "tip", "fixed", xyz=(d, 0, 0)))
+    path = tmp_path / f"prim_{d}.urdf"
+    path.write_text(f'<robot name="primitives">{body}</robot>')
+    return path
+
+
+@pytest.mark.parametrize("shape,reach", [
+    ('<geometry><cylinder radius="0.1" length="0.2"/></geometry>', lambda a: 0.1),  # round: the same reach at every angle
+    ('<geometry><box size="0.2 0.2 0.2"/></geometry>', lambda a: 0.1 / max(abs(np.cos(a)), abs(np.sin(a)))),
+])
+def test_primitives_are_exact(tmp_path, shape, reach):
+    """Against the analytic answer: the sphere (r = 1 cm) touches the shape iff its centre is within
+    reach(angle) + 1 cm (for the box: along the ray, which is exact at the face centres and corners we
+    sample). 0.2 mm inside or outside; a 32-sided prism would already miss 0.5 mm inside the cylinder."""
+    angles = np.array([0.0, np.pi / 32, np.pi / 4, 1.0, 2.5, -2.0])
+    for sign in (-1, 1):
+        for a in angles:
+            d = reach(a) + 0.01 + sign * 2e-4
+            if shape.startswith("<geometry><box") and not np.isclose(a % (np.pi / 4), 0):
+                continue  # off the axes and diagonals the ray distance is not the box's distance
+            robot = load_robot(primitive_robot(tmp_path, shape, d), joints=["turn"])
+            links = ("base", "arm", "tip")
+            acm = AllowedCollisionMatrix(links, {p: "adjacent" for p in adjacent_pairs(robot, links)})
+            checker = SelfCollisionChecker(robot, "simplified", acm)
+            assert checker.n_primitives == 3
+            assert checker.check(np.array([[a]]))[0] == (sign < 0), (a, sign)
+
+
+def test_never_colliding_robots_stop_with_a_clear_error(tmp_path, toy_urdf):
+    two = tmp_path / "two.urdf"  # two links, one joint: the only pair is adjacent
+    two.write_text('<robot name="two">' + box_link("base", (0.2, 0.2, 0.2)) + box_link("link1", (0.5, 0.05, 0.05), (0.45, 0, 0)) + joint("j1", "base", "link1") + "</robot>")
+    robot = load_robot(two)
+    checker = SelfCollisionChecker(robot, "precise", n_samples=50)
+    with pytest.raises(RobotError, match="robot 'two': the allowed-collision matrix leaves no pair of links to check"):
+        dataset.label_until_balanced(checker, checker, 10, 0, 100, tmp_path, 1)
+    # the toy arm with its elbow held straight never folds back into the base
+    toy = load_robot(toy_urdf, ranges={"j2": (-0.1, 0.1)})
+    straight = SelfCollisionChecker(toy, "precise", AllowedCollisionMatrix(("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"}))
+    (tmp_path / "w").mkdir()
+    with pytest.raises(RobotError, match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)"):
+        dataset.label_until_balanced(straight, straight, 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False)
+
+
+def test_cli_errors_for_uncheckable_robots(tmp_path, toy_urdf):
+    two = tmp_path / "two.urdf"
+    two.write_text('<robot name="two">' + '<link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>'
+                   '<link name="b"><visual><geometry><box size="1 1 1"/></geometry></visual></link>' + joint("j", "a", "b") + "</robot>")
+    path = write_params(tmp_path, "smoke", robot={"urdf": str(two), "acm_samples": 50})
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 2 and "leaves no pair of links to check" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "results" / "generate").exists()
