@@ -24,10 +24,10 @@ from pydantic import (
 )
 
 from pipeline.errors import ConfigError
+from pipeline.families import FAMILIES
 from pipeline.paper_results import ARCHITECTURES
 
-FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost")
-Family = Literal["mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost"]
+Family = Literal[tuple(FAMILIES)]  # a family name of the registry
 DEFAULT_PROFILE = "default"
 MAX_L = 30  # 2^29 pi theta is already far below float64 resolution of sin
 
@@ -141,7 +141,7 @@ def _patience_below_cap(section):
 
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
-    paper_architectures: list[int]
+    paper_architectures: list[int]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
     max_samples: dict[Family, int]
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)

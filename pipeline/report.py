@@ -13,6 +13,7 @@ import pandas as pd
 from scipy import stats
 
 from pipeline import paper_results as paper
+from pipeline.families import FAMILIES
 from pipeline.train import PAPER_SUFFIX
 
 
@@ -70,6 +71,8 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         operating = s.loc[s.val_accuracy_mean.idxmax()]
         of = runs[runs.model == model]
         p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
+        if p_text == "n/a (repeats identical)" and not FAMILIES[base.family].seeded:
+            p_text = "n/a (repeats identical: the model ignores the seed)"
         rows.append({
             "model": model,
             "family": base.family,
@@ -115,7 +118,7 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
 def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
     """Paper Table 1 layout: one column per MLP, rows L, N1..N3, f_a; then the paper's rows."""
     cols = {}
-    for inc in sorted((i for i in incumbents if i["family"] == "mlp"), key=lambda i: i["L"]):
+    for inc in sorted((i for i in incumbents if FAMILIES[i["family"]].neural), key=lambda i: i["L"]):
         c = inc["config"]
         depth, nodes = int(c["classifier:hidden_layer_depth"]), int(c["classifier:num_nodes_per_layer"])
         name = f"MLP{inc['L']}"
@@ -131,13 +134,17 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def comparison_table(cmp: pd.DataFrame, families: tuple[str, ...] | None, paper_rows: dict) -> pd.DataFrame:
-    """Paper Table 2/4 layout: one column per model; our rows (L chosen on validation, then the paper's
-    way of choosing on test), then the paper's for the same architecture."""
-    sel = cmp[cmp.family.isin(families)] if families else cmp
+def neural(cmp: pd.DataFrame) -> pd.Series:
+    """Rows of models trained in epochs (the paper's Table 2) rather than classical ones (its Table 4)."""
+    return cmp.family.map(lambda f: FAMILIES[f].neural).astype(bool)
+
+
+def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
+    """Paper Table 2/4 layout: one column per model of `sel`; our rows (L chosen on validation, then the
+    paper's way of choosing on test), then the paper's for the same architecture."""
     cols = {}
     for r in sel.itertuples():
-        ref = paper_rows.get(r.model.removesuffix(PAPER_SUFFIX)) or (paper_rows.get(r.family) if r.family != "mlp" else None)
+        ref = paper_rows.get(r.model.removesuffix(PAPER_SUFFIX)) or (paper_rows.get(r.family) if not FAMILIES[r.family].neural else None)
         cols[r.model] = {
             "without pos. enc.": round(r.acc_L0, 4),
             "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
@@ -216,7 +223,7 @@ def plot_safety(cmp: pd.DataFrame, simplified: dict, path: Path) -> None:
     """Test accuracy against false-negative rate at each model's operating L, and FCL on the simplified model."""
     fig, ax = plt.subplots(figsize=(6, 4))
     for r in cmp.itertuples():
-        ax.scatter(r.fnr_operating, r.acc_operating, color=COLOURS[r.architecture] if r.family == "mlp" else "tab:orange")
+        ax.scatter(r.fnr_operating, r.acc_operating, color=COLOURS[r.architecture] if FAMILIES[r.family].neural else "tab:orange")
         ax.annotate(r.model, (r.fnr_operating, r.acc_operating), fontsize=7, xytext=(3, 2), textcoords="offset points")
     ax.scatter(simplified["false_negative_rate"], simplified["accuracy"], marker="s", color="tab:gray")
     ax.annotate("FCL simplified", (simplified["false_negative_rate"], simplified["accuracy"]), fontsize=7, xytext=(3, 2), textcoords="offset points")

@@ -13,17 +13,17 @@ from typing import Any
 import numpy as np
 
 from pipeline.dataset import load_split
+from pipeline.families import family as family_of
 from pipeline.metrics import rates
 from pipeline.search.builder import build_estimator
 
-SHORT = {"mlp": "MLP", "lda": "LDA", "gaussian_nb": "GNB", "random_forest": "RF", "k_nearest_neighbors": "KNN", "libsvm_svc": "SVM", "gradient_boosting": "GB", "xgboost": "XGB"}
 PAPER_SUFFIX = " (paper)"
 
 
 def model_name(family: str, search_L: int, architecture: str = "searched") -> str:
     """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
     'MLP3 (paper)' the paper's Table 1 architecture for L = 3."""
-    return f"{SHORT[family]}{search_L}" + (PAPER_SUFFIX if architecture == "paper" else "")
+    return f"{family_of(family).short}{search_L}" + (PAPER_SUFFIX if architecture == "paper" else "")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ def _scaled(resolved: dict) -> list[str]:
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
     """What the MLP fits really ran: cap, patience, and the epochs early stopping left them."""
     s, t = resolved["search"], resolved["train"]
-    epochs = runs[runs.family == "mlp"].n_iter
+    epochs = runs[report.neural(runs)].n_iter
     ran = f"; they ran {epochs.mean():.1f} epochs on average (min {epochs.min():.0f}, max {epochs.max():.0f})" if len(epochs) else ""
     return (f"Adam, up to {t['mlp_max_epochs']} epochs per training with early stopping after {t['mlp_patience']} epochs without "
             f"improvement (tol 1e-4; on a 10% validation cut or the training loss, as each configuration says){ran}. "
@@ -50,15 +50,15 @@ def run(ctx: Context) -> dict:
     summary = report.summarise(runs)
     summary.to_csv(out / "summary.csv", index=False)
     cmp = report.compare(runs, alpha)
-    mlp_models = cmp[cmp.family == "mlp"].model.tolist()
-    other_models = cmp[cmp.family != "mlp"].model.tolist()
+    is_neural = report.neural(cmp)
+    mlp_models, other_models = cmp[is_neural].model.tolist(), cmp[~is_neural].model.tolist()
     sim = manifest["simplified_vs_precise"]["dataset"]
     walltime_hit = [f"{i['family']} at L = {i['L']}" for i in incumbents if i["ended_by"] == "walltime"]
 
     md = {}
     md["architectures"] = report.write_table(report.architecture_table(incumbents), out, "architectures", "MLP found per search L (ours), beside the paper's Table 1")
-    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp, ("mlp",), paper_results.COMPARISON_MLP), out, "comparison-mlp", "Mean test accuracy without and with positional encoding, MLPs")
-    md["comparison-other"] = report.write_table(report.comparison_table(cmp, tuple(f for f in cmp.family.unique() if f != "mlp"), paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
+    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp[is_neural], paper_results.COMPARISON_MLP), out, "comparison-mlp", "Mean test accuracy without and with positional encoding, MLPs")
+    md["comparison-other"] = report.write_table(report.comparison_table(cmp[~is_neural], paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
     md["safety"] = report.write_table(report.safety_table(cmp, sim), out, "safety", "Best models chosen on validation, with their test false-negative rates")
     md["search"] = report.write_table(report.search_table(incumbents), out, "search", "Hyperparameter searches")
     if mlp_models:
@@ -97,10 +97,10 @@ def run(ctx: Context) -> dict:
         if walltime_hit:
             lines += ["", f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed."]
         lines += ["", "## MLP architectures per search L (paper Table 1)", "", "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L (its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.", "", md["architectures"]]
-        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[cmp.family == "mlp"], alpha), "", md["comparison-mlp"]]
+        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[is_neural], alpha), "", md["comparison-mlp"]]
         if mlp_models:
             lines += ["", f"![MLP accuracy vs L]({prefix}accuracy-mlp.png)"]
-        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", report.significance_sentence(cmp[cmp.family != "mlp"], alpha), "", md["comparison-other"]]
+        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", report.significance_sentence(cmp[~is_neural], alpha), "", md["comparison-other"]]
         if other_models:
             lines += ["", f"![Classical accuracy vs L]({prefix}accuracy-other.png)"]
         lines += ["", "## False negatives of the best models", "", "A false negative is a collision predicted free, the dangerous error for a planner. Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation accuracy.", "", md["safety"], "", f"![accuracy vs false negatives]({prefix}safety.png)"]

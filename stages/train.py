@@ -16,6 +16,7 @@ import pandas as pd
 from pipeline import parallel, train
 from pipeline.atomic import write_json
 from pipeline.runner import Context
+from pipeline.families import FAMILIES
 from pipeline.search import backends
 
 NAME = "train"
@@ -35,7 +36,7 @@ def run(ctx: Context) -> dict:
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     configs = [(inc["family"], "searched", inc["L"], inc["config"]) for inc in incumbents]
-    configs += [("mlp", "paper", L, backends.paper_configuration("mlp", L)) for L in p.paper_architectures]
+    configs += [(f.name, "paper", L, backends.paper_configuration(f.name, L)) for f in FAMILIES.values() if f.paper for L in p.paper_architectures]
     tasks = [
         train.Task(
             model=train.model_name(family, search_L, architecture),
@@ -56,7 +57,7 @@ def run(ctx: Context) -> dict:
     ]
     todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
     # Longest first (MLPs and forests at large L) so that no straggler starts last.
-    todo.sort(key=lambda t: (t.family not in ("mlp", "random_forest", "libsvm_svc"), -t.L))
+    todo.sort(key=lambda t: (not FAMILIES[t.family].slow, -t.L))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for _ in parallel.imap(partial(_run_and_save, dataset_dir=ctx.inputs["generate"], work=ctx.work), todo, n_jobs, "train"):
             pass

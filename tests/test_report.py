@@ -71,11 +71,11 @@ def test_alpha_marks_and_counts(runs):
 
 def test_tables_carry_paper_rows(runs, tmp_path):
     cmp = report.compare(runs, 0.05)
-    table = report.comparison_table(cmp, ("mlp",), paper_results.COMPARISON_MLP)
+    table = report.comparison_table(cmp[report.neural(cmp)], paper_results.COMPARISON_MLP)
     assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
     assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
     assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
-    other = report.comparison_table(cmp, ("gradient_boosting",), paper_results.COMPARISON_OTHER)
+    other = report.comparison_table(cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER)
     assert other.loc["without (paper)", "GB3"] == 0.9763
     md = report.write_table(table, tmp_path, "comparison-mlp", "caption")
     assert "with (paper)" in md and (tmp_path / "comparison-mlp.csv").exists()

@@ -8,7 +8,7 @@ import pytest
 from ConfigSpace import CategoricalHyperparameter, EqualsCondition
 from ConfigSpace.util import deactivate_inactive_hyperparameters
 
-from pipeline.config import FAMILIES
+from pipeline.families import FAMILIES
 from pipeline.errors import PipelineError
 from pipeline.search import backends
 from pipeline.search.builder import build_estimator
@@ -219,3 +219,17 @@ def test_same_seed_same_model_even_when_rescaling_subsamples():
     cfg = dict(configspace("lda").get_default_configuration()) | {"rescaling:__choice__": "quantile_transformer", "rescaling:quantile_transformer:n_quantiles": 1000, "rescaling:quantile_transformer:output_distribution": "normal"}
     a, b = (build_estimator("lda", cfg, 3, seed=7).fit(X, y)["rescaling"].quantiles_ for _ in range(2))
     np.testing.assert_array_equal(a, b)
+
+
+def test_registry_is_the_one_list_of_families(tmp_path):
+    from typing import get_args
+
+    from pipeline.config import Family
+    from pipeline.train import model_name
+
+    assert get_args(Family) == tuple(FAMILIES)  # params accept exactly the registry's families
+    shorts = [f.short for f in FAMILIES.values()]
+    assert len(set(shorts)) == len(shorts) and model_name("gradient_boosting", 3) == "GB3" and model_name("mlp", 3, "paper") == "MLP3 (paper)"
+    assert [f.name for f in FAMILIES.values() if f.autosklearn is None] == ["xgboost"]
+    with pytest.raises(PipelineError, match="not an auto-sklearn 0.15 classifier"):
+        backends.autosklearn_search("xgboost", 0, np.zeros((4, 2)), np.zeros(4, bool), backends.Budget(10, None), 0, tmp_path)

@@ -24,16 +24,14 @@ import pandas as pd
 from sklearn.model_selection import StratifiedShuffleSplit
 
 from pipeline.errors import PipelineError
-from pipeline.paper_results import ARCHITECTURES
+from pipeline.families import family as family_of
 from pipeline.search import (
     autosklearn_worker,  # run as a script in its own env; imported so the search key covers it
 )
 from pipeline.search.builder import build_estimator
 from pipeline.search.spaces import configspace
 
-PAPER_MLP = {a["L"]: a for a in ARCHITECTURES.values()}  # the paper's Table 1 by search L
 AUTOSKLEARN_ENV = Path(__file__).resolve().parents[2] / ".venv-autosklearn"
-AUTOSKLEARN_FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting")
 
 
 @dataclass(frozen=True)
@@ -171,14 +169,15 @@ def _plain(config: dict) -> dict:
 
 
 def paper_configuration(family: str, L: int) -> dict:
-    """The paper's configuration: Table 1 for the MLP (other hyperparameters at auto-sklearn's defaults),
-    auto-sklearn's default configuration for the classical families (the paper lists no values)."""
+    """The paper's configuration: its values where the family's registry entry has them (Table 1 for the
+    MLP), auto-sklearn's default configuration for the rest (the paper lists no other values)."""
     config = dict(configspace(family).get_default_configuration())
-    if family == "mlp":
-        if L not in PAPER_MLP:
-            raise PipelineError(f"search.families.mlp: the paper's Table 1 has MLPs for L in {sorted(PAPER_MLP)} only, got {L}")
-        arch = PAPER_MLP[L]
-        config.update({"classifier:hidden_layer_depth": 3, "classifier:num_nodes_per_layer": arch["N"], "classifier:activation": arch["activation"]})
+    paper = family_of(family).paper
+    if paper is not None:
+        try:
+            config.update({f"classifier:{k}": v for k, v in paper(L).items()})
+        except KeyError as exc:
+            raise PipelineError(f"search.families.{family}: {exc.args[0]}") from None
     return _plain(config)
 
 
@@ -199,7 +198,7 @@ def autosklearn_python(env: Path = AUTOSKLEARN_ENV) -> Path:
 
 def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, work: Path) -> SearchResult:
     """Run auto-sklearn 0.15 (one classifier, no_preprocessing, no ensemble, holdout) in its own env."""
-    if family not in AUTOSKLEARN_FAMILIES:
+    if family_of(family).autosklearn is None:
         raise PipelineError(f"search.families.{family}: not an auto-sklearn 0.15 classifier (use backend smac)")
     if budget.walltime_s is None:
         raise PipelineError("search.walltime_s: the autosklearn backend budgets in wall seconds; set it")
@@ -208,7 +207,7 @@ def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget
     data, out = work / f"{family}-L{L}.npz", work / f"{family}-L{L}.json"
     if not out.exists():  # resume: a finished search is not rerun
         np.savez(data, X=X, y=y)
-        args = [str(python), autosklearn_worker.__file__, str(data), family, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
+        args = [str(python), autosklearn_worker.__file__, str(data), family_of(family).autosklearn, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
         proc = subprocess.run(args, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
         if proc.returncode != 0:
             raise RuntimeError(f"auto-sklearn search {family} L={L} failed:\n{proc.stderr[-3000:]}")
