@@ -138,11 +138,24 @@ def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[
     return df
 
 
-def load_split(dataset_dir: Path, split: str, L: int, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(X float32 encoded at L, y bool) of one split; the first `max_rows` rows when given (rows are
-    already shuffled, so that is a uniform, still balanced-in-expectation subsample)."""
+@dataclass(frozen=True, eq=False)
+class Splits:
+    """Raw joint angles and labels of every split: what a worker gets instead of a path, so workers need
+    no shared filesystem (joblib memory-maps it for local processes and scatters it once on Dask).
+    Encoding happens where the data is used: the raw angles are small at any L."""
+
+    theta: dict[str, np.ndarray]  # split -> (n, dof) radians, rows already shuffled
+    y: dict[str, np.ndarray]  # split -> (n,) bool, True = collision
+
+    def encoded(self, split: str, L: int, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(X float32 encoded at L, y) of one split; the first `max_rows` rows when given (rows are
+        shuffled, so that is a uniform, still balanced-in-expectation subsample)."""
+        theta, y = self.theta[split][:max_rows], self.y[split][:max_rows]
+        return positional_encoding(theta, L, dtype=np.float32), y
+
+
+def load_splits(dataset_dir: Path) -> Splits:
     df = pd.read_parquet(dataset_dir / DATASET_FILE)
-    part = df[df["split"] == split]
-    if max_rows is not None:
-        part = part.iloc[:max_rows]
-    return positional_encoding(part[joint_columns(df)].to_numpy(), L, dtype=np.float32), part["collision"].to_numpy()
+    joints = joint_columns(df)
+    parts = {s: df[df["split"] == s] for s in SPLITS}
+    return Splits({s: p[joints].to_numpy() for s, p in parts.items()}, {s: p["collision"].to_numpy() for s, p in parts.items()})

@@ -57,6 +57,7 @@ class Family:
     seeded: bool  # repeats differ by seed (False: every repeat is the same model)
     slow: bool  # trained first so that no straggler starts last
     neural: bool  # trained in epochs: the paper's Tables 1-2 and its MLP figures, else its Table 4
+    unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap
     paper: Callable[[int], dict] | None = None  # the paper's classifier hyperparameters for a search L
 
 
@@ -261,7 +262,7 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("gaussian_nb", "GNB", list, lambda c, fit: GaussianNB(), "gaussian_nb", seeded=False, slow=False, neural=False),  # no hyperparameters
     Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, neural=False),
     Family("k_nearest_neighbors", "KNN", _knn_space, _knn, "k_nearest_neighbors", seeded=False, slow=False, neural=False),
-    Family("libsvm_svc", "SVM", _svc_space, _svc, "libsvm_svc", seeded=False, slow=True, neural=False),
+    Family("libsvm_svc", "SVM", _svc_space, _svc, "libsvm_svc", seeded=False, slow=True, neural=False, unbounded=True),  # libsvm max_iter=-1
     Family("gradient_boosting", "GB", _gb_space, _gb, "gradient_boosting", seeded=True, slow=False, neural=False),  # seed matters only with early stopping
     Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, neural=False),
 )}

@@ -61,16 +61,18 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
             cluster.close()
 
 
-def imap(fn: Callable[[Any], Any], tasks: Iterable[Any], n_jobs: int, desc: str) -> Iterator[Any]:
-    """fn(task) for every task, yielded as each finishes (any order), with a progress bar and rate."""
+def imap(fn: Callable[..., Any], tasks: Iterable[Any], n_jobs: int, desc: str, *shared: Any) -> Iterator[Any]:
+    """fn(*shared, task) for every task, yielded as each finishes (any order), with a progress bar and
+    rate. `shared` (the data) travels once per worker: joblib memory-maps it for local processes and its
+    Dask backend scatters it, so workers read no files of the results folder."""
     tasks = list(tasks)
     if not tasks:
         return
     with tqdm(total=len(tasks), desc=desc, unit="task", dynamic_ncols=True) as bar:
         if n_jobs == 1:
-            results: Iterable[Any] = map(fn, tasks)
+            results: Iterable[Any] = (fn(*shared, t) for t in tasks)
         else:
-            results = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(joblib.delayed(fn)(t) for t in tasks)
+            results = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(joblib.delayed(fn)(*shared, t) for t in tasks)
         for result in results:
             bar.update()
             yield result

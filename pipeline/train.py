@@ -6,13 +6,11 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import asdict, dataclass
-from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pipeline.dataset import load_split
+from pipeline.dataset import Splits
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
 from pipeline.search.builder import build_estimator
@@ -44,13 +42,12 @@ class Task:
 
     @property
     def key(self) -> str:
-        return f"{self.model.replace(PAPER_SUFFIX, '-paper')}-L{self.L}-r{self.repeat}"
+        return self.key_of(self.model, self.L, self.repeat)
 
-
-@lru_cache(maxsize=8)
-def _data(dataset_dir: str, split: str, L: int, max_rows: int | None) -> tuple[np.ndarray, np.ndarray]:
-    # A worker process trains many tasks at the same L: encode each split once per process.
-    return load_split(Path(dataset_dir), split, L, max_rows)
+    @staticmethod
+    def key_of(model: str, L: int, repeat: int) -> str:
+        """File-name key of a run: 'MLP3-paper-L2-r0'."""
+        return f"{model.replace(PAPER_SUFFIX, '-paper')}-L{L}-r{repeat}"
 
 
 def _iterations(classifier) -> int | None:
@@ -58,9 +55,9 @@ def _iterations(classifier) -> int | None:
     return None if n_iter is None else int(np.max(n_iter))
 
 
-def run_task(dataset_dir: Path, task: Task) -> dict[str, Any]:
+def run_task(splits: Splits, task: Task) -> dict[str, Any]:
     """Fit on the training split (first max_samples rows), score on the validation and test splits."""
-    X, y = _data(str(dataset_dir), "train", task.L, task.max_samples)
+    X, y = splits.encoded("train", task.L, task.max_samples)
     model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed)
     t = time.perf_counter()
     with warnings.catch_warnings():
@@ -69,7 +66,7 @@ def run_task(dataset_dir: Path, task: Task) -> dict[str, Any]:
     fit_s = time.perf_counter() - t
     scores = {}
     for split in ("validation", "test"):
-        X_s, y_s = _data(str(dataset_dir), split, task.L, None)
+        X_s, y_s = splits.encoded(split, task.L)
         t = time.perf_counter()
         pred = model.predict(X_s)
         scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))

@@ -21,9 +21,11 @@ DEPS = ("generate",)
 PACKAGES = ("numpy", "scipy", "scikit-learn", "smac", "ConfigSpace", "xgboost-cpu")  # distributions whose versions its results depend on
 
 
-def _search(task: tuple[str, int], dataset_dir: Path, params, work: Path) -> dict:
+def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
+    """One (family, L) search, in a worker. `work` holds only SMAC's scratch and its finished trials (for
+    resuming a search killed midway); a worker on another host without the shared folder keeps them locally."""
     family, L = task
-    X, y = dataset.load_split(dataset_dir, "train", L, params.max_samples)
+    X, y = splits.encoded("train", L, params.max_samples)
     seed = params.seed + L  # independent searches per L: one seed would replay one trajectory at every L
     budget = Budget(params.walltime_s, params.trials(family))
     mlp = MLPSchedule(params.mlp_max_epochs, params.mlp_patience)
@@ -33,11 +35,7 @@ def _search(task: tuple[str, int], dataset_dir: Path, params, work: Path) -> dic
         res = backends.autosklearn_search(family, L, X, y, budget, seed, work / "autosklearn")
     else:
         res = backends.paper_search(family, L, X, y, seed, mlp)
-    folder = work / "done" / f"{family}-L{L}"
-    folder.mkdir(parents=True, exist_ok=True)
-    res.history.to_csv(folder / "history.csv", index=False)
-    write_json(folder / "incumbent.json", res.to_json())  # written last: its presence marks the search done
-    return res.to_json()
+    return res
 
 
 def run(ctx: Context) -> dict:
@@ -50,9 +48,13 @@ def run(ctx: Context) -> dict:
             backends.paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
     done = {t: ctx.work / "done" / f"{t[0]}-L{t[1]}" for t in tasks}
     todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
+    splits = dataset.load_splits(ctx.inputs["generate"])
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for _ in parallel.imap(partial(_search, dataset_dir=ctx.inputs["generate"], params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search"):
-            pass
+        for res in parallel.imap(partial(_search, params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search", splits):
+            folder = done[(res.family, res.L)]  # the driver persists each finished search, not the worker
+            folder.mkdir(parents=True, exist_ok=True)
+            res.history.to_csv(folder / "history.csv", index=False)
+            write_json(folder / "incumbent.json", res.to_json())  # written last: its presence marks the search done
     incumbents = []
     for t in tasks:
         target = ctx.out / done[t].name

@@ -9,11 +9,10 @@ the repeat differ.
 from __future__ import annotations
 
 import json
-from functools import partial
 
 import pandas as pd
 
-from pipeline import parallel, train
+from pipeline import dataset, parallel, train
 from pipeline.atomic import write_json
 from pipeline.runner import Context
 from pipeline.families import FAMILIES
@@ -23,12 +22,6 @@ NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
 PACKAGES = ("numpy", "scipy", "scikit-learn", "xgboost-cpu")  # distributions whose versions its results depend on
-
-
-def _run_and_save(task: train.Task, dataset_dir, work) -> dict:
-    row = train.run_task(dataset_dir, task)
-    write_json(work / f"{task.key}.json", row)  # atomic: a killed run keeps every finished repeat
-    return row
 
 
 def run(ctx: Context) -> dict:
@@ -58,9 +51,11 @@ def run(ctx: Context) -> dict:
     todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
     # Longest first (MLPs and forests at large L) so that no straggler starts last.
     todo.sort(key=lambda t: (not FAMILIES[t.family].slow, -t.L))
+    splits = dataset.load_splits(ctx.inputs["generate"])
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for _ in parallel.imap(partial(_run_and_save, dataset_dir=ctx.inputs["generate"], work=ctx.work), todo, n_jobs, "train"):
-            pass
+        for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):
+            key = train.Task.key_of(row["model"], row["L"], row["repeat"])
+            write_json(ctx.work / f"{key}.json", row)  # here, not in the worker; atomic: a killed run keeps every finished repeat
     runs = pd.DataFrame([json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks])
     runs.to_csv(ctx.out / "runs.csv", index=False)
     return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}

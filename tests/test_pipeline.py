@@ -115,11 +115,11 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     real = train.run_task
     calls = {"n": 0}
 
-    def dying(dataset_dir, task):
+    def dying(splits, task):
         calls["n"] += 1
         if calls["n"] == 4:
             raise KeyboardInterrupt
-        return real(dataset_dir, task)
+        return real(splits, task)
 
     monkeypatch.setattr(train, "run_task", dying)
     with pytest.raises(KeyboardInterrupt):
@@ -129,9 +129,9 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     assert len(finished) == 3
     count = {"n": 0}
 
-    def counting(dataset_dir, task):
+    def counting(splits, task):
         count["n"] += 1
-        return real(dataset_dir, task)
+        return real(splits, task)
 
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])

@@ -1,18 +1,46 @@
-"""The smoke profile end to end through the CLI, as `make reproduce PROFILE=smoke` runs it."""
+"""The smoke profile end to end through the CLI, as `make reproduce PROFILE=smoke` runs it, then again
+from scratch on a separate-process Dask cluster: the same results."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 
 from tests.conftest import ROOT
 
 
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes."""
+    info = tmp_path / "scheduler.json"
+    bin_dir = Path(sys.executable).parent
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the workers import this checkout's pipeline
+    procs = [subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--scheduler-file", str(info), "--port", "0", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.time() + 60
+        while not info.exists() and time.time() < deadline:
+            time.sleep(0.2)
+        procs.append(subprocess.Popen([str(bin_dir / "dask"), "worker", "--scheduler-file", str(info), "--nworkers", "2", "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+        from dask.distributed import Client
+
+        with Client(scheduler_file=str(info), timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+            yield client.scheduler.address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=30)
+
+
 @pytest.mark.slow
-def test_smoke_profile_end_to_end(tmp_path):
+def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     cmd = [sys.executable, "-m", "pipeline", "run", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")]
     first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
@@ -40,10 +68,13 @@ def test_smoke_profile_end_to_end(tmp_path):
     status = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")], capture_output=True, text=True, cwd=ROOT)
     assert status.stdout.count("fresh") == 5
 
-    # a second run from scratch, in another folder: the same searches and the same accuracies
+    # a second run from scratch, in another folder, on a Dask scheduler and workers running as separate
+    # processes (as on a cluster: nothing shared but the network): the same searches and accuracies
     other = tmp_path / "again"
     other.mkdir()
-    shutil.copy(ROOT / "params.yaml", other / "params.yaml")
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["execution"] = {"backend": "dask", "scheduler_address": dask_cluster, "n_jobs": -1}
+    (other / "params.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
     again = subprocess.run([*cmd[:-1], str(other / "params.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731

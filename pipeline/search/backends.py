@@ -122,6 +122,15 @@ class _Target:
         return 1.0 - accuracy
 
 
+def trial_cap(family: str, budget: Budget) -> float | None:
+    """Seconds one trial may take: a third of the search's wall-clock budget, for families whose fit has
+    no iteration cap (an SVC that never converges may not eat the budget). Capped trials run in a
+    subprocess (pynisher, about 2 s each), so bounded families run without one."""
+    if budget.walltime_s is None or not family_of(family).unbounded:
+        return None
+    return max(5.0, budget.walltime_s / 3)
+
+
 def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, mlp: MLPSchedule, output_dir: Path) -> SearchResult:
     from smac import HyperparameterOptimizationFacade, Scenario
     from smac.initial_design import DefaultInitialDesign
@@ -135,8 +144,7 @@ def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budge
         deterministic=True,
         n_trials=budget.n_trials if budget.n_trials is not None else 10**9,
         walltime_limit=walltime,
-        # one hopeless configuration (an SVC that never converges) may not eat the whole budget
-        trial_walltime_limit=None if budget.walltime_s is None else max(5.0, budget.walltime_s / 3),
+        trial_walltime_limit=trial_cap(family, budget),
         crash_cost=1.0,
         seed=seed,
     )
