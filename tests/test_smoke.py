@@ -27,7 +27,7 @@ def dask_cluster(tmp_path):
         deadline = time.time() + 60
         while not info.exists() and time.time() < deadline:
             time.sleep(0.2)
-        procs.append(subprocess.Popen([str(bin_dir / "dask"), "worker", "--scheduler-file", str(info), "--nworkers", "2", "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+        procs.append(subprocess.Popen([str(bin_dir / "dask"), "worker", "--scheduler-file", str(info), "--nworkers", "2", "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=open(tmp_path / "worker.log", "w"), env=env))
         from dask.distributed import Client
 
         with Client(scheduler_file=str(info), timeout="30s") as client:
