@@ -53,7 +53,8 @@ def main() -> None:
             checker = SelfCollisionChecker(robot, geometry, compute_acm(robot, geometry))
             rng = np.random.default_rng(42)
             q, q_naive = robot.sample(args.n, rng), robot.sample(args.n_naive, rng)
-            checker.check(q[:2000], n_jobs=-1)  # start the worker pool (each worker builds its BVHs once)
+            for _ in range(2):  # start the worker pool; every worker builds this checker once, before timing
+                checker.check(q[:4000], n_jobs=-1)
             all_cores, labels = rate(lambda: checker.check(q, n_jobs=-1), args.n)
             n1 = args.n // 2
             one_core_batch, _ = rate(lambda: checker.check(q[:n1]), n1)

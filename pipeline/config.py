@@ -11,7 +11,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
@@ -98,19 +98,11 @@ class SearchParams(_Section):
     families: dict[Family, list[int]]
     walltime_s: float | None = Field(gt=0)
     n_trials: int | None = Field(gt=0)
-    family_trials: dict[Family, int]
+    family_trials: dict[Family, Annotated[int, Field(gt=0)]]
     max_samples: int = Field(gt=1)
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)
     seed: int = Field(ge=0)
-
-    @field_validator("family_trials")
-    @classmethod
-    def _positive_trials(cls, v):
-        bad = {k: n for k, n in v.items() if n <= 0}
-        if bad:
-            raise ValueError(f"must be > 0, got {bad}")
-        return v
 
     def trials(self, family: str) -> int | None:
         """The trial budget of one family's searches."""
@@ -142,7 +134,7 @@ def _patience_below_cap(section):
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
     paper_architectures: list[int]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
-    max_samples: dict[Family, int]
+    max_samples: dict[Family, Annotated[int, Field(gt=1)]]
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)
 
@@ -153,14 +145,6 @@ class TrainParams(_Section):
         bad = [L for L in v if L not in table]
         if bad:
             raise ValueError(f"the paper's Table 1 has MLPs for L in {table} only, got {bad}")
-        return v
-
-    @field_validator("max_samples")
-    @classmethod
-    def _positive(cls, v):
-        bad = {k: n for k, n in v.items() if n <= 1}
-        if bad:
-            raise ValueError(f"must be > 1, got {bad}")
         return v
 
     @model_validator(mode="after")

@@ -58,7 +58,8 @@ def bad(tmp_path, section, key, value):
     ("train", "mlp_patience", 10, "train: mlp_patience (10) must be below mlp_max_epochs (10), or early stopping can never fire"),
     ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
     ("train", "paper_architectures", [3, 4], "train.paper_architectures: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got [4]"),
-    ("search", "family_trials", {"random_forest": 0}, "search.family_trials: must be > 0"),
+    ("search", "family_trials", {"random_forest": 0}, "search.family_trials.random_forest: Input should be greater than 0, got 0"),
+    ("train", "max_samples", {"random_forest": 1}, "train.max_samples.random_forest: Input should be greater than 1, got 1"),
     ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
