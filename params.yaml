@@ -23,7 +23,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20)
+  L: [0, 1, 2, 3, 4, 6, 9, 12, 16]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20; 20 left out to fit 2 cores)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -50,9 +50,11 @@ search:
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
   paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
-  max_samples:            # training rows cap per family, for the ones that do not scale to the full split on 2 cores
-    random_forest: 6000   # 512 trees on 246 features
-    libsvm_svc: 5000      # kernel SVM is O(n^2) in memory and worse in time
+  max_samples:            # training rows cap per family, so that 630 trainings (14 models + 7 paper MLPs, 3 repeats) fit 2 cores
+    mlp: 5000             # 14 MLPs x 9 L x 3 repeats; the searches saw 8,000 rows (5,360 after their holdout cut)
+    random_forest: 3000   # 512 trees on up to 198 features
+    libsvm_svc: 3000      # kernel SVM is O(n^2) in memory and worse in time
+    gradient_boosting: 10000
   mlp_max_epochs: 30      # epoch cap per MLP training (paper: 200)
   mlp_patience: 10        # an MLP training stops after this many epochs without improvement (tol 1e-4); must be below the cap
 
