@@ -54,7 +54,7 @@ train:
     mlp: 5000             # 14 MLPs x 9 L x 3 repeats; the searches saw 8,000 rows (5,360 after their holdout cut)
     random_forest: 3000   # 512 trees on up to 198 features
     libsvm_svc: 3000      # kernel SVM is O(n^2) in memory and worse in time
-    gradient_boosting: 10000
+    gradient_boosting: 10000  # 512 boosting rounds on up to 198 features
   mlp_max_epochs: 30      # epoch cap per MLP training (paper: 200)
   mlp_patience: 10        # an MLP training stops after this many epochs without improvement (tol 1e-4); must be below the cap
 
