@@ -50,13 +50,27 @@ search:
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
   paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
-  max_samples:            # training rows cap per family, so that 630 trainings (14 models + 7 paper MLPs, 3 repeats) fit 2 cores
+  max_samples:            # training rows cap per family, so that 738 trainings (14 models + 7 paper MLPs over 9 L, 6 networks over 6 L, 3 repeats) fit 2 cores
     mlp: 5000             # 14 MLPs x 9 L x 3 repeats; the searches saw 8,000 rows (5,360 after their holdout cut)
     random_forest: 3000   # 512 trees on up to 198 features
     libsvm_svc: 3000      # kernel SVM is O(n^2) in memory and worse in time
     gradient_boosting: 10000  # 512 boosting rounds on up to 198 features
+    nerf: 10000           # the PyTorch networks: ~0.5 s an epoch of 10k rows on one core
+    nerf_mlp: 10000
+    nerf_mlp_bn: 10000
+    mlp_torch: 10000
   mlp_max_epochs: 30      # epoch cap per MLP training (paper: 200)
   mlp_patience: 10        # an MLP training stops after this many epochs without improvement (tol 1e-4); must be below the cap
+  nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned
+    nerf: [fixed]         # the original NeRF: 8 x 256 ReLU, input concatenated to the 6th layer's input (the paper's Table 3)
+    nerf_mlp: [fixed]     # the paper's NeRF_MLP: 9 x 256 + 128, linear 8th layer, sigmoid 10th
+    nerf_mlp_bn: [fixed, learned]  # NeRF_MLP with batch norm before each ReLU; learned: the paper's future work
+    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net too
+  net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
+  net_L: [0, 1, 2, 3, 4, 6]  # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5)
+  net_epochs: 20          # epochs per network training, no early stopping (paper: 200, "identical training parameters" for all)
+  net_batch_size: 512     # Adam mini-batch (the paper does not say)
+  net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
@@ -89,6 +103,8 @@ profiles:
       max_samples: {}
       mlp_max_epochs: 10
       mlp_patience: 3
+      net_L: [0, 1]
+      net_epochs: 2
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000
@@ -107,5 +123,7 @@ profiles:
       max_samples: {}
       mlp_max_epochs: 200
       mlp_patience: 32
+      net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+      net_epochs: 200
     execution:
       backend: dask

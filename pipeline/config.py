@@ -28,6 +28,8 @@ from pipeline.families import FAMILIES
 from pipeline.paper_results import ARCHITECTURES
 
 Family = Literal[tuple(FAMILIES)]  # a family name of the registry
+Searched = Literal[tuple(n for n, f in FAMILIES.items() if f.space is not None)]  # families with a search space
+Net = Literal[tuple(n for n, f in FAMILIES.items() if f.encodes)]  # PyTorch networks the paper fixes (pipeline.nets)
 DEFAULT_PROFILE = "default"
 MAX_L = 30  # 2^29 pi theta is already far below float64 resolution of sin
 
@@ -95,10 +97,10 @@ class EncodeParams(_Section):
 
 class SearchParams(_Section):
     backend: Literal["smac", "autosklearn", "paper"]
-    families: dict[Family, list[int]]
+    families: dict[Searched, list[int]]
     walltime_s: float | None = Field(gt=0)
     n_trials: int | None = Field(gt=0)
-    family_trials: dict[Family, Annotated[int, Field(gt=0)]]
+    family_trials: dict[Searched, Annotated[int, Field(gt=0)]]
     max_samples: int = Field(gt=1)
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)
@@ -137,19 +139,43 @@ class TrainParams(_Section):
     max_samples: dict[Family, Annotated[int, Field(gt=1)]]
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)
+    nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
+    net_mlp: int  # mlp_torch's architecture: the paper's Table 1 MLP of this L
+    net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
+    net_epochs: int = Field(gt=0)
+    net_batch_size: int = Field(gt=1)
+    net_learning_rate: float = Field(gt=0)
 
     @field_validator("paper_architectures")
     @classmethod
     def _in_table_1(cls, v):
-        table = sorted(a["L"] for a in ARCHITECTURES.values())
-        bad = [L for L in v if L not in table]
+        bad = [L for L in v if L not in _table_1()]
         if bad:
-            raise ValueError(f"the paper's Table 1 has MLPs for L in {table} only, got {bad}")
+            raise ValueError(f"the paper's Table 1 has MLPs for L in {_table_1()} only, got {bad}")
+        return v
+
+    @field_validator("net_mlp")
+    @classmethod
+    def _one_of_table_1(cls, v):
+        if v not in _table_1():
+            raise ValueError(f"the paper's Table 1 has MLPs for L in {_table_1()} only, got {v}")
+        return v
+
+    @field_validator("nets")
+    @classmethod
+    def _modes(cls, v):
+        for net, modes in v.items():
+            if not modes or len(set(modes)) != len(modes):
+                raise ValueError(f"{net}: list each frequency mode (fixed, learned) once, got {modes}")
         return v
 
     @model_validator(mode="after")
     def _early_stopping(self):
         return _patience_below_cap(self)
+
+
+def _table_1() -> list[int]:
+    return sorted(a["L"] for a in ARCHITECTURES.values())
 
 
 class ExecutionParams(_Section):
@@ -184,6 +210,9 @@ class Params(_Section):
             missing = sorted(set(grid) - set(self.encode.L))
             if missing:
                 raise ValueError(f"search.families.{fam}: L {missing} not in the train grid encode.L {self.encode.L}")
+        missing = sorted(set(self.train.net_L) - set(self.encode.L))
+        if missing or 0 not in self.train.net_L:
+            raise ValueError(f"train.net_L: must hold 0 and only values of encode.L {self.encode.L}, got {self.train.net_L}")
         return self
 
 

@@ -147,11 +147,12 @@ class Splits:
     theta: dict[str, np.ndarray]  # split -> (n, dof) radians, rows already shuffled
     y: dict[str, np.ndarray]  # split -> (n,) bool, True = collision
 
-    def encoded(self, split: str, L: int, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(X float32 encoded at L, y) of one split; the first `max_rows` rows when given (rows are
-        shuffled, so that is a uniform, still balanced-in-expectation subsample)."""
+    def encoded(self, split: str, L: int, max_rows: int | None = None, dtype: type = np.float32) -> tuple[np.ndarray, np.ndarray]:
+        """(X encoded at L, y) of one split; the first `max_rows` rows when given (rows are shuffled, so
+        that is a uniform, still balanced-in-expectation subsample). float32 halves memory at the paper's
+        size; networks that encode inside take raw float64 angles (L = 0)."""
         theta, y = self.theta[split][:max_rows], self.y[split][:max_rows]
-        return positional_encoding(theta, L, dtype=np.float32), y
+        return positional_encoding(theta, L, dtype=dtype), y
 
 
 def load_splits(dataset_dir: Path) -> Splits:

@@ -1,6 +1,7 @@
 """The one registry of model families: per family its short name, auto-sklearn 0.15 search space, the
 builder of its scikit-learn estimator, its auto-sklearn name, the paper's configuration, whether its
-repeats depend on the seed, and whether it is slow to train. Adding a family is one entry here.
+repeats depend on the seed, whether it is slow to train and which report table it belongs to; the PyTorch
+networks of pipeline.nets are families too (not searched, encoding inside). Adding a family is one entry here.
 
 Spaces are read from autosklearn/pipeline/components/classification/*.py at v0.15.0; `xgboost` is not
 in auto-sklearn 0.15 and follows auto-sklearn 0.4's xgradient_boosting component (the last with one).
@@ -45,19 +46,21 @@ class Fit:
     patience: int  # MLP early-stopping patience
     seed: int
     weighted: bool  # balancing:strategy == 'weighting'
+    L: int = 0  # encoding level of families that encode raw angles themselves
 
 
 @dataclass(frozen=True)
 class Family:
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
-    space: Callable[[], list]  # the classifier's hyperparameters and conditions ('classifier:<hp>')
+    space: Callable[[], list] | None  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
     build: Callable[[Mapping[str, Any], Fit], Any]  # classifier hyperparameters (without prefix) -> estimator
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # repeats differ by seed (False: every repeat is the same model)
     slow: bool  # trained first so that no straggler starts last
-    neural: bool  # trained in epochs: the paper's Tables 1-2 and its MLP figures, else its Table 4
+    table: str  # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table 3)
     unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap
+    encodes: bool = False  # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
     paper: Callable[[int], dict] | None = None  # the paper's classifier hyperparameters for a search L
 
 
@@ -256,15 +259,27 @@ def _xgb(c, fit: Fit):
     )
 
 
+def _net(c, fit: Fit):
+    from pipeline.nets import NetClassifier  # imported here: torch is slow to import and only these families need it
+
+    return NetClassifier(net=c["net"], L=fit.L, frequencies=c["frequencies"], epochs=int(c["epochs"]), batch_size=int(c["batch_size"]),
+                         learning_rate=float(c["learning_rate"]), seed=fit.seed)
+
+
 FAMILIES: dict[str, Family] = {f.name: f for f in (
-    Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, neural=True, paper=_mlp_paper),
-    Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, neural=False),
-    Family("gaussian_nb", "GNB", list, lambda c, fit: GaussianNB(), "gaussian_nb", seeded=False, slow=False, neural=False),  # no hyperparameters
-    Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, neural=False),
-    Family("k_nearest_neighbors", "KNN", _knn_space, _knn, "k_nearest_neighbors", seeded=False, slow=False, neural=False),
-    Family("libsvm_svc", "SVM", _svc_space, _svc, "libsvm_svc", seeded=False, slow=True, neural=False, unbounded=True),  # libsvm max_iter=-1
-    Family("gradient_boosting", "GB", _gb_space, _gb, "gradient_boosting", seeded=True, slow=False, neural=False),  # seed matters only with early stopping
-    Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, neural=False),
+    Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
+    Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
+    Family("gaussian_nb", "GNB", list, lambda c, fit: GaussianNB(), "gaussian_nb", seeded=False, slow=False, table="other"),  # no hyperparameters
+    Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
+    Family("k_nearest_neighbors", "KNN", _knn_space, _knn, "k_nearest_neighbors", seeded=False, slow=False, table="other"),
+    Family("libsvm_svc", "SVM", _svc_space, _svc, "libsvm_svc", seeded=False, slow=True, table="other", unbounded=True),  # libsvm max_iter=-1
+    Family("gradient_boosting", "GB", _gb_space, _gb, "gradient_boosting", seeded=True, slow=False, table="other"),  # seed matters only with early stopping
+    Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
+    # PyTorch networks (pipeline.nets), trained at the paper's fixed architectures
+    Family("nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),  # the original NeRF
+    Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
+    Family("nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
+    Family("mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True),  # a Table 1 MLP in PyTorch: PT-MLP3
 )}
 
 
@@ -275,6 +290,13 @@ def family(name: str) -> Family:
         raise ValueError(f"unknown family {name!r}; choose one of {list(FAMILIES)}") from None
 
 
+def searchable(name: str) -> bool:
+    return FAMILIES[name].space is not None
+
+
 def space_of(name: str, cs: ConfigurationSpace) -> None:
     """Add family `name`'s classifier hyperparameters to `cs`."""
-    cs.add(family(name).space())
+    space = family(name).space
+    if space is None:
+        raise ValueError(f"family {name!r} is not searched (the paper fixes its architecture); train it through train.nets")
+    cs.add(space())

@@ -27,6 +27,13 @@ COMPARISON_MLP = {
     "MLP16": (0.9665, 0.9665, 0.005, 1),
 }
 
+# Table 3: the NeRF-like networks (keys are our model names): without, with, improvement %, best L.
+COMPARISON_NETS = {
+    "NeRF": (0.9664, 0.9695, 0.324, 1),
+    "NeRF_MLP": (0.9400, 0.9519, 1.268, 2),
+    "NeRF_MLP+BN": (0.9456, 0.9671, 2.274, 5),
+}
+
 # Table 4: classical classifiers optimised at L = 3 (keys are our family names).
 COMPARISON_OTHER = {
     "lda": (0.6159, 0.6428, 4.354, 18),
@@ -50,4 +57,6 @@ PROTOCOL = {
     "search.mlp_max_epochs": 512,
     "train.repeats": 10,
     "train.mlp_max_epochs": 200,
+    "train.net_L": list(range(21)),
+    "train.net_epochs": 200,
 }

@@ -14,12 +14,12 @@ from scipy import stats
 
 from pipeline import paper_results as paper
 from pipeline.families import FAMILIES
-from pipeline.train import PAPER_SUFFIX
+from pipeline.train import LEARNED_SUFFIX, PAPER_SUFFIX, Task, base_model
 
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean and std over repeats per (model, L), on the validation and the test split."""
-    g = runs.groupby(["model", "family", "architecture", "search_L", "L"], sort=True)
+    g = runs.groupby(["model", "family", "architecture", "frequencies", "search_L", "L"], sort=True, dropna=False)  # search_L: NaN for fixed networks
     out = g.agg(
         val_accuracy_mean=("validation_accuracy", "mean"),
         accuracy_mean=("test_accuracy", "mean"),
@@ -49,10 +49,11 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, str]:
 
 
 def _model_order(name: str) -> tuple:
-    """MLP0, MLP0 (paper), MLP1, ..., then GB3, KNN3, ...: family prefix, search L, ours before the paper's."""
-    base = name.removesuffix(PAPER_SUFFIX)
+    """MLP0, MLP0 (paper), MLP1, ..., then GB3, KNN3, ...: family prefix, search L, ours before the paper's,
+    fixed frequencies before learned."""
+    base = base_model(name)
     prefix = base.rstrip("0123456789")
-    return (prefix, int(base[len(prefix):] or 0), name.endswith(PAPER_SUFFIX))
+    return (prefix, int(base[len(prefix):] or 0), name.endswith(PAPER_SUFFIX), name.endswith(LEARNED_SUFFIX))
 
 
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
@@ -77,7 +78,8 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
             "model": model,
             "family": base.family,
             "architecture": base.architecture,
-            "search_L": int(base.search_L),
+            "frequencies": base.frequencies,
+            "search_L": None if pd.isna(base.search_L) else int(base.search_L),
             "acc_L0": base.accuracy_mean,
             "chosen_L": int(chosen.L),
             "val_chosen": chosen.val_accuracy_mean,
@@ -118,7 +120,7 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
 def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
     """Paper Table 1 layout: one column per MLP, rows L, N1..N3, f_a; then the paper's rows."""
     cols = {}
-    for inc in sorted((i for i in incumbents if FAMILIES[i["family"]].neural), key=lambda i: i["L"]):
+    for inc in sorted((i for i in incumbents if FAMILIES[i["family"]].table == "mlp"), key=lambda i: i["L"]):
         c = inc["config"]
         depth, nodes = int(c["classifier:hidden_layer_depth"]), int(c["classifier:num_nodes_per_layer"])
         name = f"MLP{inc['L']}"
@@ -134,9 +136,10 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def neural(cmp: pd.DataFrame) -> pd.Series:
-    """Rows of models trained in epochs (the paper's Table 2) rather than classical ones (its Table 4)."""
-    return cmp.family.map(lambda f: FAMILIES[f].neural).astype(bool)
+def in_table(df: pd.DataFrame, table: str) -> pd.Series:
+    """Rows (of runs or of compare's table) of the families of one report table: 'mlp' (the paper's
+    Tables 1-2), 'nets' (its Table 3, PyTorch networks) or 'other' (its Table 4)."""
+    return df.family.map(lambda f: FAMILIES[f].table == table).astype(bool)
 
 
 def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
@@ -144,7 +147,7 @@ def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
     paper's way of choosing on test), then the paper's for the same architecture."""
     cols = {}
     for r in sel.itertuples():
-        ref = paper_rows.get(r.model.removesuffix(PAPER_SUFFIX)) or (paper_rows.get(r.family) if not FAMILIES[r.family].neural else None)
+        ref = paper_rows.get(r.model.removesuffix(PAPER_SUFFIX)) or (paper_rows.get(r.family) if FAMILIES[r.family].table == "other" else None)
         cols[r.model] = {
             "without pos. enc.": round(r.acc_L0, 4),
             "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
@@ -182,24 +185,97 @@ def search_table(incumbents: list[dict]) -> pd.DataFrame:
                           "trials": i["n_trials"], "seconds": round(i["seconds"], 1), "ended by": i["ended_by"]} for i in incumbents]).set_index("search")
 
 
-COLOURS = {"searched": "tab:blue", "paper": "tab:purple"}
+def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
+    """Per network trained with both fixed and learned frequencies: each at its L chosen on validation,
+    the gain of learned over fixed and Welch's t-test of their test repeats there."""
+    by_model = cmp.set_index("model")
+    cols = {}
+    for learned in cmp[cmp.frequencies == "learned"].model:
+        fixed = learned.removesuffix(LEARNED_SUFFIX)
+        if fixed not in by_model.index:
+            continue
+        f, g = by_model.loc[fixed], by_model.loc[learned]
+        p, p_text = welch(runs[(runs.model == learned) & (runs.L == g.chosen_L)].test_accuracy, runs[(runs.model == fixed) & (runs.L == f.chosen_L)].test_accuracy)
+        cols[fixed] = {
+            "L = 0 (no frequencies)": round(f.acc_L0, 4),
+            "fixed 2^k pi: accuracy": round(f.acc_chosen, 4),
+            "fixed: best L (validation)": f.chosen_L,
+            "learned: accuracy": round(g.acc_chosen, 4),
+            "learned: best L (validation)": g.chosen_L,
+            "gain of learned over fixed [%]": round(100 * (g.acc_chosen - f.acc_chosen) / f.acc_chosen, 3),
+            "p-value (Welch, learned vs fixed)": p_text + (" *" if p < alpha else ""),
+            "FNR fixed": round(f.fnr_with, 4),
+            "FNR learned": round(g.fnr_with, 4),
+        }
+    return pd.DataFrame(cols)
+
+
+def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
+    """The learned-frequency result in words, a negative one included."""
+    if table.empty:
+        return "No network was trained with both fixed and learned frequencies."
+    parts = []
+    for model, c in table.items():
+        gain, p_text = c["gain of learned over fixed [%]"], c["p-value (Welch, learned vs fixed)"]
+        verdict = ("significantly better" if gain > 0 else "significantly worse") if p_text.endswith("*") else "not significantly different from"
+        parts.append(f"{model}: learned frequencies are {verdict}{'' if verdict.endswith('from') else ' than'} fixed ({gain:+.2f} %, p = {p_text.rstrip(' *')})")
+    helped = sum(c["p-value (Welch, learned vs fixed)"].endswith("*") and c["gain of learned over fixed [%]"] > 0 for _, c in table.items())
+    head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
+    return f"{head} (Welch p < {alpha}, each at its L chosen on validation): " + "; ".join(parts) + "."
+
+
+def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints: list[str], path: Path) -> None:
+    """Learned frequency over its initial value 2^k pi, per band k and joint (absolute: a sign flip only
+    flips the sine), one panel per learned network at its L chosen on validation, all repeats; 1 = unmoved."""
+    learned = cmp[cmp.frequencies == "learned"]
+    fig, axes = plt.subplots(1, max(1, len(learned)), figsize=(4.6 * max(1, len(learned)), 4.0), squeeze=False)
+    for ax, r in zip(axes.flat, learned.itertuples()):
+        of = runs[(runs.model == r.model) & (runs.L == r.chosen_L)]
+        for i, run in enumerate(of.itertuples()):
+            f = np.abs(np.asarray(curves[Task.key_of(run.model, run.L, run.repeat)]["frequencies"]))  # (L, dof)
+            ratio = f / (2.0 ** np.arange(f.shape[0]) * np.pi)[:, None]
+            for j in range(f.shape[1]):  # joints side by side within their band
+                ax.scatter(np.arange(f.shape[0]) + 0.1 * (j - (f.shape[1] - 1) / 2), ratio[:, j], s=14, color=plt.cm.tab10(j), label=joints[j] if i == 0 else None)
+        ax.axhline(1.0, color="black", ls="--", lw=0.8, label="unmoved (2^k pi)")
+        ax.set_xticks(range(r.chosen_L))
+        ax.set_xlabel("band k (initial frequency 2^k pi)")
+        ax.set_ylabel("|learned| / initial frequency")
+        ax.set_title(f"{r.model}, L = {r.chosen_L}", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+COLOURS = {"searched": "tab:blue", "paper": "tab:purple", "learned": "tab:green"}
+
+
+def _variant(model: str, architecture: str, encodes: bool) -> tuple[str, str]:
+    """(colour key, legend label) of one curve."""
+    if model.endswith(LEARNED_SUFFIX):
+        return "learned", "learned frequencies"
+    if encodes:
+        return "paper", "fixed frequencies 2^k pi"
+    return architecture, "paper's architecture" if architecture == "paper" else "searched"
 
 
 def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], path: Path, title: str) -> None:
-    """Mean test accuracy +/- std versus L, one panel per searched model with the paper's architecture of
-    the same name beside it; dashed: each curve's L = 0 level; star: the L chosen on validation."""
+    """Mean test accuracy +/- std versus L, one panel per model with its variants beside it (the paper's
+    architecture of the same name, learned frequencies); dashed: each curve's L = 0 level; star: the L
+    chosen on validation."""
     chosen = cmp.set_index("model").chosen_L
-    panels = sorted({m.removesuffix(PAPER_SUFFIX) for m in models}, key=_model_order)
+    panels = sorted({base_model(m) for m in models}, key=_model_order)
     cols = min(3, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
     for ax, panel in zip(axes.flat, panels):
-        for model in (panel, panel + PAPER_SUFFIX):
+        for model in (panel, panel + PAPER_SUFFIX, panel + LEARNED_SUFFIX):
             s = summary[summary.model == model].sort_values("L")
-            if s.empty:
+            if s.empty or model not in models:
                 continue
-            colour = COLOURS[s.architecture.iloc[0]]
-            label = "paper's architecture" if model.endswith(PAPER_SUFFIX) else "searched"
+            key, label = _variant(model, s.architecture.iloc[0], FAMILIES[s.family.iloc[0]].encodes)
+            colour = COLOURS[key]
             ax.errorbar(s.L, s.accuracy_mean, yerr=s.accuracy_std.fillna(0), fmt="o-", ms=3, capsize=2, color=colour, label=label)
             ax.axhline(s[s.L == 0].accuracy_mean.iloc[0], color=colour, lw=0.8, ls="--")
             at = s[s.L == chosen[model]]
@@ -223,7 +299,8 @@ def plot_safety(cmp: pd.DataFrame, simplified: dict, path: Path) -> None:
     """Test accuracy against false-negative rate at each model's operating L, and FCL on the simplified model."""
     fig, ax = plt.subplots(figsize=(6, 4))
     for r in cmp.itertuples():
-        ax.scatter(r.fnr_operating, r.acc_operating, color=COLOURS[r.architecture] if FAMILIES[r.family].neural else "tab:orange")
+        table = FAMILIES[r.family].table
+        ax.scatter(r.fnr_operating, r.acc_operating, color=COLOURS[r.architecture] if table == "mlp" else "tab:green" if table == "nets" else "tab:orange")
         ax.annotate(r.model, (r.fnr_operating, r.acc_operating), fontsize=7, xytext=(3, 2), textcoords="offset points")
     ax.scatter(simplified["false_negative_rate"], simplified["accuracy"], marker="s", color="tab:gray")
     ax.annotate("FCL simplified", (simplified["false_negative_rate"], simplified["accuracy"]), fontsize=7, xytext=(3, 2), textcoords="offset points")

@@ -3,6 +3,7 @@ one run on the validation split (where every choice is made) and the test split 
 
 from __future__ import annotations
 
+import re
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -11,17 +12,30 @@ from typing import Any
 import numpy as np
 
 from pipeline.dataset import Splits
+from pipeline.encoding import encoded_width
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
 from pipeline.search.builder import build_estimator
 
 PAPER_SUFFIX = " (paper)"
+LEARNED_SUFFIX = " (learned freq.)"
 
 
-def model_name(family: str, search_L: int, architecture: str = "searched") -> str:
+def model_name(family: str, search_L: int | None, architecture: str = "searched", frequencies: str = "fixed") -> str:
     """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
-    'MLP3 (paper)' the paper's Table 1 architecture for L = 3."""
-    return f"{family_of(family).short}{search_L}" + (PAPER_SUFFIX if architecture == "paper" else "")
+    'MLP3 (paper)' the paper's Table 1 architecture for L = 3 (scikit-learn); the PyTorch networks are
+    named by family ('NeRF_MLP+BN', 'PT-MLP3' for the paper's MLP3), '... (learned freq.)' with learned
+    encoding frequencies."""
+    fam = family_of(family)
+    name = fam.short + ("" if search_L is None else str(search_L))
+    if architecture == "paper" and not fam.encodes:
+        name += PAPER_SUFFIX
+    return name + (LEARNED_SUFFIX if frequencies == "learned" else "")
+
+
+def base_model(name: str) -> str:
+    """The model a variant belongs to: 'MLP3 (paper)' -> 'MLP3', 'PT-MLP3 (learned freq.)' -> 'PT-MLP3'."""
+    return name.removesuffix(LEARNED_SUFFIX).removesuffix(PAPER_SUFFIX)
 
 
 @dataclass(frozen=True)
@@ -30,8 +44,8 @@ class Task:
 
     model: str
     family: str
-    architecture: str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1)
-    search_L: int
+    architecture: str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
+    search_L: int | None  # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
     config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict
     L: int
     repeat: int
@@ -39,6 +53,7 @@ class Task:
     max_samples: int | None
     max_epochs: int
     patience: int
+    frequencies: str = "fixed"  # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
 
     @property
     def key(self) -> str:
@@ -46,8 +61,8 @@ class Task:
 
     @staticmethod
     def key_of(model: str, L: int, repeat: int) -> str:
-        """File-name key of a run: 'MLP3-paper-L2-r0'."""
-        return f"{model.replace(PAPER_SUFFIX, '-paper')}-L{L}-r{repeat}"
+        """File-name key of a run: 'MLP3-paper-L2-r0', 'NeRF_MLP+BN-learned-freq-L1-r0'."""
+        return f"{re.sub(r'[^A-Za-z0-9_+]+', '-', model).strip('-')}-L{L}-r{repeat}"
 
 
 def _iterations(classifier) -> int | None:
@@ -56,9 +71,13 @@ def _iterations(classifier) -> int | None:
 
 
 def run_task(splits: Splits, task: Task) -> dict[str, Any]:
-    """Fit on the training split (first max_samples rows), score on the validation and test splits."""
-    X, y = splits.encoded("train", task.L, task.max_samples)
-    model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed)
+    """Fit on the training split (first max_samples rows), score on the validation and test splits.
+    The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
+    the encoding frequencies after training of the PyTorch networks."""
+    # a network encodes raw float64 angles itself (the encoding is part of its graph)
+    input_L, dtype = (0, np.float64) if family_of(task.family).encodes else (task.L, np.float32)
+    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
+    model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed, task.L)
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol, not a fault
@@ -66,18 +85,20 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
     fit_s = time.perf_counter() - t
     scores = {}
     for split in ("validation", "test"):
-        X_s, y_s = splits.encoded(split, task.L)
+        X_s, y_s = splits.encoded(split, input_L, dtype=dtype)
         t = time.perf_counter()
         pred = model.predict(X_s)
         scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))
     (val, _, _), (test, predict_s, n_test) = scores["validation"], scores["test"]
     row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "max_epochs", "patience")}
+    clf = model[-1]
+    frequencies = getattr(clf, "frequencies_", None)
     return {
         **row,
-        "width": X.shape[1],
+        "width": encoded_width(splits.theta["train"].shape[1], task.L),
         "n_train_rows": len(y),
         # epochs an MLP ran (early stopping may end it before the cap), boosting rounds for GB
-        "n_iter": _iterations(model[-1]),
+        "n_iter": _iterations(clf),
         "validation_accuracy": val["accuracy"],
         "validation_false_negative_rate": val["false_negative_rate"],
         "validation_false_positive_rate": val["false_positive_rate"],
@@ -88,4 +109,5 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         "fit_seconds": fit_s,
         "predict_seconds": predict_s,
         "predict_us_per_sample": 1e6 * predict_s / n_test,
+        "curves": {"loss": [float(v) for v in getattr(clf, "loss_curve_", [])], "frequencies": None if frequencies is None else frequencies.tolist()},
     }

@@ -1,9 +1,10 @@
 """report: report.md with the paper's tables beside ours, each table as CSV and LaTeX, figures as PNG.
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
-split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-other / safety / search
-(.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png, accuracy-other.png, safety.png;
-and <results>/report.md, the same text with links into report/.
+split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-nets / frequencies /
+comparison-other / safety / search (.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png,
+accuracy-nets.png, frequencies.png, accuracy-other.png, safety.png; and <results>/report.md, the same
+text with links into report/.
 """
 
 from __future__ import annotations
@@ -32,11 +33,19 @@ def _scaled(resolved: dict) -> list[str]:
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
     """What the MLP fits really ran: cap, patience, and the epochs early stopping left them."""
     s, t = resolved["search"], resolved["train"]
-    epochs = runs[report.neural(runs)].n_iter
+    epochs = runs[report.in_table(runs, "mlp")].n_iter
     ran = f"; they ran {epochs.mean():.1f} epochs on average (min {epochs.min():.0f}, max {epochs.max():.0f})" if len(epochs) else ""
     return (f"Adam, up to {t['mlp_max_epochs']} epochs per training with early stopping after {t['mlp_patience']} epochs without "
             f"improvement (tol 1e-4; on a 10% validation cut or the training loss, as each configuration says){ran}. "
             f"Search trials: up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} (auto-sklearn: 512 and 32).")
+
+
+def _net_protocol(resolved: dict, torch_version: str) -> str:
+    t = resolved["train"]
+    rows = ", ".join(f"{n} {t['max_samples'][n]:,}" for n in t["nets"] if n in t["max_samples"]) or "all"
+    return (f"PyTorch {torch_version}, Adam (learning rate {t['net_learning_rate']}), binary cross-entropy, {t['net_epochs']} epochs, "
+            f"mini-batches of {t['net_batch_size']}, no early stopping, one thread per worker; at L {t['net_L']}; training rows: {rows}; "
+            f"networks and frequency modes: " + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items()))
 
 
 def run(ctx: Context) -> dict:
@@ -45,24 +54,34 @@ def run(ctx: Context) -> dict:
     manifest = json.loads((ins["generate"] / "manifest.json").read_text())
     incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
     runs = pd.read_csv(ins["train"] / "runs.csv")
-    seconds = {s: json.loads((ins[s] / STAGE_FILE).read_text())["seconds"] for s in DEPS}
+    curves = json.loads((ins["train"] / "curves.json").read_text())
+    stages = {s: json.loads((ins[s] / STAGE_FILE).read_text()) for s in DEPS}
+    seconds = {s: st["seconds"] for s, st in stages.items()}
 
     summary = report.summarise(runs)
     summary.to_csv(out / "summary.csv", index=False)
     cmp = report.compare(runs, alpha)
-    is_neural = report.neural(cmp)
-    mlp_models, other_models = cmp[is_neural].model.tolist(), cmp[~is_neural].model.tolist()
+    is_mlp, is_net, is_other = (report.in_table(cmp, t) for t in ("mlp", "nets", "other"))
+    mlp_models, net_models, other_models = (cmp[t].model.tolist() for t in (is_mlp, is_net, is_other))
+    fixed_nets = is_net & (cmp.frequencies == "fixed") & cmp.search_L.isna()  # the paper's Table 3 networks
     sim = manifest["simplified_vs_precise"]["dataset"]
     walltime_hit = [f"{i['family']} at L = {i['L']}" for i in incumbents if i["ended_by"] == "walltime"]
 
     md = {}
     md["architectures"] = report.write_table(report.architecture_table(incumbents), out, "architectures", "MLP found per search L (ours), beside the paper's Table 1")
-    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp[is_neural], paper_results.COMPARISON_MLP), out, "comparison-mlp", "Mean test accuracy without and with positional encoding, MLPs")
-    md["comparison-other"] = report.write_table(report.comparison_table(cmp[~is_neural], paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
+    md["comparison-mlp"] = report.write_table(report.comparison_table(cmp[is_mlp], paper_results.COMPARISON_MLP), out, "comparison-mlp", "Mean test accuracy without and with positional encoding, MLPs")
+    md["comparison-nets"] = report.write_table(report.comparison_table(cmp[fixed_nets], paper_results.COMPARISON_NETS), out, "comparison-nets", "Mean test accuracy without and with positional encoding, NeRF-like networks")
+    frequencies = report.frequency_table(cmp, runs, alpha)
+    md["frequencies"] = report.write_table(frequencies, out, "frequencies", "Fixed against learned encoding frequencies")
+    md["comparison-other"] = report.write_table(report.comparison_table(cmp[is_other], paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
     md["safety"] = report.write_table(report.safety_table(cmp, sim), out, "safety", "Best models chosen on validation, with their test false-negative rates")
     md["search"] = report.write_table(report.search_table(incumbents), out, "search", "Hyperparameter searches")
     if mlp_models:
         report.plot_accuracy(summary, cmp, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
+    if net_models:
+        report.plot_accuracy(summary, cmp, net_models, out / "accuracy-nets.png", "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies")
+    if not frequencies.empty:
+        report.plot_frequencies(cmp, runs, curves, manifest["joints"], out / "frequencies.png")
     if other_models:
         report.plot_accuracy(summary, cmp, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
     report.plot_safety(cmp, sim, out / "safety.png")
@@ -80,6 +99,7 @@ def run(ctx: Context) -> dict:
         "search": f"backend {s['backend']}, {trials} per (family, L), wall-clock safety net {s['walltime_s']} s, on {s['max_samples']:,} training rows; " + ", ".join(f"{f} at L {g}" for f, g in s["families"].items()),
         "repeats": resolved["train"]["repeats"],
         "MLP training": _mlp_protocol(resolved, runs),
+        "network training": _net_protocol(resolved, stages["train"]["packages"].get("torch", "not installed")),
         "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
         "compute time per stage [s]": ", ".join(f"{s} {t:.0f}" for s, t in seconds.items()),
     }
@@ -97,10 +117,22 @@ def run(ctx: Context) -> dict:
         if walltime_hit:
             lines += ["", f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed."]
         lines += ["", "## MLP architectures per search L (paper Table 1)", "", "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L (its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.", "", md["architectures"]]
-        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[is_neural], alpha), "", md["comparison-mlp"]]
+        lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[is_mlp], alpha), "", md["comparison-mlp"]]
         if mlp_models:
             lines += ["", f"![MLP accuracy vs L]({prefix}accuracy-mlp.png)"]
-        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", report.significance_sentence(cmp[~is_neural], alpha), "", md["comparison-other"]]
+        lines += ["", "## NeRF-like networks with and without positional encoding (paper Table 3)", "",
+                  "The paper's three networks (its Fig. architectures b-d) in PyTorch, not searched: NeRF (8 x 256, ReLU, the input concatenated to the 6th layer's input), "
+                  "NeRF_MLP (9 x 256 + 128, linear 8th layer, sigmoid 10th) and NeRF_MLP+BN (batch norm before each ReLU). The encoding is the network's first layer.", "",
+                  report.significance_sentence(cmp[fixed_nets], alpha), "", md["comparison-nets"]]
+        if net_models:
+            lines += ["", f"![Network accuracy vs L]({prefix}accuracy-nets.png)"]
+        lines += ["", "## Learned encoding frequencies (beyond the paper: its future work)", "",
+                  "The encoding's frequencies f[k, j] (band k, joint j) become parameters trained with the network, initialised at the paper's 2^k pi; the width stays dof (1 + 2L). "
+                  "PT-MLP3 is the paper's MLP3 (3 x 51, ReLU) in PyTorch. At L = 0 there are no frequencies, so fixed and learned are the same network.", "",
+                  report.frequency_sentence(frequencies, alpha), "", md["frequencies"]]
+        if not frequencies.empty:
+            lines += ["", f"![learned against initial frequencies]({prefix}frequencies.png)"]
+        lines += ["", "## Classical classifiers with and without positional encoding (paper Table 4)", "", report.significance_sentence(cmp[is_other], alpha), "", md["comparison-other"]]
         if other_models:
             lines += ["", f"![Classical accuracy vs L]({prefix}accuracy-other.png)"]
         lines += ["", "## False negatives of the best models", "", "A false negative is a collision predicted free, the dangerous error for a planner. Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation accuracy.", "", md["safety"], "", f"![accuracy vs false negatives]({prefix}safety.png)"]

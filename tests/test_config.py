@@ -61,6 +61,14 @@ def bad(tmp_path, section, key, value):
     ("search", "family_trials", {"random_forest": 0}, "search.family_trials.random_forest: Input should be greater than 0, got 0"),
     ("train", "max_samples", {"random_forest": 1}, "train.max_samples.random_forest: Input should be greater than 1, got 1"),
     ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
+    ("search", "families", {"mlp": [0], "nerf": [0]}, "search.families.nerf"),  # networks are not searched
+    ("train", "nets", {"nerf": ["fixed", "fixed"]}, "train.nets: nerf: list each frequency mode (fixed, learned) once"),
+    ("train", "nets", {"nerf": ["random"]}, "train.nets.nerf.0: Input should be 'fixed' or 'learned'"),
+    ("train", "nets", {"mlp": ["fixed"]}, "train.nets.mlp"),  # the scikit-learn MLP is not a network of pipeline.nets
+    ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
+    ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
+    ("train", "net_mlp", 4, "train.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4"),
+    ("train", "net_batch_size", 1, "train.net_batch_size: Input should be greater than 1"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
     assert message in bad(tmp_path, section, key, value)

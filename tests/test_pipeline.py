@@ -22,7 +22,7 @@ TINY = {
     "generate": {"n_train": 400, "chunk_size": 300},
     "encode": {"L": [0, 1, 2]},
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {"repeats": 2, "mlp_max_epochs": 5, "mlp_patience": 2, "max_samples": {}, "paper_architectures": []},
+    "train": {"repeats": 2, "mlp_max_epochs": 5, "mlp_patience": 2, "max_samples": {}, "paper_architectures": [], "nets": {}},
 }
 
 

@@ -25,7 +25,7 @@ def runs():
         for L, v, t in zip([0, 1, 2], val, test):
             for r in range(4):
                 acc = t + rng.normal(0, 0.003)
-                rows.append({"model": model, "family": family, "architecture": arch, "search_L": sL, "L": L, "repeat": r, "seed": r,
+                rows.append({"model": model, "family": family, "architecture": arch, "frequencies": "fixed", "search_L": sL, "L": L, "repeat": r, "seed": r,
                              "validation_accuracy": v + rng.normal(0, 0.001), "test_accuracy": acc,
                              "false_negative_rate": 1 - acc, "false_positive_rate": 0.5 * (1 - acc), "train_accuracy": acc + 0.01, "n_iter": 10,
                              "fit_seconds": 1.0, "predict_seconds": 0.01, "predict_us_per_sample": 2.0, "width": 6 * (1 + 2 * L), "n_train_rows": 100})
@@ -71,7 +71,7 @@ def test_alpha_marks_and_counts(runs):
 
 def test_tables_carry_paper_rows(runs, tmp_path):
     cmp = report.compare(runs, 0.05)
-    table = report.comparison_table(cmp[report.neural(cmp)], paper_results.COMPARISON_MLP)
+    table = report.comparison_table(cmp[report.in_table(cmp, "mlp")], paper_results.COMPARISON_MLP)
     assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
     assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
     assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
@@ -94,3 +94,27 @@ def test_architecture_table_and_figures(runs, tmp_path):
     report.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
     report.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
     assert (tmp_path / "acc.png").stat().st_size > 10_000 and (tmp_path / "safety.png").stat().st_size > 10_000
+
+
+def test_learned_against_fixed_frequencies():
+    """Learned and fixed frequencies compared each at its own validation-chosen L, with Welch's test of
+    their test repeats there; a clear gain reads as help, a null one as a negative result."""
+    rng = np.random.default_rng(1)
+
+    def rows(model, freq, val, test):
+        return [{"model": model, "family": "mlp_torch", "architecture": "paper", "frequencies": freq, "search_L": 3, "L": L, "repeat": r, "seed": r,
+                 "validation_accuracy": v, "test_accuracy": t + rng.normal(0, 0.002), "false_negative_rate": 0.1, "false_positive_rate": 0.1,
+                 "train_accuracy": 0.9, "n_iter": 5, "fit_seconds": 1.0, "predict_seconds": 0.01, "predict_us_per_sample": 2.0, "width": 6 * (1 + 2 * L), "n_train_rows": 100}
+                for L, v, t in zip([0, 1, 2], val, test) for r in range(4)]
+
+    for learned_test, helps in (([0.90, 0.91, 0.96], True), ([0.90, 0.94, 0.92], False)):
+        runs = pd.DataFrame(rows("PT-MLP3", "fixed", [0.9, 0.95, 0.93], [0.90, 0.94, 0.92]) + rows("PT-MLP3 (learned freq.)", "learned", [0.9, 0.91, 0.96], learned_test))
+        cmp = report.compare(runs, 0.05)
+        table = report.frequency_table(cmp, runs, 0.05)
+        col = table["PT-MLP3"]
+        assert col["fixed: best L (validation)"] == 1 and col["learned: best L (validation)"] == 2
+        a, b = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 2)].test_accuracy, runs[(runs.model == "PT-MLP3") & (runs.L == 1)].test_accuracy
+        assert col["gain of learned over fixed [%]"] == pytest.approx(round(100 * (a.mean() - b.mean()) / b.mean(), 3))
+        assert col["p-value (Welch, learned vs fixed)"].startswith(f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}")
+        sentence = report.frequency_sentence(table, 0.05)
+        assert sentence.startswith("Learned frequencies help" if helps else "Learned frequencies do not help here")

@@ -8,8 +8,8 @@ import pytest
 from ConfigSpace import CategoricalHyperparameter, EqualsCondition
 from ConfigSpace.util import deactivate_inactive_hyperparameters
 
-from pipeline.families import FAMILIES
 from pipeline.errors import PipelineError
+from pipeline.families import FAMILIES, searchable
 from pipeline.search import backends
 from pipeline.search.builder import build_estimator
 from pipeline.search.spaces import configspace
@@ -114,7 +114,7 @@ def _extremes(family):
         yield dict(deactivate_inactive_hyperparameters(values, cs))
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", [f for f in FAMILIES if searchable(f)])
 def test_builder_fits_default_and_extremes(family):
     rng = np.random.default_rng(0)
     X = rng.uniform(-3, 3, (120, 6)).astype(np.float32)
@@ -224,12 +224,16 @@ def test_same_seed_same_model_even_when_rescaling_subsamples():
 def test_registry_is_the_one_list_of_families(tmp_path):
     from typing import get_args
 
-    from pipeline.config import Family
+    from pipeline.config import Family, Net, Searched
     from pipeline.train import model_name
 
     assert get_args(Family) == tuple(FAMILIES)  # params accept exactly the registry's families
+    assert set(get_args(Searched)) | set(get_args(Net)) == set(FAMILIES) and not set(get_args(Searched)) & set(get_args(Net))
     shorts = [f.short for f in FAMILIES.values()]
     assert len(set(shorts)) == len(shorts) and model_name("gradient_boosting", 3) == "GB3" and model_name("mlp", 3, "paper") == "MLP3 (paper)"
-    assert [f.name for f in FAMILIES.values() if f.autosklearn is None] == ["xgboost"]
+    assert model_name("nerf_mlp_bn", None, "paper", "learned") == "NeRF_MLP+BN (learned freq.)" and model_name("mlp_torch", 3, "paper") == "PT-MLP3"
+    assert [f.name for f in FAMILIES.values() if f.autosklearn is None and searchable(f.name)] == ["xgboost"]
+    with pytest.raises(ValueError, match="not searched"):
+        configspace("nerf")
     with pytest.raises(PipelineError, match="not an auto-sklearn 0.15 classifier"):
         backends.autosklearn_search("xgboost", 0, np.zeros((4, 2)), np.zeros(4, bool), backends.Budget(10, None), 0, tmp_path)

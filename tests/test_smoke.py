@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -56,12 +57,19 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     encoding = json.loads((root / "encode" / "encoding.json").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
     runs = pd.read_csv(root / "train" / "runs.csv")
-    assert len(runs) == (5 + 1) * 3 * 2  # (5 searched models + MLP3 (paper)) x 3 L x 2 repeats
+    # (5 searched models + MLP3 (paper)) x 3 L x 2 repeats + 6 PyTorch networks x net_L [0, 1] x 2 repeats
+    assert len(runs) == (5 + 1) * 3 * 2 + 6 * 2 * 2
+    nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "NeRF_MLP+BN (learned freq.)", "PT-MLP3", "PT-MLP3 (learned freq.)"}
+    assert nets <= set(runs.model) and set(runs[runs.model.isin(nets)].L) == {0, 1}
     assert set(runs.architecture) == {"searched", "paper"} and runs.validation_accuracy.between(0, 1).all()
+    curves = json.loads((root / "train" / "curves.json").read_text())
+    assert len(curves["NeRF_MLP+BN-learned-freq-L1-r0"]["loss"]) == 2 and np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
     text = (root / "report.md").read_text()
-    for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "Classical classifiers", "False negatives"):
+    for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "NeRF-like networks", "Learned encoding frequencies", "Classical classifiers", "False negatives"):
         assert heading in text
-    assert "(paper)" in text and (root / "report" / "accuracy-mlp.png").exists()
+    assert "(paper)" in text
+    for figure in ("accuracy-mlp.png", "accuracy-nets.png", "frequencies.png", "accuracy-other.png", "safety.png"):
+        assert (root / "report" / figure).exists() and f"report/{figure}" in text
 
     second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout

@@ -13,7 +13,8 @@ from sklearn.impute import SimpleImputer
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler, Normalizer, PowerTransformer, QuantileTransformer, RobustScaler, StandardScaler
 
-from pipeline.families import Fit, family as family_of
+from pipeline.families import Fit
+from pipeline.families import family as family_of
 
 
 def _rescaler(cfg: Mapping[str, Any], seed: int):
@@ -33,13 +34,17 @@ def _rescaler(cfg: Mapping[str, Any], seed: int):
     return "passthrough" if choice == "none" else simple[choice]()
 
 
-def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0) -> Pipeline:
-    """Unfitted Pipeline(imputation, VarianceThreshold, rescaling, classifier) for one configuration."""
+def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0, L: int = 0) -> Pipeline:
+    """Unfitted Pipeline(imputation, VarianceThreshold, rescaling, classifier) for one configuration; a
+    network that encodes raw angles itself (its config: net, frequencies, epochs, ...) is the classifier alone."""
+    fam = family_of(family)
+    if fam.encodes:
+        return Pipeline([("classifier", fam.build(config, Fit(n_features, max_epochs, patience, seed, weighted=False, L=L)))])
     clf_params = {k.split(":", 1)[1]: v for k, v in config.items() if k.startswith("classifier:")}
     fit = Fit(n_features, max_epochs, patience, seed, weighted=config["balancing:strategy"] == "weighting")
     return Pipeline([
         ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
         ("variance", VarianceThreshold(0.0)),
         ("rescaling", _rescaler(config, seed)),
-        ("classifier", family_of(family).build(clf_params, fit)),
+        ("classifier", fam.build(clf_params, fit)),
     ])

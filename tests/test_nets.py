@@ -1,0 +1,124 @@
+"""The PyTorch networks of pipeline.nets: shapes and layers for every L, the skip path, batch-norm order,
+training lowers the loss, seeds repeat, learned frequencies move; the encoding layer against the numpy
+reference of the paper's equation (1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from pipeline.encoding import encoded_width, positional_encoding
+from pipeline.nets import SKIP_LAYER, Checker, Encoding, NetClassifier, build
+
+GRID = [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]
+DOF = 6
+
+
+def _linears(body) -> list[nn.Linear]:
+    return [block[0] for block in body.hidden]
+
+
+@pytest.mark.parametrize("L", GRID)
+def test_layer_counts_and_widths_for_every_L(L):
+    width = encoded_width(DOF, L)
+    nerf = _linears(build("nerf", width))
+    assert [(m.in_features, m.out_features) for m in nerf] == [(width, 256)] + [(256 + (width if i == SKIP_LAYER else 0), 256) for i in range(2, 9)]
+    for name in ("nerf_mlp", "nerf_mlp_bn"):
+        body = build(name, width)
+        lin = _linears(body)
+        assert len(lin) == 10 and [m.out_features for m in lin] == [256] * 9 + [128] and lin[SKIP_LAYER - 1].in_features == 256 + width
+        acts = [type(block[-1]) for block in body.hidden]
+        assert acts == [nn.ReLU] * 7 + [nn.Identity, nn.ReLU, nn.Sigmoid]  # linear 8th, sigmoid 10th
+        assert body.output.in_features == 128
+    mlp3 = _linears(build("mlp3", width))  # the paper's Table 1 MLP3: 3 x 51, ReLU
+    assert [(m.in_features, m.out_features) for m in mlp3] == [(width, 51), (51, 51), (51, 51)]
+    checker = Checker("nerf", DOF, L, learned=False)
+    assert checker.encoding.get_out_dim() == width
+    assert checker(torch.zeros(5, DOF, dtype=torch.float64)).shape == (5,)
+
+
+def test_skip_path_carries_the_input():
+    torch.manual_seed(0)
+    body = build("nerf", 18).eval()
+    x = torch.randn(32, 18)
+    before = body(x).detach().clone()
+    with torch.no_grad():  # only the 6th layer's weights that read the skipped input
+        body.hidden[SKIP_LAYER - 1][0].weight[:, 256:] += 0.5
+    after = body(x).detach()
+    assert (after - before).abs().max() > 1e-3
+    with torch.no_grad():  # and with those weights zero, the 6th layer does not see the input
+        body.hidden[SKIP_LAYER - 1][0].weight[:, 256:] = 0
+        h = x
+        for block in body.hidden[: SKIP_LAYER - 1]:
+            h = block(h)
+        direct = body.hidden[SKIP_LAYER - 1](torch.cat([h, torch.randn_like(x)], -1))
+        assert torch.allclose(direct, body.hidden[SKIP_LAYER - 1](torch.cat([h, x], -1)))
+
+
+def test_batch_norm_sits_before_each_relu():
+    for block in build("nerf_mlp_bn", 18).hidden:
+        kinds = [type(m) for m in block]
+        assert kinds == ([nn.Linear, nn.BatchNorm1d, nn.ReLU] if nn.ReLU in kinds else [nn.Linear, kinds[-1]])
+    assert not any(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp", 18).modules())
+    assert sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8  # 10 layers less the linear and the sigmoid one
+
+
+@pytest.mark.parametrize("L", [0, 1, 5, 16])
+def test_encoding_layer_matches_the_numpy_reference(L):
+    theta = np.random.default_rng(L).uniform(-np.pi, np.pi, (200, DOF))
+    ours = Encoding(DOF, L, learned=False)(torch.as_tensor(theta)).numpy()
+    reference = positional_encoding(theta, L)  # float64; ours is float32 of the float64 encoding
+    np.testing.assert_allclose(ours, reference, rtol=0, atol=1e-6)
+
+
+def _toy(n=400, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, (n, 2))
+    return q, (np.sin(3 * q[:, 0]) * np.cos(2 * q[:, 1]) > 0).astype(int)  # a field with detail
+
+
+def test_training_lowers_the_loss():
+    q, y = _toy()
+    for net in ("nerf_mlp_bn", "mlp3"):
+        clf = NetClassifier(net, L=2, epochs=15, batch_size=64, learning_rate=1e-2, seed=0).fit(q, y)
+        assert len(clf.loss_curve_) == 15 == clf.n_iter_
+        assert clf.loss_curve_[-1] < 0.8 * clf.loss_curve_[0], (net, clf.loss_curve_)
+        proba = clf.predict_proba(q)
+        assert proba.shape == (len(q), 2) and np.allclose(proba.sum(1), 1) and np.array_equal(clf.predict(q), (proba[:, 1] > 0.5).astype(int))
+
+
+def test_same_seed_same_weights():
+    q, y = _toy(200)
+    fits = [NetClassifier("nerf_mlp_bn", L=1, epochs=2, batch_size=32, seed=s).fit(q, y) for s in (3, 3, 4)]
+    same = [torch.equal(a, b) for a, b in zip(fits[0].module_.state_dict().values(), fits[1].module_.state_dict().values())]
+    assert all(same)
+    assert not torch.equal(fits[0].module_.body.output.weight, fits[2].module_.body.output.weight)
+    assert np.array_equal(fits[0].predict_proba(q), fits[1].predict_proba(q))
+
+
+def test_learned_frequencies_receive_gradients_and_move():
+    q, y = _toy()
+    checker = Checker("mlp3", 2, 3, learned=True)
+    nn.BCEWithLogitsLoss()(checker(torch.as_tensor(q)), torch.as_tensor(y, dtype=torch.float32)).backward()
+    assert checker.encoding.frequencies.grad is not None and checker.encoding.frequencies.grad.abs().sum() > 0
+    initial = (2.0 ** np.arange(3) * np.pi)[:, None].repeat(2, axis=1)
+    learned = NetClassifier("mlp3", L=3, frequencies="learned", epochs=5, batch_size=64).fit(q, y)
+    fixed = NetClassifier("mlp3", L=3, frequencies="fixed", epochs=5, batch_size=64).fit(q, y)
+    assert learned.frequencies_.shape == (3, 2) and np.abs(learned.frequencies_ - initial).max() > 1e-3
+    assert np.array_equal(fixed.frequencies_, initial)
+    assert "encoding.frequencies" not in dict(fixed.module_.named_parameters())  # fixed: a buffer, not trained
+
+
+def test_learned_and_fixed_are_the_same_network_at_L0():
+    q, y = _toy(200)
+    a, b = (NetClassifier("mlp3", L=0, frequencies=m, epochs=2, batch_size=32).fit(q, y) for m in ("fixed", "learned"))
+    assert np.array_equal(a.predict_proba(q), b.predict_proba(q))
+
+
+def test_bad_network_and_mode_are_named():
+    with pytest.raises(ValueError, match="unknown network 'resnet'"):
+        build("resnet", 6)
+    with pytest.raises(ValueError, match="frequencies must be one of"):
+        NetClassifier("mlp3", frequencies="random").fit(*_toy(20))
