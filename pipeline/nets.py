@@ -106,6 +106,8 @@ class Encoding(nn.Module):
             self.frequencies = nn.Parameter(initial)
         else:
             self.register_buffer("frequencies", initial)
+        # the output's dtype follows the module's (float32; .double() for exact gradients)
+        self.register_buffer("out_type", torch.zeros(0), persistent=False)
 
     def get_out_dim(self) -> int:
         return encoded_width(self.dof, self.L)
@@ -114,7 +116,7 @@ class Encoding(nn.Module):
         t = theta.to(torch.float64)
         angles = t[:, None, :] * self.frequencies  # (n, L, dof)
         pairs = torch.stack([torch.sin(angles), torch.cos(angles)], dim=2)  # (n, L, 2, dof)
-        return torch.cat([t, pairs.reshape(t.shape[0], -1)], dim=-1).to(torch.float32)
+        return torch.cat([t, pairs.reshape(t.shape[0], -1)], dim=-1).to(self.out_type.dtype)
 
 
 class Checker(nn.Module):

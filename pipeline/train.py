@@ -11,10 +11,13 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.config import TrainParams
 from pipeline.dataset import Splits
 from pipeline.encoding import encoded_width
+from pipeline.families import FAMILIES
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
+from pipeline.search.backends import paper_configuration
 from pipeline.search.builder import build_estimator
 
 PAPER_SUFFIX = " (paper)"
@@ -65,24 +68,68 @@ class Task:
         return f"{re.sub(r'[^A-Za-z0-9_+]+', '-', model).strip('-')}-L{L}-r{repeat}"
 
 
+def tasks(p: TrainParams, grid: list[int], incumbents: list[dict]) -> list[Task]:
+    """Every training run of the train stage: each incumbent and each of the paper's Table 1 MLPs at
+    every L of the grid, each network with each frequency mode at every L of net_L, `repeats` times."""
+    # (family, architecture, search L, configuration, L grid)
+    configs = [(inc["family"], "searched", inc["L"], inc["config"], grid) for inc in incumbents]
+    configs += [(f.name, "paper", L, paper_configuration(f.name, L), grid) for f in FAMILIES.values() if f.paper for L in p.paper_architectures]
+    for net, modes in p.nets.items():
+        search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
+        for mode in modes:
+            config = {"net": net if search_L is None else f"mlp{search_L}", "frequencies": mode, "epochs": p.net_epochs, "batch_size": p.net_batch_size, "learning_rate": p.net_learning_rate}
+            configs.append((net, "paper", search_L, config, p.net_L))
+    return [
+        Task(
+            model=model_name(family, search_L, architecture, config.get("frequencies", "fixed")),
+            family=family,
+            architecture=architecture,
+            search_L=search_L,
+            config=tuple(sorted(config.items())),
+            L=L,
+            repeat=r,
+            seed=r,
+            max_samples=p.max_samples.get(family),
+            max_epochs=p.mlp_max_epochs,
+            patience=p.mlp_patience,
+            frequencies=config.get("frequencies", "fixed"),
+        )
+        for family, architecture, search_L, config, L_grid in configs
+        for L in L_grid
+        for r in range(p.repeats)
+    ]
+
+
 def _iterations(classifier) -> int | None:
     n_iter = getattr(classifier, "n_iter_", None)  # SVC keeps one count per class pair
     return None if n_iter is None else int(np.max(n_iter))
 
 
-def run_task(splits: Splits, task: Task) -> dict[str, Any]:
-    """Fit on the training split (first max_samples rows), score on the validation and test splits.
-    The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
-    the encoding frequencies after training of the PyTorch networks."""
-    # a network encodes raw float64 angles itself (the encoding is part of its graph)
-    input_L, dtype = (0, np.float64) if family_of(task.family).encodes else (task.L, np.float32)
+def model_input(task: Task) -> tuple[int, type]:
+    """(L, dtype) of the rows a model reads: a network encodes raw float64 angles itself (the encoding
+    is part of its graph); the rest read float32 rows encoded at the task's L."""
+    return (0, np.float64) if family_of(task.family).encodes else (task.L, np.float32)
+
+
+def fit_task(splits: Splits, task: Task):
+    """(the fitted model of one task, fit seconds); the same task gives the same model."""
+    input_L, dtype = model_input(task)
     X, y = splits.encoded("train", input_L, task.max_samples, dtype)
     model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed, task.L)
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol, not a fault
         model.fit(X, y)
-    fit_s = time.perf_counter() - t
+    return model, time.perf_counter() - t
+
+
+def run_task(splits: Splits, task: Task) -> dict[str, Any]:
+    """Fit on the training split (first max_samples rows), score on the validation and test splits.
+    The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
+    the encoding frequencies after training of the PyTorch networks."""
+    model, fit_s = fit_task(splits, task)
+    input_L, dtype = model_input(task)
+    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
     scores = {}
     for split in ("validation", "test"):
         X_s, y_s = splits.encoded(split, input_L, dtype=dtype)

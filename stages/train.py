@@ -18,7 +18,6 @@ from pipeline import dataset, parallel, train
 from pipeline.atomic import write_json
 from pipeline.families import FAMILIES
 from pipeline.runner import Context
-from pipeline.search import backends
 
 NAME = "train"
 PARAMS = ("train",)
@@ -30,33 +29,7 @@ def run(ctx: Context) -> dict:
     p = ctx.params.train
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
-    # (family, architecture, search L, configuration, L grid)
-    configs = [(inc["family"], "searched", inc["L"], inc["config"], grid) for inc in incumbents]
-    configs += [(f.name, "paper", L, backends.paper_configuration(f.name, L), grid) for f in FAMILIES.values() if f.paper for L in p.paper_architectures]
-    for net, modes in p.nets.items():
-        search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
-        for mode in modes:
-            config = {"net": net if search_L is None else f"mlp{search_L}", "frequencies": mode, "epochs": p.net_epochs, "batch_size": p.net_batch_size, "learning_rate": p.net_learning_rate}
-            configs.append((net, "paper", search_L, config, p.net_L))
-    tasks = [
-        train.Task(
-            model=train.model_name(family, search_L, architecture, config.get("frequencies", "fixed")),
-            family=family,
-            architecture=architecture,
-            search_L=search_L,
-            config=tuple(sorted(config.items())),
-            L=L,
-            repeat=r,
-            seed=r,
-            max_samples=p.max_samples.get(family),
-            max_epochs=p.mlp_max_epochs,
-            patience=p.mlp_patience,
-            frequencies=config.get("frequencies", "fixed"),
-        )
-        for family, architecture, search_L, config, L_grid in configs
-        for L in L_grid
-        for r in range(p.repeats)
-    ]
+    tasks = train.tasks(p, grid, incumbents)
     todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
     # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
     # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must

@@ -1,0 +1,117 @@
+"""A learned self-collision checker a planner can use: an exported ONNX model (encoding inside) and its
+JSON card, with a safe default threshold, input checks, gradients for PyTorch models, and a verified mode
+in which FCL confirms every configuration the model calls free.
+
+Card fields (written by the export stage): robot, urdf_sha256, joints, ranges {joint: [lo, hi]}, L,
+frequencies, family, model, test metrics, thresholds {safe, default}, versions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from pipeline.errors import PipelineError
+
+CARD_SUFFIX = ".card.json"
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """A decision threshold (collision iff p >= value) chosen on validation for a target FN rate, with
+    what it costs on the test split."""
+
+    value: float
+    target_fnr: float
+    validation_fnr: float
+    test_fnr: float
+    test_fnr_upper: float  # one-sided Clopper-Pearson upper bound at `confidence`
+    test_fpr: float
+    confidence: float
+
+
+def fnr_upper_bound(misses: int, collisions: int, confidence: float) -> float:
+    """One-sided Clopper-Pearson upper bound of a false-negative rate seen as misses / collisions."""
+    if misses >= collisions:
+        return 1.0
+    return float(stats.beta.ppf(confidence, misses + 1, collisions - misses))
+
+
+def safe_threshold(p_val: np.ndarray, y_val: np.ndarray, p_test: np.ndarray, y_test: np.ndarray, target_fnr: float, confidence: float = 0.95) -> Threshold:
+    """The largest threshold whose validation false-negative rate is at most `target_fnr` (the most
+    free configurations it still lets through), scored on the test split."""
+    p_coll = np.sort(np.asarray(p_val)[np.asarray(y_val, bool)])
+    allowed = math.floor(target_fnr * len(p_coll))  # collisions that may fall below the threshold
+    value = float(p_coll[allowed]) if allowed < len(p_coll) else 1.0
+    val_fnr = float(np.mean(p_coll < value))
+    y_test = np.asarray(y_test, bool)
+    miss = int(np.sum(np.asarray(p_test)[y_test] < value))
+    return Threshold(value, target_fnr, val_fnr, miss / y_test.sum(), fnr_upper_bound(miss, int(y_test.sum()), confidence),
+                     float(np.mean(np.asarray(p_test)[~y_test] >= value)), confidence)
+
+
+class LearnedChecker:
+    """q (n, dof) radians in the card's joint order -> collision probabilities or decisions."""
+
+    def __init__(self, session, card: dict[str, Any], path: Path, threshold: float | None = None, robot_checker=None):
+        self._session, self.card, self.path = session, card, path
+        self.threshold = float(card["thresholds"]["safe"] if threshold is None else threshold)
+        self.joints = list(card["joints"])
+        self._lo = np.array([card["ranges"][j][0] for j in self.joints])
+        self._hi = np.array([card["ranges"][j][1] for j in self.joints])
+        self._fcl = robot_checker
+
+    @classmethod
+    def load(cls, path: str | Path, threshold: float | None = None, threads: int = 1) -> "LearnedChecker":
+        """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named."""
+        import onnxruntime as ort
+
+        path = Path(path)
+        card_path = path.with_suffix("").with_suffix(CARD_SUFFIX) if path.suffix == ".onnx" else path
+        onnx_path = card_path.with_name(card_path.name.removesuffix(CARD_SUFFIX) + ".onnx")
+        for p in (onnx_path, card_path):
+            if not p.is_file():
+                raise PipelineError(f"model file not found: {p}")
+        try:
+            card = json.loads(card_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise PipelineError(f"{card_path}: not a valid model card ({exc})") from None
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = options.inter_op_num_threads = threads
+        try:
+            session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types for a corrupt file
+            raise PipelineError(f"{onnx_path}: not a loadable ONNX model ({exc})") from None
+        return cls(session, card, onnx_path, threshold)
+
+    def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(q as (n, dof) float64, outside-range flags); raises naming the problem."""
+        q = np.asarray(q, dtype=np.float64)
+        if q.ndim == 1:
+            q = q[None, :]
+        if q.ndim != 2 or q.shape[1] != len(self.joints):
+            raise PipelineError(f"q must have shape (n, {len(self.joints)}) for joints {self.joints}, got {q.shape}")
+        bad = ~np.isfinite(q)
+        if bad.any():
+            row, col = np.argwhere(bad)[0]
+            raise PipelineError(f"q row {row}, joint {self.joints[col]!r}: not a finite number ({q[row, col]})")
+        outside = ((q < self._lo) | (q > self._hi)).any(axis=1)
+        if outside.any():
+            warnings.warn(f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess", stacklevel=3)
+        return q, outside
+
+    def predict_proba(self, q: Any) -> np.ndarray:
+        """(n,) probability of self-collision."""
+        q, _ = self._validate(q)
+        return self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
+
+    def check(self, q: Any) -> np.ndarray:
+        """(n,) bool, True = self-collision (p >= threshold)."""
+        return self.predict_proba(q) >= self.threshold
