@@ -72,6 +72,15 @@ train:
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
+export:
+  target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate is at most this (0.5% of collisions predicted free)
+  confidence: 0.95        # one-sided Clopper-Pearson upper bound on the test false-negative rate at that threshold
+
+timing:
+  n_configs: 2000         # test configurations each exported model answers one per call (and in batches)
+  n_fcl: 500              # of those, the ones FCL answers one per call (it is ~100x slower than a model)
+  batch: 100              # batch size of the batched timing (the paper's)
+
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
   scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
@@ -105,6 +114,9 @@ profiles:
       mlp_patience: 3
       net_L: [0, 1]
       net_epochs: 2
+    timing:
+      n_configs: 200
+      n_fcl: 50
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000

@@ -2,8 +2,10 @@
 JSON card, with a safe default threshold, input checks, gradients for PyTorch models, and a verified mode
 in which FCL confirms every configuration the model calls free.
 
-Card fields (written by the export stage): robot, urdf_sha256, joints, ranges {joint: [lo, hi]}, L,
-frequencies, family, model, test metrics, thresholds {safe, default}, versions.
+Card fields (written by the export stage): robot, urdf, urdf_sha256, packages, joints, ranges
+{joint: [lo, hi]}, allowed_collision_matrix (of the labels' precise model), L, frequencies, family,
+model, test metrics, thresholds {safe, default, ...}, versions. Beside `<name>.onnx` and
+`<name>.card.json`, `<name>.pt` (TorchScript, float64 logit) where the model has a gradient.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from scipy import stats
 from pipeline.errors import PipelineError
 
 CARD_SUFFIX = ".card.json"
+MODES = ("model", "verified")
 
 
 @dataclass(frozen=True)
@@ -60,16 +63,19 @@ def safe_threshold(p_val: np.ndarray, y_val: np.ndarray, p_test: np.ndarray, y_t
 class LearnedChecker:
     """q (n, dof) radians in the card's joint order -> collision probabilities or decisions."""
 
-    def __init__(self, session, card: dict[str, Any], path: Path, threshold: float | None = None, robot_checker=None):
-        self._session, self.card, self.path = session, card, path
+    def __init__(self, session, card: dict[str, Any], path: Path, threshold: float | None = None, mode: str = "model"):
+        if mode not in MODES:
+            raise PipelineError(f"mode must be one of {MODES}, got {mode!r}")
+        self._session, self.card, self.path, self.mode = session, card, path, mode
         self.threshold = float(card["thresholds"]["safe"] if threshold is None else threshold)
         self.joints = list(card["joints"])
         self._lo = np.array([card["ranges"][j][0] for j in self.joints])
         self._hi = np.array([card["ranges"][j][1] for j in self.joints])
-        self._fcl = robot_checker
+        self._logit = None  # TorchScript module, loaded on the first gradient()
+        self._fcl = self._robot_checker() if mode == "verified" else None
 
     @classmethod
-    def load(cls, path: str | Path, threshold: float | None = None, threads: int = 1) -> "LearnedChecker":
+    def load(cls, path: str | Path, threshold: float | None = None, mode: str = "model", threads: int = 1) -> "LearnedChecker":
         """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named."""
         import onnxruntime as ort
 
@@ -89,7 +95,18 @@ class LearnedChecker:
             session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types for a corrupt file
             raise PipelineError(f"{onnx_path}: not a loadable ONNX model ({exc})") from None
-        return cls(session, card, onnx_path, threshold)
+        return cls(session, card, onnx_path, threshold, mode)
+
+    def _robot_checker(self):
+        """FCL on the precise model the labels came from, with the labels' allowed-collision matrix."""
+        from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker
+        from pipeline.robot import load_robot
+
+        card = self.card
+        robot = load_robot(card["urdf"], self.joints, {j: tuple(r) for j, r in card["ranges"].items()}, card["packages"])
+        if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
+            raise PipelineError(f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); verified mode needs that robot")
+        return SelfCollisionChecker(robot, "precise", acm=AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, outside-range flags); raises naming the problem."""
@@ -107,11 +124,36 @@ class LearnedChecker:
             warnings.warn(f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess", stacklevel=3)
         return q, outside
 
+    def outside_ranges(self, q: Any) -> np.ndarray:
+        """(n,) bool: configurations outside the sampling ranges the model was trained on (its answer
+        there is extrapolation; predict_proba and check warn about them)."""
+        return self._validate(q)[1]
+
     def predict_proba(self, q: Any) -> np.ndarray:
         """(n,) probability of self-collision."""
         q, _ = self._validate(q)
         return self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
 
     def check(self, q: Any) -> np.ndarray:
-        """(n,) bool, True = self-collision (p >= threshold)."""
-        return self.predict_proba(q) >= self.threshold
+        """(n,) bool, True = self-collision (p >= threshold). In verified mode every configuration the
+        model calls free is checked by FCL, so no collision is reported free (only false positives remain)."""
+        q, _ = self._validate(q)
+        hit = self._session.run(None, {"q": q})[0][:, 1] >= self.threshold
+        if self._fcl is not None and (~hit).any():
+            hit[~hit] = self._fcl.check(q[~hit])
+        return hit
+
+    def gradient(self, q: Any) -> np.ndarray:
+        """(n, dof) derivative of the collision logit with respect to q (radians, encoding included), for
+        gradient-based planners: the PyTorch networks and the MLPs have one."""
+        import torch
+
+        q, _ = self._validate(q)
+        if self._logit is None:
+            pt = self.path.with_suffix(".pt")
+            if not pt.is_file():
+                raise PipelineError(f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): only the PyTorch networks and the MLPs are differentiable")
+            self._logit = torch.jit.load(str(pt))
+        x = torch.as_tensor(q).clone().requires_grad_(True)
+        self._logit(x).sum().backward()
+        return x.grad.numpy()

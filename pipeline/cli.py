@@ -1,10 +1,14 @@
-"""Command line: `python -m pipeline run [STAGE...]` and `python -m pipeline status`."""
+"""Command line: `python -m pipeline run [STAGE...]`, `python -m pipeline status` and
+`python -m pipeline check --model PATH q1 ... qn` (an exported learned checker)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from pipeline import parallel, runner
 from pipeline.config import DEFAULT_PROFILE, load_params
@@ -28,8 +32,16 @@ def main(argv: list[str] | None = None) -> int:
         if name == "run":
             p.add_argument("stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}")
             p.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
+    c = sub.add_parser("check", help="answer free/collision for configurations with an exported model")
+    c.add_argument("--model", required=True, type=Path, help="an exported <model>.onnx (its .card.json beside it)")
+    c.add_argument("q", nargs="*", type=float, help="one configuration: dof joint angles in radians, in the card's joint order")
+    c.add_argument("--input", type=Path, help="CSV file, one configuration per line (instead of q)")
+    c.add_argument("--threshold", type=float, help="decision threshold on the collision probability (default: the card's safe one)")
+    c.add_argument("--mode", choices=("model", "verified"), default="model", help="verified: FCL confirms every configuration the model calls free (needs the robot)")
     args = ap.parse_args(argv)
     try:
+        if args.command == "check":
+            return _check(args)
         params, resolved = load_params(args.params, args.profile)
         root = args.root or results_root(args.params, args.profile)
         if args.command == "status":
@@ -48,6 +60,32 @@ def main(argv: list[str] | None = None) -> int:
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _check(args) -> int:
+    from pipeline.checker import LearnedChecker
+
+    if (args.input is None) == (not args.q):
+        raise PipelineError("give either q1 ... qn or --input FILE.csv")
+    if args.input is not None:
+        if not args.input.is_file():
+            raise PipelineError(f"input file not found: {args.input}")
+        try:
+            q = np.loadtxt(args.input, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise PipelineError(f"{args.input}: not a CSV of numbers ({exc})") from None
+    else:
+        q = np.array([args.q])
+    lc = LearnedChecker.load(args.model, threshold=args.threshold, mode=args.mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        p, hit = lc.predict_proba(q), lc.check(q)
+    for w in caught[:1]:
+        print(f"warning: {w.message}", file=sys.stderr)
+    print(f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}; joints {', '.join(lc.joints)}")
+    for pi, h in zip(p, hit):
+        print(f"{'collision' if h else 'free':<9} p={pi:.4f}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -191,6 +191,23 @@ class ExecutionParams(_Section):
         return v
 
 
+class ExportParams(_Section):
+    target_fnr: float = Field(ge=0, lt=1)
+    confidence: float = Field(gt=0, lt=1)
+
+
+class TimingParams(_Section):
+    n_configs: int = Field(gt=0)
+    n_fcl: int = Field(gt=0)
+    batch: int = Field(gt=1)
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if self.batch > self.n_configs or self.n_fcl > self.n_configs:
+            raise ValueError(f"batch ({self.batch}) and n_fcl ({self.n_fcl}) must not exceed n_configs ({self.n_configs})")
+        return self
+
+
 class ReportParams(_Section):
     alpha: float = Field(gt=0, lt=1)
 
@@ -201,6 +218,8 @@ class Params(_Section):
     encode: EncodeParams
     search: SearchParams
     train: TrainParams
+    export: ExportParams
+    timing: TimingParams
     execution: ExecutionParams
     report: ReportParams
 

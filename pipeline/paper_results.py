@@ -60,3 +60,10 @@ PROTOCOL = {
     "train.net_L": list(range(21)),
     "train.net_epochs": 200,
 }
+
+# The paper's "Training performance and inference time": its anchors for Fig. "times".
+TIMING = {
+    "simplified_faster_pct": 27,  # FCL on the simplified model vs the precise model, per configuration
+    "mlp9_vs_fcl_precise": 6.6,  # its fastest model, one configuration per call, against precise FCL
+    "batch100_speedup": 38,  # an MLP fed batches of 100 against one configuration per call, per configuration
+}

@@ -319,3 +319,54 @@ def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
     (folder / f"{name}.tex").write_text(df.to_latex(caption=caption, label=f"tab:{name}"))
     return df.to_markdown()
 
+
+
+def timing_table(timing: pd.DataFrame) -> pd.DataFrame:
+    """Per checker: microseconds per configuration one per call (mean, std) and in batches, the batch
+    speed-up, and the single-call speed-up over FCL on the precise model."""
+    precise = timing[timing.checker == "FCL precise"].single_us_mean.iloc[0]
+    t = timing.sort_values(["kind", "single_us_mean"], ascending=[False, True])
+    return pd.DataFrame({
+        "checker": t.checker, "L": t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
+        "single call [us]": t.single_us_mean.round(1), "std [us]": t.single_us_std.round(1),
+        "batched [us/config]": t.batch_us_per_config.round(2), "batch speed-up": t.batch_speedup.round(1),
+        "single-call speed-up over FCL precise": (precise / t.single_us_mean).round(2),
+    }).set_index("checker")
+
+
+def timing_sentences(timing: pd.DataFrame) -> list[str]:
+    """The measured ratios against the issue's targets and the paper's anchors."""
+    models = timing[timing.kind == "model"]
+    fastest = models.sort_values("single_us_mean").iloc[0]
+    precise = timing[timing.checker == "FCL precise"].iloc[0]
+    simplified = timing[timing.checker == "FCL simplified"].iloc[0]
+    vs_fcl = precise.single_us_mean / fastest.single_us_mean
+    vs_amortised = precise.batch_us_per_config / fastest.single_us_mean
+    batch = fastest.batch_speedup
+    faster = 100 * (1 - simplified.single_us_mean / precise.single_us_mean)
+    hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
+    return [
+        f"The fastest model, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} us, {vs_fcl:.1f}x faster than FCL on the precise model "
+        f"({precise.single_us_mean:.0f} us, std {precise.single_us_std:.0f} us) (target at least 10x: {hit(vs_fcl >= 10)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9).",
+        f"Against FCL's amortised per-configuration cost in one large batch on one core ({precise.batch_us_per_config:.0f} us) its single call is {vs_amortised:.1f}x faster ({hit(vs_amortised > 1)}).",
+        f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} us per configuration, {batch:.0f}x less than one at a time (target at least 40x: {hit(batch >= 40)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
+        f"FCL on the simplified model is {faster:.0f}% faster than on the precise one per single call (the paper: {paper.TIMING['simplified_faster_pct']}%).",
+    ]
+
+
+def plot_timing(timing: pd.DataFrame, path: Path) -> None:
+    """Microseconds per configuration, log scale: one per call (bar, std whisker) and in batches (dot)."""
+    t = timing.sort_values("single_us_mean")
+    fig, ax = plt.subplots(figsize=(7, 0.28 * len(t) + 1.2))
+    y = np.arange(len(t))
+    colours = ["tab:gray" if k == "FCL" else "tab:blue" for k in t.kind]
+    ax.barh(y, t.single_us_mean, xerr=t.single_us_std, color=colours, alpha=0.8, label="one configuration per call (mean, std)")
+    ax.scatter(t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration")
+    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(t.checker, t.L)], fontsize=7)
+    ax.set_xscale("log")
+    ax.set_xlabel("time per configuration [us] (one thread)")
+    ax.grid(alpha=0.3, axis="x", which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -18,7 +18,7 @@ from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
 PARAMS = ("report",)
-DEPS = ("generate", "encode", "search", "train")
+DEPS = ("generate", "encode", "search", "train", "export", "timing")
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 
 
@@ -55,6 +55,8 @@ def run(ctx: Context) -> dict:
     incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
     runs = pd.read_csv(ins["train"] / "runs.csv")
     curves = json.loads((ins["train"] / "curves.json").read_text())
+    timing = pd.read_csv(ins["timing"] / "timing.csv")
+    exports = pd.read_csv(ins["export"] / "exports.csv")
     stages = {s: json.loads((ins[s] / STAGE_FILE).read_text()) for s in DEPS}
     seconds = {s: st["seconds"] for s, st in stages.items()}
 
@@ -76,6 +78,10 @@ def run(ctx: Context) -> dict:
     md["comparison-other"] = report.write_table(report.comparison_table(cmp[is_other], paper_results.COMPARISON_OTHER), out, "comparison-other", "Mean test accuracy without and with positional encoding, classical classifiers")
     md["safety"] = report.write_table(report.safety_table(cmp, sim), out, "safety", "Best models chosen on validation, with their test false-negative rates")
     md["search"] = report.write_table(report.search_table(incumbents), out, "search", "Hyperparameter searches")
+    md["timing"] = report.write_table(report.timing_table(timing), out, "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
+    exported = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).isna()].drop(columns=["skipped"], errors="ignore").set_index("model")
+    md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
+    report.plot_timing(timing, out / "timing.png")
     if mlp_models:
         report.plot_accuracy(summary, cmp, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
     if net_models:
@@ -136,6 +142,17 @@ def run(ctx: Context) -> dict:
         if other_models:
             lines += ["", f"![Classical accuracy vs L]({prefix}accuracy-other.png)"]
         lines += ["", "## False negatives of the best models", "", "A false negative is a collision predicted free, the dangerous error for a planner. Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation accuracy.", "", md["safety"], "", f"![accuracy vs false negatives]({prefix}safety.png)"]
+        lines += ["", "## Inference time against FCL (paper Fig. times)", "",
+                  "One process, one thread, the same test configurations for every checker, in one run: each exported ONNX model (encoding inside, raw radians in) "
+                  "and FCL on both models of the robot (forward kinematics included). Each model is timed at its L chosen on validation (the paper averaged over its L grid).", ""]
+        lines += [f"- {t}" for t in report.timing_sentences(timing)]
+        lines += ["", md["timing"], "", f"![time per configuration]({prefix}timing.png)"]
+        skipped = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).notna()] if "skipped" in exports else exports.iloc[:0]
+        lines += ["", "## Exported checkers", "",
+                  f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{len(manifest['joints'])}`). "
+                  f"Its safe threshold is the largest whose validation false-negative rate is at most {ctx.params.export.target_fnr:g}; the table gives what it costs on the test split, "
+                  f"with a one-sided {int(100 * ctx.params.export.confidence)}% upper bound on the test false-negative rate."
+                  + (f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}." if len(skipped) else ""), "", md["export"]]
         lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]
         return "\n".join(lines)
 

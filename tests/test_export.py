@@ -129,3 +129,96 @@ def test_learned_checker_bad_input_is_named(exported, tmp_path):
     (tmp_path / "bad.card.json").write_text((tmp_path / "m.card.json").read_text())
     with pytest.raises(PipelineError, match="not a loadable ONNX model"):
         checker.LearnedChecker.load(tmp_path / "bad.onnx")
+
+
+@pytest.mark.parametrize("family", ["mlp", "nerf_mlp_bn"])
+def test_gradient_matches_finite_differences(family, tmp_path):
+    """d logit / d q of the exported TorchScript (float64, encoding included) against central differences
+    of the same logit: error below 1e-6 (h = 1e-6 in float64) wherever the logit is smooth there (a ReLU
+    network has kinks: where the one-sided differences disagree, a kink lies within h and no difference
+    quotient is the derivative)."""
+    import torch
+
+    q, y = _toy(300)
+    L = 2
+    if family == "mlp":
+        config = dict(configspace("mlp").get_default_configuration()) | {"classifier:activation": "tanh"}
+        model = build_estimator("mlp", config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(positional_encoding(q, L, np.float32), y)
+        p = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
+    else:
+        model = build_estimator(family, {"net": family, "frequencies": "learned", "epochs": 2, "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L).fit(q, y)
+        p = model.predict_proba(q)[:, 1]
+    module = export.logit_module(model, DOF, L)
+    with torch.no_grad():
+        logit = module(torch.as_tensor(q)).numpy()
+    assert np.abs(1 / (1 + np.exp(-logit)) - p).max() <= 1e-4  # the logit module is the model
+    export.save_torchscript(module, DOF, tmp_path / "m.pt")
+    joints = [f"j{i}" for i in range(DOF)]
+    export.save(export.torch_onnx(model[-1].module_, DOF) if family != "mlp" else export.sklearn_onnx(model, DOF, L), tmp_path / "m.onnx")
+    (tmp_path / "m.card.json").write_text(json.dumps({"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}))
+    grad = checker.LearnedChecker.load(tmp_path / "m.onnx").gradient(q[:20])
+    h = 1e-6
+    fd, smooth = np.empty_like(grad), np.empty(grad.shape, bool)
+    f = lambda x: module(torch.as_tensor(x)).numpy()  # noqa: E731
+    with torch.no_grad():
+        for j in range(DOF):
+            step = np.zeros(DOF)
+            step[j] = h
+            ahead, at, behind = f(q[:20] + step), f(q[:20]), f(q[:20] - step)
+            fd[:, j] = (ahead - behind) / (2 * h)
+            smooth[:, j] = np.abs((ahead - at) - (at - behind)) / h < 1e-5
+    assert smooth.mean() > 0.9  # kinks are rare
+    assert np.abs(grad - fd)[smooth].max() <= 1e-6 * max(1.0, np.abs(fd).max())
+
+
+def test_no_gradient_for_trees_is_named(exported, tmp_path):
+    path, _, q = exported
+    with pytest.raises(PipelineError, match="has no gradient"):
+        checker.LearnedChecker.load(path).gradient(q[:2])  # the fixture saved no .pt
+    gb = build_estimator("gradient_boosting", dict(configspace("gradient_boosting").get_default_configuration()), DOF, seed=0).fit(q, q[:, 0] > 0)
+    with pytest.raises(ValueError, match="HistGradientBoostingClassifier has no gradient"):
+        export.logit_module(gb, DOF, 0)
+
+
+def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
+    """A deliberately poor model (one epoch) on the 2-joint toy arm: alone it misses collisions; verified,
+    every collision FCL finds is reported, and a changed URDF is refused."""
+    from pipeline.collision import SelfCollisionChecker
+    from pipeline.robot import load_robot
+
+    bot = load_robot(toy_urdf)
+    fcl = SelfCollisionChecker(bot, "precise", n_samples=300)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (2000, 2))
+    y = fcl.check(q)
+    clf = NetClassifier("mlp3", L=0, epochs=1, batch_size=256).fit(q[:500], y[:500])
+    export.save(export.torch_onnx(clf.module_, 2), tmp_path / "toy.onnx")
+    card = {"model": "toy", "joints": list(bot.joint_names), "ranges": {j: [-np.pi, np.pi] for j in bot.joint_names}, "thresholds": {"safe": 0.5},
+            "urdf": str(toy_urdf), "urdf_sha256": bot.source_hashes()["urdf"], "packages": {}, "allowed_collision_matrix": fcl.acm.to_json()}
+    (tmp_path / "toy.card.json").write_text(json.dumps(card))
+    alone = checker.LearnedChecker.load(tmp_path / "toy.onnx").check(q)
+    verified = checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified").check(q)
+    assert (y & ~alone).sum() > 0  # the model alone misses collisions
+    assert not (y & ~verified).any() and np.array_equal(verified, alone | y)  # verified: FCL's answer wherever the model said free
+    toy_urdf.write_text(toy_urdf.read_text().replace("0.8 0.05 0.05", "0.9 0.05 0.05"))
+    with pytest.raises(PipelineError, match="not the URDF the model was trained on"):
+        checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified")
+
+
+def test_cli_check(exported, tmp_path, capsys):
+    from pipeline.cli import main
+
+    path, clf, q = exported
+    (tmp_path / "q.csv").write_text("\n".join(",".join(f"{v:.6f}" for v in row) for row in q[:3]))
+    assert main(["check", "--model", str(path), "--input", str(tmp_path / "q.csv"), "--threshold", "0.5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "threshold 0.5" in lines[0] and len(lines) == 4
+    expected = clf.predict_proba(np.round(q[:3], 6))[:, 1]
+    assert [float(line.split("p=")[1]) for line in lines[1:]] == pytest.approx(expected, abs=1e-4)
+    assert [line.split()[0] for line in lines[1:]] == ["collision" if p >= 0.5 else "free" for p in expected]
+    assert main(["check", "--model", str(tmp_path / "missing.onnx"), "0", "0", "0", "0", "0", "0"]) == 2
+    assert "model file not found" in capsys.readouterr().err
+    assert main(["check", "--model", str(path)]) == 2  # neither q nor --input
+    (tmp_path / "bad.csv").write_text("0,0,x\n")
+    assert main(["check", "--model", str(path), "--input", str(tmp_path / "bad.csv")]) == 2
+    assert "not a CSV of numbers" in capsys.readouterr().err

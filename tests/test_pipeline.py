@@ -217,8 +217,8 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
              "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
     subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
-    assert fresh.stdout.count("fresh") == 5, fresh.stdout + fresh.stderr
+    assert fresh.stdout.count("fresh") == len(runner.STAGE_ORDER), fresh.stdout + fresh.stderr
     errors = project / "pipeline" / "errors.py"
     errors.write_text(errors.read_text() + "\n# an edit\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
-    assert len(stale) == 5 and all(" stale " in line and "code changed: pipeline/errors.py" in line for line in stale), stale
+    assert len(stale) == len(runner.STAGE_ORDER) and all(" stale " in line and "code changed: pipeline/errors.py" in line for line in stale), stale

@@ -47,7 +47,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert first.returncode == 0, first.stderr[-3000:]
     root = tmp_path / "results" / "smoke"
-    for stage in ("generate", "encode", "search", "train", "report"):
+    for stage in ("generate", "encode", "search", "train", "export", "timing", "report"):
         assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
         assert (root / stage / "params.resolved.yaml").exists()
     df = pd.read_parquet(root / "generate" / "dataset.parquet")
@@ -68,13 +68,24 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "NeRF-like networks", "Learned encoding frequencies", "Classical classifiers", "False negatives"):
         assert heading in text
     assert "(paper)" in text
-    for figure in ("accuracy-mlp.png", "accuracy-nets.png", "frequencies.png", "accuracy-other.png", "safety.png"):
+    for figure in ("accuracy-mlp.png", "accuracy-nets.png", "frequencies.png", "accuracy-other.png", "safety.png", "timing.png"):
         assert (root / "report" / figure).exists() and f"report/{figure}" in text
+    # every exported model answers through the CLI like its card says; a bad configuration exits 2
+    exports = pd.read_csv(root / "export" / "exports.csv")
+    assert "SVM1" not in set(exports.model) or exports.set_index("model").skipped.notna()["SVM1"]
+    timing = pd.read_csv(root / "timing" / "timing.csv")
+    assert {"FCL precise", "FCL simplified"} <= set(timing.checker) and (timing.single_us_mean > 0).all()
+    model = root / "export" / "MLP1.onnx"
+    check = [sys.executable, "-m", "pipeline", "check", "--model", str(model)]
+    answer = subprocess.run([*check, "0", "0", "0", "0", "0", "0"], capture_output=True, text=True, cwd=ROOT)
+    assert answer.returncode == 0 and answer.stdout.splitlines()[1].split()[0] in ("free", "collision"), answer.stdout + answer.stderr
+    bad = subprocess.run([*check, "0", "0"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "q must have shape (n, 6)" in bad.stderr
 
     second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
     status = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")], capture_output=True, text=True, cwd=ROOT)
-    assert status.stdout.count("fresh") == 5
+    assert status.stdout.count("fresh") == 7
 
     # a second run from scratch, in another folder, on a Dask scheduler and workers running as separate
     # processes (as on a cluster: nothing shared but the network): the same searches and accuracies

@@ -1,0 +1,107 @@
+"""export: every trained model with probabilities, at its L chosen on validation (over the whole grid),
+refitted with repeat 0's seed (the same model train scored), to ONNX with the encoding inside: it reads
+raw joint angles. Beside each, a card (robot, joints, ranges, L, frequencies, test metrics at 0.5 and at
+the safe threshold) and, for the MLPs and PyTorch networks, a TorchScript logit for gradients.
+
+Writes <model>.onnx, <model>.card.json, <model>.pt and exports.csv (one row per model: L, agreement of
+the ONNX model with the in-memory one, safe threshold, its test FN / FP rates and FN upper bound).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+from dataclasses import asdict
+
+import numpy as np
+import pandas as pd
+
+from pipeline import checker, dataset, export, parallel, report, train
+from pipeline.atomic import write_json
+from pipeline.metrics import rates
+from pipeline.runner import Context, package_versions
+
+NAME = "export"
+PARAMS = ("export",)
+DEPS = ("generate", "encode", "search", "train")
+PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime")
+
+
+def file_stem(model: str) -> str:
+    """'MLP3 (paper)' -> 'MLP3-paper'."""
+    return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
+
+
+def _export(splits: dataset.Splits, task: train.Task) -> dict:
+    """In a worker: refit, convert, and score both the ONNX model and the in-memory one."""
+    import onnxruntime as ort
+    import torch
+
+    model, _ = train.fit_task(splits, task)
+    if not hasattr(model, "predict_proba"):
+        return {"task": task, "skipped": f"{type(model[-1]).__name__} gives no probabilities (libsvm without probability=True)"}
+    dof = splits.theta["train"].shape[1]
+    clf = model[-1]
+    graph = export.torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else export.sklearn_onnx(model, dof, task.L)
+    session = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"])
+    input_L, dtype = train.model_input(task)
+    ours, theirs = {}, {}
+    for split in ("validation", "test"):
+        ours[split] = session.run(None, {"q": splits.theta[split].astype(np.float64)})[0][:, 1].astype(np.float64)
+        theirs[split] = model.predict_proba(splits.encoded(split, input_L, dtype=dtype)[0])[:, 1]
+    try:
+        traced = torch.jit.trace(export.logit_module(model, dof, task.L), torch.zeros(2, dof, dtype=torch.float64))
+        buffer = io.BytesIO()
+        torch.jit.save(traced, buffer)
+        logit = buffer.getvalue()
+    except ValueError:
+        logit = None  # trees, KNN, ...: no gradient
+    frequencies = getattr(clf, "frequencies_", (2.0 ** np.arange(task.L) * np.pi)[:, None].repeat(dof, axis=1))
+    diff = np.abs(ours["test"] - theirs["test"])
+    return {"task": task, "onnx": graph.SerializeToString(), "logit": logit, "p": ours, "frequencies": np.asarray(frequencies).tolist(),
+            "max_abs_diff": float(diff.max()), "rows_over_1e-4": float(np.mean(diff > 1e-4))}
+
+
+def run(ctx: Context) -> dict:
+    p = ctx.params.export
+    runs = pd.read_csv(ctx.inputs["train"] / "runs.csv")
+    cmp = report.compare(runs, ctx.params.report.alpha).set_index("model")
+    grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
+    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
+    chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
+    splits = dataset.load_splits(ctx.inputs["generate"])
+    y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
+    rows = []
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for res in parallel.imap(_export, chosen, n_jobs, "export", splits):
+            task, stem = res["task"], file_stem(res["task"].model)
+            if "skipped" in res:
+                rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
+                continue
+            (ctx.out / f"{stem}.onnx").write_bytes(res["onnx"])
+            if res["logit"] is not None:
+                (ctx.out / f"{stem}.pt").write_bytes(res["logit"])
+            pv, pt = res["p"]["validation"], res["p"]["test"]
+            safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
+            at_half = rates(y["test"], pt >= 0.5)
+            card = {
+                "model": task.model, "family": task.family, "architecture": task.architecture, "frequencies_mode": task.frequencies, "config": dict(task.config),
+                "L": task.L, "frequencies": res["frequencies"], "seed": task.seed,
+                "robot": manifest["robot"], "urdf": manifest["urdf"], "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
+                "joints": manifest["joints"], "ranges": manifest["sampling_ranges"], "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
+                "input": "q: (n, dof) float64 radians in the joint order above", "output": "probabilities: (n, 2) float32 (free, collision)",
+                "test_at_0.5": at_half,
+                "thresholds": {"safe": safe.value, "default": 0.5, "safe_rule": asdict(safe)},
+                "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
+                "gradient": res["logit"] is not None,
+                "versions": package_versions(PACKAGES),
+            }
+            write_json(ctx.out / f"{stem}.card.json", card)
+            rows.append({"model": task.model, "L": task.L, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
+                         "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
+                         "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None})
+    table = pd.DataFrame(rows).sort_values("model")
+    table.to_csv(ctx.out / "exports.csv", index=False)
+    return {"exported": int(table.get("skipped", pd.Series(dtype=object)).isna().sum()) if "skipped" in table else len(table), "skipped": table.model[table.skipped.notna()].tolist() if "skipped" in table else []}

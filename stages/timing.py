@@ -1,0 +1,81 @@
+"""timing: the paper's Fig. "times" on this machine, one process, one thread, side by side in one run:
+per exported model (ONNX Runtime, one thread) the time per configuration at one configuration per call
+and in batches; FCL on the precise and the simplified model at one configuration per call (forward
+kinematics included, as a planner asks) and amortised over a large batch on one core.
+
+Writes timing.csv: checker, kind (model / FCL), L, mean and std microseconds per single call, microseconds
+per configuration in batches of `batch`, and the batch speed-up over single calls.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from pipeline import collision, dataset, robot
+from pipeline.runner import Context
+
+NAME = "timing"
+PARAMS = ("timing",)
+DEPS = ("generate", "export")
+PACKAGES = ("numpy", "onnxruntime", "python-fcl")
+
+
+def _single(fn, q: np.ndarray) -> np.ndarray:
+    """Seconds per call of fn on each configuration alone (after one warm-up call)."""
+    fn(q[:1])
+    out = np.empty(len(q))
+    for i in range(len(q)):
+        t = time.perf_counter()
+        fn(q[i:i + 1])
+        out[i] = time.perf_counter() - t
+    return out
+
+
+def _batched(fn, q: np.ndarray, batch: int) -> float:
+    """Seconds per configuration when fn gets `batch` configurations per call."""
+    fn(q[:batch])
+    t = time.perf_counter()
+    for i in range(0, len(q) - batch + 1, batch):
+        fn(q[i:i + batch])
+    return (time.perf_counter() - t) / (len(q) // batch * batch)
+
+
+def run(ctx: Context) -> dict:
+    import onnxruntime as ort
+
+    p = ctx.params.timing
+    splits = dataset.load_splits(ctx.inputs["generate"])
+    q = splits.theta["test"][: p.n_configs].astype(np.float64)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = options.inter_op_num_threads = 1
+    rows = []
+    for path in tqdm(sorted(ctx.inputs["export"].glob("*.onnx")), desc="timing models", unit="model"):
+        card = json.loads(path.with_name(path.stem + ".card.json").read_text())
+        session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
+        single = _single(fn, q)
+        rows.append({"checker": card["model"], "kind": "model", "family": card["family"], "L": card["L"], "single_us_mean": 1e6 * single.mean(),
+                     "single_us_std": 1e6 * single.std(), "batch_us_per_config": 1e6 * _batched(fn, q, p.batch)})
+    p_robot = ctx.params.robot
+    bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
+    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
+    for geometry in robot.GEOMETRIES:
+        fcl = collision.SelfCollisionChecker(bot, geometry, acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"][geometry]))
+        fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731
+        single = _single(fn, q[: p.n_fcl])
+        t = time.perf_counter()
+        fcl.check(q, n_jobs=1)
+        rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(),
+                     "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
+    table = pd.DataFrame(rows)
+    table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
+    table.to_csv(ctx.out / "timing.csv", index=False)
+    fastest = table[table.kind == "model"].sort_values("single_us_mean").iloc[0]
+    precise = table[table.checker == "FCL precise"].iloc[0]
+    return {"fastest model": fastest.checker, "fastest single [us]": round(float(fastest.single_us_mean), 1), "FCL precise single [us]": round(float(precise.single_us_mean), 1),
+            "speed-up": round(float(precise.single_us_mean / fastest.single_us_mean), 1)}
