@@ -80,6 +80,7 @@ timing:
   n_configs: 2000         # test configurations each exported model answers one per call (and in batches)
   n_fcl: 500              # of those, the ones FCL answers one per call (it is ~100x slower than a model)
   batch: 100              # batch size of the batched timing (the paper's)
+  max_seconds: 10         # time cap per checker and measurement: a slow one (KNN over all training rows) is timed on fewer calls
 
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
@@ -117,6 +118,7 @@ profiles:
     timing:
       n_configs: 200
       n_fcl: 50
+      max_seconds: 2
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000

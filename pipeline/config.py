@@ -200,6 +200,7 @@ class TimingParams(_Section):
     n_configs: int = Field(gt=0)
     n_fcl: int = Field(gt=0)
     batch: int = Field(gt=1)
+    max_seconds: float = Field(gt=0)
 
     @model_validator(mode="after")
     def _fits(self):

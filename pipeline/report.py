@@ -328,7 +328,7 @@ def timing_table(timing: pd.DataFrame) -> pd.DataFrame:
     t = timing.sort_values(["kind", "single_us_mean"], ascending=[False, True])
     return pd.DataFrame({
         "checker": t.checker, "L": t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
-        "single call [us]": t.single_us_mean.round(1), "std [us]": t.single_us_std.round(1),
+        "single call [us]": t.single_us_mean.round(1), "std [us]": t.single_us_std.round(1), "calls timed": t.single_calls,
         "batched [us/config]": t.batch_us_per_config.round(2), "batch speed-up": t.batch_speedup.round(1),
         "single-call speed-up over FCL precise": (precise / t.single_us_mean).round(2),
     }).set_index("checker")

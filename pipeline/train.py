@@ -111,11 +111,16 @@ def model_input(task: Task) -> tuple[int, type]:
     return (0, np.float64) if family_of(task.family).encodes else (task.L, np.float32)
 
 
+def estimator(task: Task, n_features: int):
+    """The unfitted model of one task."""
+    return build_estimator(task.family, dict(task.config), n_features, task.max_epochs, task.patience, task.seed, task.L)
+
+
 def fit_task(splits: Splits, task: Task):
     """(the fitted model of one task, fit seconds); the same task gives the same model."""
     input_L, dtype = model_input(task)
     X, y = splits.encoded("train", input_L, task.max_samples, dtype)
-    model = build_estimator(task.family, dict(task.config), X.shape[1], task.max_epochs, task.patience, task.seed, task.L)
+    model = estimator(task, X.shape[1])
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol, not a fault

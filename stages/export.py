@@ -38,9 +38,9 @@ def _export(splits: dataset.Splits, task: train.Task) -> dict:
     import onnxruntime as ort
     import torch
 
+    if not hasattr(train.estimator(task, 1), "predict_proba"):  # known before fitting
+        return {"task": task, "skipped": "gives no probabilities (libsvm without probability=True)"}
     model, _ = train.fit_task(splits, task)
-    if not hasattr(model, "predict_proba"):
-        return {"task": task, "skipped": f"{type(model[-1]).__name__} gives no probabilities (libsvm without probability=True)"}
     dof = splits.theta["train"].shape[1]
     clf = model[-1]
     graph = export.torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else export.sklearn_onnx(model, dof, task.L)

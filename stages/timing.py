@@ -4,7 +4,8 @@ and in batches; FCL on the precise and the simplified model at one configuration
 kinematics included, as a planner asks) and amortised over a large batch on one core.
 
 Writes timing.csv: checker, kind (model / FCL), L, mean and std microseconds per single call, microseconds
-per configuration in batches of `batch`, and the batch speed-up over single calls.
+per configuration in batches of `batch`, the batch speed-up over single calls, and how many single calls
+were timed (each checker gets at most `max_seconds` per measurement).
 """
 
 from __future__ import annotations
@@ -25,24 +26,30 @@ DEPS = ("generate", "export")
 PACKAGES = ("numpy", "onnxruntime", "python-fcl")
 
 
-def _single(fn, q: np.ndarray) -> np.ndarray:
-    """Seconds per call of fn on each configuration alone (after one warm-up call)."""
+def _single(fn, q: np.ndarray, max_seconds: float) -> np.ndarray:
+    """Seconds per call of fn on each configuration alone (after one warm-up call), until q or
+    `max_seconds` runs out (a slow checker, e.g. KNN over every training row, is timed on fewer)."""
     fn(q[:1])
-    out = np.empty(len(q))
+    out, start = [], time.perf_counter()
     for i in range(len(q)):
         t = time.perf_counter()
         fn(q[i:i + 1])
-        out[i] = time.perf_counter() - t
-    return out
+        out.append(time.perf_counter() - t)
+        if t - start > max_seconds and len(out) >= 10:
+            break
+    return np.array(out)
 
 
-def _batched(fn, q: np.ndarray, batch: int) -> float:
-    """Seconds per configuration when fn gets `batch` configurations per call."""
+def _batched(fn, q: np.ndarray, batch: int, max_seconds: float) -> float:
+    """Seconds per configuration when fn gets `batch` configurations per call (same time cap)."""
     fn(q[:batch])
-    t = time.perf_counter()
+    done, start = 0, time.perf_counter()
     for i in range(0, len(q) - batch + 1, batch):
         fn(q[i:i + batch])
-    return (time.perf_counter() - t) / (len(q) // batch * batch)
+        done += batch
+        if time.perf_counter() - start > max_seconds:
+            break
+    return (time.perf_counter() - start) / done
 
 
 def run(ctx: Context) -> dict:
@@ -58,19 +65,19 @@ def run(ctx: Context) -> dict:
         card = json.loads(path.with_name(path.stem + ".card.json").read_text())
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
-        single = _single(fn, q)
+        single = _single(fn, q, p.max_seconds)
         rows.append({"checker": card["model"], "kind": "model", "family": card["family"], "L": card["L"], "single_us_mean": 1e6 * single.mean(),
-                     "single_us_std": 1e6 * single.std(), "batch_us_per_config": 1e6 * _batched(fn, q, p.batch)})
+                     "single_us_std": 1e6 * single.std(), "single_calls": len(single), "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds)})
     p_robot = ctx.params.robot
     bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
     manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
     for geometry in robot.GEOMETRIES:
         fcl = collision.SelfCollisionChecker(bot, geometry, acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"][geometry]))
         fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731
-        single = _single(fn, q[: p.n_fcl])
+        single = _single(fn, q[: p.n_fcl], p.max_seconds)
         t = time.perf_counter()
         fcl.check(q, n_jobs=1)
-        rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(),
+        rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(), "single_calls": len(single),
                      "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
