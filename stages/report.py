@@ -56,6 +56,7 @@ def run(ctx: Context) -> dict:
     runs = pd.read_csv(ins["train"] / "runs.csv")
     curves = json.loads((ins["train"] / "curves.json").read_text())
     timing = pd.read_csv(ins["timing"] / "timing.csv")
+    verified = pd.read_csv(ins["timing"] / "verified.csv").set_index("workload")
     exports = pd.read_csv(ins["export"] / "exports.csv")
     stages = {s: json.loads((ins[s] / STAGE_FILE).read_text()) for s in DEPS}
     seconds = {s: st["seconds"] for s, st in stages.items()}
@@ -81,6 +82,7 @@ def run(ctx: Context) -> dict:
     md["timing"] = report.write_table(report.timing_table(timing), out, "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
     exported = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).isna()].drop(columns=["skipped"], errors="ignore").set_index("model")
     md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
+    md["verified"] = report.write_table(verified.round(4), out, "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
     report.plot_timing(timing, out / "timing.png")
     if mlp_models:
         report.plot_accuracy(summary, cmp, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
@@ -147,6 +149,12 @@ def run(ctx: Context) -> dict:
                   "and FCL on both models of the robot (forward kinematics included). Each model is timed at its L chosen on validation (the paper averaged over its L grid).", ""]
         lines += [f"- {t}" for t in report.timing_sentences(timing)]
         lines += ["", md["timing"], "", f"![time per configuration]({prefix}timing.png)"]
+        v = verified.iloc[0]
+        lines += ["", "### Verified mode (beyond the paper)", "",
+                  f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
+                  "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
+                  + "; ".join(f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
+                              for w, r in verified.iterrows()) + ". The joint-space segments are straight edges between random configurations, checked every 0.05 rad, as a planner checks an edge.", "", md["verified"]]
         skipped = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).notna()] if "skipped" in exports else exports.iloc[:0]
         lines += ["", "## Exported checkers", "",
                   f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{len(manifest['joints'])}`). "

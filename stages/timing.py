@@ -3,7 +3,12 @@ per exported model (ONNX Runtime, one thread) the time per configuration at one 
 and in batches; FCL on the precise and the simplified model at one configuration per call (forward
 kinematics included, as a planner asks) and amortised over a large batch on one core.
 
-Writes timing.csv: checker, kind (model / FCL), L, mean and std microseconds per single call, microseconds
+Beyond the paper, the verified mode (pipeline.checker: FCL confirms every configuration the model calls
+free, so no collision is reported free) against FCL alone, one configuration per call, on the test split
+and on a planner-like workload: configurations along straight joint-space segments.
+
+Writes verified.csv (per workload: configurations, collision rate, share sent to FCL, microseconds per
+configuration verified and FCL alone, speed-up, false negatives) and timing.csv: checker, kind (model / FCL), L, mean and std microseconds per single call, microseconds
 per configuration in batches of `batch`, the batch speed-up over single calls, and how many single calls
 were timed (each checker gets at most `max_seconds` per measurement).
 """
@@ -18,6 +23,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from pipeline import collision, dataset, robot
+from pipeline.checker import LearnedChecker
 from pipeline.runner import Context
 
 NAME = "timing"
@@ -52,6 +58,37 @@ def _batched(fn, q: np.ndarray, batch: int, max_seconds: float) -> float:
     return (time.perf_counter() - start) / done
 
 
+SEGMENT_STEP = 0.05  # rad between checked configurations along an edge (largest joint change), a planner's resolution
+
+
+def segments(lower: np.ndarray, upper: np.ndarray, n: int, step: float, seed: int) -> np.ndarray:
+    """At least n configurations, every `step` rad (largest joint change) along straight segments between
+    uniform random endpoints: what a sampling-based planner asks when it checks an edge."""
+    rng = np.random.default_rng(seed)
+    out, total = [], 0
+    while total < n:
+        a, b = rng.uniform(lower, upper), rng.uniform(lower, upper)
+        k = max(2, int(np.ceil(np.abs(b - a).max() / step)) + 1)
+        out.append(a + np.linspace(0, 1, k)[:, None] * (b - a))
+        total += k
+    return np.concatenate(out)[:n]
+
+
+def _verified(path, splits: dataset.Splits, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dict]:
+    """Verified mode against FCL alone, one configuration per call, on both workloads."""
+    lc = LearnedChecker.load(path, threshold=0.5, mode="verified")
+    rows = []
+    for name, q in (("test split", q_test), ("joint-space segments", q_segments)):
+        truth = fcl.check(q, n_jobs=1)
+        verified = np.concatenate([lc.check(q[i:i + 1]) for i in range(len(q))])
+        t_ver = _single(lc.check, q, float("inf")).mean()
+        t_fcl = _single(lambda x: fcl.check(x, n_jobs=1), q, float("inf")).mean()
+        rows.append({"workload": name, "model": lc.card["model"], "L": lc.card["L"], "configurations": len(q), "collision rate": truth.mean(),
+                     "sent to FCL": float(np.mean(lc.predict_proba(q) < lc.threshold)), "verified [us/config]": 1e6 * t_ver, "FCL alone [us/config]": 1e6 * t_fcl,
+                     "speed-up": t_fcl / t_ver, "false negatives": int((truth & ~verified).sum()), "false positives": int((~truth & verified).sum())})
+    return rows
+
+
 def run(ctx: Context) -> dict:
     import onnxruntime as ort
 
@@ -60,10 +97,12 @@ def run(ctx: Context) -> dict:
     q = splits.theta["test"][: p.n_configs].astype(np.float64)
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
-    rows = []
+    rows, val_accuracy = [], {}
     for path in tqdm(sorted(ctx.inputs["export"].glob("*.onnx")), desc="timing models", unit="model"):
         card = json.loads(path.with_name(path.stem + ".card.json").read_text())
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        p_val = session.run(None, {"q": splits.theta["validation"].astype(np.float64)})[0][:, 1]
+        val_accuracy[path] = float(np.mean((p_val >= 0.5) == splits.y["validation"]))
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
         single = _single(fn, q, p.max_seconds)
         rows.append({"checker": card["model"], "kind": "model", "family": card["family"], "L": card["L"], "single_us_mean": 1e6 * single.mean(),
@@ -79,6 +118,10 @@ def run(ctx: Context) -> dict:
         fcl.check(q, n_jobs=1)
         rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(), "single_calls": len(single),
                      "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
+        if geometry == "precise":
+            best = max(val_accuracy, key=val_accuracy.get)  # chosen on validation
+            q_segments = segments(bot.lower, bot.upper, p.n_fcl, SEGMENT_STEP, ctx.params.generate.seed)
+            pd.DataFrame(_verified(best, splits, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
     table.to_csv(ctx.out / "timing.csv", index=False)
