@@ -131,12 +131,12 @@ def test_learned_checker_bad_input_is_named(exported, tmp_path):
         checker.LearnedChecker.load(tmp_path / "bad.onnx")
 
 
-@pytest.mark.parametrize("family", ["mlp", "nerf_mlp_bn"])
+@pytest.mark.parametrize("family", ["mlp", "mlp_torch"])
 def test_gradient_matches_finite_differences(family, tmp_path):
-    """d logit / d q of the exported TorchScript (float64, encoding included) against central differences
-    of the same logit: error below 1e-6 (h = 1e-6 in float64) wherever the logit is smooth there (a ReLU
-    network has kinks: where the one-sided differences disagree, a kink lies within h and no difference
-    quotient is the derivative)."""
+    """d logit / d q of the exported TorchScript (float64, encoding and learned frequencies included)
+    against central differences of the same logit: error below 1e-6 (h = 1e-6 in float64). Both nets use
+    tanh (the paper's MLP9 for the PyTorch one): a ReLU net has kinks where no difference quotient is the
+    derivative."""
     import torch
 
     q, y = _toy(300)
@@ -146,7 +146,7 @@ def test_gradient_matches_finite_differences(family, tmp_path):
         model = build_estimator("mlp", config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(positional_encoding(q, L, np.float32), y)
         p = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     else:
-        model = build_estimator(family, {"net": family, "frequencies": "learned", "epochs": 2, "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L).fit(q, y)
+        model = build_estimator(family, {"net": "mlp9", "frequencies": "learned", "epochs": 2, "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L).fit(q, y)
         p = model.predict_proba(q)[:, 1]
     module = export.logit_module(model, DOF, L)
     with torch.no_grad():
@@ -158,17 +158,14 @@ def test_gradient_matches_finite_differences(family, tmp_path):
     (tmp_path / "m.card.json").write_text(json.dumps({"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}))
     grad = checker.LearnedChecker.load(tmp_path / "m.onnx").gradient(q[:20])
     h = 1e-6
-    fd, smooth = np.empty_like(grad), np.empty(grad.shape, bool)
-    f = lambda x: module(torch.as_tensor(x)).numpy()  # noqa: E731
+    fd = np.empty_like(grad)
     with torch.no_grad():
         for j in range(DOF):
             step = np.zeros(DOF)
             step[j] = h
-            ahead, at, behind = f(q[:20] + step), f(q[:20]), f(q[:20] - step)
-            fd[:, j] = (ahead - behind) / (2 * h)
-            smooth[:, j] = np.abs((ahead - at) - (at - behind)) / h < 1e-5
-    assert smooth.mean() > 0.9  # kinks are rare
-    assert np.abs(grad - fd)[smooth].max() <= 1e-6 * max(1.0, np.abs(fd).max())
+            fd[:, j] = (module(torch.as_tensor(q[:20] + step)).numpy() - module(torch.as_tensor(q[:20] - step)).numpy()) / (2 * h)
+    assert np.abs(grad).max() > 1e-3  # a real gradient, not zeros
+    assert np.abs(grad - fd).max() <= 1e-6 * max(1.0, np.abs(fd).max())
 
 
 def test_no_gradient_for_trees_is_named(exported, tmp_path):
