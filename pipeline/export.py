@@ -99,6 +99,8 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
     from skl2onnx.common.data_types import FloatTensorType
     from sklearn.pipeline import Pipeline
 
+    # skl2onnx asks every step whether it is a classifier, which a 'passthrough' string cannot answer
+    pipeline = Pipeline([step for step in pipeline.steps if not (isinstance(step[1], str) and step[1] == "passthrough")])
     kind = type(pipeline[-1]).__name__
     if kind == "XGBClassifier":
         _register_xgboost()

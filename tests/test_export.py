@@ -37,11 +37,13 @@ def _toy(n=600, seed=0):
     return q, (np.sin(2 * q[:, 0]) + np.cos(q[:, 1] * q[:, 2]) > 0.3)
 
 
-@pytest.mark.parametrize("family", ["mlp", "k_nearest_neighbors", "random_forest", "lda", "gaussian_nb"])
-def test_sklearn_export_matches_the_model(family):
+@pytest.mark.parametrize("family,rescaling", [("mlp", "standardize"), ("mlp", "none"), ("k_nearest_neighbors", "normalize"), ("random_forest", "minmax"), ("lda", "robust_scaler"), ("gaussian_nb", "standardize")])
+def test_sklearn_export_matches_the_model(family, rescaling):
     q, y = _toy()
     L = 2
-    config = dict(configspace(family).get_default_configuration())
+    config = dict(configspace(family).get_default_configuration()) | {"rescaling:__choice__": rescaling}
+    if rescaling == "robust_scaler":
+        config |= {"rescaling:robust_scaler:q_min": 0.25, "rescaling:robust_scaler:q_max": 0.75}
     model = build_estimator(family, config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(positional_encoding(q, L, np.float32), y)
     onnx_model = export.sklearn_onnx(model, DOF, L)
     ours = _run(onnx_model, q)[:, 1]
