@@ -50,7 +50,7 @@ search:
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
   paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
-  max_samples:            # training rows cap per family, so that 738 trainings (14 models + 7 paper MLPs over 9 L, 6 networks over 6 L, 3 repeats) fit 2 cores
+  max_samples:            # training rows cap per family, so that 675 trainings (14 models + 7 paper MLPs over 9 L, 6 networks over 6 L, 3 repeats) fit 2 cores
     mlp: 5000             # 14 MLPs x 9 L x 3 repeats; the searches saw 8,000 rows (5,360 after their holdout cut)
     random_forest: 3000   # 512 trees on up to 198 features
     libsvm_svc: 3000      # kernel SVM is O(n^2) in memory and worse in time
