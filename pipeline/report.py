@@ -335,9 +335,12 @@ def timing_table(timing: pd.DataFrame) -> pd.DataFrame:
 
 
 def timing_sentences(timing: pd.DataFrame) -> list[str]:
-    """The measured ratios against the issue's targets and the paper's anchors."""
+    """The measured ratios against the issue's targets and the paper's anchors, for the fastest MLP or
+    network (the paper's claim is about neural checkers) and the fastest model of any kind."""
     models = timing[timing.kind == "model"]
-    fastest = models.sort_values("single_us_mean").iloc[0]
+    neural = models[models.family.map(lambda f: FAMILIES[f].table in ("mlp", "nets"))]
+    fastest = neural.sort_values("single_us_mean").iloc[0]
+    overall = models.sort_values("single_us_mean").iloc[0]
     precise = timing[timing.checker == "FCL precise"].iloc[0]
     simplified = timing[timing.checker == "FCL simplified"].iloc[0]
     vs_fcl = precise.single_us_mean / fastest.single_us_mean
@@ -346,11 +349,12 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
     faster = 100 * (1 - simplified.single_us_mean / precise.single_us_mean)
     hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
     return [
-        f"The fastest model, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} us, {vs_fcl:.1f}x faster than FCL on the precise model "
+        f"The fastest MLP or network, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} us, {vs_fcl:.1f}x faster than FCL on the precise model "
         f"({precise.single_us_mean:.0f} us, std {precise.single_us_std:.0f} us) (target at least 10x: {hit(vs_fcl >= 10)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9).",
         f"Against FCL's amortised per-configuration cost in one large batch on one core ({precise.batch_us_per_config:.0f} us) its single call is {vs_amortised:.1f}x faster ({hit(vs_amortised > 1)}).",
         f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} us per configuration, {batch:.0f}x less than one at a time (target at least 40x: {hit(batch >= 40)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
         f"FCL on the simplified model is {faster:.0f}% faster than on the precise one per single call (the paper: {paper.TIMING['simplified_faster_pct']}%).",
+        f"The fastest model of any kind is {overall.checker} ({overall.single_us_mean:.1f} us, {precise.single_us_mean / overall.single_us_mean:.0f}x faster than precise FCL; batches of 100: {overall.batch_speedup:.0f}x).",
     ]
 
 
