@@ -101,7 +101,7 @@ def exported(tmp_path):
     clf = NetClassifier("mlp3", L=1, epochs=2, batch_size=64).fit(q, y)
     export.save(export.torch_onnx(clf.module_, DOF), tmp_path / "m.onnx")
     joints = [f"j{i}" for i in range(DOF)]
-    card = {"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.3, "default": 0.5}}
+    card = {"model": "m", "L": 1, "joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.3, "default": 0.5}}
     (tmp_path / "m.card.json").write_text(json.dumps(card))
     return tmp_path / "m.onnx", clf, q
 
