@@ -89,7 +89,8 @@ def run(ctx: Context) -> dict:
             card = {
                 "model": task.model, "family": task.family, "architecture": task.architecture, "frequencies_mode": task.frequencies, "config": dict(task.config),
                 "L": task.L, "frequencies": res["frequencies"], "seed": task.seed,
-                "robot": manifest["robot"], "urdf": manifest["urdf"], "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
+                # urdf: null = the bundled robot (the manifest holds the absolute path of the machine that labelled)
+                "robot": manifest["robot"], "urdf": ctx.params.robot.urdf, "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
                 "joints": manifest["joints"], "ranges": manifest["sampling_ranges"], "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
                 "input": "q: (n, dof) float64 radians in the joint order above", "output": "probabilities: (n, 2) float32 (free, collision)",
                 "test_at_0.5": at_half,
@@ -101,7 +102,8 @@ def run(ctx: Context) -> dict:
             write_json(ctx.out / f"{stem}.card.json", card)
             rows.append({"model": task.model, "L": task.L, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
                          "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
-                         "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None})
+                         "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None,
+                         "skipped": None})
     table = pd.DataFrame(rows).sort_values("model")
     table.to_csv(ctx.out / "exports.csv", index=False)
-    return {"exported": int(table.get("skipped", pd.Series(dtype=object)).isna().sum()) if "skipped" in table else len(table), "skipped": table.model[table.skipped.notna()].tolist() if "skipped" in table else []}
+    return {"exported": int(table.skipped.isna().sum()), "skipped": table.model[table.skipped.notna()].tolist()}

@@ -80,7 +80,7 @@ def run(ctx: Context) -> dict:
     md["safety"] = report.write_table(report.safety_table(cmp, sim), out, "safety", "Best models chosen on validation, with their test false-negative rates")
     md["search"] = report.write_table(report.search_table(incumbents), out, "search", "Hyperparameter searches")
     md["timing"] = report.write_table(report.timing_table(timing), out, "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
-    exported = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).isna()].drop(columns=["skipped"], errors="ignore").set_index("model")
+    exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
     md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
     md["verified"] = report.write_table(verified.round(4), out, "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
     report.plot_timing(timing, out / "timing.png")
@@ -155,7 +155,7 @@ def run(ctx: Context) -> dict:
                   "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
                   + "; ".join(f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
                               for w, r in verified.iterrows()) + ". The joint-space segments are straight edges between random configurations, checked every 0.05 rad, as a planner checks an edge.", "", md["verified"]]
-        skipped = exports[exports.get("skipped", pd.Series(index=exports.index, dtype=object)).notna()] if "skipped" in exports else exports.iloc[:0]
+        skipped = exports[exports.skipped.notna()]
         lines += ["", "## Exported checkers", "",
                   f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{len(manifest['joints'])}`). "
                   f"Its safe threshold is the largest whose validation false-negative rate is at most {ctx.params.export.target_fnr:g}; the table gives what it costs on the test split, "

@@ -74,13 +74,13 @@ def segments(lower: np.ndarray, upper: np.ndarray, n: int, step: float, seed: in
     return np.concatenate(out)[:n]
 
 
-def _verified(path, splits: dataset.Splits, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dict]:
+def _verified(path, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dict]:
     """Verified mode against FCL alone, one configuration per call, on both workloads."""
     lc = LearnedChecker.load(path, threshold=0.5, mode="verified")
     rows = []
     for name, q in (("test split", q_test), ("joint-space segments", q_segments)):
         truth = fcl.check(q, n_jobs=1)
-        verified = np.concatenate([lc.check(q[i:i + 1]) for i in range(len(q))])
+        verified = lc.check(q)  # row by row the same answers as the single calls timed below
         t_ver = _single(lc.check, q, float("inf")).mean()
         t_fcl = _single(lambda x: fcl.check(x, n_jobs=1), q, float("inf")).mean()
         rows.append({"workload": name, "model": lc.card["model"], "L": lc.card["L"], "configurations": len(q), "collision rate": truth.mean(),
@@ -121,7 +121,7 @@ def run(ctx: Context) -> dict:
         if geometry == "precise":
             best = max(val_accuracy, key=val_accuracy.get)  # chosen on validation
             q_segments = segments(bot.lower, bot.upper, p.n_fcl, SEGMENT_STEP, ctx.params.generate.seed)
-            pd.DataFrame(_verified(best, splits, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
+            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
     table.to_csv(ctx.out / "timing.csv", index=False)
