@@ -82,6 +82,35 @@ timing:
   batch: 100              # batch size of the batched timing (the paper's)
   max_seconds: 10         # time cap per checker and measurement: a slow one (KNN over all training rows) is timed on fewer calls
 
+synthetic:                # the paper's "Preliminary experiments in 2D space": x, y in [0, 1], collision inside any of random circles
+  n_samples: 100000       # uniform points, split like generate.split (paper: 100,000)
+  n_circles: 25           # circles of the field (centres uniform in [0, 1]^2, radii uniform in `radius`): about half the square inside one
+  radius: [0.02, 0.15]    # smallest and largest radius: several sizes, the small ones the fine detail a raw-input MLP misses
+  seed: 0                 # seed of the circles and the points; same seed, same field
+  L: 5                    # encoding of the encoded model: 2 (1 + 2L) = 22 inputs (the paper's)
+  hidden: [32, 32]        # hidden layer widths (the paper's: two of 32)
+  activation: relu        # relu | tanh (the paper does not say)
+  repeats: 5              # trainings per input, differing in seed (paper: 10 for its loss curves)
+  epochs: 100             # Adam epochs, no early stopping (paper: 200); ~0.2 s an epoch here
+  batch_size: 512         # mini-batch (the paper does not say)
+  learning_rate: 0.001    # Adam's step
+
+samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
+  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; 100k is what 2 cores afford here)
+  trials: 5               # trainings per (size, L), differing in seed (the paper's)
+  net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); must be in train.paper_architectures
+  epochs: 20              # Adam epochs, no early stopping, as train.net_epochs (paper: 200)
+  min_steps: 2000         # ... or more epochs, so that every size gets at least this many mini-batch updates (1,000 rows at 20 epochs would get 40)
+  batch_size: 512         # mini-batch, as train.net_batch_size
+  learning_rate: 0.001    # Adam's step, as train.net_learning_rate
+  seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
+  extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M)
+
+cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
+  joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3)
+  resolution: 150         # grid points per joint over its sampling range (22,500 FCL checks)
+  models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each refitted raw (L = 0) and encoded (its L chosen on validation), repeat 0's seed
+
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
   scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
@@ -89,6 +118,7 @@ execution:
 
 report:
   alpha: 0.05             # significance level of Welch's t-test, best L against L = 0 over the repeats
+  loss_L: 3               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
 
 profiles:
   smoke:                  # the whole pipeline in about a minute (the tests run it)
@@ -119,6 +149,21 @@ profiles:
       n_configs: 200
       n_fcl: 50
       max_seconds: 2
+    synthetic:
+      n_samples: 4000
+      repeats: 2
+      epochs: 5
+    samplesize:
+      sizes: [200, 500, 1000]
+      trials: 2
+      net_mlp: 3
+      epochs: 2
+      min_steps: 10
+    cspace:
+      resolution: 12
+      models: [KNN1, MLP1, NeRF_MLP+BN]
+    report:
+      loss_L: 1
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000
@@ -139,5 +184,14 @@ profiles:
       mlp_patience: 32
       net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
       net_epochs: 200
+    synthetic:
+      repeats: 10
+      epochs: 200
+    samplesize:
+      sizes: [100000, 200000, 500000, 1000000, 2000000, 5000000]
+      epochs: 200
+      min_steps: 0
+    cspace:
+      resolution: 300
     execution:
       backend: dask

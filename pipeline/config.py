@@ -211,6 +211,53 @@ class TimingParams(_Section):
 
 class ReportParams(_Section):
     alpha: float = Field(gt=0, lt=1)
+    loss_L: int = Field(gt=0)  # L of the robot's loss-curve panel (PT-MLP, raw against encoded)
+
+
+class SyntheticParams(_Section):
+    n_samples: int = Field(gt=9)
+    n_circles: int = Field(gt=0)
+    radius: tuple[float, float]  # [smallest, largest] circle radius
+    seed: int
+    L: int = Field(gt=0, le=MAX_L)
+    hidden: list[Annotated[int, Field(gt=0)]] = Field(min_length=1)
+    activation: Literal["relu", "tanh"]
+    repeats: int = Field(gt=0)
+    epochs: int = Field(gt=0)
+    batch_size: int = Field(gt=1)
+    learning_rate: float = Field(gt=0)
+
+    @field_validator("radius")
+    @classmethod
+    def _radius(cls, v):
+        if not 0 < v[0] <= v[1] <= 0.5:
+            raise ValueError(f"must be [smallest, largest] with 0 < smallest <= largest <= 0.5, got {list(v)}")
+        return v
+
+
+class SampleSizeParams(_Section):
+    sizes: list[Annotated[int, Field(gt=1)]]
+    trials: int = Field(gt=0)
+    net_mlp: int  # the paper's Table 1 MLP of this L gives the architecture
+    epochs: int = Field(gt=0)
+    min_steps: int = Field(ge=0)
+    batch_size: int = Field(gt=1)
+    learning_rate: float = Field(gt=0)
+    seed: int
+    extrapolate_to: int = Field(gt=1)
+
+    @field_validator("sizes")
+    @classmethod
+    def _increasing(cls, v):
+        if len(v) < 3 or any(b <= a for a, b in zip(v, v[1:])):
+            raise ValueError(f"must be at least 3 increasing sizes (the extrapolation fits 3 parameters), got {v}")
+        return v
+
+
+class CspaceParams(_Section):
+    joints: Annotated[list[str], Field(min_length=2, max_length=2)] | None
+    resolution: int = Field(ge=2)
+    models: list[str] = Field(min_length=1)
 
 
 class Params(_Section):
@@ -221,6 +268,9 @@ class Params(_Section):
     train: TrainParams
     export: ExportParams
     timing: TimingParams
+    synthetic: SyntheticParams
+    samplesize: SampleSizeParams
+    cspace: CspaceParams
     execution: ExecutionParams
     report: ReportParams
 
@@ -233,6 +283,10 @@ class Params(_Section):
         missing = sorted(set(self.train.net_L) - set(self.encode.L))
         if missing or 0 not in self.train.net_L:
             raise ValueError(f"train.net_L: must hold 0 and only values of encode.L {self.encode.L}, got {self.train.net_L}")
+        if self.report.loss_L not in self.train.net_L:
+            raise ValueError(f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}")
+        if self.samplesize.net_mlp not in self.train.paper_architectures:
+            raise ValueError(f"samplesize.net_mlp: its best L comes from the train stage's MLP{self.samplesize.net_mlp} (paper), so it must be in train.paper_architectures {self.train.paper_architectures}")
         return self
 
 

@@ -18,6 +18,7 @@ Choices where the paper is not explicit (one place, listed in the README's devia
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,14 +49,18 @@ def _nerf_mlp(batch_norm: bool) -> list[Layer]:
 
 def layers_of(name: str) -> tuple[list[Layer], int | None]:
     """Hidden layers and skip layer (1-based, None: no skip) of a network: 'nerf', 'nerf_mlp',
-    'nerf_mlp_bn', or 'mlp<L>' for the paper's Table 1 MLP<L> (three equal layers)."""
+    'nerf_mlp_bn', 'mlp<L>' for the paper's Table 1 MLP<L> (three equal layers), or an activation and
+    widths such as 'relu32x32' (the paper's 2D study: two hidden ReLU layers of 32)."""
+    plain = re.fullmatch(r"(relu|tanh)(\d+(?:x\d+)*)", name)
+    if plain:
+        return [Layer(int(w), plain[1]) for w in plain[2].split("x")], None
     if name == "nerf":
         return [Layer(NERF_WIDTH, "relu") for _ in range(8)], SKIP_LAYER
     if name in ("nerf_mlp", "nerf_mlp_bn"):
         return _nerf_mlp(batch_norm=name == "nerf_mlp_bn"), SKIP_LAYER
     arch = ARCHITECTURES.get(name.upper())
     if arch is None:
-        raise ValueError(f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn or one of {[k.lower() for k in ARCHITECTURES]}")
+        raise ValueError(f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn, one of {[k.lower() for k in ARCHITECTURES]} or e.g. relu32x32")
     return [Layer(arch["N"], arch["activation"]) for _ in range(3)], None
 
 

@@ -59,7 +59,17 @@ PROTOCOL = {
     "train.mlp_max_epochs": 200,
     "train.net_L": list(range(21)),
     "train.net_epochs": 200,
+    "synthetic.repeats": 10,
+    "synthetic.epochs": 200,
+    "samplesize.sizes": "100,000 to 5,000,000",
+    "samplesize.epochs": 200,
 }
+
+# "Preliminary experiments in 2D space": mean test accuracy of the 2 x 32 MLP, raw (x, y) and encoded (L = 5).
+SYNTHETIC_ACCURACY = (0.8899, 0.9919)
+
+# "Dataset and training" (Fig. acc_vs_datano): train-test accuracy gap in % at these training rows.
+SAMPLE_SIZE_GAP_PCT = {100_000: 1.41, 5_000_000: 0.05}
 
 # The paper's "Training performance and inference time": its anchors for Fig. "times".
 TIMING = {

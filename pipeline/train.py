@@ -36,6 +36,11 @@ def model_name(family: str, search_L: int | None, architecture: str = "searched"
     return name + (LEARNED_SUFFIX if frequencies == "learned" else "")
 
 
+def slug(model: str) -> str:
+    """File-name form of a model name: 'MLP3 (paper)' -> 'MLP3-paper'."""
+    return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
+
+
 def base_model(name: str) -> str:
     """The model a variant belongs to: 'MLP3 (paper)' -> 'MLP3', 'PT-MLP3 (learned freq.)' -> 'PT-MLP3'."""
     return name.removesuffix(LEARNED_SUFFIX).removesuffix(PAPER_SUFFIX)
@@ -65,7 +70,7 @@ class Task:
     @staticmethod
     def key_of(model: str, L: int, repeat: int) -> str:
         """File-name key of a run: 'MLP3-paper-L2-r0', 'NeRF_MLP+BN-learned-freq-L1-r0'."""
-        return f"{re.sub(r'[^A-Za-z0-9_+]+', '-', model).strip('-')}-L{L}-r{repeat}"
+        return f"{slug(model)}-L{L}-r{repeat}"
 
 
 def tasks(p: TrainParams, grid: list[int], incumbents: list[dict]) -> list[Task]:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 from dataclasses import asdict
 
 import numpy as np
@@ -26,11 +25,6 @@ NAME = "export"
 PARAMS = ("export",)
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime")
-
-
-def file_stem(model: str) -> str:
-    """'MLP3 (paper)' -> 'MLP3-paper'."""
-    return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
 
 
 def _export(splits: dataset.Splits, task: train.Task) -> dict:
@@ -76,7 +70,7 @@ def run(ctx: Context) -> dict:
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for res in parallel.imap(_export, chosen, n_jobs, "export", splits):
-            task, stem = res["task"], file_stem(res["task"].model)
+            task, stem = res["task"], train.slug(res["task"].model)
             if "skipped" in res:
                 rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
                 continue

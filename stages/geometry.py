@@ -1,0 +1,4 @@
+NAME = "geometry"
+PARAMS = ("robot",)
+DEPS = ("generate",)
+PACKAGES = ("numpy", "trimesh", "matplotlib")

@@ -1,0 +1,4 @@
+NAME = "synthetic"
+PARAMS = ("synthetic", "generate.split")
+DEPS: tuple[str, ...] = ()
+PACKAGES = ("numpy", "torch")
