@@ -374,3 +374,49 @@ def plot_timing(timing: pd.DataFrame, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def synthetic_table(runs: pd.DataFrame, widths: dict[str, int]) -> pd.DataFrame:
+    """The 2D study per input: width, test accuracy mean and std over repeats, train accuracy, and the
+    paper's mean test accuracy."""
+    rows = []
+    for (name, L), g in runs.groupby(["input", "L"], sort=False):
+        rows.append({"input": name, "L": int(L), "inputs": widths[name], "test accuracy": g.test_accuracy.mean(), "std": g.test_accuracy.std(ddof=1),
+                     "train accuracy": g.train_accuracy.mean(), "repeats": len(g), "paper": paper.SYNTHETIC_ACCURACY[int(L > 0)]})
+    return pd.DataFrame(rows).set_index("input").round(4)
+
+
+def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
+    raw, enc = (runs[runs.input == k].test_accuracy for k in ("raw", "encoded"))
+    p, p_text = welch(enc, raw)
+    pr, pe = paper.SYNTHETIC_ACCURACY
+    return (f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain of {100 * (enc.mean() - raw.mean()):+.2f} points "
+            f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} against {pe:.4f} ({100 * (pe - pr):+.2f} points).")
+
+
+def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
+    """The train-test gap at the largest size against the paper's, whether the encoding's gain grows or
+    shrinks with data, and the extrapolation to the paper's dataset size."""
+    L0, Lb = 0, fit["best_L"]
+    s = {L: g.set_index("n_train") for L, g in summary.groupby("L")}
+    n_max, n_min = summary.n_train.max(), summary.n_train.min()
+    gap = ", ".join(f"{100 * s[L].gap_mean[n_max]:.2f} % at L = {L}" for L in s)
+    paper_gap = ", ".join(f"{v} % at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items())
+    out = [f"Train-test gap at our largest size ({n_max:,} rows): {gap} (the paper: {paper_gap})."]
+    if Lb in s and Lb != L0:
+        g_small, g_large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
+        trend = "grows" if g_large > g_small else "shrinks"
+        out.append(f"The encoding's test-accuracy gain (L = {Lb}, chosen on validation for {fit['reference_model']}, against L = 0) is {g_small:+.2f} points at {n_min:,} rows "
+                   f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run.")
+    for L, f in fit["fits"].items():
+        if f is None:
+            out.append(f"L = {L}: the power law did not converge; no extrapolation.")
+        else:
+            out.append(f"L = {L}: test accuracy fitted as {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} (RMSE {f['rmse']:.4f}), extrapolated to {f['at_target']:.4f} at {fit['target']:,} rows "
+                       f"({fit['target'] / n_max:.0f}x beyond the data: an estimate, not a measurement).")
+    return out
+
+
+def loss_sentence(curves: dict[str, np.ndarray]) -> str:
+    """Final-epoch loss and its spread over repeats per input of one loss-curve panel."""
+    return "; ".join(f"{k}: final loss {c[:, -1].mean():.4f} (std over {c.shape[0]} runs {c[:, -1].std():.4f})" for k, c in curves.items())

@@ -1,4 +1,64 @@
+"""cspace: the paper's Fig. "configuration_space". A grid over two joints (the other joints at the default
+configuration), labelled by FCL on the precise model with the labels' allowed-collision matrix, and by
+each model of `cspace.models` refitted with repeat 0's seed raw (L = 0) and encoded (its L > 0 chosen on
+validation, as in the report's tables).
+
+Writes maps.npz (the grid's joint values, FCL's truth and every prediction, keyed '<model>|<L>') and
+cspace.csv (model, variant, L, agreement with FCL on the grid, false-negative and false-positive rates).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from pipeline import collision, cspace, dataset, parallel, report, robot, train
+from pipeline.encoding import positional_encoding
+from pipeline.errors import ConfigError
+from pipeline.metrics import rates
+from pipeline.runner import Context
+
 NAME = "cspace"
 PARAMS = ("cspace",)
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "python-fcl")
+
+
+def _predict(splits: dataset.Splits, q: np.ndarray, task: train.Task) -> tuple[train.Task, np.ndarray]:
+    """In a worker: the model train scored for this task, refitted, on the grid."""
+    model, _ = train.fit_task(splits, task)
+    input_L, dtype = train.model_input(task)
+    return task, model.predict(positional_encoding(q, input_L, dtype=dtype)).astype(bool)
+
+
+def run(ctx: Context) -> dict:
+    p, pr = ctx.params.cspace, ctx.params.robot
+    bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+    axes = cspace.map_joints(bot, p.joints)
+    q, xs, ys = cspace.grid(bot, axes, p.resolution)
+    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
+    fcl = collision.SelfCollisionChecker(bot, "precise", acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"]["precise"]))
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        truth = fcl.check(q, n_jobs=n_jobs)
+
+    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
+    unknown = [m for m in p.models if m not in cmp.index]
+    if unknown:
+        raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
+    grid_L = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
+    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
+    chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents) if t.repeat == 0 and (t.model, t.L) in wanted]
+    splits = dataset.load_splits(ctx.inputs["generate"])
+    maps, rows = {"x": xs, "y": ys, "truth": truth}, []
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for task, pred in parallel.imap(_predict, chosen, n_jobs, "cspace", splits, q):
+            maps[f"{task.model}|{task.L}"] = pred
+            rows.append({"model": task.model, "variant": wanted[task.model, task.L], "L": task.L, **rates(truth, pred)})
+    rows.sort(key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"])))  # the figure's order: raw row, then encoded
+    pd.DataFrame(rows).to_csv(ctx.out / "cspace.csv", index=False)
+    names = [bot.joint_names[a] for a in axes]
+    np.savez_compressed(ctx.out / "maps.npz", joints=np.array(names), **maps)
+    return {"joints": names, "collision fraction": round(float(truth.mean()), 3), "agreement": {f"{r['model']} L{r['L']}": round(r["accuracy"], 4) for r in rows}}

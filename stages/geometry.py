@@ -1,4 +1,38 @@
+"""geometry: the robot's two collision models (the paper's Fig. "fcl_models"), drawn from the meshes the
+checker loads: the precise model (visual geometry, the labels' ground truth) and the simplified one
+(collision elements, or convex hulls of the visual geometry), posed at the default configuration.
+
+Writes models.png (each model shaded and as a wireframe) and geometry.csv (geometry, link, triangles drawn;
+primitives such as boxes and cylinders are drawn tessellated, FCL checks them as primitives).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline import figures, robot
+from pipeline.runner import Context
+
 NAME = "geometry"
 PARAMS = ("robot",)
-DEPS = ("generate",)
-PACKAGES = ("numpy", "trimesh", "matplotlib")
+DEPS = ("generate",)  # its key covers the URDF's and the meshes' bytes
+PACKAGES = ("numpy", "trimesh", "yourdfpy", "matplotlib")
+
+
+def run(ctx: Context) -> dict:
+    p = ctx.params.robot
+    bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
+    q = bot.default_configuration()[None]
+    models, rows = {}, []
+    for geometry in robot.GEOMETRIES:
+        meshes = bot.link_meshes(geometry)
+        world = bot.fk(q, list(meshes))[0]  # (links, 4, 4)
+        models[geometry] = [(m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)]
+        rows += [{"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()]
+    table = pd.DataFrame(rows)
+    table.to_csv(ctx.out / "geometry.csv", index=False)
+    total = table.groupby("geometry").triangles.sum()
+    titles = {"precise": f"precise (visual meshes): {total['precise']:,} triangles", "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles"}
+    figures.plot_models(models, titles, ctx.out / "models.png")
+    return {"triangles": {g: int(n) for g, n in total.items()}}

@@ -2,23 +2,26 @@
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
 split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-nets / frequencies /
-comparison-other / safety / search (.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png,
-accuracy-nets.png, frequencies.png, accuracy-other.png, safety.png; and <results>/report.md, the same
-text with links into report/.
+comparison-other / safety / search / timing / export / verified / synthetic / samplesize / cspace / geometry
+(.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png, accuracy-nets.png, frequencies.png,
+accuracy-other.png, safety.png, timing.png, synthetic.png, samplesize.png, loss.png, cspace.png, models.png;
+and <results>/report.md, the same text with links into report/.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 
+import numpy as np
 import pandas as pd
 
-from pipeline import atomic, paper_results, report
+from pipeline import atomic, figures, paper_results, report, train
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
 PARAMS = ("report",)
-DEPS = ("generate", "encode", "search", "train", "export", "timing")
+DEPS = ("generate", "encode", "search", "train", "export", "timing", "synthetic", "samplesize", "cspace", "geometry")
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 
 
@@ -46,6 +49,92 @@ def _net_protocol(resolved: dict, torch_version: str) -> str:
     return (f"PyTorch {torch_version}, Adam (learning rate {t['net_learning_rate']}), binary cross-entropy, {t['net_epochs']} epochs, "
             f"mini-batches of {t['net_batch_size']}, no early stopping, one thread per worker; at L {t['net_L']}; training rows: {rows}; "
             f"networks and frequency modes: " + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items()))
+
+
+def _robot_loss_curves(ctx: Context, curves: dict) -> tuple[str, dict[str, np.ndarray]] | None:
+    """The robot's loss-curve panel from train's curves: PT-MLP (fixed frequencies) at L = 0 and report.loss_L."""
+    t, L = ctx.params.train, ctx.params.report.loss_L
+    if "fixed" not in t.nets.get("mlp_torch", []):
+        return None
+    model = train.model_name("mlp_torch", t.net_mlp)
+    panel = {f"{label} ({model})": np.array([curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]) for label, l in (("raw, L = 0", 0), (f"encoded, L = {L}", L))}
+    return f"Robot (6D): {model}, raw against L = {L}", panel
+
+
+def _studies(ctx: Context, md: dict, manifest: dict):
+    """The paper's qualitative studies: tables into md, figures into the report folder; returns the
+    renderer of their sections."""
+    out, ins, alpha = ctx.out, ctx.inputs, ctx.params.report.alpha
+    syn = ctx.params.synthetic
+    field = json.loads((ins["synthetic"] / "field.json").read_text())
+    syn_runs = pd.read_csv(ins["synthetic"] / "runs.csv")
+    syn_curves = json.loads((ins["synthetic"] / "curves.json").read_text())
+    md["synthetic"] = report.write_table(report.synthetic_table(syn_runs, field["inputs"]), out, "synthetic", "2D synthetic study: mean test accuracy, raw against encoded input")
+    with np.load(ins["synthetic"] / "maps.npz") as z:
+        figures.plot_synthetic({k: z[k] for k in ("truth", "raw", "encoded")},
+                               {"truth": "ground truth (blue: collision)", "raw": "raw x, y (2 inputs)", "encoded": f"encoded, L = {syn.L} ({field['inputs']['encoded']} inputs)"}, out / "synthetic.png")
+    loss_panels = [(f"2D synthetic: {field['net']}, raw against L = {syn.L}",
+                    {label: np.array([syn_curves[f"{k}-r{r}"] for r in range(syn.repeats)]) for label, k in (("raw", "raw"), (f"encoded, L = {syn.L}", "encoded"))})]
+    robot_panel = _robot_loss_curves(ctx, json.loads((ins["train"] / "curves.json").read_text()))
+    loss_panels += [robot_panel] if robot_panel else []
+    figures.plot_loss_curves(loss_panels, out / "loss.png")
+
+    ss_summary = pd.read_csv(ins["samplesize"] / "summary.csv")
+    ss_fit = json.loads((ins["samplesize"] / "fit.json").read_text())
+    figures.plot_sample_size(ss_summary, ss_fit["fits"], ss_fit["target"], paper_results.SAMPLE_SIZE_GAP_PCT, out / "samplesize.png")
+    wide = ss_summary.assign(gap_pct=100 * ss_summary.gap_mean).pivot(index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"])
+    wide.columns = [f"{v.removesuffix('_mean').replace('_pct', ' %')} (L = {L})" for v, L in wide.columns]
+    md["samplesize"] = report.write_table(wide.round(4), out, "samplesize", "Train and test accuracy against training rows")
+
+    cs = pd.read_csv(ins["cspace"] / "cspace.csv")
+    with np.load(ins["cspace"] / "maps.npz") as z:
+        joints = [str(j) for j in z["joints"]]
+        rows = [[(f"{r.model} " + ("raw" if r.variant == "raw" else f"L = {r.L}"), z[f"{r.model}|{r.L}"]) for r in cs[cs.variant == v].itertuples()] for v in ("raw", "encoded")]
+        figures.plot_cspace(z["x"], z["y"], z["truth"], rows, joints, out / "cspace.png")
+        truth_rate = float(z["truth"].mean())
+    md["cspace"] = report.write_table(cs.set_index("model").round(4), out, "cspace", "Agreement of each model with FCL on the configuration-space grid")
+    enc = cs[cs.variant == "encoded"].set_index("model").accuracy
+    better = [m for m in enc.index if enc[m] > cs[(cs.variant == "raw") & (cs.model == m)].accuracy.iloc[0]]
+
+    geo = pd.read_csv(ins["geometry"] / "geometry.csv")
+    shutil.copy(ins["geometry"] / "models.png", out / "models.png")
+    totals = geo.groupby("geometry").agg(links=("link", "count"), **{"triangles drawn": ("triangles", "sum")})
+    totals["FCL mesh triangles"] = [manifest["triangles"][g] for g in totals.index]
+    totals["FCL primitives"] = [manifest["primitives"][g] for g in totals.index]
+    totals["paper's robot: triangles"] = [paper_results.PRECISE_TRIANGLES if g == "precise" else paper_results.SIMPLIFIED_TRIANGLES for g in totals.index]
+    md["geometry"] = report.write_table(totals, out, "geometry", "Triangles of the robot's two collision models")
+    scaled = f"{syn.n_samples:,} points, {syn.repeats} repeats, {syn.epochs} epochs"
+
+    def render(prefix: str) -> list[str]:
+        lines = ["", "## 2D synthetic study (paper: Preliminary experiments in 2D space, Fig. circles)", "",
+                 f"Points uniform in [0, 1]^2, collision inside any of {syn.n_circles} circles with centres uniform in the square and radii uniform in "
+                 f"[{syn.radius[0]}, {syn.radius[1]}] (seed {syn.seed}; centres and radii in `results/synthetic/field.json`); {field['collision_fraction']:.1%} of the points collide. "
+                 f"{scaled}; split {field['rows']['train']:,} / {field['rows']['test']:,} / {field['rows']['validation']:,} (train / test / validation). "
+                 f"Network: {field['net']} ({' x '.join(map(str, syn.hidden))}, {syn.activation}), Adam {syn.learning_rate}, batches of {syn.batch_size}, no early stopping.", "",
+                 report.synthetic_sentence(syn_runs, alpha), "", md["synthetic"], "", f"![2D study: truth and predictions]({prefix}synthetic.png)"]
+        lines += ["", "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)", "",
+                  f"{ss_fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({ss_fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
+                  f"({ss_fit['pool']['rows']:,} rows from {ss_fit['pool']['draws']:,} draws), {ctx.params.samplesize.trials} trials per size and L, scored on the main test split. "
+                  f"{ctx.params.samplesize.epochs} epochs, more for the small sizes so each gets at least {ctx.params.samplesize.min_steps:,} updates. "
+                  f"The sizes stop at {ss_summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.", ""]
+        lines += [f"- {t}" for t in report.sample_size_sentences(ss_summary, ss_fit)]
+        lines += ["", md["samplesize"], "", f"![accuracy against training rows]({prefix}samplesize.png)"]
+        lines += ["", "## Loss curves (paper: Training performance, Fig. loss_curves)", "", "Mean training cross-entropy per epoch over the repeats, the band one standard deviation.", ""]
+        lines += [f"- {title}: {report.loss_sentence(c)}." for title, c in loss_panels]
+        if robot_panel is None:
+            lines += ["- The robot panel needs PT-MLP with fixed frequencies in `train.nets`; this profile has none."]
+        lines += ["", f"![loss curves]({prefix}loss.png)"]
+        lines += ["", "## Configuration-space maps (paper: Qualitative results, Fig. configuration_space)", "",
+                  f"A {ctx.params.cspace.resolution} x {ctx.params.cspace.resolution} grid over {joints[0]} x {joints[1]} across their sampling ranges, every other joint at the default configuration; "
+                  f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). Each model is refitted with repeat 0's seed raw (top row) and encoded at its L chosen on validation (bottom row). "
+                  f"Encoding raises the agreement with FCL for {len(better)} of {len(enc)} models" + (f" ({', '.join(better)})." if better else "."), "",
+                  md["cspace"], "", f"![configuration-space maps]({prefix}cspace.png)"]
+        lines += ["", "## The robot's two collision models (paper Fig. fcl_models)", "",
+                  "Drawn from the meshes the checker loads, posed at the default configuration: the precise model labels the data; the simplified one is what FCL-simplified is timed on. "
+                  "Primitives (boxes, cylinders) are drawn tessellated; FCL checks them as primitives.", "", md["geometry"], "", f"![precise and simplified models]({prefix}models.png)"]
+        return lines
+
+    return render
 
 
 def run(ctx: Context) -> dict:
@@ -93,6 +182,8 @@ def run(ctx: Context) -> dict:
     if other_models:
         report.plot_accuracy(summary, cmp, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
     report.plot_safety(cmp, sim, out / "safety.png")
+
+    studies = _studies(ctx, md, manifest)
 
     counts = manifest["counts"]
     s = resolved["search"]
@@ -161,6 +252,7 @@ def run(ctx: Context) -> dict:
                   f"Its safe threshold is the largest whose validation false-negative rate is at most {ctx.params.export.target_fnr:g}; the table gives what it costs on the test split, "
                   f"with a one-sided {int(100 * ctx.params.export.confidence)}% upper bound on the test false-negative rate."
                   + (f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}." if len(skipped) else ""), "", md["export"]]
+        lines += studies(prefix)
         lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]
         return "\n".join(lines)
 

@@ -1,4 +1,65 @@
+"""synthetic: the paper's 2D study. A seeded field of circles labels uniform points of the unit square;
+the paper's small MLP is trained `repeats` times on the raw point (2 inputs) and on the point encoded at L
+(2 (1 + 2L) inputs), fixed epochs, and scored on the test split.
+
+Writes field.json (circles, collision fraction, split sizes), runs.csv (input, L, repeat: train /
+validation / test accuracy, fit seconds), curves.json (training loss per epoch per run) and maps.npz
+(a grid over the square: the field's truth and repeat 0's predictions raw and encoded, for the figure).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+
+from pipeline import parallel, synthetic
+from pipeline.atomic import write_json
+from pipeline.encoding import encoded_width
+from pipeline.nets import NetClassifier
+from pipeline.runner import Context
+
 NAME = "synthetic"
 PARAMS = ("synthetic", "generate.split")
 DEPS: tuple[str, ...] = ()
 PACKAGES = ("numpy", "torch")
+MAP_RESOLUTION = 300  # grid cells per side of the figure's maps
+
+
+def _fit(xy: np.ndarray, y: np.ndarray, parts: dict[str, slice], map_xy: np.ndarray, task: dict) -> dict:
+    """In a worker: one training run, its accuracies, loss curve and (repeat 0) map."""
+    clf = NetClassifier(task["net"], task["L"], "fixed", task["epochs"], task["batch_size"], task["learning_rate"], seed=task["repeat"])
+    t = time.perf_counter()
+    clf.fit(xy[parts["train"]], y[parts["train"]])
+    fit_s = time.perf_counter() - t
+    acc = {s: float((clf.predict(xy[sl]) == y[sl]).mean()) for s, sl in parts.items()}
+    return {**{k: task[k] for k in ("input", "L", "repeat")}, **{f"{s}_accuracy": a for s, a in acc.items()}, "fit_seconds": fit_s,
+            "loss": [float(v) for v in clf.loss_curve_], "map": clf.predict(map_xy).astype(bool) if task["repeat"] == 0 else None}
+
+
+def run(ctx: Context) -> dict:
+    p, fr = ctx.params.synthetic, ctx.params.generate.split
+    field = synthetic.circle_field(p.n_circles, p.radius, p.seed)
+    xy, y = synthetic.sample(field, p.n_samples, p.seed)
+    parts = synthetic.split(p.n_samples, (fr.train, fr.test, fr.validation))
+    map_xy = synthetic.grid(MAP_RESOLUTION)
+    net = synthetic.network(p.hidden, p.activation)
+    tasks = [{"input": name, "L": L, "repeat": r, "net": net, "epochs": p.epochs, "batch_size": p.batch_size, "learning_rate": p.learning_rate}
+             for name, L in (("raw", 0), ("encoded", p.L)) for r in range(p.repeats)]
+    rows, maps = [], {"truth": field.label(map_xy)}
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for row in parallel.imap(_fit, tasks, n_jobs, "synthetic", xy, y, parts, map_xy):
+            m = row.pop("map")
+            if m is not None:
+                maps[row["input"]] = m
+            rows.append(row)
+    rows.sort(key=lambda r: (r["L"], r["repeat"]))
+    write_json(ctx.out / "curves.json", {f"{r['input']}-r{r['repeat']}": r.pop("loss") for r in rows})
+    runs = pd.DataFrame(rows)
+    runs.to_csv(ctx.out / "runs.csv", index=False)
+    np.savez_compressed(ctx.out / "maps.npz", resolution=MAP_RESOLUTION, **{k: v.reshape(MAP_RESOLUTION, MAP_RESOLUTION) for k, v in maps.items()})
+    write_json(ctx.out / "field.json", {**field.to_json(), "collision_fraction": float(y.mean()), "net": net, "inputs": {"raw": 2, "encoded": encoded_width(2, p.L)},
+                                        "rows": {s: sl.stop - sl.start for s, sl in parts.items()}})
+    mean = runs.groupby("input").test_accuracy.mean()
+    return {"raw": round(float(mean["raw"]), 4), "encoded": round(float(mean["encoded"]), 4)}

@@ -69,6 +69,15 @@ def bad(tmp_path, section, key, value):
     ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
     ("train", "net_mlp", 4, "train.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4"),
     ("train", "net_batch_size", 1, "train.net_batch_size: Input should be greater than 1"),
+    ("synthetic", "radius", [0.2, 0.1], "synthetic.radius: must be [smallest, largest] with 0 < smallest <= largest <= 0.5"),
+    ("synthetic", "activation", "gelu", "synthetic.activation: Input should be 'relu' or 'tanh'"),
+    ("synthetic", "hidden", [], "synthetic.hidden"),
+    ("samplesize", "sizes", [100, 50, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
+    ("samplesize", "sizes", [100, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
+    ("samplesize", "net_mlp", 6, "samplesize.net_mlp: its best L comes from the train stage's MLP6 (paper), so it must be in train.paper_architectures [3]"),
+    ("report", "loss_L", 3, "report.loss_L: must be one of train.net_L [0, 1], got 3"),
+    ("cspace", "joints", ["elbow_joint"], "cspace.joints"),
+    ("cspace", "resolution", 1, "cspace.resolution: Input should be greater than or equal to 2"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
     assert message in bad(tmp_path, section, key, value)

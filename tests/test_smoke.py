@@ -14,6 +14,9 @@ import pandas as pd
 import pytest
 import yaml
 
+from pipeline import collision, cspace, runner
+from pipeline.config import load_params
+from pipeline.robot import load_robot
 from tests.conftest import ROOT
 
 
@@ -47,7 +50,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert first.returncode == 0, first.stderr[-3000:]
     root = tmp_path / "results" / "smoke"
-    for stage in ("generate", "encode", "search", "train", "export", "timing", "report"):
+    for stage in runner.STAGE_ORDER:
         assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
         assert (root / stage / "params.resolved.yaml").exists()
     df = pd.read_parquet(root / "generate" / "dataset.parquet")
@@ -68,8 +71,27 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "NeRF-like networks", "Learned encoding frequencies", "Classical classifiers", "False negatives"):
         assert heading in text
     assert "(paper)" in text
-    for figure in ("accuracy-mlp.png", "accuracy-nets.png", "frequencies.png", "accuracy-other.png", "safety.png", "timing.png"):
+    for heading in ("2D synthetic study", "Training-set size", "Loss curves", "Configuration-space maps", "two collision models"):
+        assert heading in text
+    for figure in ("accuracy-mlp.png", "accuracy-nets.png", "frequencies.png", "accuracy-other.png", "safety.png", "timing.png",
+                   "synthetic.png", "samplesize.png", "loss.png", "cspace.png", "models.png"):
         assert (root / "report" / figure).exists() and f"report/{figure}" in text
+    # the studies: 2 inputs x 2 repeats; 3 sizes x 2 L x 2 trials; 3 models raw and encoded on the grid
+    syn = pd.read_csv(root / "synthetic" / "runs.csv")
+    assert len(syn) == 4 and set(syn.input) == {"raw", "encoded"} and syn.test_accuracy.between(0, 1).all()
+    size = pd.read_csv(root / "samplesize" / "runs.csv")
+    assert len(size) == 12 and sorted(size.n_train.unique()) == [200, 500, 1000] and len(size.L.unique()) == 2
+    maps = pd.read_csv(root / "cspace" / "cspace.csv")
+    assert len(maps) == 6 and (maps.groupby("model").variant.nunique() == 2).all()
+    # the grid's labels are FCL's, configuration by configuration, on the configurations the grid names
+    params, _ = load_params(tmp_path / "params.yaml", "smoke")
+    bot = load_robot(None)
+    q, xs, _ = cspace.grid(bot, cspace.map_joints(bot, None), params.cspace.resolution)
+    fcl = collision.SelfCollisionChecker(bot, "precise", acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"]["precise"]))
+    with np.load(root / "cspace" / "maps.npz") as z:
+        assert np.array_equal(z["x"], xs) and np.array_equal(z["truth"], np.array([fcl.check(q[i:i + 1], n_jobs=1)[0] for i in range(len(q))]))
+    assert (pd.read_csv(root / "geometry" / "geometry.csv").groupby("geometry").triangles.sum() > 0).all()
+
     # every exported model answers through the CLI like its card says; a bad configuration exits 2
     exports = pd.read_csv(root / "export" / "exports.csv")
     assert "SVM1" not in set(exports.model) or exports.set_index("model").skipped.notna()["SVM1"]
@@ -85,7 +107,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
     status = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(tmp_path / "params.yaml")], capture_output=True, text=True, cwd=ROOT)
-    assert status.stdout.count("fresh") == 7
+    assert status.stdout.count("fresh") == len(runner.STAGE_ORDER)
 
     # a second run from scratch, in another folder, on a Dask scheduler and workers running as separate
     # processes (as on a cluster: nothing shared but the network): the same searches and accuracies
@@ -100,3 +122,5 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     assert strip(json.loads((root / "search" / "incumbents.json").read_text())) == strip(json.loads((other / "results" / "smoke" / "search" / "incumbents.json").read_text()))
     cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], pd.read_csv(other / "results" / "smoke" / "train" / "runs.csv")[cols])
+    acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
+    pd.testing.assert_frame_equal(syn[acc], pd.read_csv(other / "results" / "smoke" / "synthetic" / "runs.csv")[acc])

@@ -1,0 +1,67 @@
+"""The paper's qualitative studies: the 2D field, the configuration-space grid, the sample-size fit and
+the figures' colouring, each against an obviously correct slow reference."""
+
+import numpy as np
+import pytest
+
+from pipeline import cspace, figures, sample_size, synthetic
+from pipeline.errors import ConfigError
+from pipeline.robot import load_robot
+
+
+def test_circle_field_is_seeded_and_labels_like_a_loop():
+    a, b, c = (synthetic.circle_field(25, (0.02, 0.15), s) for s in (3, 3, 4))
+    assert np.array_equal(a.centres, b.centres) and np.array_equal(a.radii, b.radii)
+    assert not np.array_equal(a.centres, c.centres)
+    assert a.radii.min() >= 0.02 and a.radii.max() <= 0.15 and ((a.centres >= 0) & (a.centres <= 1)).all()
+    xy, y = synthetic.sample(a, 3000, 3)
+    xy2, y2 = synthetic.sample(a, 3000, 3)
+    assert np.array_equal(xy, xy2) and np.array_equal(y, y2)
+    slow = [any((px - cx) ** 2 + (py - cy) ** 2 <= r * r for (cx, cy), r in zip(a.centres, a.radii)) for px, py in xy]
+    assert np.array_equal(y, np.array(slow)) and 0.2 < y.mean() < 0.8  # some of both classes
+
+
+def test_split_partitions_and_grid_is_row_major_in_y():
+    parts = synthetic.split(1000, (0.7, 0.2, 0.1))
+    idx = np.concatenate([np.arange(1000)[s] for s in parts.values()])
+    assert [s.stop - s.start for s in parts.values()] == [700, 200, 100] and np.array_equal(idx, np.arange(1000))
+    g = synthetic.grid(4)
+    assert g.shape == (16, 2) and np.allclose(g[:4, 1], 0.125) and np.allclose(g[:4, 0], [0.125, 0.375, 0.625, 0.875])
+    assert synthetic.network([32, 32], "relu") == "relu32x32"
+
+
+def test_cspace_grid_moves_two_joints_over_their_ranges(chain7_urdf):
+    bot = load_robot(chain7_urdf)
+    axes = cspace.map_joints(bot, None)
+    assert axes == (1, 2)
+    q, xs, ys = cspace.grid(bot, axes, 5)
+    assert q.shape == (25, bot.dof) and np.allclose(xs, np.linspace(bot.lower[1], bot.upper[1], 5))
+    others = [k for k in range(bot.dof) if k not in axes]
+    assert np.allclose(q[:, others], bot.default_configuration()[others])
+    for row, value in enumerate(ys):  # image rows: y fixed along a row, x sweeping
+        assert np.allclose(q[row * 5:(row + 1) * 5, 2], value) and np.allclose(q[row * 5:(row + 1) * 5, 1], xs)
+    names = list(bot.joint_names)
+    assert cspace.map_joints(bot, [names[3], names[0]]) == (3, 0)
+    with pytest.raises(ConfigError, match="cspace.joints.*nope"):
+        cspace.map_joints(bot, ["nope", names[0]])
+    with pytest.raises(ConfigError, match="cspace.joints"):
+        cspace.map_joints(bot, [names[0], names[0]])
+
+
+def test_power_law_fit_recovers_known_curve_and_epochs_cover_min_steps():
+    n = np.array([1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5])
+    acc = sample_size.power_law(n, 0.97, 0.8, 0.45)
+    f = sample_size.fit_power_law(n, acc)
+    assert f is not None and abs(f["a"] - 0.97) < 1e-4 and abs(f["c"] - 0.45) < 1e-3 and f["rmse"] < 1e-6
+    assert sample_size.epochs_for(100_000, 20, 2000, 512) == 20  # 196 batches x 20 epochs > 2000
+    assert sample_size.epochs_for(1000, 20, 2000, 512) == 1000  # 2 batches an epoch
+    for rows in (700, 5000, 33_333):
+        e = sample_size.epochs_for(rows, 3, 500, 256)
+        assert e * -(-rows // 256) >= 500 and (e - 1) * -(-rows // 256) < 500
+
+
+def test_outcome_colours_follow_the_paper():
+    truth = np.array([True, False, False, True])
+    pred = np.array([True, False, True, False])
+    assert figures.outcome(truth, pred).tolist() == [0, 1, 2, 3]
+    assert [c for _, c in figures.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
