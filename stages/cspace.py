@@ -35,25 +35,24 @@ def _predict(splits: dataset.Splits, q: np.ndarray, task: train.Task) -> tuple[t
 
 def run(ctx: Context) -> dict:
     p, pr = ctx.params.cspace, ctx.params.robot
+    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
+    unknown = [m for m in p.models if m not in cmp.index]
+    if unknown:
+        raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     axes = cspace.map_joints(bot, p.joints)
     q, xs, ys = cspace.grid(bot, axes, p.resolution)
     manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
     fcl = collision.SelfCollisionChecker(bot, "precise", acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"]["precise"]))
-    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        truth = fcl.check(q, n_jobs=n_jobs)
-
-    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
-    unknown = [m for m in p.models if m not in cmp.index]
-    if unknown:
-        raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
     grid_L = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
     chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents) if t.repeat == 0 and (t.model, t.L) in wanted]
     splits = dataset.load_splits(ctx.inputs["generate"])
-    maps, rows = {"x": xs, "y": ys, "truth": truth}, []
+    rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        truth = fcl.check(q, n_jobs=n_jobs)
+        maps = {"x": xs, "y": ys, "truth": truth}
         for task, pred in parallel.imap(_predict, chosen, n_jobs, "cspace", splits, q):
             maps[f"{task.model}|{task.L}"] = pred
             rows.append({"model": task.model, "variant": wanted[task.model, task.L], "L": task.L, **rates(truth, pred)})

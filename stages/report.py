@@ -57,7 +57,7 @@ def _robot_loss_curves(ctx: Context, curves: dict) -> tuple[str, dict[str, np.nd
     if "fixed" not in t.nets.get("mlp_torch", []):
         return None
     model = train.model_name("mlp_torch", t.net_mlp)
-    panel = {f"{label} ({model})": np.array([curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]) for label, l in (("raw, L = 0", 0), (f"encoded, L = {L}", L))}
+    panel = {label: np.array([curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]) for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))}
     return f"Robot (6D): {model}, raw against L = {L}", panel
 
 
@@ -74,7 +74,7 @@ def _studies(ctx: Context, md: dict, manifest: dict):
         figures.plot_synthetic({k: z[k] for k in ("truth", "raw", "encoded")},
                                {"truth": "ground truth (blue: collision)", "raw": "raw x, y (2 inputs)", "encoded": f"encoded, L = {syn.L} ({field['inputs']['encoded']} inputs)"}, out / "synthetic.png")
     loss_panels = [(f"2D synthetic: {field['net']}, raw against L = {syn.L}",
-                    {label: np.array([syn_curves[f"{k}-r{r}"] for r in range(syn.repeats)]) for label, k in (("raw", "raw"), (f"encoded, L = {syn.L}", "encoded"))})]
+                    {label: np.array([syn_curves[f"{k}-r{r}"] for r in range(syn.repeats)]) for label, k in (("raw (L = 0)", "raw"), (f"encoded (L = {syn.L})", "encoded"))})]
     robot_panel = _robot_loss_curves(ctx, json.loads((ins["train"] / "curves.json").read_text()))
     loss_panels += [robot_panel] if robot_panel else []
     figures.plot_loss_curves(loss_panels, out / "loss.png")

@@ -33,7 +33,7 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
     n = task["n_train"]
     clf = NetClassifier(task["net"], task["L"], "fixed", task["epochs"], task["batch_size"], task["learning_rate"], seed=task["trial"])
     t = time.perf_counter()
-    clf.fit(pool_q[:n], pool_y[:n])
+    clf.fit(np.array(pool_q[:n]), pool_y[:n])  # a copy: torch warns on the read-only memory map
     fit_s = time.perf_counter() - t
     acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
     acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}

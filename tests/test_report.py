@@ -118,3 +118,31 @@ def test_learned_against_fixed_frequencies():
         assert col["p-value (Welch, learned vs fixed)"].startswith(f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}")
         sentence = report.frequency_sentence(table, 0.05)
         assert sentence.startswith("Learned frequencies help" if helps else "Learned frequencies do not help here")
+
+
+def test_synthetic_sentence_and_table_match_scipy_and_the_paper():
+    rng = np.random.default_rng(1)
+    raw, enc = 0.90 + rng.normal(0, 0.004, 5), 0.99 + rng.normal(0, 0.001, 5)
+    runs = pd.DataFrame({"input": ["raw"] * 5 + ["encoded"] * 5, "L": [0] * 5 + [5] * 5, "repeat": list(range(5)) * 2,
+                         "test_accuracy": np.r_[raw, enc], "train_accuracy": np.r_[raw, enc] + 0.01})
+    p = stats.ttest_ind(enc, raw, equal_var=False).pvalue
+    text = report.synthetic_sentence(runs, alpha=0.05)
+    assert f"{raw.mean():.4f}" in text and f"{enc.mean():.4f}" in text and f"p = {p:.2g}, significant" in text
+    assert f"{100 * (enc.mean() - raw.mean()):+.2f} points" in text and "0.8899 against 0.9919" in text
+    table = report.synthetic_table(runs, {"raw": 2, "encoded": 22})
+    assert table.loc["encoded", "inputs"] == 22 and table.loc["raw", "paper"] == paper_results.SYNTHETIC_ACCURACY[0]
+    assert table.loc["raw", "std"] == round(raw.std(ddof=1), 4)
+
+
+@pytest.mark.parametrize("gain_small,gain_large,word", [(0.01, 0.03, "grows"), (0.03, 0.01, "shrinks")])
+def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large, word):
+    rows = []
+    for L, gains in ((0, (0, 0)), (2, (gain_small, gain_large))):
+        for n, g, gap in zip((1000, 10000), gains, (0.05, 0.01)):
+            rows.append({"L": L, "n_train": n, "test_mean": 0.9 + g, "gap_mean": gap})
+    fit = {"best_L": 2, "reference_model": "MLP1 (paper)", "target": 1_000_000,
+           "fits": {"0": None, "2": {"a": 0.95, "b": 1.0, "c": 0.5, "rmse": 0.001, "at_target": 0.949}}}
+    lines = report.sample_size_sentences(pd.DataFrame(rows), fit)
+    assert "5.00 % at L = 0" not in lines[0] and "1.00 % at L = 0" in lines[0] and "1.41 % at 100,000" in lines[0]
+    assert f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}" in lines[1]
+    assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]

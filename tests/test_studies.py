@@ -2,11 +2,16 @@
 the figures' colouring, each against an obviously correct slow reference."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from pipeline import cspace, figures, sample_size, synthetic
+from pipeline.config import load_params
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
+from pipeline.runner import Context
+from stages import cspace as cspace_stage
+from tests.conftest import write_params
 
 
 def test_circle_field_is_seeded_and_labels_like_a_loop():
@@ -65,3 +70,18 @@ def test_outcome_colours_follow_the_paper():
     pred = np.array([True, False, True, False])
     assert figures.outcome(truth, pred).tolist() == [0, 1, 2, 3]
     assert [c for _, c in figures.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
+
+
+def test_cspace_names_an_untrained_model_before_any_work(tmp_path):
+    path = write_params(tmp_path, "smoke", cspace={"models": ["KNN1", "KNN9"]})
+    params, resolved = load_params(path)
+    (tmp_path / "train").mkdir()
+    rows = [{"model": "KNN1", "family": "k_nearest_neighbors", "architecture": "searched", "frequencies": "fixed", "search_L": 1, "L": L, "repeat": r,
+             "validation_accuracy": 0.9, "test_accuracy": 0.9, "false_negative_rate": 0.1, "false_positive_rate": 0.1, "train_accuracy": 0.9,
+             "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in (0, 1) for r in (0, 1)]
+
+    pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
+    ctx = Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
+    with pytest.raises(ConfigError, match=r"cspace.models: \['KNN9'\] were not trained; choose from \['KNN1'\]"):
+        cspace_stage.run(ctx)
+    assert not (tmp_path / "out").exists()
