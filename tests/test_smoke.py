@@ -25,8 +25,8 @@ def dask_cluster(tmp_path):
     """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes."""
     info = tmp_path / "scheduler.json"
     bin_dir = Path(sys.executable).parent
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the workers import this checkout's pipeline
-    procs = [subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--scheduler-file", str(info), "--port", "0", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
+    procs = [subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--scheduler-file", str(info), "--port", "0", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]
     try:
         deadline = time.time() + 60
         while not info.exists() and time.time() < deadline:
