@@ -81,6 +81,7 @@ timing:
   n_fcl: 500              # of those, the ones FCL answers one per call (it is ~100x slower than a model)
   batch: 100              # batch size of the batched timing (the paper's)
   max_seconds: 10         # time cap per checker and measurement: a slow one (KNN over all training rows) is timed on fewer calls
+  segment_step: 0.05      # rad between the configurations verified along a joint-space segment (largest joint change): a planner's edge resolution
 
 synthetic:                # the paper's "Preliminary experiments in 2D space": x, y in [0, 1], collision inside any of random circles
   n_samples: 100000       # uniform points, split like generate.split (paper: 100,000)
@@ -98,7 +99,7 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
   sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; 100k is what 2 cores afford here)
   trials: 5               # trainings per (size, L), differing in seed (the paper's)
-  net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); must be in train.paper_architectures
+  net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); its best L is train's for MLP1 (paper), so it must be in train.paper_architectures
   epochs: 20              # Adam epochs, no early stopping, as train.net_epochs (paper: 200)
   min_steps: 2000         # ... or more epochs, so that every size gets at least this many mini-batch updates (1,000 rows at 20 epochs would get 40)
   batch_size: 512         # mini-batch, as train.net_batch_size

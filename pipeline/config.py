@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -127,6 +128,16 @@ class SearchParams(_Section):
         return _patience_below_cap(self)
 
 
+def _table_1_L(v: int) -> int:
+    table = sorted(a["L"] for a in ARCHITECTURES.values())
+    if v not in table:
+        raise ValueError(f"the paper's Table 1 has MLPs for L in {table} only, got {v}")
+    return v
+
+
+TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Table 1 MLPs
+
+
 def _patience_below_cap(section):
     if section.mlp_patience >= section.mlp_max_epochs:
         raise ValueError(f"mlp_patience ({section.mlp_patience}) must be below mlp_max_epochs ({section.mlp_max_epochs}), or early stopping can never fire")
@@ -135,31 +146,16 @@ def _patience_below_cap(section):
 
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
-    paper_architectures: list[int]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    paper_architectures: list[TableOneL]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
     max_samples: dict[Family, Annotated[int, Field(gt=1)]]
     mlp_max_epochs: int = Field(gt=0)
     mlp_patience: int = Field(gt=0)
     nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
-    net_mlp: int  # mlp_torch's architecture: the paper's Table 1 MLP of this L
+    net_mlp: TableOneL  # mlp_torch's architecture: the paper's Table 1 MLP of this L
     net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
     net_epochs: int = Field(gt=0)
     net_batch_size: int = Field(gt=1)
     net_learning_rate: float = Field(gt=0)
-
-    @field_validator("paper_architectures")
-    @classmethod
-    def _in_table_1(cls, v):
-        bad = [L for L in v if L not in _table_1()]
-        if bad:
-            raise ValueError(f"the paper's Table 1 has MLPs for L in {_table_1()} only, got {bad}")
-        return v
-
-    @field_validator("net_mlp")
-    @classmethod
-    def _one_of_table_1(cls, v):
-        if v not in _table_1():
-            raise ValueError(f"the paper's Table 1 has MLPs for L in {_table_1()} only, got {v}")
-        return v
 
     @field_validator("nets")
     @classmethod
@@ -172,10 +168,6 @@ class TrainParams(_Section):
     @model_validator(mode="after")
     def _early_stopping(self):
         return _patience_below_cap(self)
-
-
-def _table_1() -> list[int]:
-    return sorted(a["L"] for a in ARCHITECTURES.values())
 
 
 class ExecutionParams(_Section):
@@ -201,6 +193,7 @@ class TimingParams(_Section):
     n_fcl: int = Field(gt=0)
     batch: int = Field(gt=1)
     max_seconds: float = Field(gt=0)
+    segment_step: float = Field(gt=0)  # rad between the configurations checked along a joint-space segment
 
     @model_validator(mode="after")
     def _fits(self):
@@ -238,7 +231,7 @@ class SyntheticParams(_Section):
 class SampleSizeParams(_Section):
     sizes: list[Annotated[int, Field(gt=1)]]
     trials: int = Field(gt=0)
-    net_mlp: int  # the paper's Table 1 MLP of this L gives the architecture
+    net_mlp: TableOneL  # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in train.paper_architectures)
     epochs: int = Field(gt=0)
     min_steps: int = Field(ge=0)
     batch_size: int = Field(gt=1)
@@ -285,8 +278,6 @@ class Params(_Section):
             raise ValueError(f"train.net_L: must hold 0 and only values of encode.L {self.encode.L}, got {self.train.net_L}")
         if self.report.loss_L not in self.train.net_L:
             raise ValueError(f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}")
-        if self.samplesize.net_mlp not in self.train.paper_architectures:
-            raise ValueError(f"samplesize.net_mlp: its best L comes from the train stage's MLP{self.samplesize.net_mlp} (paper), so it must be in train.paper_architectures {self.train.paper_architectures}")
         return self
 
 

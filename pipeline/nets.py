@@ -165,7 +165,7 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
         if self.frequencies not in FREQUENCY_MODES:
             raise ValueError(f"frequencies must be one of {FREQUENCY_MODES}, got {self.frequencies!r}")
-        X = torch.as_tensor(np.asarray(X, dtype=np.float64))
+        X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
         target = torch.as_tensor(np.asarray(y, dtype=np.float32))
         self.classes_ = np.array([0, 1])
         with _Threads(self.threads):
@@ -195,7 +195,7 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
     def decision_function(self, X: np.ndarray) -> np.ndarray:
         """Collision logits (n,)."""
         with _Threads(self.threads), torch.no_grad():
-            return self.module_(torch.as_tensor(np.asarray(X, dtype=np.float64))).numpy().astype(np.float64)
+            return self.module_(torch.from_numpy(np.array(X, dtype=np.float64))).numpy().astype(np.float64)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         p = 1.0 / (1.0 + np.exp(-self.decision_function(X)))

@@ -245,7 +245,7 @@ def run(ctx: Context) -> dict:
                   f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
                   "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
                   + "; ".join(f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
-                              for w, r in verified.iterrows()) + ". The joint-space segments are straight edges between random configurations, checked every 0.05 rad, as a planner checks an edge.", "", md["verified"]]
+                              for w, r in verified.iterrows()) + f". The joint-space segments are straight edges between random configurations, checked every {ctx.params.timing.segment_step:g} rad, as a planner checks an edge.", "", md["verified"]]
         skipped = exports[exports.skipped.notna()]
         lines += ["", "## Exported checkers", "",
                   f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{len(manifest['joints'])}`). "

@@ -19,6 +19,7 @@ import pandas as pd
 
 from pipeline import collision, dataset, parallel, report, robot, sample_size, train
 from pipeline.atomic import write_json
+from pipeline.errors import ConfigError
 from pipeline.nets import NetClassifier
 from pipeline.runner import Context
 
@@ -33,7 +34,7 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
     n = task["n_train"]
     clf = NetClassifier(task["net"], task["L"], "fixed", task["epochs"], task["batch_size"], task["learning_rate"], seed=task["trial"])
     t = time.perf_counter()
-    clf.fit(np.array(pool_q[:n]), pool_y[:n])  # a copy: torch warns on the read-only memory map
+    clf.fit(pool_q[:n], pool_y[:n])
     fit_s = time.perf_counter() - t
     acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
     acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
@@ -42,6 +43,12 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
 
 def run(ctx: Context) -> dict:
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
+    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
+    reference = train.model_name("mlp", p.net_mlp, "paper")
+    if reference not in cmp.index:  # before any work
+        raise ConfigError(f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "
+                          f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}")
+    best_L = int(cmp.loc[reference].chosen_L)
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     acm = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())["allowed_collision_matrix"]
     checkers = [collision.SelfCollisionChecker(bot, geo, acm=collision.AllowedCollisionMatrix.from_json(acm[geo])) for geo in robot.GEOMETRIES]
@@ -52,9 +59,6 @@ def run(ctx: Context) -> dict:
     pool = dataset.balance_and_split(labelled, dataset.SplitSizes(per_class, 0, 0), bot.joint_names, p.seed)
     pool_q, pool_y = pool[list(bot.joint_names)].to_numpy(), pool.collision.to_numpy()
 
-    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
-    reference = train.model_name("mlp", p.net_mlp, "paper")
-    best_L = int(cmp.loc[reference].chosen_L)
     net = f"mlp{p.net_mlp}"
     tasks = [{"n_train": n, "L": L, "trial": t, "net": net, "epochs": sample_size.epochs_for(n, p.epochs, p.min_steps, p.batch_size), "batch_size": p.batch_size,
               "learning_rate": p.learning_rate} for n in sorted(p.sizes, reverse=True) for L in (0, best_L) for t in range(p.trials)]  # largest first: no straggler

@@ -58,9 +58,6 @@ def _batched(fn, q: np.ndarray, batch: int, max_seconds: float) -> float:
     return (time.perf_counter() - start) / done
 
 
-SEGMENT_STEP = 0.05  # rad between checked configurations along an edge (largest joint change), a planner's resolution
-
-
 def segments(lower: np.ndarray, upper: np.ndarray, n: int, step: float, seed: int) -> np.ndarray:
     """At least n configurations, every `step` rad (largest joint change) along straight segments between
     uniform random endpoints: what a sampling-based planner asks when it checks an edge."""
@@ -120,7 +117,7 @@ def run(ctx: Context) -> dict:
                      "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
         if geometry == "precise":
             best = max(val_accuracy, key=val_accuracy.get)  # chosen on validation
-            q_segments = segments(bot.lower, bot.upper, p.n_fcl, SEGMENT_STEP, ctx.params.generate.seed)
+            q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
             pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config

@@ -72,7 +72,7 @@ def test_cache_hit_miss_and_status(tmp_path, tiny):
     assert did == {"generate": False, "encode": False} and all("nothing to do" in l for l in logs)
     params2, resolved2 = tiny(encode={"L": [0, 1, 3]})
     states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2, params2)}
-    assert states == {"generate": "fresh", "encode": "stale", "search": "missing", "train": "missing", "export": "missing", "timing": "missing", "report": "missing"}
+    assert states == {**dict.fromkeys(runner.STAGE_ORDER, "missing"), "generate": "fresh", "encode": "stale"}
     why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2, params2))["encode"]
     assert "params changed: encode" in why
     did, _ = run(tmp_path, params2, resolved2, ["encode"])

@@ -21,6 +21,7 @@ SECTIONS = {
     "encode": {"L": [0, 1]},
     "search": {"backend": "smac", "families": {"lda": [0, 1], "gaussian_nb": [0, 1], "mlp": [1]}, "n_trials": 4, "family_trials": {}, "walltime_s": None, "max_samples": 600},
     "train": {"repeats": 2, "paper_architectures": [3], "max_samples": {}, "mlp_max_epochs": 6, "mlp_patience": 2, "nets": {}},
+    "cspace": {"models": ["MLP1", "LDA1"]},  # models this search trains
 }
 
 

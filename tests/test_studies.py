@@ -11,6 +11,7 @@ from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from pipeline.runner import Context
 from stages import cspace as cspace_stage
+from stages import samplesize as samplesize_stage
 from tests.conftest import write_params
 
 
@@ -72,16 +73,22 @@ def test_outcome_colours_follow_the_paper():
     assert [c for _, c in figures.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
 
 
-def test_cspace_names_an_untrained_model_before_any_work(tmp_path):
-    path = write_params(tmp_path, "smoke", cspace={"models": ["KNN1", "KNN9"]})
-    params, resolved = load_params(path)
+def _ctx_with_knn1_runs(tmp_path, **sections) -> Context:
+    """A stage context whose train stage trained only KNN1 (at L 0 and 1)."""
+    params, resolved = load_params(write_params(tmp_path, "smoke", **sections))
     (tmp_path / "train").mkdir()
     rows = [{"model": "KNN1", "family": "k_nearest_neighbors", "architecture": "searched", "frequencies": "fixed", "search_L": 1, "L": L, "repeat": r,
              "validation_accuracy": 0.9, "test_accuracy": 0.9, "false_negative_rate": 0.1, "false_positive_rate": 0.1, "train_accuracy": 0.9,
              "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in (0, 1) for r in (0, 1)]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
-    ctx = Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
+    return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
+
+
+def test_cspace_and_samplesize_name_an_untrained_model_before_any_work(tmp_path):
+    ctx = _ctx_with_knn1_runs(tmp_path, cspace={"models": ["KNN1", "KNN9"]})
     with pytest.raises(ConfigError, match=r"cspace.models: \['KNN9'\] were not trained; choose from \['KNN1'\]"):
         cspace_stage.run(ctx)
+    with pytest.raises(ConfigError, match=r"samplesize.net_mlp: .* MLP3 \(paper\), which was not trained; add 3 to train.paper_architectures \[3\]"):
+        samplesize_stage.run(ctx)
     assert not (tmp_path / "out").exists()
