@@ -346,14 +346,17 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
     vs_fcl = precise.single_us_mean / fastest.single_us_mean
     vs_amortised = precise.batch_us_per_config / fastest.single_us_mean
     batch = fastest.batch_speedup
-    faster = 100 * (1 - simplified.single_us_mean / precise.single_us_mean)
+    def relation(ratio: float) -> str:  # simplified / precise time
+        return f"{100 * (1 - ratio):.0f}% faster" if ratio <= 1 else f"{100 * (ratio - 1):.0f}% slower"
+
     hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
     return [
         f"The fastest MLP or network, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} us, {vs_fcl:.1f}x faster than FCL on the precise model "
         f"({precise.single_us_mean:.0f} us, std {precise.single_us_std:.0f} us) (target at least 10x: {hit(vs_fcl >= 10)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9).",
         f"Against FCL's amortised per-configuration cost in one large batch on one core ({precise.batch_us_per_config:.0f} us) its single call is {vs_amortised:.1f}x faster ({hit(vs_amortised > 1)}).",
         f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} us per configuration, {batch:.0f}x less than one at a time (target at least 40x: {hit(batch >= 40)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
-        f"FCL on the simplified model is {faster:.0f}% faster than on the precise one per single call (the paper: {paper.TIMING['simplified_faster_pct']}%).",
+        f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call, "
+        f"{relation(simplified.batch_us_per_config / precise.batch_us_per_config)} amortised over one large batch (the paper: {paper.TIMING['simplified_faster_pct']}% faster).",
         f"The fastest model of any kind is {overall.checker} ({overall.single_us_mean:.1f} us, {precise.single_us_mean / overall.single_us_mean:.0f}x faster than precise FCL; batches of 100: {overall.batch_speedup:.0f}x).",
     ]
 

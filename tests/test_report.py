@@ -146,3 +146,13 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
     assert "5.00 % at L = 0" not in lines[0] and "1.00 % at L = 0" in lines[0] and "1.41 % at 100,000" in lines[0]
     assert f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}" in lines[1]
     assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]
+
+
+@pytest.mark.parametrize("simplified_us,word", [(300.0, "25% faster"), (500.0, "25% slower")])
+def test_timing_sentences_say_faster_or_slower(simplified_us, word):
+    rows = [("MLP3", "model", "mlp", 10.0, 0.5), ("FCL precise", "FCL", "fcl", 400.0, 100.0), ("FCL simplified", "FCL", "fcl", simplified_us, 100.0)]
+    timing = pd.DataFrame([{"checker": c, "kind": k, "family": f, "L": 1, "single_us_mean": t, "single_us_std": 1.0, "single_calls": 10, "batch_us_per_config": b,
+                            "batch_speedup": t / b} for c, k, f, t, b in rows])
+    lines = report.timing_sentences(timing)
+    assert "MLP3, answers one configuration in 10.0 us, 40.0x faster" in lines[0]
+    assert f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
