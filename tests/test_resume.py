@@ -56,10 +56,11 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     done = subprocess.run(cli(clean), cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
 
+    # Patterns skip dot-files: an atomic write in flight is `.<name>.<pid>.tmp<suffix>`, not a finished unit.
     kill_when(killed, ".work/generate-*/chunk_*.npz", 3)
     kill_when(killed, ".work/search-*/done/*/incumbent.json", 2)
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
-    kill_when(killed, ".work/train-*/*.json", 3)
+    kill_when(killed, ".work/train-*/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
     final = subprocess.run(cli(killed), cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert final.returncode == 0, final.stderr[-3000:]
