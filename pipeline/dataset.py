@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -12,12 +13,14 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from pipeline.atomic import replacing
-from pipeline.collision import SelfCollisionChecker
+from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker
 from pipeline.encoding import positional_encoding
 from pipeline.errors import RobotError
+from pipeline.robot import Robot
 
 SPLITS = ("train", "test", "validation")
 DATASET_FILE = "dataset.parquet"
+MANIFEST_FILE = "manifest.json"  # the labels' provenance: robot sources, allowed-collision matrices, rates
 LABEL_COLUMNS = ("collision", "collision_simplified", "split")
 
 
@@ -48,7 +51,7 @@ class SplitSizes:
 class Labelled:
     q: np.ndarray  # (n_raw, dof) every sample drawn, in draw order
     precise: np.ndarray  # (n_raw,) ground-truth labels
-    simplified: np.ndarray  # (n_raw,) labels of the simplified model
+    simplified: np.ndarray | None  # (n_raw,) labels of the simplified model; None when it was not asked for
     seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
     chunks_reused: int  # chunks a killed run had labelled already
 
@@ -60,7 +63,7 @@ def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
 
 def label_until_balanced(
     precise: SelfCollisionChecker,
-    simplified: SelfCollisionChecker,
+    simplified: SelfCollisionChecker | None,
     per_class: int,
     seed: int,
     chunk_size: int,
@@ -70,8 +73,8 @@ def label_until_balanced(
     progress: bool = True,
 ) -> Labelled:
     """Draw uniform chunks (chunk i from rng([seed, i]), so results do not depend on timing or workers),
-    label each with both geometries and keep it in `work`, until both classes have `per_class` rows.
-    Chunks already in `work` (a killed run) are reused. Raises RobotError when no link pair can collide,
+    label each with both geometries (the precise one only when `simplified` is None) and keep it in `work`,
+    until both classes have `per_class` rows. Chunks already in `work` (a killed run) are reused. Raises RobotError when no link pair can collide,
     or when `max_draws` samples leave a class short (a robot that almost never, or almost always, collides)."""
     robot = precise.robot
     if not precise.acm.enabled:
@@ -80,7 +83,7 @@ def label_until_balanced(
             f"disabled: {dict(Counter(precise.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
         )
     qs, ys, ss = [], [], []
-    seconds = {"precise": 0.0, "simplified": 0.0}
+    seconds = {"precise": 0.0} | ({"simplified": 0.0} if simplified is not None else {})
     n_free = n_coll = reused = 0
     bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
     i = 0
@@ -95,17 +98,20 @@ def label_until_balanced(
         f = work / f"chunk_{i:05d}.npz"
         if f.exists():
             with np.load(f) as z:
-                q, y, s = z["q"], z["precise"], z["simplified"]
+                q, y = z["q"], z["precise"]
+                s = z["simplified"] if simplified is not None else None
             reused += 1
         else:
             q = robot.sample(chunk_size, np.random.default_rng([seed, i]))
             t = time.perf_counter()
             y = precise.check(q, n_jobs=n_jobs)
             seconds["precise"] += time.perf_counter() - t
-            t = time.perf_counter()
-            s = simplified.check(q, n_jobs=n_jobs)
-            seconds["simplified"] += time.perf_counter() - t
-            _save_chunk(f, q=q, precise=y, simplified=s)
+            s = None
+            if simplified is not None:
+                t = time.perf_counter()
+                s = simplified.check(q, n_jobs=n_jobs)
+                seconds["simplified"] += time.perf_counter() - t
+            _save_chunk(f, q=q, precise=y, **({"simplified": s} if s is not None else {}))
         before = min(n_free, per_class) + min(n_coll, per_class)
         n_coll += int(y.sum())
         n_free += int((~y).sum())
@@ -114,12 +120,12 @@ def label_until_balanced(
         qs.append(q), ys.append(y), ss.append(s)
         i += 1
     bar.close()
-    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss), seconds, reused)
+    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss) if simplified is not None else None, seconds, reused)
 
 
 def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int) -> pd.DataFrame:
     """First `sizes.per_class` samples of each class in draw order, each class split by a seeded shuffle,
-    rows shuffled. Columns: joint names, collision, collision_simplified, split."""
+    rows shuffled. Columns: joint names, collision, collision_simplified (when labelled), split."""
     rng = np.random.default_rng(seed)
     parts = []
     for label in (True, False):
@@ -133,7 +139,8 @@ def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[
     idx, split = idx[order], split[order]
     df = pd.DataFrame(labelled.q[idx], columns=list(joint_names))
     df["collision"] = labelled.precise[idx]
-    df["collision_simplified"] = labelled.simplified[idx]
+    if labelled.simplified is not None:
+        df["collision_simplified"] = labelled.simplified[idx]
     df["split"] = pd.Categorical(split, categories=SPLITS)
     return df
 
@@ -153,6 +160,13 @@ class Splits:
         size; networks that encode inside take raw float64 angles (L = 0)."""
         theta, y = self.theta[split][:max_rows], self.y[split][:max_rows]
         return positional_encoding(theta, L, dtype=dtype), y
+
+
+def labels_checker(dataset_dir: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:
+    """FCL on `geometry` with the allowed-collision matrix the labels in `dataset_dir` were made with, so
+    its answers are comparable with those labels."""
+    acm = json.loads((dataset_dir / MANIFEST_FILE).read_text())["allowed_collision_matrix"][geometry]
+    return SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix.from_json(acm))
 
 
 def load_splits(dataset_dir: Path) -> Splits:

@@ -105,6 +105,12 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
     return out.sort_values("model", key=lambda c: c.map(_model_order)).reset_index(drop=True)
 
 
+def trained_models(train_dir: Path, alpha: float) -> pd.DataFrame:
+    """`compare` over the train stage's runs.csv in `train_dir`, indexed by model: what the stages after
+    train look up a model's chosen and operating L in."""
+    return compare(pd.read_csv(train_dir / "runs.csv"), alpha).set_index("model")
+
+
 def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     """How many models the encoding improves significantly at their validation-chosen L."""
     gain = cmp[cmp.significant & (cmp.improvement_pct > 0)]

@@ -17,7 +17,7 @@ from pipeline.encoding import encoded_width
 from pipeline.families import FAMILIES
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
-from pipeline.search.backends import paper_configuration
+from pipeline.search.spaces import paper_configuration
 from pipeline.search.builder import build_estimator
 
 PAPER_SUFFIX = " (paper)"

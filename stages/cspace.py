@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from pipeline import collision, cspace, dataset, parallel, report, robot, train
+from pipeline import cspace, dataset, parallel, report, robot, train
 from pipeline.encoding import positional_encoding
 from pipeline.errors import ConfigError
 from pipeline.metrics import rates
@@ -35,15 +35,14 @@ def _predict(splits: dataset.Splits, q: np.ndarray, task: train.Task) -> tuple[t
 
 def run(ctx: Context) -> dict:
     p, pr = ctx.params.cspace, ctx.params.robot
-    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
+    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
     unknown = [m for m in p.models if m not in cmp.index]
     if unknown:
         raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     axes = cspace.map_joints(bot, p.joints)
     q, xs, ys = cspace.grid(bot, axes, p.resolution)
-    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
-    fcl = collision.SelfCollisionChecker(bot, "precise", acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"]["precise"]))
+    fcl = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
     grid_L = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}

@@ -59,11 +59,10 @@ def _export(splits: dataset.Splits, task: train.Task) -> dict:
 
 def run(ctx: Context) -> dict:
     p = ctx.params.export
-    runs = pd.read_csv(ctx.inputs["train"] / "runs.csv")
-    cmp = report.compare(runs, ctx.params.report.alpha).set_index("model")
+    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
-    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
+    manifest = json.loads((ctx.inputs["generate"] / dataset.MANIFEST_FILE).read_text())
     chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
     splits = dataset.load_splits(ctx.inputs["generate"])
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}

@@ -57,5 +57,5 @@ def run(ctx: Context) -> dict:
         "n_jobs": ctx.n_jobs,
         "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
     }
-    write_json(ctx.out / "manifest.json", manifest)
+    write_json(ctx.out / dataset.MANIFEST_FILE, manifest)
     return {"rows": len(df), "chunks_resumed": labelled.chunks_reused, "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}

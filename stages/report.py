@@ -16,7 +16,7 @@ import shutil
 import numpy as np
 import pandas as pd
 
-from pipeline import atomic, figures, paper_results, report, train
+from pipeline import atomic, dataset, figures, paper_results, report, train
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
@@ -140,7 +140,7 @@ def _studies(ctx: Context, md: dict, manifest: dict):
 def run(ctx: Context) -> dict:
     out, ins, resolved = ctx.out, ctx.inputs, ctx.resolved
     alpha = ctx.params.report.alpha
-    manifest = json.loads((ins["generate"] / "manifest.json").read_text())
+    manifest = json.loads((ins["generate"] / dataset.MANIFEST_FILE).read_text())
     incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
     runs = pd.read_csv(ins["train"] / "runs.csv")
     curves = json.loads((ins["train"] / "curves.json").read_text())

@@ -11,13 +11,12 @@ power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapo
 
 from __future__ import annotations
 
-import json
 import time
 
 import numpy as np
 import pandas as pd
 
-from pipeline import collision, dataset, parallel, report, robot, sample_size, train
+from pipeline import dataset, parallel, report, robot, sample_size, train
 from pipeline.atomic import write_json
 from pipeline.errors import ConfigError
 from pipeline.nets import NetClassifier
@@ -43,19 +42,18 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
 
 def run(ctx: Context) -> dict:
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
-    cmp = report.compare(pd.read_csv(ctx.inputs["train"] / "runs.csv"), ctx.params.report.alpha).set_index("model")
+    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
     reference = train.model_name("mlp", p.net_mlp, "paper")
     if reference not in cmp.index:  # before any work
         raise ConfigError(f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "
                           f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}")
     best_L = int(cmp.loc[reference].chosen_L)
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
-    acm = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())["allowed_collision_matrix"]
-    checkers = [collision.SelfCollisionChecker(bot, geo, acm=collision.AllowedCollisionMatrix.from_json(acm[geo])) for geo in robot.GEOMETRIES]
+    fcl = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
     per_class = -(-max(p.sizes) // 2)
     (ctx.work / "pool").mkdir(exist_ok=True)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        labelled = dataset.label_until_balanced(*checkers, per_class, p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
+        labelled = dataset.label_until_balanced(fcl, None, per_class, p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
     pool = dataset.balance_and_split(labelled, dataset.SplitSizes(per_class, 0, 0), bot.joint_names, p.seed)
     pool_q, pool_y = pool[list(bot.joint_names)].to_numpy(), pool.collision.to_numpy()
 

@@ -14,6 +14,7 @@ from pipeline.atomic import write_json
 from pipeline.runner import Context
 from pipeline.search import backends
 from pipeline.search.backends import Budget, MLPSchedule
+from pipeline.search.spaces import paper_configuration
 
 NAME = "search"
 PARAMS = ("search",)
@@ -45,7 +46,7 @@ def run(ctx: Context) -> dict:
     tasks = [(fam, L) for fam, grid in p.families.items() for L in grid]
     if p.backend == "paper":
         for fam, L in tasks:
-            backends.paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
+            paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
     done = {t: ctx.work / "done" / f"{t[0]}-L{t[1]}" for t in tasks}
     todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
     splits = dataset.load_splits(ctx.inputs["generate"])

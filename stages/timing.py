@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import collision, dataset, robot
+from pipeline import dataset, robot
 from pipeline.checker import LearnedChecker
 from pipeline.runner import Context
 
@@ -106,9 +106,8 @@ def run(ctx: Context) -> dict:
                      "single_us_std": 1e6 * single.std(), "single_calls": len(single), "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds)})
     p_robot = ctx.params.robot
     bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
-    manifest = json.loads((ctx.inputs["generate"] / "manifest.json").read_text())
     for geometry in robot.GEOMETRIES:
-        fcl = collision.SelfCollisionChecker(bot, geometry, acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"][geometry]))
+        fcl = dataset.labels_checker(ctx.inputs["generate"], bot, geometry)
         fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731
         single = _single(fn, q[: p.n_fcl], p.max_seconds)
         t = time.perf_counter()

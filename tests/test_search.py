@@ -12,7 +12,7 @@ from pipeline.errors import PipelineError
 from pipeline.families import FAMILIES, searchable
 from pipeline.search import backends
 from pipeline.search.builder import build_estimator
-from pipeline.search.spaces import configspace
+from pipeline.search.spaces import configspace, paper_configuration
 
 # (name, kind, range or choices, log, default) per auto-sklearn 0.15 (shared reference table)
 REFERENCE = {
@@ -191,9 +191,9 @@ def test_paper_backend(tiny_data):
     res = backends.paper_search("mlp", 3, X, y, 0, MLP)
     c = res.config
     assert (c["classifier:hidden_layer_depth"], c["classifier:num_nodes_per_layer"], c["classifier:activation"]) == (3, 51, "relu")
-    assert backends.paper_configuration("gradient_boosting", 3) == dict(configspace("gradient_boosting").get_default_configuration())
+    assert paper_configuration("gradient_boosting", 3) == dict(configspace("gradient_boosting").get_default_configuration())
     with pytest.raises(PipelineError, match="Table 1 has MLPs for L in"):
-        backends.paper_configuration("mlp", 2)
+        paper_configuration("mlp", 2)
 
 
 def test_autosklearn_backend(tmp_path, tiny_data):

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline import collision, cspace, runner
+from pipeline import cspace, dataset, runner
 from pipeline.config import load_params
 from pipeline.robot import load_robot
 from tests.conftest import ROOT
@@ -87,7 +87,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     params, _ = load_params(tmp_path / "params.yaml", "smoke")
     bot = load_robot(None)
     q, xs, _ = cspace.grid(bot, cspace.map_joints(bot, None), params.cspace.resolution)
-    fcl = collision.SelfCollisionChecker(bot, "precise", acm=collision.AllowedCollisionMatrix.from_json(manifest["allowed_collision_matrix"]["precise"]))
+    fcl = dataset.labels_checker(root / "generate", bot, "precise")
     with np.load(root / "cspace" / "maps.npz") as z:
         assert np.array_equal(z["x"], xs) and np.array_equal(z["truth"], np.array([fcl.check(q[i:i + 1], n_jobs=1)[0] for i in range(len(q))]))
     assert (pd.read_csv(root / "geometry" / "geometry.csv").groupby("geometry").triangles.sum() > 0).all()

@@ -29,7 +29,7 @@ from pipeline.search import (
     autosklearn_worker,  # run as a script in its own env; imported so the search key covers it
 )
 from pipeline.search.builder import build_estimator
-from pipeline.search.spaces import configspace
+from pipeline.search.spaces import configspace, paper_configuration, plain
 
 AUTOSKLEARN_ENV = Path(__file__).resolve().parents[2] / ".venv-autosklearn"
 
@@ -84,7 +84,7 @@ def holdout_accuracy(family: str, config: dict, X: np.ndarray, y: np.ndarray, ml
 
 
 def _trial_key(config: dict, seed: int) -> str:
-    return json.dumps([_plain(config), seed], sort_keys=True, default=str)
+    return json.dumps([plain(config), seed], sort_keys=True, default=str)
 
 
 def _finished_trials(path: Path) -> dict[str, dict]:
@@ -165,28 +165,10 @@ def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budge
     for key, value in smac.runhistory.items():
         cfg = dict(smac.runhistory.get_config(key.config_id))
         trial = kept.get(_trial_key(cfg, key.seed), {})  # our own fit time: a replayed trial takes none
-        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": trial.get("seconds", value.time), "status": value.status.name, "config": json.dumps(_plain(cfg), default=str)})
+        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": trial.get("seconds", value.time), "status": value.status.name, "config": json.dumps(plain(cfg), default=str)})
     history = pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
     best = 1.0 - smac.runhistory.get_cost(incumbent)
-    return SearchResult(family, L, "smac", _plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, budget.ended_by(len(rows)), history)
-
-
-def _plain(config: dict) -> dict:
-    """JSON-friendly values (numpy scalars from ConfigSpace become Python numbers)."""
-    return {k: (v.item() if hasattr(v, "item") else v) for k, v in config.items()}
-
-
-def paper_configuration(family: str, L: int) -> dict:
-    """The paper's configuration: its values where the family's registry entry has them (Table 1 for the
-    MLP), auto-sklearn's default configuration for the rest (the paper lists no other values)."""
-    config = dict(configspace(family).get_default_configuration())
-    paper = family_of(family).paper
-    if paper is not None:
-        try:
-            config.update({f"classifier:{k}": v for k, v in paper(L).items()})
-        except KeyError as exc:
-            raise PipelineError(f"search.families.{family}: {exc.args[0]}") from None
-    return _plain(config)
+    return SearchResult(family, L, "smac", plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, budget.ended_by(len(rows)), history)
 
 
 def paper_search(family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, mlp: MLPSchedule) -> SearchResult:

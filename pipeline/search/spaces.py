@@ -3,13 +3,15 @@ hyperparameters (from the registry, pipeline.families) with feature_preprocessor
 no_preprocessing, together with the pipeline choices auto-sklearn still searches with one classifier:
 balancing, imputation and rescaling. Names follow auto-sklearn's with the long data_preprocessor prefix
 cut: 'classifier:<hp>', 'balancing:strategy', 'imputation:strategy', 'rescaling:__choice__',
-'rescaling:<method>:<hp>'.
+'rescaling:<method>:<hp>'. Also the paper's own configuration as a point of that space.
 """
 
 from __future__ import annotations
 
 from ConfigSpace import CategoricalHyperparameter, ConfigurationSpace, EqualsCondition, UniformFloatHyperparameter, UniformIntegerHyperparameter
 
+from pipeline.errors import PipelineError
+from pipeline.families import family as family_of
 from pipeline.families import space_of
 
 RESCALERS = ("minmax", "none", "normalize", "power_transformer", "quantile_transformer", "robust_scaler", "standardize")
@@ -38,3 +40,21 @@ def configspace(family: str, seed: int | None = None) -> ConfigurationSpace:
         EqualsCondition(q_max, rescaling, "robust_scaler"),
     ])
     return cs
+
+
+def plain(config: dict) -> dict:
+    """JSON-friendly values (numpy scalars from ConfigSpace become Python numbers)."""
+    return {k: (v.item() if hasattr(v, "item") else v) for k, v in config.items()}
+
+
+def paper_configuration(family: str, L: int) -> dict:
+    """The paper's configuration: its values where the family's registry entry has them (Table 1 for the
+    MLP), auto-sklearn's default configuration for the rest (the paper lists no other values)."""
+    config = dict(configspace(family).get_default_configuration())
+    paper = family_of(family).paper
+    if paper is not None:
+        try:
+            config.update({f"classifier:{k}": v for k, v in paper(L).items()})
+        except KeyError as exc:
+            raise PipelineError(f"search.families.{family}: {exc.args[0]}") from None
+    return plain(config)
