@@ -7,6 +7,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -50,10 +51,13 @@ class SplitSizes:
 @dataclass(frozen=True)
 class Labelled:
     q: np.ndarray  # (n_raw, dof) every sample drawn, in draw order
-    precise: np.ndarray  # (n_raw,) ground-truth labels
-    simplified: np.ndarray | None  # (n_raw,) labels of the simplified model; None when it was not asked for
+    labels: dict[str, np.ndarray]  # geometry -> (n_raw,) its labels; "precise" is the ground truth
     seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
     chunks_reused: int  # chunks a killed run had labelled already
+
+    @property
+    def precise(self) -> np.ndarray:
+        return self.labels["precise"]
 
 
 def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
@@ -62,8 +66,7 @@ def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
 
 
 def label_until_balanced(
-    precise: SelfCollisionChecker,
-    simplified: SelfCollisionChecker | None,
+    checkers: Sequence[SelfCollisionChecker],
     per_class: int,
     seed: int,
     chunk_size: int,
@@ -73,17 +76,21 @@ def label_until_balanced(
     progress: bool = True,
 ) -> Labelled:
     """Draw uniform chunks (chunk i from rng([seed, i]), so results do not depend on timing or workers),
-    label each with both geometries (the precise one only when `simplified` is None) and keep it in `work`,
-    until both classes have `per_class` rows. Chunks already in `work` (a killed run) are reused. Raises RobotError when no link pair can collide,
-    or when `max_draws` samples leave a class short (a robot that almost never, or almost always, collides)."""
-    robot = precise.robot
-    if not precise.acm.enabled:
+    label each with every checker (one per geometry; the precise one first, whose labels are balanced on)
+    and keep it in `work`, until both classes have `per_class` rows. Chunks already in `work` (a killed
+    run) are reused. Raises RobotError when no link pair can collide, or when `max_draws` samples leave a
+    class short (a robot that almost never, or almost always, collides)."""
+    truth = checkers[0]
+    if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
+        raise ValueError(f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}")
+    robot = truth.robot
+    if not truth.acm.enabled:
         raise RobotError(
-            f"robot {robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(precise.links)} links with geometry; "
-            f"disabled: {dict(Counter(precise.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
+            f"robot {robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(truth.links)} links with geometry; "
+            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
         )
-    qs, ys, ss = [], [], []
-    seconds = {"precise": 0.0} | ({"simplified": 0.0} if simplified is not None else {})
+    qs, chunks = [], []
+    seconds = {c.geometry: 0.0 for c in checkers}
     n_free = n_coll = reused = 0
     bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
     i = 0
@@ -98,29 +105,25 @@ def label_until_balanced(
         f = work / f"chunk_{i:05d}.npz"
         if f.exists():
             with np.load(f) as z:
-                q, y = z["q"], z["precise"]
-                s = z["simplified"] if simplified is not None else None
+                q, labels = z["q"], {c.geometry: z[c.geometry] for c in checkers}
             reused += 1
         else:
-            q = robot.sample(chunk_size, np.random.default_rng([seed, i]))
-            t = time.perf_counter()
-            y = precise.check(q, n_jobs=n_jobs)
-            seconds["precise"] += time.perf_counter() - t
-            s = None
-            if simplified is not None:
+            q, labels = robot.sample(chunk_size, np.random.default_rng([seed, i])), {}
+            for c in checkers:
                 t = time.perf_counter()
-                s = simplified.check(q, n_jobs=n_jobs)
-                seconds["simplified"] += time.perf_counter() - t
-            _save_chunk(f, q=q, precise=y, **({"simplified": s} if s is not None else {}))
+                labels[c.geometry] = c.check(q, n_jobs=n_jobs)
+                seconds[c.geometry] += time.perf_counter() - t
+            _save_chunk(f, q=q, **labels)
+        y = labels["precise"]
         before = min(n_free, per_class) + min(n_coll, per_class)
         n_coll += int(y.sum())
         n_free += int((~y).sum())
         bar.update(min(n_free, per_class) + min(n_coll, per_class) - before)
         bar.set_postfix(drawn=(i + 1) * chunk_size, collision_rate=f"{n_coll / (n_coll + n_free):.3f}")
-        qs.append(q), ys.append(y), ss.append(s)
+        qs.append(q), chunks.append(labels)
         i += 1
     bar.close()
-    return Labelled(np.concatenate(qs), np.concatenate(ys), np.concatenate(ss) if simplified is not None else None, seconds, reused)
+    return Labelled(np.concatenate(qs), {c.geometry: np.concatenate([l[c.geometry] for l in chunks]) for c in checkers}, seconds, reused)
 
 
 def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int) -> pd.DataFrame:
@@ -139,8 +142,8 @@ def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[
     idx, split = idx[order], split[order]
     df = pd.DataFrame(labelled.q[idx], columns=list(joint_names))
     df["collision"] = labelled.precise[idx]
-    if labelled.simplified is not None:
-        df["collision_simplified"] = labelled.simplified[idx]
+    if "simplified" in labelled.labels:
+        df["collision_simplified"] = labelled.labels["simplified"][idx]
     df["split"] = pd.Categorical(split, categories=SPLITS)
     return df
 

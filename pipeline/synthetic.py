@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+
 @dataclass(frozen=True)
 class CircleField:
     """Collision (True) inside any of the circles."""
@@ -56,4 +57,3 @@ def grid(resolution: int) -> np.ndarray:
 def network(hidden: list[int], activation: str) -> str:
     """pipeline.nets name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
     return activation + "x".join(map(str, hidden))
-

@@ -39,6 +39,9 @@ def run(ctx: Context) -> dict:
     unknown = [m for m in p.models if m not in cmp.index]
     if unknown:
         raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
+    raw_only = [m for m in p.models if cmp.loc[m].chosen_L == 0]
+    if raw_only:
+        raise ConfigError(f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded map; add an L > 0 to encode.L (and train.net_L for networks)")
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     axes = cspace.map_joints(bot, p.joints)
     q, xs, ys = cspace.grid(bot, axes, p.resolution)

@@ -31,7 +31,7 @@ def run(ctx: Context) -> dict:
 
     sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:  # labelling fans out like every other stage
-        labelled = dataset.label_until_balanced(checkers["precise"], checkers["simplified"], sizes.per_class, g.seed, g.chunk_size, ctx.work, n_jobs, g.max_draws)
+        labelled = dataset.label_until_balanced([checkers[g] for g in robot.GEOMETRIES], sizes.per_class, g.seed, g.chunk_size, ctx.work, n_jobs, g.max_draws)
     df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
     df.to_parquet(ctx.out / dataset.DATASET_FILE, index=False)
 
@@ -51,8 +51,8 @@ def run(ctx: Context) -> dict:
         "primitives": {k: c.n_primitives for k, c in checkers.items()},
         "counts": {s: {"collision": int(((df.split == s) & df.collision).sum()), "free": int(((df.split == s) & ~df.collision).sum())} for s in dataset.SPLITS},
         "n_raw_samples": n_raw,
-        "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.simplified.mean())},
-        "simplified_vs_precise": {"dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": metrics.rates(labelled.precise, labelled.simplified)},
+        "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.labels["simplified"].mean())},
+        "simplified_vs_precise": {"dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": metrics.rates(labelled.precise, labelled.labels["simplified"])},
         "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
         "n_jobs": ctx.n_jobs,
         "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},

@@ -53,7 +53,7 @@ def run(ctx: Context) -> dict:
     per_class = -(-max(p.sizes) // 2)
     (ctx.work / "pool").mkdir(exist_ok=True)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        labelled = dataset.label_until_balanced(fcl, None, per_class, p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
+        labelled = dataset.label_until_balanced([fcl], per_class, p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
     pool = dataset.balance_and_split(labelled, dataset.SplitSizes(per_class, 0, 0), bot.joint_names, p.seed)
     pool_q, pool_y = pool[list(bot.joint_names)].to_numpy(), pool.collision.to_numpy()
 

@@ -127,32 +127,34 @@ def test_never_colliding_robots_stop_with_a_clear_error(tmp_path, toy_urdf):
     robot = load_robot(two)
     checker = SelfCollisionChecker(robot, "precise", n_samples=50)
     with pytest.raises(RobotError, match="robot 'two': the allowed-collision matrix leaves no pair of links to check"):
-        dataset.label_until_balanced(checker, checker, 10, 0, 100, tmp_path, 1)
+        dataset.label_until_balanced([checker], 10, 0, 100, tmp_path, 1)
     # the toy arm with its elbow held straight never folds back into the base
     toy = load_robot(toy_urdf, ranges={"j2": (-0.1, 0.1)})
     straight = SelfCollisionChecker(toy, "precise", AllowedCollisionMatrix(("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"}))
     (tmp_path / "w").mkdir()
     with pytest.raises(RobotError, match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)"):
-        dataset.label_until_balanced(straight, straight, 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False)
+        dataset.label_until_balanced([straight], 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False)
 
 
 def test_labelling_without_the_simplified_model(tmp_path, toy_urdf):
-    """simplified=None labels only the precise model: the same draws and labels as with both, no simplified
-    labels in memory, in the chunks or in the split; a rerun reuses those chunks."""
+    """The precise checker alone labels only the precise model: the same draws and labels as with both, no
+    simplified labels in memory, in the chunks or in the split; a rerun reuses those chunks."""
     toy = load_robot(toy_urdf)
     precise, simplified = SelfCollisionChecker(toy, "precise", n_samples=50), SelfCollisionChecker(toy, "simplified", n_samples=50)
     (tmp_path / "both").mkdir(), (tmp_path / "one").mkdir()
-    both = dataset.label_until_balanced(precise, simplified, 30, 0, 100, tmp_path / "both", 1, progress=False)
-    one = dataset.label_until_balanced(precise, None, 30, 0, 100, tmp_path / "one", 1, progress=False)
+    both = dataset.label_until_balanced([precise, simplified], 30, 0, 100, tmp_path / "both", 1, progress=False)
+    one = dataset.label_until_balanced([precise], 30, 0, 100, tmp_path / "one", 1, progress=False)
     assert np.array_equal(one.q, both.q) and np.array_equal(one.precise, both.precise)
-    assert np.array_equal(both.simplified, simplified.check(both.q, n_jobs=1))
-    assert one.simplified is None and set(one.seconds) == {"precise"}
+    assert np.array_equal(both.labels["simplified"], simplified.check(both.q, n_jobs=1))
+    assert set(one.labels) == set(one.seconds) == {"precise"}
     with np.load(next((tmp_path / "one").glob("chunk_*.npz"))) as z:
         assert set(z.files) == {"q", "precise"}
-    again = dataset.label_until_balanced(precise, None, 30, 0, 100, tmp_path / "one", 1, progress=False)
+    again = dataset.label_until_balanced([precise], 30, 0, 100, tmp_path / "one", 1, progress=False)
     assert again.chunks_reused == len(list((tmp_path / "one").glob("chunk_*.npz"))) and np.array_equal(again.precise, one.precise)
     df = dataset.balance_and_split(one, dataset.SplitSizes(20, 5, 5), toy.joint_names, 0)
     assert "collision_simplified" not in df and len(df) == 60
+    with pytest.raises(ValueError, match=r"the precise geometry first.*got \['simplified', 'precise'\]"):
+        dataset.label_until_balanced([simplified, precise], 30, 0, 100, tmp_path / "one", 1, progress=False)
 
 
 def test_cli_errors_for_uncheckable_robots(tmp_path, toy_urdf):

@@ -73,13 +73,13 @@ def test_outcome_colours_follow_the_paper():
     assert [c for _, c in figures.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
 
 
-def _ctx_with_knn1_runs(tmp_path, **sections) -> Context:
-    """A stage context whose train stage trained only KNN1 (at L 0 and 1)."""
+def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
+    """A stage context whose train stage trained only KNN1 (at L 0 and 1 unless told)."""
     params, resolved = load_params(write_params(tmp_path, "smoke", **sections))
     (tmp_path / "train").mkdir()
     rows = [{"model": "KNN1", "family": "k_nearest_neighbors", "architecture": "searched", "frequencies": "fixed", "search_L": 1, "L": L, "repeat": r,
              "validation_accuracy": 0.9, "test_accuracy": 0.9, "false_negative_rate": 0.1, "false_positive_rate": 0.1, "train_accuracy": 0.9,
-             "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in (0, 1) for r in (0, 1)]
+             "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in Ls for r in (0, 1)]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
     return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
@@ -91,4 +91,11 @@ def test_cspace_and_samplesize_name_an_untrained_model_before_any_work(tmp_path)
         cspace_stage.run(ctx)
     with pytest.raises(ConfigError, match=r"samplesize.net_mlp: .* MLP3 \(paper\), which was not trained; add 3 to train.paper_architectures \[3\]"):
         samplesize_stage.run(ctx)
+    assert not (tmp_path / "out").exists()
+
+
+def test_cspace_needs_an_encoded_model(tmp_path):
+    ctx = _ctx_with_knn1_runs(tmp_path, Ls=(0,), cspace={"models": ["KNN1"]})
+    with pytest.raises(ConfigError, match=r"cspace.models: \['KNN1'\] were trained at L = 0 only, so they have no encoded map"):
+        cspace_stage.run(ctx)
     assert not (tmp_path / "out").exists()
