@@ -11,13 +11,22 @@ ASKL   := .venv-autosklearn
 
 LOCK   := requirements.lock
 
-.PHONY: reproduce test status clean bench autosklearn-env install lock
+.PHONY: reproduce test status clean bench autosklearn-env install lock venv-rebuild
+
+venv-rebuild: ;
 
 # Exact versions from the lock file, then the project itself without resolving anything again.
 install: $(STAMP)
 
-$(STAMP): pyproject.toml $(LOCK)
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+# A stale environment (a dangling link, a file, a folder whose bin/python does not run) is rebuilt:
+# only the link or file itself is removed, never what a link points to.
+VENV_OK := $(shell $(PY) -c 'print("ok")' 2>/dev/null)
+
+$(STAMP): pyproject.toml $(LOCK) $(if $(VENV_OK),,venv-rebuild)
+	@$(PY) -c '' 2>/dev/null || { \
+	  if [ -L $(VENV) ] || [ -f $(VENV) ]; then echo "$(VENV) is a link or file without a working Python: replacing it"; rm -f $(VENV); \
+	  elif [ -e $(VENV) ]; then echo "$(VENV) has no working bin/python: rebuilding it"; fi; \
+	  $(PYTHON) -m venv --clear $(VENV); }
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r $(LOCK)
 	$(PY) -m pip install --quiet --no-deps -e .

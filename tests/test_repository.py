@@ -1,0 +1,93 @@
+"""Guards of the repository itself: what a fresh clone holds must work on any machine.
+
+A tracked symbolic link must point at a file or folder inside the checkout (a committed `.venv` link
+to this machine's /tmp dangled in every clone and broke both README commands), and no virtual
+environment, cache or generated artefact may be tracked, except the committed default report.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path, PurePosixPath
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# path components that mark an environment, a cache or a build folder
+FORBIDDEN_PARTS = ("__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", "smac3_output", "node_modules", "build")
+COMMITTED_RESULTS = ("results/report.md", "results/report/")  # the default profile's report
+IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout
+
+
+def _forbidden(path: str) -> str | None:
+    """Why a tracked path should not be in the repository, or None."""
+    parts = PurePosixPath(path).parts
+    for part in parts[:-1] if len(parts) > 1 else ():
+        if part.startswith(".venv") or part == "venv" or part.endswith(".egg-info") or part in FORBIDDEN_PARTS:
+            return f"{path}: inside an environment, cache or build folder ({part}/)"
+    if parts[0].startswith(".venv") or parts[-1] == "pyvenv.cfg":
+        return f"{path}: a virtual environment"
+    if parts[0] == "results" and (not path.startswith(COMMITTED_RESULTS) or path in IGNORED_IN_REPORT):
+        return f"{path}: a generated artefact (only {', '.join(COMMITTED_RESULTS)} are committed)"
+    return None
+
+
+def repository_problems(repo: Path) -> list[str]:
+    """Every tracked symbolic link that dangles or points outside `repo`, and every tracked file that
+    belongs to an environment, a cache or the results folder (the committed report aside)."""
+    repo = repo.resolve()
+    problems = []
+    for line in _git(repo, "ls-files", "-s", "-z").split("\0"):
+        if not line:
+            continue
+        meta, path = line.split("\t", 1)
+        if meta.startswith("120000"):  # git's mode of a symbolic link
+            link = repo / path
+            target = os.readlink(link)
+            resolved = (link.parent / target).resolve()
+            if not resolved.is_relative_to(repo):
+                problems.append(f"{path}: symbolic link to {target}, outside the repository")
+            elif not resolved.exists():
+                problems.append(f"{path}: symbolic link to {target}, which does not exist")
+        why = _forbidden(path)
+        if why:
+            problems.append(why)
+    return problems
+
+
+def test_the_repository_holds_no_dangling_or_outside_link_and_no_environment():
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout (an installed copy has no repository to guard)")
+    assert repository_problems(ROOT) == []
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
+    repo = tmp_path / "repo"
+    (repo / "pipeline").mkdir(parents=True)
+    _git(repo, "init", "-q")
+    (repo / "pipeline" / "a.py").write_text("x = 1\n")
+    (repo / "pipeline" / "inside").symlink_to("a.py")  # fine: inside and existing
+    _git(repo, "add", "-A")
+    assert repository_problems(repo) == []
+
+    (repo / ".venv").symlink_to(tmp_path / "gone")  # the committed .venv of commit 3232c2d
+    (repo / "outside").symlink_to(tmp_path)
+    (repo / "broken").symlink_to("pipeline/missing.py")
+    for path in ("env2/.venv-x/bin/python", "pipeline/__pycache__/a.pyc", "results/train/runs.csv",
+                 "results/report/stage.json", "results/report/table.csv", "results/report.md"):
+        (repo / path).parent.mkdir(parents=True, exist_ok=True)
+        (repo / path).write_text("")
+    _git(repo, "add", "-f", "-A")
+    problems = repository_problems(repo)
+    flagged = {line.split(":", 1)[0] for line in problems}
+    assert flagged == {".venv", "outside", "broken", "env2/.venv-x/bin/python", "pipeline/__pycache__/a.pyc",
+                       "results/train/runs.csv", "results/report/stage.json"}, problems
+    assert "broken: symbolic link to pipeline/missing.py, which does not exist" in problems
+    assert f".venv: symbolic link to {tmp_path / 'gone'}, outside the repository" in problems
