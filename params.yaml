@@ -112,6 +112,31 @@ cspace:                   # the paper's Fig. "configuration_space": a 2-joint sl
   resolution: 150         # grid points per joint over its sampling range (22,500 FCL checks)
   models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each refitted raw (L = 0) and encoded (its L chosen on validation), repeat 0's seed
 
+planning:                 # beyond the paper: the checkers inside OMPL's RRTConnect, and the learned logit's gradient at work
+  queries: 30             # start/goal pairs, the same for every checker: both free (FCL, precise model), the straight edge between them colliding
+  query_radius: 1.0       # rad per joint between a start and its goal (goals uniform in that box, inside the ranges)
+  seed: 0                 # seed of the queries, of OMPL's sampler and of the rejection baseline's draws
+  time_limit: 2.0         # s per RRTConnect query (a failed query costs this much)
+  simplify_limit: 0.5     # s cap of OMPL's path simplification, timed apart from planning
+  resolution: 0.05        # rad (joint-space distance) between the states checked on an edge: OMPL's state-validity resolution
+  recheck_step: 0.01      # rad per joint between the states FCL on the precise model re-checks on every returned path
+  first_threshold: 0.5    # probability at which the learned-first and verified validators call a state colliding (FCL confirms every free answer)
+  repair:                 # colliding configurations moved to free ones: gradient descent on the logit against rejection sampling
+    configs: 50           # colliding test configurations
+    margin: 1.0           # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    step: 0.02            # rad per gradient step, along the normalised gradient
+    max_steps: 300        # gradient steps per round before a configuration is given up
+    rounds: 4             # rounds of descent, FCL confirming after each
+    radius: 0.02          # the baseline's first half-width (rad) of its sampling box, doubled each time no draw is free
+    max_radius: 1.28      # ... up to this half-width (then it gives up)
+    samples: 32           # the baseline's draws per configuration and radius
+  trajopt:                # CHOMP-style: a straight path bent by the logit as collision cost plus a smoothness term
+    queries: 30           # the first planning queries optimised (compared with RRTConnect + simplification on the same)
+    waypoints: 16         # interior waypoints
+    subdivisions: 4       # model states per segment in the collision cost
+    iterations: 300       # Adam steps at most (it stops once the model calls the whole path free)
+    learning_rate: 0.02   # Adam's step (rad)
+    smoothness: 0.1       # weight of the squared segment lengths
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
   scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
@@ -163,6 +188,12 @@ profiles:
     cspace:
       resolution: 12
       models: [KNN1, MLP1, NeRF_MLP+BN]
+    planning:
+      queries: 4
+      time_limit: 1.0
+      simplify_limit: 0.2
+      repair: {configs: 8, margin: 1.0, step: 0.02, max_steps: 100, rounds: 2, radius: 0.02, max_radius: 0.64, samples: 16}
+      trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1}
     report:
       loss_L: 1
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)

@@ -149,11 +149,19 @@ class LearnedChecker:
         import torch
 
         q, _ = self._validate(q)
+        x = torch.as_tensor(q).clone().requires_grad_(True)
+        self.logit()(x).sum().backward()
+        return x.grad.numpy()
+
+    def logit(self):
+        """The TorchScript module q (n, dof) float64 radians -> (n,) collision logit (encoding inside),
+        for gradient-based planners and repair; the model calls q colliding when its logit is at least
+        the logit of `threshold`."""
+        import torch
+
         if self._logit is None:
             pt = self.path.with_suffix(".pt")
             if not pt.is_file():
                 raise PipelineError(f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): only the PyTorch networks and the MLPs are differentiable")
             self._logit = torch.jit.load(str(pt))
-        x = torch.as_tensor(q).clone().requires_grad_(True)
-        self._logit(x).sum().backward()
-        return x.grad.numpy()
+        return self._logit

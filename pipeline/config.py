@@ -253,6 +253,47 @@ class CspaceParams(_Section):
     models: list[str] = Field(min_length=1)
 
 
+class RepairParams(_Section):
+    configs: int = Field(gt=0)  # colliding test configurations to repair
+    margin: float = Field(gt=0)  # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    step: float = Field(gt=0)  # rad per gradient step, along the normalised gradient
+    max_steps: int = Field(gt=0)  # gradient steps per round before a configuration is given up
+    rounds: int = Field(gt=0)  # rounds of descent with FCL confirming
+    radius: float = Field(gt=0)  # the rejection baseline's first half-width (rad), doubled up to max_radius
+    max_radius: float = Field(gt=0)
+    samples: int = Field(gt=0)  # the baseline's draws per configuration and radius
+
+
+class TrajoptParams(_Section):
+    queries: int = Field(gt=0)  # the first planning queries optimised
+    waypoints: int = Field(gt=0)  # interior waypoints
+    subdivisions: int = Field(gt=0)  # model states per segment in the collision cost
+    iterations: int = Field(gt=0)  # Adam steps at most
+    learning_rate: float = Field(gt=0)
+    smoothness: float = Field(ge=0)  # weight of the squared segment lengths
+
+
+class PlanningParams(_Section):
+    queries: int = Field(gt=0)
+    query_radius: float = Field(gt=0)  # rad per joint between a start and its goal
+    seed: int = Field(ge=0)
+    time_limit: float = Field(gt=0)  # s per RRTConnect query
+    simplify_limit: float = Field(gt=0)  # s cap of OMPL's path simplification
+    resolution: float = Field(gt=0)  # rad between the states checked on an edge
+    recheck_step: float = Field(gt=0)  # rad per joint between the states FCL re-checks on a returned path
+    first_threshold: float = Field(gt=0, lt=1)  # probability at which the learned-first and verified validators call a state colliding
+    repair: RepairParams
+    trajopt: TrajoptParams
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if self.trajopt.queries > self.queries:
+            raise ValueError(f"trajopt.queries ({self.trajopt.queries}) must not exceed queries ({self.queries})")
+        if self.repair.max_radius < self.repair.radius:
+            raise ValueError(f"repair.max_radius ({self.repair.max_radius}) must be at least repair.radius ({self.repair.radius})")
+        return self
+
+
 class Params(_Section):
     robot: RobotParams
     generate: GenerateParams
@@ -264,6 +305,7 @@ class Params(_Section):
     synthetic: SyntheticParams
     samplesize: SampleSizeParams
     cspace: CspaceParams
+    planning: PlanningParams
     execution: ExecutionParams
     report: ReportParams
 
@@ -304,7 +346,9 @@ def _apply_profile(base: dict, override: Any, where: str) -> dict:
     for section, values in override.items():
         if section not in base:
             raise ConfigError(f"{where}.{section}: unknown key")
-        if not isinstance(values, dict) or not isinstance(base[section], dict):
+        if not isinstance(base[section], dict):
+            raise ConfigError(f"{section}: must be a mapping of keys, got {base[section]!r}")
+        if not isinstance(values, dict):
             raise ConfigError(f"{where}.{section}: must be a mapping of keys to override")
         for key, value in values.items():
             if key not in base[section]:

@@ -34,7 +34,7 @@ from pipeline.atomic import write_json
 from pipeline.config import Params, params_slice
 from pipeline.errors import PipelineError
 
-STAGE_ORDER = ("generate", "encode", "search", "train", "export", "timing", "synthetic", "samplesize", "cspace", "geometry", "report")
+STAGE_ORDER = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry", "report")
 STAGE_FILE = "stage.json"
 RESOLVED_PARAMS = "params.resolved.yaml"
 LOCK_FILE = ".lock"

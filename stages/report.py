@@ -2,9 +2,9 @@
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
 split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-nets / frequencies /
-comparison-other / safety / search / timing / export / verified / synthetic / samplesize / cspace / geometry
+comparison-other / safety / search / timing / export / verified / planning / repair / trajopt / synthetic / samplesize / cspace / geometry
 (.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png, accuracy-nets.png, frequencies.png,
-accuracy-other.png, safety.png, timing.png, synthetic.png, samplesize.png, loss.png, cspace.png, models.png;
+accuracy-other.png, safety.png, timing.png, planning.png, synthetic.png, samplesize.png, loss.png, cspace.png, models.png;
 and <results>/report.md, the same text with links into report/.
 """
 
@@ -16,12 +16,12 @@ import shutil
 import numpy as np
 import pandas as pd
 
-from pipeline import atomic, dataset, figures, paper_results, report, train
+from pipeline import atomic, dataset, figures, paper_results, planning_report, report, train
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
 PARAMS = ("report",)
-DEPS = ("generate", "encode", "search", "train", "export", "timing", "synthetic", "samplesize", "cspace", "geometry")
+DEPS = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry")
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 
 
@@ -184,6 +184,7 @@ def run(ctx: Context) -> dict:
     report.plot_safety(cmp, sim, out / "safety.png")
 
     studies = _studies(ctx, md, manifest)
+    planning_section = planning_report.section(ins["planning"], out, ctx.params.planning, stages["planning"]["summary"]["models"])
 
     counts = manifest["counts"]
     s = resolved["search"]
@@ -252,6 +253,7 @@ def run(ctx: Context) -> dict:
                   f"Its safe threshold is the largest whose validation false-negative rate is at most {ctx.params.export.target_fnr:g}; the table gives what it costs on the test split, "
                   f"with a one-sided {int(100 * ctx.params.export.confidence)}% upper bound on the test false-negative rate."
                   + (f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}." if len(skipped) else ""), "", md["export"]]
+        lines += planning_section(prefix)
         lines += studies(prefix)
         lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]
         return "\n".join(lines)

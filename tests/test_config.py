@@ -78,6 +78,10 @@ def bad(tmp_path, section, key, value):
     ("report", "loss_L", 3, "report.loss_L: must be one of train.net_L [0, 1], got 3"),
     ("cspace", "joints", ["elbow_joint"], "cspace.joints"),
     ("cspace", "resolution", 1, "cspace.resolution: Input should be greater than or equal to 2"),
+    ("planning", "first_threshold", 1.5, "planning.first_threshold: Input should be less than 1"),
+    ("planning", "repair", {"configs": 5}, "planning.repair.margin: missing key"),
+    ("planning", "trajopt", {"queries": 99, "waypoints": 4, "subdivisions": 2, "iterations": 5, "learning_rate": 0.1, "smoothness": 0.1},
+     "planning: trajopt.queries (99) must not exceed queries (4)"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
     assert message in bad(tmp_path, section, key, value)
@@ -98,6 +102,12 @@ def test_profile_errors(tmp_path):
         load_params(path, "smoke")
     with pytest.raises(ConfigError, match="profiles.huge: no such profile"):
         load_params(ROOT / "params.yaml", "huge")
+    # a base section that is not a mapping is named as itself, not as the profile that overrides it
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["robot"] = 3
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match=r"^robot: must be a mapping of keys, got 3$"):
+        load_params(path, "smoke")
 
 
 def test_cli_exit_code_2_and_nothing_written(tmp_path):

@@ -91,6 +91,26 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     with np.load(root / "cspace" / "maps.npz") as z:
         assert np.array_equal(z["x"], xs) and np.array_equal(z["truth"], np.array([fcl.check(q[i:i + 1], n_jobs=1)[0] for i in range(len(q))]))
     assert (pd.read_csv(root / "geometry" / "geometry.csv").groupby("geometry").triangles.sum() > 0).all()
+    # planning: 7 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
+    plans = pd.read_csv(root / "planning" / "plans.csv")
+    assert len(plans) == 7 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
+    with np.load(root / "planning" / "queries.npz") as z:
+        q = np.concatenate([z["start"], z["goal"]])
+        assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
+    repair = pd.read_csv(root / "planning" / "repair.csv")
+    assert set(repair.method) == {"gradient descent", "rejection sampling"} and len(repair) == 2 * 8
+    with np.load(root / "planning" / "repair.npz") as z:
+        assert fcl.check(z["colliding"], n_jobs=1).all()
+        for method, key in (("gradient descent", "gradient"), ("rejection sampling", "rejection")):
+            ok = repair[repair.method == method].success.to_numpy()
+            assert not ok.any() or not fcl.check(z[key][ok], n_jobs=1).any()
+    # the README's OMPL snippet runs as written against an exported checker
+    readme = (ROOT / "README.md").read_text()
+    snippet = readme[readme.index("### Planning with an exported checker"):].split("```python\n", 1)[1].split("```", 1)[0]
+    scope: dict = {}
+    exec(snippet.replace("results/export/MLP3.onnx", str(root / "export" / "MLP1.onnx")), scope)
+    assert "path" in scope and not fcl.check(scope["path"], n_jobs=1).any()  # every vertex was confirmed free by FCL
+    assert "Motion planning with the checkers" in text and (root / "report" / "planning.png").exists() and "report/planning.png" in text
 
     # every exported model answers through the CLI like its card says; a bad configuration exits 2
     exports = pd.read_csv(root / "export" / "exports.csv")

@@ -1,0 +1,132 @@
+"""The report's planning section (stage `planning`): its tables, figure and text in one place."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from pipeline import planning
+from pipeline.report import write_table
+
+FCL_EDGES = "FCL precise, batched edges"
+FCL_STATES = "FCL precise, per state"
+EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
+REPAIR_TARGET = 0.9  # share of colliding configurations repaired
+
+
+def _times(ratio: float) -> str:
+    """'2.31x faster' or '3.80x slower' (a ratio of times, the other over this)."""
+    if np.isnan(ratio):
+        return "not comparable (no query solved by both)"
+    return f"{ratio:.2f}x faster" if ratio >= 1 else f"{1 / ratio:.2f}x slower"
+
+
+def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The per-checker summary with readable units (ms) and rounding."""
+    t = summary.set_index("checker").drop(columns="kind")
+    for col in ("plan median [s]", "plan p90 [s]", "simplify median [s]"):
+        t[col.replace("[s]", "[ms]")] = (1000 * t.pop(col)).round(1)
+    return t.round({"success": 3, "checker share": 3, "length raw": 2, "length simplified": 2, "colliding paths": 3, "worst penetration [rad]": 3})
+
+
+def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
+    g = repair.groupby("method", sort=False)
+    return pd.DataFrame({"configurations": g.size(), "success": g.success.mean().round(3),
+                         "median displacement [rad]": g.apply(lambda d: d[d.success].displacement.median()).round(3),
+                         "ms per configuration": (1000 * g["seconds per config"].first()).round(2)})
+
+
+def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
+    g = trajopt.groupby("method", sort=False)
+    return pd.DataFrame({"queries": g.size(), "success (FCL re-check)": g.success.mean().round(3),
+                         "median time [ms]": (1000 * g.seconds.median()).round(1),
+                         "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2)})
+
+
+def plot_planning(summary: pd.DataFrame, path: Path) -> None:
+    """Median planning time against success rate per checker; hollow red rings mark checkers with
+    colliding paths (their share written beside)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    markers = {"FCL": "s", "FCL simplified": "D", "learned alone": "^", "learned + FCL": "o"}
+    for r in summary.to_dict("records"):
+        t = 1000 * max(r["plan median [s]"], 1e-3)
+        ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
+        if r["colliding paths"] > 0:  # NaN (nothing solved) compares False
+            ax.scatter(t, r["success"], s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
+            ax.annotate(f"{r['colliding paths']:.0%} colliding", (t, r["success"]), textcoords="offset points", xytext=(8, -12), color="red", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("median planning time per query [ms] (log)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title("OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def section(planning_dir: Path, out: Path, p, models: dict[str, str]) -> Callable[[str], list[str]]:
+    """Write the section's tables (planning, repair, trajopt) and figure (planning.png) into `out`;
+    return the renderer of its Markdown lines (given the figure's link prefix)."""
+    plans = pd.read_csv(planning_dir / "plans.csv")
+    summary = pd.read_csv(planning_dir / "planning.csv")
+    repair = pd.read_csv(planning_dir / "repair.csv")
+    trajopt = pd.read_csv(planning_dir / "trajopt.csv")
+    md = {
+        "planning": write_table(planning_table(summary), out, "planning", "RRTConnect with each checker: success, time, calls, path length, fine re-check"),
+        "repair": write_table(repair_table(repair), out, "repair", "Repairing colliding configurations: gradient descent on the logit against rejection sampling"),
+        "trajopt": write_table(trajopt_table(trajopt), out, "trajopt", "CHOMP-style trajectory optimisation against RRTConnect with simplification"),
+    }
+    plot_planning(summary, out / "planning.png")
+    s = summary.set_index("checker")
+    first_name = s.index[s.index.str.contains("first on batched edges")][0]
+    first, fcl = s.loc[first_name], s.loc[FCL_EDGES]
+    over_edges, n_edges = planning.speedup(plans, first_name, FCL_EDGES)
+    over_states, n_states = planning.speedup(plans, first_name, FCL_STATES)
+    equal = first.success >= fcl.success and not first["colliding paths"] > 0
+    reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
+    alone = s[s.kind == "learned alone"]
+    rep = repair_table(repair)
+    grad_ok = float(rep.loc["gradient descent", "success"])
+
+    def render(prefix: str) -> list[str]:
+        lines = ["", "## Motion planning with the checkers (beyond the paper)", "",
+                 f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
+                 f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
+                 f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
+                 f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
+                 f"Learned models: the fastest exported MLP ({models['fastest MLP']}) and the exported model of best validation accuracy ({models['best']}), alone at their "
+                 f"safe thresholds; {models['fastest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
+                 f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
+                 f"length of its longest stretch inside collision. One process, one thread, one run: compare ratios, not absolute times.", "",
+                 f"- Learned first on batched edges ({first_name}) plans {_times(over_edges)} than FCL's batched edges (median planning time over the {n_edges} queries "
+                 f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
+                 f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
+                 f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
+                 *[f"- {name}: success {r.success:.0%}; " + (f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
+                                                             if r.success > 0 else "no path to re-check; ")
+                   + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
+                   for name, r in alone.iterrows()],
+                 "", md["planning"], "", f"![planning time against success]({prefix}planning.png)",
+                 "", "### Gradients at work: repair and trajectory optimisation", "",
+                 f"With {models['gradient']} (the exported model of best validation accuracy that has a gradient; TorchScript logit): {int(rep.loc['gradient descent', 'configurations'])} "
+                 f"colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
+                 f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
+                 f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
+                 f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Gradient repair succeeds on {grad_ok:.0%} "
+                 f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'}).", "", md["repair"], "",
+                 f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
+                 f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on softplus(logit - target) plus {p.trajopt.smoothness:g} x the "
+                 f"squared segment lengths; success means FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.", "", md["trajopt"]]
+        return lines
+
+    return render

@@ -1,0 +1,172 @@
+"""planning (beyond the paper: its "computation efficiency applied in robot motion planning" and
+"differentiability enables gradient-based planners"): the checkers inside a real motion planner.
+
+The same queries for every checker (free start and goal by FCL on the precise model, goal near its
+start, the straight edge between them colliding), OMPL's RRTConnect and then its path simplification,
+each timed apart, with seven validators:
+- FCL precise one state at a time (OMPL's default), FCL precise with each edge's states in one batched
+  call, FCL simplified one state at a time;
+- learned alone at its safe threshold, edges batched: the fastest exported MLP and the exported model
+  of best validation accuracy;
+- the fastest MLP verified per state (FCL confirms every state it calls free), and learned first on
+  whole edges (the MLP rejects an edge, or FCL confirms all its states in one batched call).
+Every returned path is re-checked by FCL on the precise model every `recheck_step` rad per joint.
+
+With the gradient of the exported model of best validation accuracy that has one: colliding test
+configurations repaired by descent on its logit (FCL confirming) against rejection sampling in a
+growing box, and CHOMP-style optimisation of the straight path of each query against RRTConnect with
+FCL's batched edges plus simplification.
+
+Writes queries.npz, plans.csv (per checker and query), planning.csv (per checker), repair.csv (per
+configuration and method), repair.npz (the colliding configurations and both methods' results) and
+trajopt.csv (per query, both methods).
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from pipeline import dataset, planning, report, robot, train
+from pipeline.checker import LearnedChecker
+from pipeline.errors import PipelineError
+from pipeline.runner import Context
+
+NAME = "planning"
+PARAMS = ("planning", "robot", "report.alpha")
+DEPS = ("generate", "train", "export", "timing")
+PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
+
+
+def _models(ctx: Context) -> tuple[str, str, str]:
+    """(fastest exported MLP by single-call time, exported model of best validation accuracy at its
+    operating L, the same among models with a gradient): chosen on timing and validation, never test."""
+    exported = pd.read_csv(ctx.inputs["export"] / "exports.csv")
+    exported = exported[exported.skipped.isna()]
+    timing = pd.read_csv(ctx.inputs["timing"] / "timing.csv")
+    mlps = timing[(timing.kind == "model") & (timing.family == "mlp")]
+    if mlps.empty:
+        raise PipelineError("planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)")
+    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha).loc[exported.model]
+    with_gradient = cmp[exported.set_index("model").loc[cmp.index].gradient.astype(bool)]
+    if with_gradient.empty:
+        raise PipelineError("planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation")
+    return mlps.sort_values("single_us_mean").checker.iloc[0], cmp.val_operating.idxmax(), with_gradient.val_operating.idxmax()
+
+
+def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
+    return LearnedChecker.load(ctx.inputs["export"] / f"{train.slug(model)}.onnx", **kw)
+
+
+def _validators(ctx: Context, bot, fast: str, best: str) -> list[tuple[str, planning.Validator]]:
+    """(kind, validator) in the report's order."""
+    p = ctx.params.planning
+    fcl_p = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
+    fcl_s = dataset.labels_checker(ctx.inputs["generate"], bot, "simplified")
+    precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
+    simplified = lambda q: fcl_s.check(q, n_jobs=1)  # noqa: E731
+    alone = {m: _load(ctx, m) for m in dict.fromkeys((fast, best))}  # at the card's safe threshold
+    first = _load(ctx, fast, threshold=p.first_threshold)
+    verified = _load(ctx, fast, threshold=p.first_threshold, mode="verified")
+    V = planning.Validator
+    return [
+        ("FCL", V.per_state("FCL precise, per state", precise)),
+        ("FCL", V.per_edge("FCL precise, batched edges", precise, precise)),
+        ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
+        *[("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check)) for m, c in alone.items()],
+        ("learned + FCL", V.per_state(f"{fast} verified, per state", verified.check)),
+        ("learned + FCL", V.per_edge(f"{fast} first on batched edges, FCL confirms", verified.check, first.check, precise)),
+    ]
+
+
+def _plans(ctx: Context, bot, queries, validators, precise) -> pd.DataFrame:
+    p = ctx.params.planning
+    rows = []
+    for kind, v in tqdm(validators, desc="planning", unit="checker"):
+        for i, (start, goal) in enumerate(queries):
+            row = {"checker": v.name, "kind": kind, "query": i}
+            if v.state(np.stack([start, goal])).any():  # OMPL would fail at once: say why
+                rows.append({**row, "solved": False, "reason": planning.ENDPOINTS_REJECTED})
+                continue
+            r = planning.plan(v, start, goal, bot.lower, bot.upper, p.resolution, p.time_limit, p.simplify_limit)
+            row |= {"solved": r.solved, "reason": "" if r.solved else "time limit", "plan_s": r.plan_seconds, "simplify_s": r.simplify_seconds,
+                    "checker_plan_s": r.checker_plan_seconds, "checker_simplify_s": r.checker_simplify_seconds, "calls": r.calls, "configurations": r.configurations}
+            if r.solved:
+                rc = planning.recheck(r.simplified, precise, p.recheck_step)
+                row |= {"length_raw": planning.path_length(r.raw), "length_simplified": planning.path_length(r.simplified), "waypoints": len(r.simplified),
+                        "collides": rc.collides, "colliding_states": rc.colliding_states, "penetration": rc.penetration}
+            rows.append(row)
+    gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
+    return pd.DataFrame(rows)
+
+
+def _repair(ctx: Context, bot, logit_checker: LearnedChecker, precise) -> pd.DataFrame:
+    p = ctx.params.planning.repair
+    splits = dataset.load_splits(ctx.inputs["generate"])
+    q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.configs].astype(np.float64)
+    target = planning.logit_threshold(ctx.params.planning.first_threshold)
+    t = time.perf_counter()
+    q_g, ok_g, steps = planning.repair_confirmed(logit_checker.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds)
+    sec_g = (time.perf_counter() - t) / len(q0)
+    t = time.perf_counter()
+    q_r, ok_r = planning.rejection_repair(precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed)
+    sec_r = (time.perf_counter() - t) / len(q0)
+    np.savez_compressed(ctx.out / "repair.npz", colliding=q0, gradient=q_g, rejection=q_r)
+    rows = []
+    for method, q, ok, sec in (("gradient descent", q_g, ok_g, sec_g), ("rejection sampling", q_r, ok_r, sec_r)):
+        for i in range(len(q0)):
+            rows.append({"method": method, "config": i, "success": bool(ok[i]), "displacement": float(np.linalg.norm(q[i] - q0[i])),
+                         "seconds per config": sec, "steps": int(steps[i]) if method == "gradient descent" else None})
+    return pd.DataFrame(rows)
+
+
+def _trajopt(ctx: Context, bot, logit_checker: LearnedChecker, queries, plans: pd.DataFrame, precise) -> pd.DataFrame:
+    p = ctx.params.planning
+    o = p.trajopt
+    target = planning.logit_threshold(p.first_threshold)
+    rrt = plans[plans.checker == "FCL precise, batched edges"].set_index("query")
+    rows = []
+    for i, (start, goal) in enumerate(queries[: o.queries]):
+        t = time.perf_counter()
+        tr = planning.optimise_path(logit_checker.logit(), start, goal, bot.lower, bot.upper, o.waypoints, o.subdivisions, target - p.repair.margin,
+                                    o.smoothness, o.learning_rate, o.iterations)
+        sec = time.perf_counter() - t
+        rc = planning.recheck(tr.path, precise, p.recheck_step)
+        rows.append({"query": i, "method": f"trajectory optimisation ({logit_checker.card['model']} logit)", "success": tr.model_free and not rc.collides,
+                     "model free": tr.model_free, "seconds": sec, "iterations": tr.iterations, "length": planning.path_length(tr.path), "penetration": rc.penetration})
+        r = rrt.loc[i]
+        ok = bool(r.solved) and not bool(r.get("collides", False))
+        rows.append({"query": i, "method": "RRTConnect + simplification (FCL precise, batched edges)", "success": ok, "model free": None,
+                     "seconds": float(np.nansum([r.get("plan_s", np.nan), r.get("simplify_s", np.nan)])), "iterations": None,
+                     "length": r.get("length_simplified", np.nan), "penetration": r.get("penetration", np.nan)})
+    return pd.DataFrame(rows)
+
+
+def run(ctx: Context) -> dict:
+    import torch
+
+    torch.set_num_threads(1)  # one thread, as the ONNX models and FCL
+    p, pr = ctx.params.planning, ctx.params.robot
+    bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+    fast, best, differentiable = _models(ctx)
+    fcl_p = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
+    precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
+    queries = planning.draw_queries(precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed)
+    np.savez_compressed(ctx.out / "queries.npz", start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
+    planning.seed_ompl(p.seed)
+    plans = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best), precise)
+    plans.to_csv(ctx.out / "plans.csv", index=False)
+    summary = planning.summarise_plans(plans)
+    summary.to_csv(ctx.out / "planning.csv", index=False)
+    grad = _load(ctx, differentiable)
+    repair = _repair(ctx, bot, grad, precise)
+    repair.to_csv(ctx.out / "repair.csv", index=False)
+    trajopt = _trajopt(ctx, bot, grad, queries, plans, precise)
+    trajopt.to_csv(ctx.out / "trajopt.csv", index=False)
+    return {"models": {"fastest MLP": fast, "best": best, "gradient": differentiable},
+            "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
+            "repair success": repair.groupby("method").success.mean().round(3).to_dict()}
