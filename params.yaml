@@ -7,7 +7,7 @@ robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
   packages: {}            # {NAME: folder} for package://NAME/... mesh paths, looked up before ROS_PACKAGE_PATH and installed Python packages
   joints: null            # configuration joints = classifier inputs, in this order; null = the URDF's revolute joints (the 6 arm joints)
-  ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = its URDF limits within [-pi, pi] (the paper's range)
+  ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = its URDF limits, or the 2 pi window around their midpoint where wider (the UR5e: the paper's [-pi, pi])
   acm_samples: 2000       # random samples MoveIt-style ACM building uses to find always-colliding pairs (MoveIt's default density order)
   acm_always_fraction: 0.95  # a pair colliding in at least this fraction of those samples is disabled (MoveIt Setup Assistant's rule)
   acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes

@@ -71,6 +71,9 @@ class LearnedChecker:
         self.joints = list(card["joints"])
         self._lo = np.array([card["ranges"][j][0] for j in self.joints])
         self._hi = np.array([card["ranges"][j][1] for j in self.joints])
+        # joints sampled over a whole turn: a query is wrapped into that window before the encoding
+        # (theta + 2 pi is the same pose, but sin(2^k pi theta) is not 2 pi-periodic)
+        self.wrapped = (self._hi - self._lo) >= 2 * np.pi - 1e-9
         self._logit = None  # TorchScript module, loaded on the first gradient()
         self._fcl = self._robot_checker() if mode == "verified" else None
 
@@ -109,7 +112,8 @@ class LearnedChecker:
         return SelfCollisionChecker(robot, "precise", acm=AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
-        """(q as (n, dof) float64, outside-range flags); raises naming the problem."""
+        """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);
+        raises naming the problem."""
         q = np.asarray(q, dtype=np.float64)
         if q.ndim == 1:
             q = q[None, :]
@@ -119,6 +123,10 @@ class LearnedChecker:
         if bad.any():
             row, col = np.argwhere(bad)[0]
             raise PipelineError(f"q row {row}, joint {self.joints[col]!r}: not a finite number ({q[row, col]})")
+        if self.wrapped.any():
+            w = self.wrapped
+            q = q.copy()
+            q[:, w] = self._lo[w] + np.mod(q[:, w] - self._lo[w], 2 * np.pi)
         outside = ((q < self._lo) | (q > self._hi)).any(axis=1)
         if outside.any():
             warnings.warn(f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess", stacklevel=3)

@@ -41,20 +41,42 @@ PackageMap = tuple[tuple[str, str], ...]  # (ROS package name, directory), hasha
 
 def _ros_packages(ros_package_path: str) -> dict[str, Path]:
     """Packages under ROS_PACKAGE_PATH as catkin/ament lay them out: every folder holding a package.xml,
-    named by its <name> tag (the folder name when the tag is missing); the first root wins, as in ROS."""
+    named by its <name> tag and by the folder's own name where the two disagree (example-robot-data's
+    package.xml says example_robot_descriptions while its URDFs say package://example-robot-data); the
+    first root wins, as in ROS."""
     found: dict[str, Path] = {}
     for root in filter(None, ros_package_path.split(os.pathsep)):
         for folder, subdirs, files in os.walk(root):
             if "package.xml" in files:
                 subdirs.clear()  # a package does not hold packages (rospack stops here too)
                 match = re.search(r"<name>\s*([^<\s]+)\s*</name>", Path(folder, "package.xml").read_text(errors="replace"))
-                found.setdefault(match.group(1) if match else Path(folder).name, Path(folder))
+                for name in (match.group(1) if match else None, Path(folder).name):
+                    if name:
+                        found.setdefault(name, Path(folder))
+    return found
+
+
+AMENT_INDEX = Path("share", "ament_index", "resource_index", "packages")  # one marker file per package
+
+
+def _ament_packages(ament_prefix_path: str) -> dict[str, Path]:
+    """Packages of the ament index under AMENT_PREFIX_PATH, as ROS 2 resolves them: a marker file
+    <prefix>/share/ament_index/resource_index/packages/NAME means the package's folder is
+    <prefix>/share/NAME; the first prefix wins."""
+    found: dict[str, Path] = {}
+    for prefix in filter(None, ament_prefix_path.split(os.pathsep)):
+        index = Path(prefix) / AMENT_INDEX
+        if index.is_dir():
+            for marker in sorted(index.iterdir()):
+                if (Path(prefix) / "share" / marker.name).is_dir():
+                    found.setdefault(marker.name, Path(prefix) / "share" / marker.name)
     return found
 
 
 def package_dir(package: str, packages: PackageMap = (), where: str = "") -> Path:
-    """A package:// NAME's folder: robot.packages first, then ROS_PACKAGE_PATH, then an installed
-    Python package of that name. The error lists every place it looked."""
+    """A package:// NAME's folder: robot.packages first, then ROS_PACKAGE_PATH, then the ament index
+    under AMENT_PREFIX_PATH (ROS 2), then an installed Python package of that name. The error lists
+    every place it looked."""
     explicit = dict(packages)
     if package in explicit:
         return Path(explicit[package])
@@ -62,12 +84,17 @@ def package_dir(package: str, packages: PackageMap = (), where: str = "") -> Pat
     ros = _ros_packages(ros_path)
     if package in ros:
         return ros[package]
+    ament_path = os.environ.get("AMENT_PREFIX_PATH", "")
+    ament = _ament_packages(ament_path)
+    if package in ament:
+        return ament[package]
     spec = importlib.util.find_spec(package) if package.isidentifier() else None
     if spec is not None and spec.submodule_search_locations:
         return Path(next(iter(spec.submodule_search_locations)))
     raise RobotError(
         f"{where}package {package!r} not found; looked in robot.packages ({sorted(explicit) or 'empty'}), "
-        f"ROS_PACKAGE_PATH ({ros_path or 'not set'}: packages {sorted(ros) or 'none'}) and the installed Python packages"
+        f"ROS_PACKAGE_PATH ({ros_path or 'not set'}: packages {sorted(ros) or 'none'}), "
+        f"AMENT_PREFIX_PATH's ament index ({ament_path or 'not set'}: packages {sorted(ament) or 'none'}) and the installed Python packages"
     )
 
 
@@ -195,7 +222,7 @@ class Robot:
     lower: np.ndarray  # (dof,) sampling range low per configuration joint
     upper: np.ndarray  # (dof,) sampling range high
     link_names: tuple[str, ...]  # topological order, root first
-    packages: PackageMap  # explicit package:// folders (robot.packages); ROS_PACKAGE_PATH is read at use
+    packages: PackageMap  # explicit package:// folders (robot.packages); ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are read at use
     _kin: tuple[_LinkKinematics, ...] = field(repr=False)
     _urdf: yourdfpy.URDF = field(repr=False, compare=False)
 
@@ -309,13 +336,18 @@ def source_hashes(urdf: str | Path | None = None, packages: Mapping[str, str] | 
 
 
 def _default_range(joint: yourdfpy.Joint) -> tuple[float, float]:
-    """The joint's URDF limits intersected with the paper's [-pi, pi] (continuous joints: [-pi, pi])."""
+    """A revolute joint repeats its pose every 2 pi: its URDF limits where they span at most 2 pi,
+    else the 2 pi window centred on their midpoint (the UR5e's +-2 pi give the paper's [-pi, pi]);
+    continuous joints and joints without limits: [-pi, pi]."""
     if joint.type == "continuous" or joint.limit is None or joint.limit.lower is None or joint.limit.upper is None:
         return (-np.pi, np.pi)
-    lo, hi = max(float(joint.limit.lower), -np.pi), min(float(joint.limit.upper), np.pi)
+    lo, hi = float(joint.limit.lower), float(joint.limit.upper)
     if not lo < hi:
-        raise RobotError(f"joint {joint.name!r}: its URDF limits [{joint.limit.lower}, {joint.limit.upper}] do not meet [-pi, pi]; give its range in robot.ranges")
-    return (lo, hi)
+        raise RobotError(f"joint {joint.name!r}: its URDF limits [{lo}, {hi}] hold no range; give its range in robot.ranges")
+    if hi - lo <= 2 * np.pi:
+        return (lo, hi)
+    mid = (lo + hi) / 2
+    return (mid - np.pi, mid + np.pi)
 
 
 def load_robot(
@@ -326,8 +358,8 @@ def load_robot(
 ) -> Robot:
     """Load a robot. None -> the bundled mobile UR5e + Robotiq 2F-85; joints None -> the URDF's
     revolute/continuous joints (the six arm joints for the default robot); ranges None (or a joint
-    missing from the mapping) -> the joint's URDF limits intersected with [-pi, pi], the paper's
-    sampling range. `ranges` maps joint name -> (low, high) or lists them in joint order. `packages` maps
+    missing from the mapping) -> the joint's URDF limits, or a 2 pi window inside them where they are
+    wider (continuous joints: [-pi, pi]; the default robot: the paper's [-pi, pi]). `ranges` maps joint name -> (low, high) or lists them in joint order. `packages` maps
     package:// names to folders, ahead of ROS_PACKAGE_PATH and installed Python packages."""
     urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
     model = _parse_urdf(urdf_path)

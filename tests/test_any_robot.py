@@ -50,7 +50,35 @@ def test_package_paths_resolve_like_ros(tmp_path, monkeypatch):
     assert len(via_map.link_meshes("precise")) == 4 and "package://example-robot-data/robots/panda_description/meshes/link.stl" in via_map.source_hashes()
 
 
-def test_ranges_default_to_urdf_limits_within_pi(tmp_path):
+def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
+    """example-robot-data as its PyPI wheel lays it out: the URDFs say package://example-robot-data, the
+    package.xml says example_robot_descriptions, and the ament index lists example-robot-data."""
+    urdf = ros_package(tmp_path)
+    xml = urdf.parents[3] / "package.xml"
+    xml.write_text(xml.read_text().replace("<name>example-robot-data</name>", "<name>example_robot_descriptions</name>"))
+    elsewhere = tmp_path / "copy.urdf"
+    elsewhere.write_text(urdf.read_text())
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ws"))
+    with pytest.raises(RobotError, match="'example-robot-data' not found"):
+        load_robot(elsewhere).link_meshes("precise")  # the folder is called erd: neither name matches
+    (tmp_path / "ws" / "src" / "erd").rename(tmp_path / "ws" / "src" / "example-robot-data")
+    assert len(load_robot(elsewhere).link_meshes("precise")) == 4  # the folder's own name
+    monkeypatch.delenv("ROS_PACKAGE_PATH")
+    prefix = tmp_path / "install"
+    (prefix / "share").mkdir(parents=True)
+    (tmp_path / "ws" / "src" / "example-robot-data").rename(prefix / "share" / "example-robot-data")
+    with pytest.raises(RobotError) as err:
+        load_robot(elsewhere).link_meshes("precise")
+    assert "AMENT_PREFIX_PATH's ament index (not set" in str(err.value)
+    (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (prefix / "share" / "ament_index" / "resource_index" / "packages" / "example-robot-data").write_text("")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path / 'nothing'}:{prefix}")
+    meshes = load_robot(elsewhere).link_meshes("precise")
+    assert len(meshes) == 4 and all(len(m.faces) == 12 for m in meshes.values())
+
+
+def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
     body = ('<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
             '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
             '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
@@ -58,13 +86,18 @@ def test_ranges_default_to_urdf_limits_within_pi(tmp_path):
     path = tmp_path / "limits.urdf"
     path.write_text(f'<robot name="limits">{body}</robot>')
     robot = load_robot(path)
-    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])
+    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])  # within a turn: the limits; +-6.3: the turn around 0
     np.testing.assert_allclose(robot.upper, [2, np.pi, np.pi])
     assert load_robot(path, ranges={"wide": (0.0, 1.0)}).lower.tolist() == [-1, 0.0, -np.pi]
-    far = tmp_path / "far.urdf"
-    far.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="3.5" upper="5"'))
-    with pytest.raises(RobotError, match="joint 'narrow': its URDF limits \\[3.5, 5.0\\] do not meet \\[-pi, pi\\]"):
-        load_robot(far)
+    kinova = tmp_path / "kinova.urdf"  # Kinova Jaco2's joint 2: the whole of [0.820, 5.463], not [0.820, pi]
+    kinova.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="0.820" upper="5.463"').replace('lower="-6.3" upper="6.3"', 'lower="-5" upper="3"'))
+    robot = load_robot(kinova)
+    np.testing.assert_allclose(robot.lower, [0.820, -1 - np.pi, -np.pi])  # -5..3 is wider than a turn: the turn around its midpoint -1
+    np.testing.assert_allclose(robot.upper, [5.463, -1 + np.pi, np.pi])
+    empty = tmp_path / "empty.urdf"
+    empty.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="2" upper="2"'))
+    with pytest.raises(RobotError, match=r"joint 'narrow': its URDF limits \[2.0, 2.0\] hold no range"):
+        load_robot(empty)
 
 
 def test_visual_only_urdf_gets_convex_hulls(tmp_path):

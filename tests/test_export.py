@@ -4,6 +4,7 @@ and LearnedChecker's handling of bad input and files."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import onnxruntime as ort
@@ -123,8 +124,23 @@ def test_learned_checker_bad_input_is_named(exported, tmp_path):
     bad[1, 2] = np.nan
     with pytest.raises(PipelineError, match="row 1, joint 'j2': not a finite number"):
         lc.check(bad)
+    # whole-turn ranges wrap: theta + 2 pi is the same pose and gets the same answer, without a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        turned = q[:50] + 2 * np.pi * np.random.default_rng(0).integers(-2, 3, size=q[:50].shape)
+        np.testing.assert_allclose(lc.predict_proba(turned), lc.predict_proba(q[:50]), atol=1e-9)
+        assert np.array_equal(lc.check(turned), lc.check(q[:50]))
+    assert lc.wrapped.all()
+    # a joint sampled over less than a turn is not wrapped: outside its range the answer is a guess
+    card = json.loads((tmp_path / "m.card.json").read_text())
+    card["ranges"]["j0"] = [-1.0, 2.0]
+    (tmp_path / "n.card.json").write_text(json.dumps(card))
+    (tmp_path / "n.onnx").write_bytes(path.read_bytes())
+    narrow = checker.LearnedChecker.load(tmp_path / "n.onnx")
+    assert narrow.wrapped.tolist() == [False] + [True] * (DOF - 1)
+    inside = np.clip(q[:1], -1.0, 2.0)
     with pytest.warns(UserWarning, match="1 of 2 configurations lie outside the sampling ranges"):
-        lc.check(np.array([q[0], q[0] + 4]))
+        narrow.check(np.array([inside[0], inside[0] + np.eye(DOF)[0] * 4]))
     with pytest.raises(PipelineError, match="model file not found"):
         checker.LearnedChecker.load(tmp_path / "nothing.onnx")
     (tmp_path / "bad.onnx").write_bytes(b"not onnx")
