@@ -1,5 +1,6 @@
-"""Per-stage wall times of the last default-profile run, and the train stage's wall time on 2 Dask
-workers against 1 on the same work (a LocalCluster each), measured in one run.
+"""Per-stage wall times of the last default-profile run; the wall time of a no-op `status` and `run`
+(every stage fresh, each command a new process, as a user types it); and the train stage's wall time on
+2 Dask workers against 1 on the same work (a LocalCluster each), measured in one run.
 
 The Dask workload: the smoke profile with 10,000 training rows, trained with 3 repeats and 100 MLP
 epochs (45 tasks, about a minute of fitting, so that starting the cluster and its workers' imports,
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +30,21 @@ def default_stage_times() -> None:
     for stage in runner.STAGE_ORDER:
         record = runner.read_stage(ROOT / "results", stage)
         print(f"  {stage:<9} {record['seconds']:>8.1f}" if record else f"  {stage:<9} (not run)")
+
+
+def no_op_seconds(repeats: int = 5) -> None:
+    """Median wall time of `status` and of a `run` with nothing to do, on the default profile's results."""
+    params, resolved = load_params(ROOT / "params.yaml")
+    if any(state != "fresh" for _, state, _ in runner.status(ROOT / "results", resolved, params)):
+        print("no-op status / run: skipped (run `make reproduce` first: not every default stage is fresh)")
+        return
+    for command in ("status", "run"):
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "pipeline", command], cwd=ROOT, check=True, capture_output=True)
+            times.append(time.perf_counter() - t)
+        print(f"no-op `{command}`, every stage fresh: median {sorted(times)[repeats // 2]:.2f} s over {repeats} processes")
 
 
 def dask_ratio() -> None:
@@ -57,4 +75,5 @@ def dask_ratio() -> None:
 
 if __name__ == "__main__":
     default_stage_times()
+    no_op_seconds()
     dask_ratio()

@@ -25,12 +25,16 @@ from pydantic import (
 )
 
 from pipeline.errors import ConfigError
-from pipeline.families import FAMILIES
-from pipeline.paper_results import ARCHITECTURES
 
-Family = Literal[tuple(FAMILIES)]  # a family name of the registry
-Searched = Literal[tuple(n for n, f in FAMILIES.items() if f.space is not None)]  # families with a search space
-Net = Literal[tuple(n for n, f in FAMILIES.items() if f.encodes)]  # PyTorch networks the paper fixes (pipeline.nets)
+# Plain names, so that validating params imports no model code and the FCL ground truth's cache key
+# covers no model module (tests check them against pipeline.families and pipeline.paper_results).
+SEARCHED_FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost")
+NET_FAMILIES = ("nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch")  # the PyTorch networks of pipeline.nets (not searched)
+TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
+
+Family = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
+Searched = Literal[SEARCHED_FAMILIES]  # families with a search space
+Net = Literal[NET_FAMILIES]
 DEFAULT_PROFILE = "default"
 MAX_L = 30  # 2^29 pi theta is already far below float64 resolution of sin
 
@@ -129,9 +133,8 @@ class SearchParams(_Section):
 
 
 def _table_1_L(v: int) -> int:
-    table = sorted(a["L"] for a in ARCHITECTURES.values())
-    if v not in table:
-        raise ValueError(f"the paper's Table 1 has MLPs for L in {table} only, got {v}")
+    if v not in TABLE_ONE_L:
+        raise ValueError(f"the paper's Table 1 has MLPs for L in {list(TABLE_ONE_L)} only, got {v}")
     return v
 
 

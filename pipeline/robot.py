@@ -7,10 +7,6 @@ or package://NAME/... where NAME is an installed Python package (airo_models shi
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import os
-import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -20,9 +16,10 @@ import numpy as np
 import trimesh
 import yourdfpy
 
+from pipeline import urdf_files
 from pipeline.errors import RobotError
+from pipeline.urdf_files import PackageMap, package_map, resolve_mesh_path
 
-DEFAULT_URDF = Path(__file__).with_name("robots") / "mobile_ur5e_2f85.urdf"
 DEFAULT_JOINTS = (
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -34,83 +31,6 @@ DEFAULT_JOINTS = (
 Geometry = Literal["precise", "simplified"]
 GEOMETRIES: tuple[str, ...] = ("precise", "simplified")
 _CONFIG_JOINT_TYPES = ("revolute", "continuous")
-
-
-PackageMap = tuple[tuple[str, str], ...]  # (ROS package name, directory), hashable for worker specs
-
-
-def _ros_packages(ros_package_path: str) -> dict[str, Path]:
-    """Packages under ROS_PACKAGE_PATH as catkin/ament lay them out: every folder holding a package.xml,
-    named by its <name> tag and by the folder's own name where the two disagree (example-robot-data's
-    package.xml says example_robot_descriptions while its URDFs say package://example-robot-data); the
-    first root wins, as in ROS."""
-    found: dict[str, Path] = {}
-    for root in filter(None, ros_package_path.split(os.pathsep)):
-        for folder, subdirs, files in os.walk(root):
-            if "package.xml" in files:
-                subdirs.clear()  # a package does not hold packages (rospack stops here too)
-                match = re.search(r"<name>\s*([^<\s]+)\s*</name>", Path(folder, "package.xml").read_text(errors="replace"))
-                for name in (match.group(1) if match else None, Path(folder).name):
-                    if name:
-                        found.setdefault(name, Path(folder))
-    return found
-
-
-AMENT_INDEX = Path("share", "ament_index", "resource_index", "packages")  # one marker file per package
-
-
-def _ament_packages(ament_prefix_path: str) -> dict[str, Path]:
-    """Packages of the ament index under AMENT_PREFIX_PATH, as ROS 2 resolves them: a marker file
-    <prefix>/share/ament_index/resource_index/packages/NAME means the package's folder is
-    <prefix>/share/NAME; the first prefix wins."""
-    found: dict[str, Path] = {}
-    for prefix in filter(None, ament_prefix_path.split(os.pathsep)):
-        index = Path(prefix) / AMENT_INDEX
-        if index.is_dir():
-            for marker in sorted(index.iterdir()):
-                if (Path(prefix) / "share" / marker.name).is_dir():
-                    found.setdefault(marker.name, Path(prefix) / "share" / marker.name)
-    return found
-
-
-def package_dir(package: str, packages: PackageMap = (), where: str = "") -> Path:
-    """A package:// NAME's folder: robot.packages first, then ROS_PACKAGE_PATH, then the ament index
-    under AMENT_PREFIX_PATH (ROS 2), then an installed Python package of that name. The error lists
-    every place it looked."""
-    explicit = dict(packages)
-    if package in explicit:
-        return Path(explicit[package])
-    ros_path = os.environ.get("ROS_PACKAGE_PATH", "")
-    ros = _ros_packages(ros_path)
-    if package in ros:
-        return ros[package]
-    ament_path = os.environ.get("AMENT_PREFIX_PATH", "")
-    ament = _ament_packages(ament_path)
-    if package in ament:
-        return ament[package]
-    spec = importlib.util.find_spec(package) if package.isidentifier() else None
-    if spec is not None and spec.submodule_search_locations:
-        return Path(next(iter(spec.submodule_search_locations)))
-    raise RobotError(
-        f"{where}package {package!r} not found; looked in robot.packages ({sorted(explicit) or 'empty'}), "
-        f"ROS_PACKAGE_PATH ({ros_path or 'not set'}: packages {sorted(ros) or 'none'}), "
-        f"AMENT_PREFIX_PATH's ament index ({ament_path or 'not set'}: packages {sorted(ament) or 'none'}) and the installed Python packages"
-    )
-
-
-def resolve_mesh_path(filename: str, urdf_path: Path, packages: PackageMap = ()) -> Path:
-    """Turn a URDF mesh reference into an existing file path, or raise naming the reference."""
-    where = f"mesh {filename!r} in {urdf_path}: "
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://") :].partition("/")
-        path = package_dir(package, packages, where) / rest
-    elif filename.startswith("file://"):
-        path = Path(filename[len("file://") :])
-    else:
-        path = Path(filename) if Path(filename).is_absolute() else urdf_path.parent / filename
-    if not path.is_file():
-        raise RobotError(f"{where}file not found ({path})")
-    return path
 
 
 @lru_cache(maxsize=64)
@@ -299,17 +219,12 @@ class Robot:
         return {link: trimesh.util.concatenate([e.tessellation() for e in els]) for link, els in self.link_elements(geometry).items()}
 
     def source_hashes(self) -> dict[str, str]:
-        """sha256 of the URDF and of every mesh file it references (see `source_hashes`)."""
-        return _source_hashes(self.urdf_path, self._urdf, self.packages)
+        """sha256 of the URDF and of every mesh file it references (see `urdf_files.source_hashes`)."""
+        return urdf_files.source_hashes(self.urdf_path, self.packages)
 
     @property
     def urdf(self) -> yourdfpy.URDF:
         return self._urdf
-
-
-def _package_map(packages: Mapping[str, str] | PackageMap | None) -> PackageMap:
-    items = packages.items() if isinstance(packages, Mapping) else (packages or ())
-    return tuple(sorted((name, str(Path(folder).resolve())) for name, folder in items))
 
 
 def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
@@ -319,20 +234,6 @@ def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
         return yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
     except Exception as exc:  # yourdfpy/lxml raise assorted types on malformed XML
         raise RobotError(f"URDF {urdf_path}: cannot be parsed ({exc})") from exc
-
-
-def _source_hashes(urdf_path: Path, model: yourdfpy.URDF, packages: PackageMap) -> dict[str, str]:
-    names = {e.geometry.mesh.filename for link in model.robot.links for e in [*link.visuals, *link.collisions] if e.geometry.mesh is not None}
-    files = {"urdf": urdf_path, **{n: resolve_mesh_path(n, urdf_path, packages) for n in sorted(names)}}
-    return {n: hashlib.sha256(f.read_bytes()).hexdigest() for n, f in files.items()}
-
-
-def source_hashes(urdf: str | Path | None = None, packages: Mapping[str, str] | None = None) -> dict[str, str]:
-    """sha256 of the URDF ('urdf') and of every mesh file either geometry references (keyed as the URDF
-    names it), without loading any mesh: what a labelled dataset depends on besides the code, for the
-    bundled robot too (an edited URDF, an upgraded mesh package)."""
-    urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
-    return _source_hashes(urdf_path, _parse_urdf(urdf_path), _package_map(packages))
 
 
 def _default_range(joint: yourdfpy.Joint) -> tuple[float, float]:
@@ -361,7 +262,7 @@ def load_robot(
     missing from the mapping) -> the joint's URDF limits, or a 2 pi window inside them where they are
     wider (continuous joints: [-pi, pi]; the default robot: the paper's [-pi, pi]). `ranges` maps joint name -> (low, high) or lists them in joint order. `packages` maps
     package:// names to folders, ahead of ROS_PACKAGE_PATH and installed Python packages."""
-    urdf_path = Path(urdf).resolve() if urdf is not None else DEFAULT_URDF
+    urdf_path = urdf_files.urdf_path(urdf)
     model = _parse_urdf(urdf_path)
     joint_map = {j.name: j for j in model.robot.joints}
     if joints is None:
@@ -419,7 +320,7 @@ def load_robot(
         lower=np.array([b[0] for b in bounds], float),
         upper=np.array([b[1] for b in bounds], float),
         link_names=tuple(order),
-        packages=_package_map(packages),
+        packages=package_map(packages),
         _kin=tuple(kin),
         _urdf=model,
     )

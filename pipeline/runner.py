@@ -24,6 +24,7 @@ import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
 from typing import Iterator
@@ -60,6 +61,36 @@ def stage_module(name: str) -> ModuleType:
     return importlib.import_module(f"stages.{name}")
 
 
+@dataclass(frozen=True)
+class Declaration:
+    """What a stage module declares at its top level, read from its source without importing it (so
+    `status` and a no-op `run` import neither torch nor ONNX): the params keys it reads, its upstream
+    stages, the distributions its results depend on, and whether it fingerprints input files."""
+
+    name: str
+    params: tuple[str, ...]
+    deps: tuple[str, ...]
+    packages: tuple[str, ...]
+    fingerprints: bool
+
+
+@lru_cache(maxsize=None)
+def declaration(name: str) -> Declaration:
+    path = PROJECT_ROOT / "stages" / f"{name}.py"
+    values, fingerprints = {}, False
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            values[node.targets[0].id] = node.value
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value is not None:
+            values[node.target.id] = node.value
+        fingerprints |= isinstance(node, ast.FunctionDef) and node.name == "fingerprint"
+    try:
+        get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES")}
+    except (KeyError, ValueError) as exc:
+        raise PipelineError(f"{path}: NAME, PARAMS, DEPS and PACKAGES must be literal top-level assignments ({exc})") from None
+    return Declaration(get["NAME"], tuple(get["PARAMS"]), tuple(get["DEPS"]), tuple(get["PACKAGES"]), fingerprints)
+
+
 def _module_file(name: str) -> Path | None:
     """The source file of a project module name, or None when the name is not a project module."""
     if name.split(".")[0] not in PROJECT_PACKAGES:
@@ -73,6 +104,13 @@ def _module_file(name: str) -> Path | None:
 
 def _imports(name: str, path: Path) -> set[str]:
     """Project modules that a module's source imports, at any depth of its code (static, via ast)."""
+    stat = path.stat()
+    return _parsed_imports(name, path, stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=None)
+def _parsed_imports(name: str, path: Path, mtime_ns: int, size: int) -> frozenset[str]:
+    """_imports, memoised per file version (status walks the same modules for every stage)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -89,7 +127,7 @@ def _imports(name: str, path: Path) -> set[str]:
     for mod in found:
         parts = mod.split(".")
         out |= {".".join(parts[:i]) for i in range(1, len(parts) + 1) if _module_file(".".join(parts[:i]))}
-    return out
+    return frozenset(out)
 
 
 def code_closure(name: str) -> dict[str, str]:
@@ -122,13 +160,13 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
     input fingerprint; plus the key itself."""
     parts: dict[str, dict] = {}
     for name in STAGE_ORDER:
-        mod = stage_module(name)
+        dec = declaration(name)
         part = {
-            "params": params_slice(resolved, mod.PARAMS),
-            "deps": {d: parts[d]["key"] for d in mod.DEPS},
-            "code": code_closure(mod.__name__),
-            "packages": package_versions(mod.PACKAGES),
-            "inputs": mod.fingerprint(params) if hasattr(mod, "fingerprint") else {},
+            "params": params_slice(resolved, dec.params),
+            "deps": {d: parts[d]["key"] for d in dec.deps},
+            "code": code_closure(f"stages.{name}"),
+            "packages": package_versions(dec.packages),
+            "inputs": stage_module(name).fingerprint(params) if dec.fingerprints else {},
         }
         part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()
         parts[name] = part
@@ -210,7 +248,7 @@ def _with_upstream(targets: list[str]) -> list[str]:
         name = stack.pop()
         if name not in needed:
             needed.add(name)
-            stack.extend(stage_module(name).DEPS)
+            stack.extend(declaration(name).deps)
     return [s for s in STAGE_ORDER if s in needed]
 
 
@@ -226,12 +264,12 @@ def run(root: Path, params: Params, resolved: dict, targets: list[str] | None = 
 
 
 def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log) -> bool:
-    mod = stage_module(name)
     key = part["key"]
     done = read_stage(root, name)
     if done is not None and done["key"] == key:
         log(f"[{name}] fresh (key {key[:12]}): nothing to do")
         return False
+    mod = stage_module(name)  # only now: a fresh stage's heavy imports (torch, ONNX) are never needed
     log(f"[{name}] running (key {key[:12]})" + (f": {why_stale(done, part)}" if done else ""))
     tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)

@@ -5,7 +5,7 @@ Writes dataset.parquet (joint columns by name, collision, collision_simplified, 
 
 from __future__ import annotations
 
-from pipeline import collision, dataset, metrics, parallel, robot
+from pipeline import urdf_files
 from pipeline.atomic import write_json
 from pipeline.config import Params
 from pipeline.runner import Context, package_versions
@@ -18,10 +18,12 @@ PACKAGES = ("numpy", "scipy", "python-fcl", "trimesh", "yourdfpy", "airo-models"
 
 def fingerprint(params: Params) -> dict[str, str]:
     """The bytes the labels depend on besides code and params: the URDF and every mesh it loads."""
-    return robot.source_hashes(params.robot.urdf, params.robot.packages)
+    return urdf_files.source_hashes(params.robot.urdf, params.robot.packages)
 
 
 def run(ctx: Context) -> dict:
+    from pipeline import collision, dataset, metrics, parallel, robot  # here: `status` imports this module for fingerprint() alone
+
     p, g = ctx.params.robot, ctx.params.generate
     bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
     checkers = {

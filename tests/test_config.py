@@ -125,3 +125,15 @@ def test_cli_missing_urdf_exit_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "URDF not found" in proc.stderr and "missing.urdf" in proc.stderr
     assert not (tmp_path / "results" / "generate").exists()
+
+
+def test_plain_family_names_match_the_registry():
+    """config names the families without importing them; the registry and Table 1 are the truth."""
+    from pipeline import config
+    from pipeline.families import FAMILIES
+    from pipeline.paper_results import ARCHITECTURES
+
+    assert config.SEARCHED_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.space is not None)
+    assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)
+    assert set(config.SEARCHED_FAMILIES + config.NET_FAMILIES) == set(FAMILIES)
+    assert config.TABLE_ONE_L == tuple(sorted(a["L"] for a in ARCHITECTURES.values()))

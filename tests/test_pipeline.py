@@ -183,11 +183,11 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
 
 
 def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
-    from pipeline import robot
+    from pipeline import urdf_files
 
     copy = tmp_path / "bundled.urdf"
-    copy.write_text(robot.DEFAULT_URDF.read_text())
-    monkeypatch.setattr(robot, "DEFAULT_URDF", copy)  # robot.urdf: null resolves here
+    copy.write_text(urdf_files.DEFAULT_URDF.read_text())
+    monkeypatch.setattr(urdf_files, "DEFAULT_URDF", copy)  # robot.urdf: null resolves here
     params, resolved = load_params(write_params(tmp_path, "smoke"))
     before = runner.stage_parts(resolved, params)
     meshes = set(before["generate"]["inputs"]) - {"urdf"}
@@ -222,3 +222,46 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     errors.write_text(errors.read_text() + "\n# an edit\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
     assert len(stale) == len(runner.STAGE_ORDER) and all(" stale " in line and "code changed: pipeline/errors.py" in line for line in stale), stale
+
+
+@pytest.mark.parametrize("edited,untouched", [("pipeline/nets.py", ("generate", "encode")), ("pipeline/paper_results.py", ("generate", "encode"))])
+def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, untouched):
+    """A copy of the project: editing a network layer or a transcribed paper number reruns the stages
+    that use it, never the FCL labelling (the params schema names the families in plain lists)."""
+    import shutil
+
+    project = tmp_path / "project"
+    for folder in ("pipeline", "stages"):
+        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
+    env = {**os.environ, "PYTHONPATH": str(project)}
+    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
+             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
+    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    (project / edited).write_text((project / edited).read_text() + "\n# an edit\n")
+    out = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke"], cwd=project, env=env, capture_output=True, text=True).stdout
+    state = {line.split()[0]: line.split()[1] for line in out.splitlines()}
+    assert all(state[s] == "fresh" for s in untouched), out
+    assert state["train"] == "stale" and f"code changed: {edited}" in out, out
+
+
+def test_status_and_a_no_op_run_import_no_heavy_package(tmp_path):
+    """Stage declarations are read from source and a fresh stage is never imported, so `status` and a
+    `run` with nothing to do import neither torch nor ONNX, scikit-learn, xgboost, trimesh or OMPL."""
+    import shutil
+
+    project = tmp_path / "project"
+    for folder in ("pipeline", "stages"):
+        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
+    env = {**os.environ, "PYTHONPATH": str(project)}
+    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
+             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
+    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    heavy = ("torch", "onnx", "onnxruntime", "sklearn", "xgboost", "trimesh", "yourdfpy", "ompl", "smac", "matplotlib")
+    for command in ("status", "run"):
+        probe = (f"import sys; from pipeline import cli; code = cli.main(['{command}', '--profile', 'smoke']); "
+                 f"print('HEAVY', sorted(m for m in {heavy!r} if m in sys.modules)); sys.exit(code)")
+        out = subprocess.run([sys.executable, "-c", probe], cwd=project, env=env, capture_output=True, text=True)
+        assert out.returncode == 0 and "HEAVY []" in out.stdout, out.stdout + out.stderr
+    assert "everything is fresh: no work done" in out.stdout
