@@ -43,13 +43,34 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PROJECT_PACKAGES = ("pipeline", "stages")
 
 
+UNKEYED_PARAMS = ("execution",)  # where work runs, not what it gives: every stage may read it, none is keyed on it
+
+
+class DeclaredParams:
+    """A stage's view of the params: the sections and dotted keys its PARAMS declare (and
+    UNKEYED_PARAMS). Reading anything else raises PipelineError naming the key, so an undeclared
+    dependency cannot hide behind an upstream stage's key."""
+
+    def __init__(self, params, declared: tuple[str, ...], stage: str, prefix: str = ""):
+        self._params, self._declared, self._stage, self._prefix = params, declared, stage, prefix
+
+    def __getattr__(self, name: str):
+        key = self._prefix + name
+        value = getattr(self._params, name)
+        if any(key == d or key.startswith(d + ".") for d in (*self._declared, *UNKEYED_PARAMS)):
+            return value
+        if any(d.startswith(key + ".") for d in self._declared):
+            return DeclaredParams(value, self._declared, self._stage, key + ".")
+        raise PipelineError(f"stage {self._stage!r} reads params key {key!r}, which its PARAMS {list(self._declared)} do not declare")
+
+
 @dataclass(frozen=True)
 class Context:
-    """What a stage's run() gets: validated params (and their resolved plain form), its output folder
+    """What a stage's run() gets: validated params as far as it declared them (and their resolved plain form), its output folder
     (temporary until it returns), its upstream stages' final folders, a work folder that survives a
     kill, and the worker count."""
 
-    params: Params
+    params: DeclaredParams  # the Params, restricted to what the stage declared
     resolved: dict
     out: Path
     inputs: dict[str, Path]
@@ -276,7 +297,8 @@ def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict
     tmp.mkdir(parents=True)
     work = root / ".work" / f"{name}-{key[:16]}"
     work.mkdir(parents=True, exist_ok=True)
-    ctx = Context(params, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
+    declared = DeclaredParams(params, declaration(name).params, name)
+    ctx = Context(declared, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
     start = time.time()
     try:
         summary = mod.run(ctx) or {}

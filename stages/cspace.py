@@ -21,7 +21,7 @@ from pipeline.metrics import rates
 from pipeline.runner import Context
 
 NAME = "cspace"
-PARAMS = ("cspace",)
+PARAMS = ("cspace", "robot", "train", "report.alpha")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "python-fcl")
 

@@ -22,7 +22,7 @@ from pipeline.metrics import rates
 from pipeline.runner import Context, package_versions
 
 NAME = "export"
-PARAMS = ("export",)
+PARAMS = ("export", "robot.urdf", "robot.packages", "train", "report.alpha")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime")
 

@@ -20,7 +20,7 @@ from pipeline import atomic, dataset, figures, paper_results, planning_report, r
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
-PARAMS = ("report",)
+PARAMS = ("report", "train", "export", "timing.segment_step", "planning", "synthetic", "samplesize", "cspace.resolution")
 DEPS = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry")
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 

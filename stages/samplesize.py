@@ -23,7 +23,7 @@ from pipeline.nets import NetClassifier
 from pipeline.runner import Context
 
 NAME = "samplesize"
-PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws")
+PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures", "report.alpha")
 DEPS = ("generate", "train")
 PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
 

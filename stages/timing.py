@@ -27,7 +27,7 @@ from pipeline.checker import LearnedChecker
 from pipeline.runner import Context
 
 NAME = "timing"
-PARAMS = ("timing",)
+PARAMS = ("timing", "robot", "generate.seed")
 DEPS = ("generate", "export")
 PACKAGES = ("numpy", "onnxruntime", "python-fcl")
 

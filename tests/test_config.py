@@ -137,3 +137,17 @@ def test_plain_family_names_match_the_registry():
     assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)
     assert set(config.SEARCHED_FAMILIES + config.NET_FAMILIES) == set(FAMILIES)
     assert config.TABLE_ONE_L == tuple(sorted(a["L"] for a in ARCHITECTURES.values()))
+
+
+def test_a_stage_reads_only_the_params_it_declares():
+    from pipeline.errors import PipelineError
+    from pipeline.runner import DeclaredParams
+
+    params, _ = load_params(ROOT / "params.yaml", "smoke")
+    view = DeclaredParams(params, ("timing", "generate.seed"), "timing")
+    assert view.timing is params.timing and view.generate.seed == params.generate.seed
+    assert view.execution is params.execution  # where work runs: readable by every stage, keyed by none
+    with pytest.raises(PipelineError, match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare"):
+        view.generate.n_train
+    with pytest.raises(PipelineError, match="reads params key 'report'"):
+        view.report.alpha

@@ -91,3 +91,23 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
                        "results/train/runs.csv", "results/report/stage.json"}, problems
     assert "broken: symbolic link to pipeline/missing.py, which does not exist" in problems
     assert f".venv: symbolic link to {tmp_path / 'gone'}, outside the repository" in problems
+
+
+def test_the_readme_stage_table_lists_what_each_stage_declares():
+    """The README's 'Stages and artefacts' table: one row per stage, in order, whose 'reads' column is
+    the stage's PARAMS (in backticks) and then its DEPS (the report: 'all above')."""
+    from pipeline import runner
+
+    lines = (ROOT / "README.md").read_text().splitlines()
+    start = lines.index("| stage | reads | writes |") + 2
+    rows = {}
+    for line in lines[start:]:
+        if not line.startswith("| `"):
+            break
+        stage, reads = (c.strip() for c in line.strip("|").split(" | ")[:2])
+        rows[stage.strip("`")] = reads
+    assert list(rows) == list(runner.STAGE_ORDER)
+    for stage, reads in rows.items():
+        dec = runner.declaration(stage)
+        deps = ["all above"] if stage == "report" else list(dec.deps)
+        assert reads == ", ".join([f"`{k}`" for k in dec.params] + deps), stage
