@@ -13,6 +13,7 @@ import pandas as pd
 from scipy import stats
 
 from pipeline import paper_results as paper
+from pipeline import selection
 from pipeline.families import FAMILIES
 from pipeline.train import LEARNED_SUFFIX, PAPER_SUFFIX, Task, base_model
 
@@ -57,19 +58,20 @@ def _model_order(name: str) -> tuple:
 
 
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
-    """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation, with its mean
+    """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation (selection.select), with its mean
     test accuracy, improvement % and Welch's t-test of its test repeats against L = 0's; the paper's way
     beside it (the L > 0 of best mean test accuracy); and the operating L over the whole grid (L = 0
     included) chosen on validation, with its test accuracy and error rates."""
     summary = summarise(runs)
+    picked = selection.select(runs).set_index("model")
     rows = []
     for model, s in summary.groupby("model", sort=False):
         s = s.sort_values("L")  # ties go to the smaller L
         base = s[s.L == 0].iloc[0]
         enc = s[s.L > 0] if (s.L > 0).any() else s
-        chosen = enc.loc[enc.val_accuracy_mean.idxmax()]
-        test_best = enc.loc[enc.accuracy_mean.idxmax()]
-        operating = s.loc[s.val_accuracy_mean.idxmax()]
+        chosen = s[s.L == picked.loc[model, "chosen_L"]].iloc[0]
+        test_best = enc.loc[enc.accuracy_mean.idxmax()]  # the paper's way, shown beside ours, never used
+        operating = s[s.L == picked.loc[model, "operating_L"]].iloc[0]
         of = runs[runs.model == model]
         p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
         if p_text == "n/a (repeats identical)" and not FAMILIES[base.family].seeded:
@@ -103,12 +105,6 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         })
     out = pd.DataFrame(rows)
     return out.sort_values("model", key=lambda c: c.map(_model_order)).reset_index(drop=True)
-
-
-def trained_models(train_dir: Path, alpha: float) -> pd.DataFrame:
-    """`compare` over the train stage's runs.csv in `train_dir`, indexed by model: what the stages after
-    train look up a model's chosen and operating L in."""
-    return compare(pd.read_csv(train_dir / "runs.csv"), alpha).set_index("model")
 
 
 def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:

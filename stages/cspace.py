@@ -14,14 +14,14 @@ import json
 import numpy as np
 import pandas as pd
 
-from pipeline import cspace, dataset, parallel, report, robot, train
+from pipeline import cspace, dataset, parallel, robot, selection, train
 from pipeline.encoding import positional_encoding
 from pipeline.errors import ConfigError
 from pipeline.metrics import rates
 from pipeline.runner import Context
 
 NAME = "cspace"
-PARAMS = ("cspace", "robot", "train", "report.alpha")
+PARAMS = ("cspace", "robot", "train")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "python-fcl")
 
@@ -35,7 +35,7 @@ def _predict(splits: dataset.Splits, q: np.ndarray, task: train.Task) -> tuple[t
 
 def run(ctx: Context) -> dict:
     p, pr = ctx.params.cspace, ctx.params.robot
-    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
+    cmp = selection.read(ctx.inputs["train"])
     unknown = [m for m in p.models if m not in cmp.index]
     if unknown:
         raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")

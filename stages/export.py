@@ -16,13 +16,13 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from pipeline import checker, dataset, export, parallel, report, train
+from pipeline import checker, dataset, export, parallel, selection, train
 from pipeline.atomic import write_json
 from pipeline.metrics import rates
 from pipeline.runner import Context, package_versions
 
 NAME = "export"
-PARAMS = ("export", "robot.urdf", "robot.packages", "train", "report.alpha")
+PARAMS = ("export", "robot.urdf", "robot.packages", "train")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime")
 
@@ -59,7 +59,7 @@ def _export(splits: dataset.Splits, task: train.Task) -> dict:
 
 def run(ctx: Context) -> dict:
     p = ctx.params.export
-    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
+    cmp = selection.read(ctx.inputs["train"])
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     manifest = json.loads((ctx.inputs["generate"] / dataset.MANIFEST_FILE).read_text())

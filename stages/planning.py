@@ -31,13 +31,13 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, planning, report, robot, train
+from pipeline import dataset, planning, robot, selection, train
 from pipeline.checker import LearnedChecker
 from pipeline.errors import PipelineError
 from pipeline.runner import Context
 
 NAME = "planning"
-PARAMS = ("planning", "robot", "report.alpha")
+PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export", "timing")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
 
@@ -51,7 +51,7 @@ def _models(ctx: Context) -> tuple[str, str, str]:
     mlps = timing[(timing.kind == "model") & (timing.family == "mlp")]
     if mlps.empty:
         raise PipelineError("planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)")
-    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha).loc[exported.model]
+    cmp = selection.read(ctx.inputs["train"]).loc[exported.model]
     with_gradient = cmp[exported.set_index("model").loc[cmp.index].gradient.astype(bool)]
     if with_gradient.empty:
         raise PipelineError("planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation")

@@ -16,14 +16,14 @@ import time
 import numpy as np
 import pandas as pd
 
-from pipeline import dataset, parallel, report, robot, sample_size, train
+from pipeline import dataset, parallel, robot, sample_size, selection, train
 from pipeline.atomic import write_json
 from pipeline.errors import ConfigError
 from pipeline.nets import NetClassifier
 from pipeline.runner import Context
 
 NAME = "samplesize"
-PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures", "report.alpha")
+PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures")
 DEPS = ("generate", "train")
 PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
 
@@ -42,7 +42,7 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
 
 def run(ctx: Context) -> dict:
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
-    cmp = report.trained_models(ctx.inputs["train"], ctx.params.report.alpha)
+    cmp = selection.read(ctx.inputs["train"])
     reference = train.model_name("mlp", p.net_mlp, "paper")
     if reference not in cmp.index:  # before any work
         raise ConfigError(f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "

@@ -22,13 +22,13 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, robot
+from pipeline import dataset, robot, selection, train
 from pipeline.checker import LearnedChecker
 from pipeline.runner import Context
 
 NAME = "timing"
 PARAMS = ("timing", "robot", "generate.seed")
-DEPS = ("generate", "export")
+DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "onnxruntime", "python-fcl")
 
 
@@ -94,12 +94,11 @@ def run(ctx: Context) -> dict:
     q = splits.theta["test"][: p.n_configs].astype(np.float64)
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
-    rows, val_accuracy = [], {}
+    rows, exported = [], []
     for path in tqdm(sorted(ctx.inputs["export"].glob("*.onnx")), desc="timing models", unit="model"):
         card = json.loads(path.with_name(path.stem + ".card.json").read_text())
+        exported.append(card["model"])
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        p_val = session.run(None, {"q": splits.theta["validation"].astype(np.float64)})[0][:, 1]
-        val_accuracy[path] = float(np.mean((p_val >= 0.5) == splits.y["validation"]))
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
         single = _single(fn, q, p.max_seconds)
         rows.append({"checker": card["model"], "kind": "model", "family": card["family"], "L": card["L"], "single_us_mean": 1e6 * single.mean(),
@@ -115,7 +114,7 @@ def run(ctx: Context) -> dict:
         rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(), "single_calls": len(single),
                      "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
         if geometry == "precise":
-            best = max(val_accuracy, key=val_accuracy.get)  # chosen on validation
+            best = ctx.inputs["export"] / f"{train.slug(selection.read(ctx.inputs['train']).loc[exported].val_operating.idxmax())}.onnx"
             q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
             pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
     table = pd.DataFrame(rows)

@@ -14,7 +14,7 @@ import json
 
 import pandas as pd
 
-from pipeline import dataset, parallel, train
+from pipeline import dataset, parallel, selection, train
 from pipeline.atomic import write_json
 from pipeline.families import FAMILIES
 from pipeline.runner import Context
@@ -44,4 +44,5 @@ def run(ctx: Context) -> dict:
     write_json(ctx.out / "curves.json", {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
     runs.to_csv(ctx.out / "runs.csv", index=False)
+    selection.select(runs).to_csv(ctx.out / selection.SELECTION_FILE, index=False)  # the one choice of L every later stage uses
     return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}

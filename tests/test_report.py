@@ -156,3 +156,21 @@ def test_timing_sentences_say_faster_or_slower(simplified_us, word):
     lines = report.timing_sentences(timing)
     assert "MLP3, answers one configuration in 10.0 us, 40.0x faster" in lines[0]
     assert f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
+
+
+def test_one_selection_chosen_on_validation_never_on_test(runs):
+    """selection.select against a plain loop over the fixture; test accuracies play no part (scrambling
+    them changes nothing), and the report's table uses the same L."""
+    from pipeline import selection
+
+    sel = selection.select(runs).set_index("model")
+    for model, g in runs.groupby("model"):
+        val = {L: g[g.L == L].validation_accuracy.mean() for L in sorted(g.L.unique())}
+        encoded = max((L for L in val if L > 0), key=lambda L: (val[L], -L))
+        assert sel.loc[model, "chosen_L"] == encoded and sel.loc[model, "operating_L"] == max(val, key=lambda L: (val[L], -L))
+        assert sel.loc[model, "val_operating"] == pytest.approx(max(val.values()))
+    scrambled = runs.assign(test_accuracy=np.random.default_rng(1).permutation(runs.test_accuracy.to_numpy()))
+    pd.testing.assert_frame_equal(selection.select(scrambled), selection.select(runs))
+    cmp = report.compare(runs, alpha=0.05).set_index("model")
+    assert (cmp.chosen_L == sel.chosen_L.loc[cmp.index]).all() and (cmp.operating_L == sel.operating_L.loc[cmp.index]).all()
+    assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
