@@ -114,6 +114,8 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
 
     # every exported model answers through the CLI like its card says; a bad configuration exits 2
     exports = pd.read_csv(root / "export" / "exports.csv")
+    chosen = pd.read_csv(root / "train" / "selection.csv").set_index("model")  # one choice of L, made by train on validation
+    assert (exports.set_index("model").L == chosen.operating_L.loc[exports.model].to_numpy()).all()
     assert "SVM1" not in set(exports.model) or exports.set_index("model").skipped.notna()["SVM1"]
     timing = pd.read_csv(root / "timing" / "timing.csv")
     assert {"FCL precise", "FCL simplified"} <= set(timing.checker) and (timing.single_us_mean > 0).all()
