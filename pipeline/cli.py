@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, help_ in (("run", "run stages (default: all) and the stale stages they need"), ("status", "show each stage as fresh, stale or missing")):
         p = sub.add_parser(name, help=help_)
         p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile in params.yaml (default: %(default)s)")
-        p.add_argument("--params", default="params.yaml", type=Path, help="params file (default: %(default)s)")
+        p.add_argument("--params", type=Path, help="params file (default: params.yaml; for status --root R: the params R was built with)")
         p.add_argument("--root", type=Path, help="results folder (default: results/ or results/<profile>/)")
         if name == "run":
             p.add_argument("stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}")
@@ -42,8 +42,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return _check(args)
-        params, resolved = load_params(args.params, args.profile)
-        root = args.root or results_root(args.params, args.profile)
+        if args.command == "status" and args.root is not None and args.params is None:
+            root = args.root
+            params, resolved, source = runner.built_with(root)
+            print(f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file")
+        else:
+            args.params = args.params or Path("params.yaml")
+            params, resolved = load_params(args.params, args.profile)
+            root = args.root or results_root(args.params, args.profile)
         if args.command == "status":
             for name, state, why in runner.status(root, resolved, params):
                 print(f"{name:<9} {state:<8} {why}")

@@ -388,6 +388,20 @@ def load_params(path: str | Path = "params.yaml", profile: str = DEFAULT_PROFILE
     return params, resolved
 
 
+def load_resolved(path: str | Path) -> tuple[Params, dict]:
+    """Validated params from a stage folder's params.resolved.yaml (what that stage was built with),
+    plus the resolved dict itself; its paths are already absolute."""
+    path = Path(path)
+    try:
+        resolved = yaml.safe_load(path.read_text())
+        params = Params.model_validate({k: v for k, v in resolved.items() if k != "profile"})
+    except (OSError, yaml.YAMLError, AttributeError) as exc:
+        raise ConfigError(f"{path}: not a resolved params file ({exc})") from None
+    except ValidationError as exc:
+        raise ConfigError(f"{path}: {_format(exc)}") from None
+    return params, resolved
+
+
 def params_slice(resolved: dict, keys: tuple[str, ...]) -> dict:
     """The values of dotted keys ('generate' or 'search.backend') a stage depends on."""
     out = {}

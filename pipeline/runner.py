@@ -32,7 +32,7 @@ from typing import Iterator
 import yaml
 
 from pipeline.atomic import write_json
-from pipeline.config import Params, params_slice
+from pipeline.config import Params, load_resolved, params_slice
 from pipeline.errors import PipelineError
 
 STAGE_ORDER = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry", "report")
@@ -192,6 +192,17 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
         part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()
         parts[name] = part
     return parts
+
+
+def built_with(root: Path) -> tuple[Params, dict, Path]:
+    """The params a results folder was built with: those saved beside its most recently finished stage
+    (params, resolved dict, the file). Raises PipelineError when no stage of it has finished."""
+    done = [(read_stage(root, name)["finished"], root / name / RESOLVED_PARAMS) for name in STAGE_ORDER
+            if read_stage(root, name) is not None and (root / name / RESOLVED_PARAMS).is_file()]
+    if not done:
+        raise PipelineError(f"{root}: no finished stage with its {RESOLVED_PARAMS}; give --params FILE to compare with")
+    source = max(done)[1]
+    return (*load_resolved(source), source)
 
 
 def read_stage(root: Path, name: str) -> dict | None:

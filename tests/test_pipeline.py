@@ -265,3 +265,29 @@ def test_status_and_a_no_op_run_import_no_heavy_package(tmp_path):
         out = subprocess.run([sys.executable, "-c", probe], cwd=project, env=env, capture_output=True, text=True)
         assert out.returncode == 0 and "HEAVY []" in out.stdout, out.stdout + out.stderr
     assert "everything is fresh: no work done" in out.stdout
+
+
+def test_status_of_a_results_folder_judges_it_against_the_params_it_was_built_with(tmp_path):
+    """A folder built with other params (another robot, another size) is fresh against its own saved
+    params, and stale, naming the section, against params.yaml."""
+    import shutil
+
+    project = tmp_path / "project"
+    for folder in ("pipeline", "stages"):
+        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
+    env = {**os.environ, "PYTHONPATH": str(project)}
+    script = ("from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
+              "p, r = load_params('params.yaml', 'smoke'); r['generate']['n_train'] = 1234; p = p.model_validate({k: v for k, v in r.items() if k != 'profile'})\n"
+              "for name, part in runner.stage_parts(r, p).items():\n"
+              " d = pathlib.Path('elsewhere') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))\n"
+              " (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))")
+    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    own = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "elsewhere"], cwd=project, env=env, capture_output=True, text=True)
+    assert own.returncode == 0 and "judged against the params elsewhere was built with" in own.stdout, own.stdout + own.stderr
+    assert own.stdout.count(" fresh ") == len(runner.STAGE_ORDER)
+    against = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "elsewhere", "--params", "params.yaml", "--profile", "smoke"],
+                             cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
+    assert against[0].startswith("generate  stale") and "params changed: generate" in against[0]
+    empty = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "nothing"], cwd=project, env=env, capture_output=True, text=True)
+    assert empty.returncode == 2 and "no finished stage" in empty.stderr
