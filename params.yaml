@@ -121,7 +121,7 @@ planning:                 # beyond the paper: the checkers inside OMPL's RRTConn
   resolution: 0.05        # rad (joint-space distance) between the states checked on an edge: OMPL's state-validity resolution
   recheck_step: 0.01      # rad per joint between the states FCL on the precise model re-checks on every returned path
   first_threshold: 0.5    # probability at which the learned-first and verified validators call a state colliding (FCL confirms every free answer)
-  repair:                 # colliding configurations moved to free ones: gradient descent on the logit against rejection sampling
+  repair:                 # colliding configurations moved to free ones: descent on the logit (fastest MLP; best with a gradient) against rejection sampling
     configs: 50           # colliding test configurations
     margin: 1.0           # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
     step: 0.02            # rad per gradient step, along the normalised gradient
@@ -130,13 +130,14 @@ planning:                 # beyond the paper: the checkers inside OMPL's RRTConn
     radius: 0.02          # the baseline's first half-width (rad) of its sampling box, doubled each time no draw is free
     max_radius: 1.28      # ... up to this half-width (then it gives up)
     samples: 32           # the baseline's draws per configuration and radius
-  trajopt:                # CHOMP-style: a straight path bent by the logit as collision cost plus a smoothness term
+  trajopt:                # CHOMP-style: a straight path bent by the fastest MLP's logit as collision cost plus a smoothness term
     queries: 30           # the first planning queries optimised (compared with RRTConnect + simplification on the same)
     waypoints: 16         # interior waypoints
     subdivisions: 4       # model states per segment in the collision cost
     iterations: 300       # Adam steps at most (it stops once the model calls the whole path free)
     learning_rate: 0.02   # Adam's step (rad)
     smoothness: 0.1       # weight of the squared segment lengths
+    margin: 1.0           # logit units below the logit of the model's safe threshold the path aims for (the model plans alone)
 execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
   scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
@@ -193,7 +194,7 @@ profiles:
       time_limit: 1.0
       simplify_limit: 0.2
       repair: {configs: 8, margin: 1.0, step: 0.02, max_steps: 100, rounds: 2, radius: 0.02, max_radius: 0.64, samples: 16}
-      trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1}
+      trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1, margin: 1.0}
     report:
       loss_L: 1
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)

@@ -274,6 +274,7 @@ class TrajoptParams(_Section):
     iterations: int = Field(gt=0)  # Adam steps at most
     learning_rate: float = Field(gt=0)
     smoothness: float = Field(ge=0)  # weight of the squared segment lengths
+    margin: float = Field(ge=0)  # logit units below the model's safe threshold's logit the path aims for
 
 
 class PlanningParams(_Section):

@@ -20,23 +20,31 @@ import pandas as pd
 from pipeline.errors import PipelineError
 
 ENDPOINTS_REJECTED = "start or goal called colliding"  # why a query failed before planning
+FCL_STATES = "FCL precise, per state"  # OMPL's default validation with the ground truth
+FCL_EDGES = "FCL precise, batched edges"  # FCL at its best: the baseline the learned-first validator races
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
 SHARPNESS = 4.0  # beta of the trajectory cost's softplus (per logit unit)
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)
 
 
 class Meter:
-    """A check that counts its calls, the configurations it answered and the seconds it took."""
+    """A check that counts its calls, the configurations it answered and the seconds it took, and how
+    many of those calls (and seconds) flagged a collision."""
 
     def __init__(self, check: Check):
         self.check, self.calls, self.configs, self.seconds = check, 0, 0, 0.0
+        self.hit_calls, self.hit_seconds = 0, 0.0
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         t = time.perf_counter()
         out = np.asarray(self.check(q), bool)
-        self.seconds += time.perf_counter() - t
+        dt = time.perf_counter() - t
+        self.seconds += dt
         self.calls += 1
         self.configs += len(q)
+        if out.any():
+            self.hit_calls += 1
+            self.hit_seconds += dt
         return out
 
     def snapshot(self) -> tuple[int, int, float]:
@@ -78,6 +86,18 @@ class Validator:
             return np.array([hit])
 
         return cls(name, ms, edge, meters)
+
+    def edge_stats(self) -> dict[str, float]:
+        """Over every edge asked so far: how many, the share the first edge check flagged as colliding
+        and the share of its seconds those took, and (with a confirming check) how many edges it
+        passed on to the confirmation."""
+        if self.edge is None:
+            return {}
+        first = self.meters[1]
+        out = {"edges": first.calls, "edges flagged": first.hit_calls / max(first.calls, 1), "flagged time share": first.hit_seconds / max(first.seconds, 1e-12)}
+        if len(self.meters) > 2:
+            out["edges confirmed by FCL"] = self.meters[2].calls
+        return out
 
     def totals(self) -> tuple[int, int, float]:
         """(calls, configurations, seconds) over every check of this validator so far."""
@@ -340,7 +360,7 @@ def optimise_path(logit: Logit, start: np.ndarray, goal: np.ndarray, lower: np.n
     """CHOMP-style optimisation of the straight path start -> goal: `waypoints` interior points moved by
     Adam on a sharp softplus(logit - target) summed over the path (each segment cut in `subdivisions`) plus
     `smoothness` times the sum of squared segment lengths; stops once the model calls every state of
-    the path free (logit below target) or after `iterations`."""
+    the path between the fixed endpoints free (logit below target) or after `iterations`."""
     import torch
 
     s, g = (torch.as_tensor(np.asarray(v, np.float64)) for v in (start, goal))
@@ -359,7 +379,7 @@ def optimise_path(logit: Logit, start: np.ndarray, goal: np.ndarray, lower: np.n
     for it in range(1, iterations + 1):
         d, pts = dense(inner)
         z = logit(d)
-        if float(z.detach().max()) < target:
+        if float(z.detach()[1:-1].max()) < target:  # the fixed start and goal cannot move: judged by FCL alone
             break
         # a sharp softplus: states well below the target cost (almost) nothing, as CHOMP's obstacle
         # cost vanishes beyond its margin, so only the colliding stretch is pushed
@@ -371,5 +391,5 @@ def optimise_path(logit: Logit, start: np.ndarray, goal: np.ndarray, lower: np.n
             inner.copy_(torch.minimum(torch.maximum(inner, lo), hi))
     with torch.no_grad():
         d, pts = dense(inner)
-        free = bool(float(logit(d).max()) < target)
+        free = bool(float(logit(d)[1:-1].max()) < target)
     return Trajectory(pts.detach().numpy(), free, it)

@@ -11,8 +11,6 @@ import pandas as pd
 from pipeline import planning
 from pipeline.report import write_table
 
-FCL_EDGES = "FCL precise, batched edges"
-FCL_STATES = "FCL precise, per state"
 EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
 REPAIR_TARGET = 0.9  # share of colliding configurations repaired
 
@@ -29,7 +27,8 @@ def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
     t = summary.set_index("checker").drop(columns="kind")
     for col in ("plan median [s]", "plan p90 [s]", "simplify median [s]"):
         t[col.replace("[s]", "[ms]")] = (1000 * t.pop(col)).round(1)
-    return t.round({"success": 3, "checker share": 3, "length raw": 2, "length simplified": 2, "colliding paths": 3, "worst penetration [rad]": 3})
+    return t.round({"success": 3, "checker share": 3, "length raw": 2, "length simplified": 2, "colliding paths": 3, "worst penetration [rad]": 3,
+                    "edges flagged": 3, "flagged time share": 3})
 
 
 def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
@@ -89,14 +88,18 @@ def section(planning_dir: Path, out: Path, p, models: dict[str, str]) -> Callabl
     plot_planning(summary, out / "planning.png")
     s = summary.set_index("checker")
     first_name = s.index[s.index.str.contains("first on batched edges")][0]
-    first, fcl = s.loc[first_name], s.loc[FCL_EDGES]
-    over_edges, n_edges = planning.speedup(plans, first_name, FCL_EDGES)
-    over_states, n_states = planning.speedup(plans, first_name, FCL_STATES)
+    first, fcl = s.loc[first_name], s.loc[planning.FCL_EDGES]
+    over_edges, n_edges = planning.speedup(plans, first_name, planning.FCL_EDGES)
+    over_states, n_states = planning.speedup(plans, first_name, planning.FCL_STATES)
     equal = first.success >= fcl.success and not first["colliding paths"] > 0
     reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
     alone = s[s.kind == "learned alone"]
     rep = repair_table(repair)
-    grad_ok = float(rep.loc["gradient descent", "success"])
+    mlp_repair = f"gradient descent ({models['fastest MLP']})"
+    grad_ok = float(rep.loc[mlp_repair, "success"])
+    # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
+    # model rejects those for nothing and passes every free edge on to FCL)
+    bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
 
     def render(prefix: str) -> list[str]:
         lines = ["", "## Motion planning with the checkers (beyond the paper)", "",
@@ -112,21 +115,28 @@ def section(planning_dir: Path, out: Path, p, models: dict[str, str]) -> Callabl
                  f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
                  f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
                  f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
+                 f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
+                 f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
+                 f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['fastest MLP']} rejected "
+                 f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
                  *[f"- {name}: success {r.success:.0%}; " + (f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
                                                              if r.success > 0 else "no path to re-check; ")
                    + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
                    for name, r in alone.iterrows()],
                  "", md["planning"], "", f"![planning time against success]({prefix}planning.png)",
                  "", "### Gradients at work: repair and trajectory optimisation", "",
-                 f"With {models['gradient']} (the exported model of best validation accuracy that has a gradient; TorchScript logit): {int(rep.loc['gradient descent', 'configurations'])} "
-                 f"colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
+                 f"With the TorchScript logit of {models['fastest MLP']} (the fastest exported MLP) and of {models['best with a gradient']} (the exported model of best "
+                 f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
                  f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
                  f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
-                 f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Gradient repair succeeds on {grad_ok:.0%} "
-                 f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'}).", "", md["repair"], "",
+                 f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['fastest MLP']}'s logit succeeds on {grad_ok:.0%} "
+                 f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
+                 + "".join(f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}" for m, r in rep.iterrows() if m.startswith("gradient") and m != mlp_repair)
+                 + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}.", "", md["repair"], "",
                  f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
-                 f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on softplus(logit - target) plus {p.trajopt.smoothness:g} x the "
-                 f"squared segment lengths; success means FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.", "", md["trajopt"]]
+                 f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['fastest MLP']}'s logit above "
+                 f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
+                 f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.", "", md["trajopt"]]
         return lines
 
     return render

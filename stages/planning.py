@@ -9,17 +9,19 @@ each timed apart, with seven validators:
 - learned alone at its safe threshold, edges batched: the fastest exported MLP and the exported model
   of best validation accuracy;
 - the fastest MLP verified per state (FCL confirms every state it calls free), and learned first on
-  whole edges (the MLP rejects an edge, or FCL confirms all its states in one batched call).
+  whole edges (the MLP rejects an edge, or FCL confirms all its states in one batched call; single
+  states by FCL).
 Every returned path is re-checked by FCL on the precise model every `recheck_step` rad per joint.
 
-With the gradient of the exported model of best validation accuracy that has one: colliding test
-configurations repaired by descent on its logit (FCL confirming) against rejection sampling in a
-growing box, and CHOMP-style optimisation of the straight path of each query against RRTConnect with
-FCL's batched edges plus simplification.
+Gradients at work: colliding test configurations repaired by descent on the logit of the fastest MLP
+and of the exported model of best validation accuracy that has a gradient (FCL confirming), against
+rejection sampling in a growing box; and CHOMP-style optimisation, on the fastest MLP's logit at its
+safe threshold, of the straight path of each query, against RRTConnect with FCL's batched edges plus
+simplification.
 
-Writes queries.npz, plans.csv (per checker and query), planning.csv (per checker), repair.csv (per
-configuration and method), repair.npz (the colliding configurations and both methods' results) and
-trajopt.csv (per query, both methods).
+Writes queries.npz, plans.csv (per checker and query), planning.csv (per checker, with the edge
+statistics of the batched validators), repair.csv (per configuration and method), repair.npz (the
+colliding configurations and every method's results) and trajopt.csv (per query, both methods).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
 
 def _models(ctx: Context) -> tuple[str, str, str]:
     """(fastest exported MLP by single-call time, exported model of best validation accuracy at its
-    operating L, the same among models with a gradient): chosen on timing and validation, never test."""
+    operating L, the same among models with a gradient): chosen on timing and validation, never test.
+    The MLP also has a gradient: repair and trajectory optimisation use it, and repair also the third."""
     exported = pd.read_csv(ctx.inputs["export"] / "exports.csv")
     exported = exported[exported.skipped.isna()]
     timing = pd.read_csv(ctx.inputs["timing"] / "timing.csv")
@@ -74,18 +77,20 @@ def _validators(ctx: Context, bot, fast: str, best: str) -> list[tuple[str, plan
     verified = _load(ctx, fast, threshold=p.first_threshold, mode="verified")
     V = planning.Validator
     return [
-        ("FCL", V.per_state("FCL precise, per state", precise)),
-        ("FCL", V.per_edge("FCL precise, batched edges", precise, precise)),
+        ("FCL", V.per_state(planning.FCL_STATES, precise)),
+        ("FCL", V.per_edge(planning.FCL_EDGES, precise, precise)),
         ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
         *[("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check)) for m, c in alone.items()],
         ("learned + FCL", V.per_state(f"{fast} verified, per state", verified.check)),
-        ("learned + FCL", V.per_edge(f"{fast} first on batched edges, FCL confirms", verified.check, first.check, precise)),
+        # single states by FCL, as in FCL's batched validator: the two differ in their edges alone
+        ("learned + FCL", V.per_edge(f"{fast} first on batched edges, FCL confirms", precise, first.check, precise)),
     ]
 
 
-def _plans(ctx: Context, bot, queries, validators, precise) -> pd.DataFrame:
+def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(plans: per checker and query; edges: per checker with batched edges, its edge statistics)."""
     p = ctx.params.planning
-    rows = []
+    rows, edges = [], []
     for kind, v in tqdm(validators, desc="planning", unit="checker"):
         for i, (start, goal) in enumerate(queries):
             row = {"checker": v.name, "kind": kind, "query": i}
@@ -100,43 +105,49 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> pd.DataFrame:
                 row |= {"length_raw": planning.path_length(r.raw), "length_simplified": planning.path_length(r.simplified), "waypoints": len(r.simplified),
                         "collides": rc.collides, "colliding_states": rc.colliding_states, "penetration": rc.penetration}
             rows.append(row)
+        if v.edge is not None:
+            edges.append({"checker": v.name, **v.edge_stats()})
     gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows), pd.DataFrame(edges)
 
 
-def _repair(ctx: Context, bot, logit_checker: LearnedChecker, precise) -> pd.DataFrame:
+def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.DataFrame:
+    """Colliding test configurations repaired by descent on each model's logit (FCL confirming) and by
+    rejection sampling; writes repair.npz (the configurations and every method's results)."""
     p = ctx.params.planning.repair
     splits = dataset.load_splits(ctx.inputs["generate"])
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.configs].astype(np.float64)
     target = planning.logit_threshold(ctx.params.planning.first_threshold)
+    results = {}
+    for lc in models:
+        t = time.perf_counter()
+        q, ok, steps = planning.repair_confirmed(lc.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds)
+        results[f"gradient descent ({lc.card['model']})"] = (q, ok, steps, (time.perf_counter() - t) / len(q0))
     t = time.perf_counter()
-    q_g, ok_g, steps = planning.repair_confirmed(logit_checker.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds)
-    sec_g = (time.perf_counter() - t) / len(q0)
-    t = time.perf_counter()
-    q_r, ok_r = planning.rejection_repair(precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed)
-    sec_r = (time.perf_counter() - t) / len(q0)
-    np.savez_compressed(ctx.out / "repair.npz", colliding=q0, gradient=q_g, rejection=q_r)
+    q, ok = planning.rejection_repair(precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed)
+    results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
+    np.savez_compressed(ctx.out / "repair.npz", colliding=q0, **{method: r[0] for method, r in results.items()})
     rows = []
-    for method, q, ok, sec in (("gradient descent", q_g, ok_g, sec_g), ("rejection sampling", q_r, ok_r, sec_r)):
+    for method, (q, ok, steps, sec) in results.items():
         for i in range(len(q0)):
             rows.append({"method": method, "config": i, "success": bool(ok[i]), "displacement": float(np.linalg.norm(q[i] - q0[i])),
-                         "seconds per config": sec, "steps": int(steps[i]) if method == "gradient descent" else None})
+                         "seconds per config": sec, "steps": None if steps is None else int(steps[i])})
     return pd.DataFrame(rows)
 
 
 def _trajopt(ctx: Context, bot, logit_checker: LearnedChecker, queries, plans: pd.DataFrame, precise) -> pd.DataFrame:
     p = ctx.params.planning
     o = p.trajopt
-    target = planning.logit_threshold(p.first_threshold)
-    rrt = plans[plans.checker == "FCL precise, batched edges"].set_index("query")
+    target = planning.logit_threshold(logit_checker.threshold) - o.margin  # the model plans alone: its safe threshold
+    rrt = plans[plans.checker == planning.FCL_EDGES].set_index("query")
     rows = []
     for i, (start, goal) in enumerate(queries[: o.queries]):
         t = time.perf_counter()
-        tr = planning.optimise_path(logit_checker.logit(), start, goal, bot.lower, bot.upper, o.waypoints, o.subdivisions, target - p.repair.margin,
+        tr = planning.optimise_path(logit_checker.logit(), start, goal, bot.lower, bot.upper, o.waypoints, o.subdivisions, target,
                                     o.smoothness, o.learning_rate, o.iterations)
         sec = time.perf_counter() - t
         rc = planning.recheck(tr.path, precise, p.recheck_step)
-        rows.append({"query": i, "method": f"trajectory optimisation ({logit_checker.card['model']} logit)", "success": tr.model_free and not rc.collides,
+        rows.append({"query": i, "method": f"trajectory optimisation ({logit_checker.card['model']} logit)", "success": not rc.collides,
                      "model free": tr.model_free, "seconds": sec, "iterations": tr.iterations, "length": planning.path_length(tr.path), "penetration": rc.penetration})
         r = rrt.loc[i]
         ok = bool(r.solved) and not bool(r.get("collides", False))
@@ -158,15 +169,15 @@ def run(ctx: Context) -> dict:
     queries = planning.draw_queries(precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed)
     np.savez_compressed(ctx.out / "queries.npz", start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
     planning.seed_ompl(p.seed)
-    plans = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best), precise)
+    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best), precise)
     plans.to_csv(ctx.out / "plans.csv", index=False)
-    summary = planning.summarise_plans(plans)
+    summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.out / "planning.csv", index=False)
-    grad = _load(ctx, differentiable)
-    repair = _repair(ctx, bot, grad, precise)
+    mlp = _load(ctx, fast)
+    repair = _repair(ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != fast else []), precise)
     repair.to_csv(ctx.out / "repair.csv", index=False)
-    trajopt = _trajopt(ctx, bot, grad, queries, plans, precise)
+    trajopt = _trajopt(ctx, bot, mlp, queries, plans, precise)
     trajopt.to_csv(ctx.out / "trajopt.csv", index=False)
-    return {"models": {"fastest MLP": fast, "best": best, "gradient": differentiable},
+    return {"models": {"fastest MLP": fast, "best": best, "best with a gradient": differentiable},
             "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
             "repair success": repair.groupby("method").success.mean().round(3).to_dict()}

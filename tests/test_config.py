@@ -80,7 +80,7 @@ def bad(tmp_path, section, key, value):
     ("cspace", "resolution", 1, "cspace.resolution: Input should be greater than or equal to 2"),
     ("planning", "first_threshold", 1.5, "planning.first_threshold: Input should be less than 1"),
     ("planning", "repair", {"configs": 5}, "planning.repair.margin: missing key"),
-    ("planning", "trajopt", {"queries": 99, "waypoints": 4, "subdivisions": 2, "iterations": 5, "learning_rate": 0.1, "smoothness": 0.1},
+    ("planning", "trajopt", {"queries": 99, "waypoints": 4, "subdivisions": 2, "iterations": 5, "learning_rate": 0.1, "smoothness": 0.1, "margin": 1.0},
      "planning: trajopt.queries (99) must not exceed queries (4)"),
 ])
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):

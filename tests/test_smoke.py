@@ -98,12 +98,13 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
         q = np.concatenate([z["start"], z["goal"]])
         assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
     repair = pd.read_csv(root / "planning" / "repair.csv")
-    assert set(repair.method) == {"gradient descent", "rejection sampling"} and len(repair) == 2 * 8
+    assert "rejection sampling" in set(repair.method) and repair.method.str.startswith("gradient descent (").any()
+    assert (repair.groupby("method").size() == 8).all()
     with np.load(root / "planning" / "repair.npz") as z:
         assert fcl.check(z["colliding"], n_jobs=1).all()
-        for method, key in (("gradient descent", "gradient"), ("rejection sampling", "rejection")):
-            ok = repair[repair.method == method].success.to_numpy()
-            assert not ok.any() or not fcl.check(z[key][ok], n_jobs=1).any()
+        for method, g in repair.groupby("method"):
+            ok = g.sort_values("config").success.to_numpy()
+            assert not ok.any() or not fcl.check(z[method][ok], n_jobs=1).any()
     # the README's OMPL snippet runs as written against an exported checker
     readme = (ROOT / "README.md").read_text()
     snippet = readme[readme.index("### Planning with an exported checker"):].split("```python\n", 1)[1].split("```", 1)[0]
