@@ -201,21 +201,32 @@ def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
     assert state == "stale" and why == "input files changed: urdf"
 
 
-def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
-    """A copy of the project: editing pipeline/errors.py (which no stage imports directly) makes every
-    stage stale, and `status` names the file; a package upgrade would be named the same way."""
+def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
+    """A copy of the project (pipeline/, stages/, params.yaml) whose `root` holds every stage's
+    stage.json and params.resolved.yaml as if the smoke profile had just run (no work done); `tweak`
+    is Python run on the resolved params `r` first. Returns (project folder, its environment)."""
     import shutil
 
     project = tmp_path / "project"
     for folder in ("pipeline", "stages"):
         shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "params.yaml", project / "params.yaml")
+    env = {**os.environ, "PYTHONPATH": str(project)}
+    script = (f"from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
+              f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"
+              f"for name, part in runner.stage_parts(r, p).items():\n"
+              f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"
+              f" (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))")
+    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    return project, env
+
+
+def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
+    """A copy of the project: editing pipeline/errors.py (which no stage imports directly) makes every
+    stage stale, and `status` names the file; a package upgrade would be named the same way."""
     assert "errors" not in (ROOT / "stages" / "encode.py").read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
-    env = {**os.environ, "PYTHONPATH": str(project)}
-    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
-             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
-    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    project, env = built_copy(tmp_path)
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
     assert fresh.stdout.count("fresh") == len(runner.STAGE_ORDER), fresh.stdout + fresh.stderr
     errors = project / "pipeline" / "errors.py"
@@ -228,16 +239,7 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
 def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, untouched):
     """A copy of the project: editing a network layer or a transcribed paper number reruns the stages
     that use it, never the FCL labelling (the params schema names the families in plain lists)."""
-    import shutil
-
-    project = tmp_path / "project"
-    for folder in ("pipeline", "stages"):
-        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
-    env = {**os.environ, "PYTHONPATH": str(project)}
-    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
-             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
-    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    project, env = built_copy(tmp_path)
     (project / edited).write_text((project / edited).read_text() + "\n# an edit\n")
     out = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke"], cwd=project, env=env, capture_output=True, text=True).stdout
     state = {line.split()[0]: line.split()[1] for line in out.splitlines()}
@@ -248,16 +250,7 @@ def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, unto
 def test_status_and_a_no_op_run_import_no_heavy_package(tmp_path):
     """Stage declarations are read from source and a fresh stage is never imported, so `status` and a
     `run` with nothing to do import neither torch nor ONNX, scikit-learn, xgboost, trimesh or OMPL."""
-    import shutil
-
-    project = tmp_path / "project"
-    for folder in ("pipeline", "stages"):
-        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
-    env = {**os.environ, "PYTHONPATH": str(project)}
-    script = "from pipeline import runner; from pipeline.config import load_params; p, r = load_params('params.yaml', 'smoke'); import json, pathlib\n" \
-             "for name, part in runner.stage_parts(r, p).items():\n d = pathlib.Path('results/smoke') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))"
-    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    project, env = built_copy(tmp_path)
     heavy = ("torch", "onnx", "onnxruntime", "sklearn", "xgboost", "trimesh", "yourdfpy", "ompl", "smac", "matplotlib")
     for command in ("status", "run"):
         probe = (f"import sys; from pipeline import cli; code = cli.main(['{command}', '--profile', 'smoke']); "
@@ -270,19 +263,8 @@ def test_status_and_a_no_op_run_import_no_heavy_package(tmp_path):
 def test_status_of_a_results_folder_judges_it_against_the_params_it_was_built_with(tmp_path):
     """A folder built with other params (another robot, another size) is fresh against its own saved
     params, and stale, naming the section, against params.yaml."""
-    import shutil
-
-    project = tmp_path / "project"
-    for folder in ("pipeline", "stages"):
-        shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "params.yaml", project / "params.yaml")
-    env = {**os.environ, "PYTHONPATH": str(project)}
-    script = ("from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
-              "p, r = load_params('params.yaml', 'smoke'); r['generate']['n_train'] = 1234; p = p.model_validate({k: v for k, v in r.items() if k != 'profile'})\n"
-              "for name, part in runner.stage_parts(r, p).items():\n"
-              " d = pathlib.Path('elsewhere') / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({**part, 'finished': 'now'}))\n"
-              " (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))")
-    subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
+    tweak = "r['generate']['n_train'] = 1234; p = p.model_validate({k: v for k, v in r.items() if k != 'profile'})"
+    project, env = built_copy(tmp_path, "elsewhere", tweak)
     own = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "elsewhere"], cwd=project, env=env, capture_output=True, text=True)
     assert own.returncode == 0 and "judged against the params elsewhere was built with" in own.stdout, own.stdout + own.stderr
     assert own.stdout.count(" fresh ") == len(runner.STAGE_ORDER)
