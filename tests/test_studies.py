@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import cspace, figures, sample_size, synthetic
+from pipeline import cspace, figures, sample_size, selection, synthetic
 from pipeline.config import load_params
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
@@ -82,6 +82,7 @@ def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
              "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in Ls for r in (0, 1)]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
+    selection.select(pd.DataFrame(rows)).to_csv(tmp_path / "train" / selection.SELECTION_FILE, index=False)  # what train writes beside it
     return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
 
 
