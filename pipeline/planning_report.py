@@ -53,7 +53,9 @@ def plot_planning(summary: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5))
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    fig, ax = plt.subplots(figsize=(11, 5))
     markers = {"FCL": "s", "FCL simplified": "D", "learned alone": "^", "learned + FCL": "o"}
     for r in summary.to_dict("records"):
         t = 1000 * max(r["plan median [s]"], 1e-3)
@@ -62,12 +64,16 @@ def plot_planning(summary: pd.DataFrame, path: Path) -> None:
             ax.scatter(t, r["success"], s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
             ax.annotate(f"{r['colliding paths']:.0%} colliding", (t, r["success"]), textcoords="offset points", xytext=(8, -12), color="red", fontsize=8)
     ax.set_xscale("log")
-    ax.set_xlabel("median planning time per query [ms] (log)")
+    ax.xaxis.set_major_locator(LogLocator(subs=(1, 2, 5)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels collide on a short log axis
+    ax.margins(x=0.2)  # room for the labels beside the outermost points
+    ax.set_xlabel("median planning time per solved query [ms] (log)")
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
-    ax.set_title("OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)  # outside: points sit in every corner
+    ax.set_title("OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
