@@ -252,6 +252,8 @@ def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
     """Per checker (plans.csv of the planning stage): success rate, planning time over the solved
     queries (median, p90), the checker's share of it, calls, path lengths and the fine re-check's
     colliding share and worst penetration."""
+    solved_columns = ["plan_s", "simplify_s", "checker_plan_s", "calls", "configurations", "length_raw", "length_simplified", "collides", "penetration"]
+    plans = plans.reindex(columns=[*plans.columns, *(c for c in solved_columns if c not in plans)])  # absent when no query was tried or solved
     rows = []
     for (name, kind), g in plans.groupby(["checker", "kind"], sort=False):
         s = g[g.solved]

@@ -65,12 +65,10 @@ def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
     return LearnedChecker.load(ctx.inputs["export"] / f"{train.slug(model)}.onnx", **kw)
 
 
-def _validators(ctx: Context, bot, fast: str, best: str) -> list[tuple[str, planning.Validator]]:
-    """(kind, validator) in the report's order."""
+def _validators(ctx: Context, bot, fast: str, best: str, precise) -> list[tuple[str, planning.Validator]]:
+    """(kind, validator) in the report's order; `precise` is FCL on the labels' precise model."""
     p = ctx.params.planning
-    fcl_p = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
     fcl_s = dataset.labels_checker(ctx.inputs["generate"], bot, "simplified")
-    precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
     simplified = lambda q: fcl_s.check(q, n_jobs=1)  # noqa: E731
     alone = {m: _load(ctx, m) for m in dict.fromkeys((fast, best))}  # at the card's safe threshold
     first = _load(ctx, fast, threshold=p.first_threshold)
@@ -169,7 +167,7 @@ def run(ctx: Context) -> dict:
     queries = planning.draw_queries(precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed)
     np.savez_compressed(ctx.out / "queries.npz", start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
     planning.seed_ompl(p.seed)
-    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best), precise)
+    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best, precise), precise)
     plans.to_csv(ctx.out / "plans.csv", index=False)
     summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.out / "planning.csv", index=False)

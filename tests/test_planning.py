@@ -117,3 +117,12 @@ def test_trajectory_optimisation_bends_the_path_around_the_obstacle():
     assert (bump(torch.as_tensor(dense)) < 0).all()  # the fine re-check agrees
     assert np.allclose(tr.path[0], start) and np.allclose(tr.path[-1], goal)
     assert planning.path_length(tr.path) < 4.0  # around, not far away
+
+
+def test_summary_of_a_robot_where_nothing_was_solved():
+    """Every query failed before planning (no plan columns at all): a row per checker, NaN times."""
+    import pandas as pd
+
+    plans = pd.DataFrame([{"checker": "m", "kind": "learned alone", "query": q, "solved": False, "reason": planning.ENDPOINTS_REJECTED} for q in range(3)])
+    s = planning.summarise_plans(plans).iloc[0]
+    assert s.success == 0 and s["endpoints rejected"] == 3 and np.isnan(s["plan median [s]"]) and np.isnan(s["colliding paths"])
