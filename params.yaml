@@ -13,7 +13,7 @@ robot:
   acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes
 
 generate:
-  n_train: 20000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 20k keeps an MLP fit ~15 s here
+  n_train: 56000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 56k: 50,400 after the engine's 10% held-out cut
   split:                  # train:test:validation fractions, each split balanced 1:1 collision/free (paper: 70:20:10)
     train: 0.7
     test: 0.2
@@ -23,12 +23,12 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 4, 6, 9, 12, 16]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20; 20 left out to fit 2 cores)
+  L: [0, 1, 2, 3, 5, 8, 16]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). Dense where the paper's best L lie (1-5), sparse beyond
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
   families:               # family: the L values it is searched at; each incumbent is then trained on the whole L grid
-    mlp: [0, 1, 3, 6, 9, 12, 16]  # the paper's MLP0 ... MLP16
+    mlp: [0, 1, 3]        # the paper's MLP0, MLP1, MLP3 (it searched 0, 1, 3, 6, 9, 12, 16; its best L for every MLP lie in 1-3)
     lda: [3]              # the paper searched every classical family at L = 3
     gaussian_nb: [3]
     random_forest: [3]
@@ -50,31 +50,32 @@ search:
 train:
   repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
   paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
-  max_samples:            # training rows cap per family, so that 675 trainings (14 models + 7 paper MLPs over 9 L, 6 networks over 6 L, 3 repeats) fit 2 cores
-    mlp: 5000             # 14 MLPs x 9 L x 3 repeats; the searches saw 8,000 rows (5,360 after their holdout cut)
-    random_forest: 3000   # 512 trees on up to 198 features
-    libsvm_svc: 3000      # kernel SVM is O(n^2) in memory and worse in time
-    gradient_boosting: 10000  # 512 boosting rounds on up to 198 features
-    nerf: 10000           # the PyTorch networks: ~0.5 s an epoch of 10k rows on one core
-    nerf_mlp: 10000
-    nerf_mlp_bn: 10000
-    mlp_torch: 10000
-  mlp_max_epochs: 30      # epoch cap per MLP training (paper: 200)
-  mlp_patience: 10        # an MLP training stops after this many epochs without improvement (tol 1e-4); must be below the cap
+  other_L: [0, 1, 2, 3]   # L values the classical families (Table 4) train at, a part of encode.L with 0: 50k-row forests and boosters at L = 16 cost minutes a fit
+  max_samples:            # training rows cap per family (missing: the whole training split)
+    libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time
+    k_nearest_neighbors: 20000  # predicting costs rows x queries; 20k keeps a prediction of 24k rows near 10 s
+  convergence:            # when an MLP or network stops: every one trains in PyTorch (pipeline.nets.train_module)
+    holdout: 0.1          # share of its training rows held out to watch its loss on (never the validation split)
+    eval_every: 250       # updates between held-out loss evaluations
+    patience: 1500        # stop after this many updates without a held-out loss improvement, keeping the best weights
+    max_updates: 25000    # cap (the report gives the share of runs that reach it)
+  mlp_batch_size: null    # mini-batch of the scikit-learn MLP configurations; null = their own (auto-sklearn's min(200, rows))
   nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned
     nerf: [fixed]         # the original NeRF: 8 x 256 ReLU, input concatenated to the 6th layer's input (the paper's Table 3)
     nerf_mlp: [fixed]     # the paper's NeRF_MLP: 9 x 256 + 128, linear 8th layer, sigmoid 10th
-    nerf_mlp_bn: [fixed, learned]  # NeRF_MLP with batch norm before each ReLU; learned: the paper's future work
-    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net too
+    nerf_mlp_bn: [fixed]  # NeRF_MLP with batch norm before each ReLU (learned frequencies: the paper's future work, left to PT-MLP3 here for time)
+    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
-  net_L: [0, 1, 2, 3, 4, 6]  # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5)
-  net_epochs: 20          # epochs per network training, no early stopping (paper: 200, "identical training parameters" for all)
+  net_L: [0, 1, 2, 5]     # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5)
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
 export:
   target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate is at most this (0.5% of collisions predicted free)
   confidence: 0.95        # one-sided Clopper-Pearson upper bound on the test false-negative rate at that threshold
+  pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
+    rows: 1000000         # balanced training rows (the paper's dataset; labelling takes ~1.7M draws, ~3 min here); 0 = none
+    seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
 
 timing:
   n_configs: 2000         # test configurations each exported model answers one per call (and in batches)
@@ -98,11 +99,9 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
 
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
   sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; 100k is what 2 cores afford here)
-  trials: 5               # trainings per (size, L), differing in seed (the paper's)
+  trials: 3               # trainings per (size, L), differing in seed (the paper: 5)
   net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); its best L is train's for MLP1 (paper), so it must be in train.paper_architectures
-  epochs: 20              # Adam epochs, no early stopping, as train.net_epochs (paper: 200)
-  min_steps: 2000         # ... or more epochs, so that every size gets at least this many mini-batch updates (1,000 rows at 20 epochs would get 40)
-  batch_size: 512         # mini-batch, as train.net_batch_size
+  batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's
   learning_rate: 0.001    # Adam's step, as train.net_learning_rate
   seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
   extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M)
@@ -142,10 +141,11 @@ execution:
   backend: local          # local (joblib on this machine's cores) | dask (Dask distributed: a LocalCluster, or scheduler_address)
   scheduler_address: null # tcp://host:8786 of an existing Dask scheduler (backend dask); null = start a LocalCluster
   n_jobs: -1              # worker processes for labelling, searches and trainings; -1 = all cores
+  device: auto            # where the PyTorch trainings run: auto (CUDA when torch sees it, else the CPU, one thread per worker) | cpu | cuda
 
 report:
   alpha: 0.05             # significance level of Welch's t-test, best L against L = 0 over the repeats
-  loss_L: 3               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
+  loss_L: 2               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
 
 profiles:
   smoke:                  # the whole pipeline in about a minute (the tests run it)
@@ -167,11 +167,14 @@ profiles:
     train:
       repeats: 2
       paper_architectures: [3]
+      other_L: [0, 1]
       max_samples: {}
-      mlp_max_epochs: 10
-      mlp_patience: 3
+      convergence: {holdout: 0.1, eval_every: 20, patience: 60, max_updates: 200}
       net_L: [0, 1]
-      net_epochs: 2
+    export:
+      target_fnr: 0.005
+      confidence: 0.95
+      pool: {rows: 6000, seed: 2}
     timing:
       n_configs: 200
       n_fcl: 50
@@ -184,8 +187,6 @@ profiles:
       sizes: [200, 500, 1000]
       trials: 2
       net_mlp: 3
-      epochs: 2
-      min_steps: 10
     cspace:
       resolution: 12
       models: [KNN1, MLP1, NeRF_MLP+BN]
@@ -204,6 +205,7 @@ profiles:
     encode:
       L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     search:
+      families: {mlp: [0, 1, 3, 6, 9, 12, 16], lda: [3], gaussian_nb: [3], random_forest: [3], k_nearest_neighbors: [3], libsvm_svc: [3], gradient_boosting: [3], xgboost: [3]}
       walltime_s: 21600   # 6 hours per model, as the paper (wall-clock budgeted: not deterministic)
       n_trials: null
       family_trials: {}
@@ -212,18 +214,17 @@ profiles:
       mlp_patience: 32
     train:
       repeats: 10
+      other_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
       max_samples: {}
-      mlp_max_epochs: 200
-      mlp_patience: 32
+      convergence: {holdout: 0.1, eval_every: 1000, patience: 20000, max_updates: 400000}  # 1M rows: 5,000 updates an epoch at batch 200
+      nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed, learned], mlp_torch: [fixed, learned]}
       net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
-      net_epochs: 200
     synthetic:
       repeats: 10
       epochs: 200
     samplesize:
       sizes: [100000, 200000, 500000, 1000000, 2000000, 5000000]
-      epochs: 200
-      min_steps: 0
+      trials: 5
     cspace:
       resolution: 300
     execution:

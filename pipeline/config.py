@@ -129,7 +129,9 @@ class SearchParams(_Section):
     def _some_budget(self):
         if self.walltime_s is None and self.n_trials is None:
             raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
-        return _patience_below_cap(self)
+        if self.mlp_patience >= self.mlp_max_epochs:
+            raise ValueError(f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), or early stopping can never fire")
+        return self
 
 
 def _table_1_L(v: int) -> int:
@@ -141,22 +143,31 @@ def _table_1_L(v: int) -> int:
 TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Table 1 MLPs
 
 
-def _patience_below_cap(section):
-    if section.mlp_patience >= section.mlp_max_epochs:
-        raise ValueError(f"mlp_patience ({section.mlp_patience}) must be below mlp_max_epochs ({section.mlp_max_epochs}), or early stopping can never fire")
-    return section
+class ConvergenceParams(_Section):
+    holdout: float = Field(gt=0, lt=0.5)  # share of a training's rows held out to watch its loss on (not the validation split)
+    eval_every: int = Field(gt=0)  # updates between held-out loss evaluations
+    patience: int = Field(gt=0)  # updates without a held-out improvement before it stops
+    max_updates: int = Field(gt=0)  # cap
+
+    @model_validator(mode="after")
+    def _patience_below_cap(self):
+        if self.patience >= self.max_updates:
+            raise ValueError(f"patience ({self.patience}) must be below max_updates ({self.max_updates}), or early stopping can never fire")
+        if self.eval_every > self.patience:
+            raise ValueError(f"eval_every ({self.eval_every}) must not exceed patience ({self.patience})")
+        return self
 
 
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
     paper_architectures: list[TableOneL]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    other_L: list[int]  # the L values the classical families (Table 4) are trained at (a part of encode.L)
     max_samples: dict[Family, Annotated[int, Field(gt=1)]]
-    mlp_max_epochs: int = Field(gt=0)
-    mlp_patience: int = Field(gt=0)
+    convergence: ConvergenceParams  # when an MLP or network training stops (every one trains in PyTorch)
+    mlp_batch_size: int | None = Field(gt=1)  # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
     nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
     net_mlp: TableOneL  # mlp_torch's architecture: the paper's Table 1 MLP of this L
     net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
-    net_epochs: int = Field(gt=0)
     net_batch_size: int = Field(gt=1)
     net_learning_rate: float = Field(gt=0)
 
@@ -168,15 +179,12 @@ class TrainParams(_Section):
                 raise ValueError(f"{net}: list each frequency mode (fixed, learned) once, got {modes}")
         return v
 
-    @model_validator(mode="after")
-    def _early_stopping(self):
-        return _patience_below_cap(self)
-
 
 class ExecutionParams(_Section):
     backend: Literal["local", "dask"]
     scheduler_address: str | None
     n_jobs: int
+    device: Literal["auto", "cpu", "cuda"]  # where the PyTorch trainings run; auto = CUDA when torch sees it
 
     @field_validator("n_jobs")
     @classmethod
@@ -186,9 +194,15 @@ class ExecutionParams(_Section):
         return v
 
 
+class PoolParams(_Section):
+    rows: int = Field(ge=0)  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    seed: int = Field(ge=0)  # seed of its samples
+
+
 class ExportParams(_Section):
     target_fnr: float = Field(ge=0, lt=1)
     confidence: float = Field(gt=0, lt=1)
+    pool: PoolParams  # the checkers at the paper's scale
 
 
 class TimingParams(_Section):
@@ -235,8 +249,6 @@ class SampleSizeParams(_Section):
     sizes: list[Annotated[int, Field(gt=1)]]
     trials: int = Field(gt=0)
     net_mlp: TableOneL  # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in train.paper_architectures)
-    epochs: int = Field(gt=0)
-    min_steps: int = Field(ge=0)
     batch_size: int = Field(gt=1)
     learning_rate: float = Field(gt=0)
     seed: int
@@ -319,9 +331,10 @@ class Params(_Section):
             missing = sorted(set(grid) - set(self.encode.L))
             if missing:
                 raise ValueError(f"search.families.{fam}: L {missing} not in the train grid encode.L {self.encode.L}")
-        missing = sorted(set(self.train.net_L) - set(self.encode.L))
-        if missing or 0 not in self.train.net_L:
-            raise ValueError(f"train.net_L: must hold 0 and only values of encode.L {self.encode.L}, got {self.train.net_L}")
+        for key in ("net_L", "other_L"):
+            grid = getattr(self.train, key)
+            if set(grid) - set(self.encode.L) or 0 not in grid:
+                raise ValueError(f"train.{key}: must hold 0 and only values of encode.L {self.encode.L}, got {grid}")
         if self.report.loss_L not in self.train.net_L:
             raise ValueError(f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}")
         return self

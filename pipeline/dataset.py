@@ -165,6 +165,17 @@ class Splits:
         return positional_encoding(theta, L, dtype=dtype), y
 
 
+def labelled_pool(dataset_dir: Path, robot: Robot, rows: int, seed: int, chunk_size: int, work: Path, n_jobs: int, max_draws: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """A fresh pool beside the dataset in `dataset_dir`: `rows` balanced rows labelled by FCL on the precise
+    model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
+    run resumes). Returns (q (rows, dof) radians, collision (rows,) bool, draws it took)."""
+    per_class = -(-rows // 2)
+    work.mkdir(parents=True, exist_ok=True)
+    labelled = label_until_balanced([labels_checker(dataset_dir, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws)
+    pool = balance_and_split(labelled, SplitSizes(per_class, 0, 0), robot.joint_names, seed)
+    return pool[list(robot.joint_names)].to_numpy(), pool.collision.to_numpy(), len(labelled.precise)
+
+
 def labels_checker(dataset_dir: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:
     """FCL on `geometry` with the allowed-collision matrix the labels in `dataset_dir` were made with, so
     its answers are comparable with those labels."""

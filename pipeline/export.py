@@ -93,6 +93,15 @@ def _as_logistic(lda):
     return lr
 
 
+def scikit_learn(pipeline):
+    """The fitted Pipeline with scikit-learn's own classifier last: an MLP trained by the PyTorch engine
+    (pipeline.nets.TorchMLP) holds its weights as a plain MLPClassifier, `mlp_`."""
+    from sklearn.pipeline import Pipeline
+
+    clf = pipeline.steps[-1][1]
+    return Pipeline([*pipeline.steps[:-1], (pipeline.steps[-1][0], clf.mlp_)]) if hasattr(clf, "mlp_") else pipeline
+
+
 def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
     """A fitted scikit-learn Pipeline that reads encoded float32 rows, behind the paper's encoding."""
     from skl2onnx import to_onnx
@@ -100,7 +109,7 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
     from sklearn.pipeline import Pipeline
 
     # skl2onnx asks every step whether it is a classifier, which a 'passthrough' string cannot answer
-    pipeline = Pipeline([step for step in pipeline.steps if not (isinstance(step[1], str) and step[1] == "passthrough")])
+    pipeline = Pipeline([step for step in scikit_learn(pipeline).steps if not (isinstance(step[1], str) and step[1] == "passthrough")])
     kind = type(pipeline[-1]).__name__
     if kind == "XGBClassifier":
         _register_xgboost()
@@ -165,6 +174,7 @@ def logit_module(pipeline, dof: int, L: int):
 
     from pipeline.nets import Encoding
 
+    pipeline = scikit_learn(pipeline)
     clf = pipeline[-1]
     if hasattr(clf, "module_"):
         return copy.deepcopy(clf.module_).double().eval()

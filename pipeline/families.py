@@ -33,8 +33,21 @@ from sklearn.svm import SVC
 
 from pipeline.paper_results import ARCHITECTURES
 
-RF_TREES = 512  # auto-sklearn's final forest size
+RF_TREES = 128  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 128 trees ~30 s
 HGB_MAX_ITER = 512
+
+
+@dataclass(frozen=True)
+class Engine:
+    """How the train stage trains every MLP and network (pipeline.nets.train_module, PyTorch): until the
+    loss on a held-out cut of its rows stops improving, and where."""
+
+    holdout: float  # share of the training rows held out to watch the loss on
+    eval_every: int  # updates between held-out evaluations
+    patience: int  # updates without improvement before it stops
+    max_updates: int  # cap
+    mlp_batch_size: int | None  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    device: str = "cpu"  # auto | cpu | cuda
 
 
 @dataclass(frozen=True)
@@ -42,11 +55,12 @@ class Fit:
     """What a builder needs beyond the configuration."""
 
     n_features: int
-    max_epochs: int  # MLP epoch cap
-    patience: int  # MLP early-stopping patience
+    max_epochs: int  # MLP epoch cap of the search's scikit-learn MLPs
+    patience: int  # their early-stopping patience (epochs)
     seed: int
     weighted: bool  # balancing:strategy == 'weighting'
     L: int = 0  # encoding level of families that encode raw angles themselves
+    engine: Engine | None = None  # the train stage's PyTorch engine; None: the search's scikit-learn MLP
 
 
 @dataclass(frozen=True)
@@ -92,8 +106,15 @@ def _mlp_space():
 
 
 def _mlp(c, fit: Fit):
+    hidden = (int(c["num_nodes_per_layer"]),) * int(c["hidden_layer_depth"])
+    if fit.engine is not None:  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
+        from pipeline.nets import TorchMLP  # imported here: torch is slow to import and the search does not need it
+
+        e = fit.engine
+        return TorchMLP(hidden, c["activation"], c["alpha"], c["learning_rate_init"], e.mlp_batch_size, e.max_updates, e.patience,
+                        e.eval_every, e.holdout, fit.seed, device=e.device)
     return MLPClassifier(
-        hidden_layer_sizes=(int(c["num_nodes_per_layer"]),) * int(c["hidden_layer_depth"]),
+        hidden_layer_sizes=hidden,
         activation=c["activation"],
         alpha=c["alpha"],
         learning_rate_init=c["learning_rate_init"],
@@ -262,8 +283,12 @@ def _xgb(c, fit: Fit):
 def _net(c, fit: Fit):
     from pipeline.nets import NetClassifier  # imported here: torch is slow to import and only these families need it
 
-    return NetClassifier(net=c["net"], L=fit.L, frequencies=c["frequencies"], epochs=int(c["epochs"]), batch_size=int(c["batch_size"]),
-                         learning_rate=float(c["learning_rate"]), seed=fit.seed)
+    e = fit.engine
+    if e is None:
+        raise ValueError("the PyTorch networks train only in the engine (Fit.engine)")
+    return NetClassifier(net=c["net"], L=fit.L, frequencies=c["frequencies"], epochs=None, batch_size=int(c["batch_size"]),
+                         learning_rate=float(c["learning_rate"]), seed=fit.seed, max_updates=e.max_updates, patience=e.patience,
+                         eval_every=e.eval_every, holdout=e.holdout, device=e.device)
 
 
 FAMILIES: dict[str, Family] = {f.name: f for f in (

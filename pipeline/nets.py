@@ -150,17 +150,108 @@ class _Threads:
         torch.set_num_threads(self.before)
 
 
+def resolve_device(device: str) -> str:
+    """'auto' -> 'cuda' where torch sees a GPU, else 'cpu'; 'cuda' without one is an error, not a silent CPU run."""
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("execution.device is cuda, but torch sees no CUDA device (use auto or cpu)")
+    return device
+
+
+@dataclass(frozen=True)
+class Trained:
+    """What one engine training did: mean training loss per epoch (the last one partial when it stopped
+    inside it), held-out loss per evaluation, updates run, the update whose weights were kept, and
+    whether it stopped at the cap rather than by patience."""
+
+    loss_curve: list[float]
+    heldout_curve: list[float]
+    n_updates: int
+    best_update: int
+    capped: bool
+
+
+def train_module(module: nn.Module, X: torch.Tensor, target: torch.Tensor, *, batch_size: int, learning_rate: float, seed: int,
+                 epochs: int | None = None, max_updates: int | None = None, patience: int | None = None, eval_every: int = 250,
+                 holdout: float = 0.1, l2: float = 0.0, device: str = "cpu") -> Trained:
+    """The one training loop of every MLP and network: Adam on binary cross-entropy over shuffled mini-batches.
+
+    Stops after `epochs` epochs, or `max_updates` updates, or (with `patience`) once the loss on a held-out
+    cut of the rows (`holdout`, drawn with the seed) has not improved for `patience` updates, checked every
+    `eval_every` updates; then the weights of the best held-out loss are kept. `l2` is scikit-learn's
+    alpha: 0.5 alpha ||W||^2 / batch rows on the weight matrices. Deterministic per seed on the CPU."""
+    if epochs is None and max_updates is None:
+        raise ValueError("give epochs, max_updates or both: the training needs an end")
+    dev = torch.device(resolve_device(device))
+    order = torch.Generator().manual_seed(seed)  # batch order and the held-out cut
+    X, target = X.to(dev), target.to(dev)
+    fit_rows = torch.arange(len(X))
+    held = None
+    if patience is not None:
+        perm = torch.randperm(len(X), generator=order)
+        n_held = max(1, round(holdout * len(X)))
+        held, fit_rows = perm[:n_held].to(dev), perm[n_held:]
+    module.to(dev)
+    weights = [w for name, w in module.named_parameters() if name.endswith("weight") and w.ndim == 2]
+    optimiser = torch.optim.Adam(module.parameters(), lr=learning_rate)
+    loss_fn = nn.BCEWithLogitsLoss()
+    losses, heldout, updates, best, best_update, best_state = [], [], 0, math.inf, 0, None
+    epoch, done = 0, False
+    module.train()
+    while not done and (epochs is None or epoch < epochs):
+        total, rows = 0.0, 0
+        for idx in fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size):
+            if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
+                continue
+            idx = idx.to(dev)
+            optimiser.zero_grad()
+            loss = loss_fn(module(X[idx]), target[idx])
+            if l2:
+                loss = loss + 0.5 * l2 * sum((w * w).sum() for w in weights) / len(idx)
+            loss.backward()
+            optimiser.step()
+            updates += 1
+            total, rows = total + float(loss.detach()) * len(idx), rows + len(idx)
+            if held is not None and updates % eval_every == 0:
+                module.eval()
+                with torch.no_grad():
+                    value = float(loss_fn(module(X[held]), target[held]))
+                module.train()
+                heldout.append(value)
+                if value < best * (1 - 1e-4):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
+                    best, best_update = value, updates
+                    best_state = {k: v.detach().clone() for k, v in module.state_dict().items()}
+                elif updates - best_update >= patience:
+                    done = True
+                    break
+            if max_updates is not None and updates >= max_updates:
+                done = True
+                break
+        losses.append(total / max(rows, 1))
+        epoch += 1
+    capped = max_updates is not None and updates >= max_updates and not (held is not None and updates - best_update >= patience)
+    if best_state is not None:
+        module.load_state_dict(best_state)
+    module.eval().to("cpu")
+    return Trained(losses, heldout, updates, best_update if best_state is not None else updates, capped)
+
+
 class NetClassifier(ClassifierMixin, BaseEstimator):
-    """Train a Checker with Adam on binary cross-entropy for a fixed number of epochs (the paper's
-    protocol: no early stopping), shuffled mini-batches; the same seed gives the same weights.
+    """Train a Checker (raw angles in, its encoding inside) with `train_module`: for `epochs` epochs (the
+    paper's protocol: no early stopping), or with `patience` until its held-out loss stops improving,
+    up to `max_updates`; the same seed gives the same weights.
 
-    Learned attributes: module_ (the trained Checker, eval mode), loss_curve_ (mean training loss per
-    epoch), n_iter_ (epochs run), frequencies_ ((L, dof) frequencies after training), classes_."""
+    Learned attributes: module_ (the trained Checker, eval mode, on the CPU), loss_curve_ (mean training
+    loss per epoch), n_iter_ (epochs run), n_updates_, capped_ (stopped at max_updates), frequencies_
+    ((L, dof) frequencies after training), classes_."""
 
-    def __init__(self, net: str = "nerf", L: int = 0, frequencies: str = "fixed", epochs: int = 30, batch_size: int = 256,
-                 learning_rate: float = 1e-3, seed: int = 0, threads: int = 1):
+    def __init__(self, net: str = "nerf", L: int = 0, frequencies: str = "fixed", epochs: int | None = 30, batch_size: int = 256,
+                 learning_rate: float = 1e-3, seed: int = 0, threads: int = 1, max_updates: int | None = None, patience: int | None = None,
+                 eval_every: int = 250, holdout: float = 0.1, device: str = "cpu"):
         self.net, self.L, self.frequencies, self.epochs = net, L, frequencies, epochs
         self.batch_size, self.learning_rate, self.seed, self.threads = batch_size, learning_rate, seed, threads
+        self.max_updates, self.patience, self.eval_every, self.holdout, self.device = max_updates, patience, eval_every, holdout, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
         if self.frequencies not in FREQUENCY_MODES:
@@ -170,25 +261,11 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         self.classes_ = np.array([0, 1])
         with _Threads(self.threads):
             torch.manual_seed(self.seed)  # weight initialisation
-            order = torch.Generator().manual_seed(self.seed)  # batch order
             self.module_ = Checker(self.net, X.shape[1], self.L, self.frequencies == "learned")
-            optimiser = torch.optim.Adam(self.module_.parameters(), lr=self.learning_rate)
-            loss_fn = nn.BCEWithLogitsLoss()
-            self.loss_curve_ = []
-            self.module_.train()
-            for _ in range(self.epochs):
-                total, rows = 0.0, 0
-                for idx in torch.randperm(len(X), generator=order).split(self.batch_size):
-                    if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
-                        continue
-                    optimiser.zero_grad()
-                    loss = loss_fn(self.module_(X[idx]), target[idx])
-                    loss.backward()
-                    optimiser.step()
-                    total, rows = total + float(loss.detach()) * len(idx), rows + len(idx)
-                self.loss_curve_.append(total / rows)
-            self.module_.eval()
-        self.n_iter_ = self.epochs
+            done = train_module(self.module_, X, target, batch_size=self.batch_size, learning_rate=self.learning_rate, seed=self.seed,
+                                epochs=self.epochs, max_updates=self.max_updates, patience=self.patience, eval_every=self.eval_every,
+                                holdout=self.holdout, device=self.device)
+        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = done.loss_curve, len(done.loss_curve), done.n_updates, done.capped
         self.frequencies_ = self.module_.encoding.frequencies.detach().numpy().copy()
         return self
 
@@ -203,3 +280,58 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         return (self.decision_function(X) > 0).astype(int)
+
+
+class TorchMLP(ClassifierMixin, BaseEstimator):
+    """A scikit-learn MLPClassifier configuration (layers, activation, alpha, learning rate, batch) trained
+    by `train_module` until its held-out loss stops improving. It reads the rows the Pipeline's earlier
+    steps give it (encoded, rescaled float32), initialises as scikit-learn does (Glorot uniform), and its
+    trained weights become `mlp_`, a plain fitted MLPClassifier: prediction, ONNX export and gradients
+    are scikit-learn's.
+
+    Learned attributes: mlp_, classes_, loss_curve_, n_iter_ (epochs run), n_updates_, capped_."""
+
+    def __init__(self, hidden_layer_sizes: tuple[int, ...] = (100,), activation: str = "relu", alpha: float = 1e-4,
+                 learning_rate_init: float = 1e-3, batch_size: int | None = None, max_updates: int = 20000, patience: int = 2000,
+                 eval_every: int = 250, holdout: float = 0.1, seed: int = 0, threads: int = 1, device: str = "cpu"):
+        self.hidden_layer_sizes, self.activation, self.alpha, self.learning_rate_init = hidden_layer_sizes, activation, alpha, learning_rate_init
+        self.batch_size, self.max_updates, self.patience, self.eval_every, self.holdout = batch_size, max_updates, patience, eval_every, holdout
+        self.seed, self.threads, self.device = seed, threads, device
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
+        from sklearn.neural_network import MLPClassifier
+        from sklearn.preprocessing import LabelBinarizer
+
+        X = np.asarray(X, dtype=np.float32)
+        y = np.asarray(y)
+        batch = min(200, len(X)) if self.batch_size is None else self.batch_size  # None: scikit-learn's 'auto'
+        with _Threads(self.threads):
+            torch.manual_seed(self.seed)
+            body = Body([Layer(int(w), self.activation) for w in self.hidden_layer_sizes], X.shape[1], None)
+            factor = 2.0 if self.activation == "logistic" else 6.0  # scikit-learn's _init_coef
+            with torch.no_grad():
+                for lin in [block[0] for block in body.hidden] + [body.output]:
+                    bound = math.sqrt(factor / (lin.in_features + lin.out_features))
+                    lin.weight.uniform_(-bound, bound)
+                    lin.bias.uniform_(-bound, bound)
+            done = train_module(body, torch.from_numpy(X.copy()), torch.as_tensor(y.astype(np.float32)), batch_size=batch,
+                                learning_rate=self.learning_rate_init, seed=self.seed, max_updates=self.max_updates, patience=self.patience,
+                                eval_every=self.eval_every, holdout=self.holdout, l2=self.alpha, device=self.device)
+        mlp = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), activation=self.activation, alpha=self.alpha,
+                            learning_rate_init=self.learning_rate_init, batch_size=batch, random_state=self.seed)
+        linears = [block[0] for block in body.hidden] + [body.output]
+        mlp.coefs_ = [lin.weight.detach().double().numpy().T.copy() for lin in linears]
+        mlp.intercepts_ = [lin.bias.detach().double().numpy().copy() for lin in linears]
+        mlp._label_binarizer = LabelBinarizer().fit(y)
+        mlp.classes_ = mlp._label_binarizer.classes_
+        mlp.n_features_in_, mlp.n_layers_, mlp.n_outputs_, mlp.out_activation_ = X.shape[1], len(linears) + 1, 1, "logistic"
+        mlp.loss_curve_, mlp.n_iter_, mlp.t_ = done.loss_curve, len(done.loss_curve), done.n_updates * batch
+        self.mlp_, self.classes_ = mlp, mlp.classes_
+        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = done.loss_curve, len(done.loss_curve), done.n_updates, done.capped
+        return self
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        return self.mlp_.predict_proba(X)
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return self.mlp_.predict(X)

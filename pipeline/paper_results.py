@@ -55,14 +55,14 @@ PROTOCOL = {
     "search.n_trials": "none (6 hours of wall time per search)",
     "search.max_samples": 200_000,
     "search.mlp_max_epochs": 512,
+    "search.families.mlp": [0, 1, 3, 6, 9, 12, 16],
     "train.repeats": 10,
-    "train.mlp_max_epochs": 200,
+    "train.other_L": list(range(21)),
+    "train.convergence.max_updates": "200 epochs",
     "train.net_L": list(range(21)),
-    "train.net_epochs": 200,
     "synthetic.repeats": 10,
     "synthetic.epochs": 200,
     "samplesize.sizes": "100,000 to 5,000,000",
-    "samplesize.epochs": 200,
 }
 
 # "Preliminary experiments in 2D space": mean test accuracy of the 2 x 32 MLP, raw (x, y) and encoded (L = 5).

@@ -422,6 +422,37 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
     return out
 
 
+def convergence_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per family trained by the PyTorch engine: runs, training rows given (the engine holds its cut
+    out of them), median and largest updates run, and the share of runs that stopped at the cap."""
+    engine = runs[runs.n_updates.notna()]
+    g = engine.groupby("family", sort=True)
+    out = g.agg(runs=("n_updates", "size"), training_rows=("n_train_rows", "median"), median_updates=("n_updates", "median"),
+                max_updates=("n_updates", "max"), capped_share=("capped", "mean"))
+    return out.astype({"training_rows": int, "median_updates": int, "max_updates": int}).rename_axis("family")
+
+
+def consistency_sentence(cmp: pd.DataFrame, ss_summary: pd.DataFrame, ss_fit: dict, train_rows: int) -> str:
+    """Table 2's verdict for the sample-size study's architecture beside that study's at the size nearest
+    the tables' training rows: the same model, the same engine and stopping rule, on different rows."""
+    ref = cmp.set_index("model").loc[ss_fit["reference_model"]]
+    s = {L: g.set_index("n_train").test_mean for L, g in ss_summary.groupby("L")}
+    n = min(ss_summary.n_train.unique(), key=lambda v: abs(v - train_rows))
+    Lb = ss_fit["best_L"]
+    table_gain = 100 * (ref.acc_chosen - ref.acc_L0)
+    if Lb == 0 or Lb not in s:
+        return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
+    study_gain = 100 * (s[Lb][n] - s[0][n])
+    verdict = "agree" if np.sign(table_gain) == np.sign(study_gain) else "disagree"
+    text = (f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
+            f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
+            f"at L = {Lb} with {n:,} rows. They {verdict}.")
+    if verdict == "disagree":
+        text += (" Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats"
+                 if abs(table_gain) < 1 and abs(study_gain) < 1 else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look")
+    return text
+
+
 def loss_sentence(curves: dict[str, np.ndarray]) -> str:
     """Final-epoch loss and its spread over repeats per input of one loss-curve panel."""
     return "; ".join(f"{k}: final loss {c[:, -1].mean():.4f} (std over {c.shape[0]} runs {c[:, -1].std():.4f})" for k, c in curves.items())

@@ -3,17 +3,10 @@ and a saturating power law fitted to the test accuracy to extrapolate beyond the
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 from scipy.optimize import curve_fit
-
-
-def epochs_for(n_rows: int, epochs: int, min_steps: int, batch_size: int) -> int:
-    """`epochs`, or more where n_rows is small, so that every size gets at least `min_steps` mini-batch
-    updates (a fixed epoch count would starve the small sizes of optimisation, not of data)."""
-    return max(epochs, math.ceil(min_steps / math.ceil(n_rows / batch_size)))
 
 
 def power_law(n: np.ndarray, a: float, b: float, c: float) -> np.ndarray:

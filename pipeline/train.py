@@ -14,7 +14,7 @@ import numpy as np
 from pipeline.config import TrainParams
 from pipeline.dataset import Splits
 from pipeline.encoding import encoded_width
-from pipeline.families import FAMILIES
+from pipeline.families import FAMILIES, Engine
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
 from pipeline.search.spaces import paper_configuration
@@ -59,8 +59,7 @@ class Task:
     repeat: int
     seed: int
     max_samples: int | None
-    max_epochs: int
-    patience: int
+    engine: Engine  # how its MLP or network trains (PyTorch); unused by the other families
     frequencies: str = "fixed"  # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
 
     @property
@@ -73,16 +72,24 @@ class Task:
         return f"{slug(model)}-L{L}-r{repeat}"
 
 
-def tasks(p: TrainParams, grid: list[int], incumbents: list[dict]) -> list[Task]:
-    """Every training run of the train stage: each incumbent and each of the paper's Table 1 MLPs at
-    every L of the grid, each network with each frequency mode at every L of net_L, `repeats` times."""
+def engine(p: TrainParams, device: str = "cpu") -> Engine:
+    """The train section's PyTorch engine settings, on `device` (execution.device)."""
+    c = p.convergence
+    return Engine(c.holdout, c.eval_every, c.patience, c.max_updates, p.mlp_batch_size, device)
+
+
+def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str = "cpu") -> list[Task]:
+    """Every training run of the train stage: each MLP incumbent and each of the paper's Table 1 MLPs at
+    every L of the grid, the other incumbents at every L of other_L, each network with each frequency mode at every L of net_L, `repeats` times."""
+    settings = engine(p, device)
     # (family, architecture, search L, configuration, L grid)
-    configs = [(inc["family"], "searched", inc["L"], inc["config"], grid) for inc in incumbents]
+    other = [L for L in grid if L in p.other_L]
+    configs = [(inc["family"], "searched", inc["L"], inc["config"], grid if FAMILIES[inc["family"]].table == "mlp" else other) for inc in incumbents]
     configs += [(f.name, "paper", L, paper_configuration(f.name, L), grid) for f in FAMILIES.values() if f.paper for L in p.paper_architectures]
     for net, modes in p.nets.items():
         search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
         for mode in modes:
-            config = {"net": net if search_L is None else f"mlp{search_L}", "frequencies": mode, "epochs": p.net_epochs, "batch_size": p.net_batch_size, "learning_rate": p.net_learning_rate}
+            config = {"net": net if search_L is None else f"mlp{search_L}", "frequencies": mode, "batch_size": p.net_batch_size, "learning_rate": p.net_learning_rate}
             configs.append((net, "paper", search_L, config, p.net_L))
     return [
         Task(
@@ -95,8 +102,7 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict]) -> list[Task]
             repeat=r,
             seed=r,
             max_samples=p.max_samples.get(family),
-            max_epochs=p.mlp_max_epochs,
-            patience=p.mlp_patience,
+            engine=settings,
             frequencies=config.get("frequencies", "fixed"),
         )
         for family, architecture, search_L, config, L_grid in configs
@@ -118,7 +124,7 @@ def model_input(task: Task) -> tuple[int, type]:
 
 def estimator(task: Task, n_features: int):
     """The unfitted model of one task."""
-    return build_estimator(task.family, dict(task.config), n_features, task.max_epochs, task.patience, task.seed, task.L)
+    return build_estimator(task.family, dict(task.config), n_features, seed=task.seed, L=task.L, engine=task.engine)
 
 
 def fit_task(splits: Splits, task: Task):
@@ -147,15 +153,17 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         pred = model.predict(X_s)
         scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))
     (val, _, _), (test, predict_s, n_test) = scores["validation"], scores["test"]
-    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "max_epochs", "patience")}
+    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "engine")}
     clf = model[-1]
     frequencies = getattr(clf, "frequencies_", None)
     return {
         **row,
         "width": encoded_width(splits.theta["train"].shape[1], task.L),
         "n_train_rows": len(y),
-        # epochs an MLP ran (early stopping may end it before the cap), boosting rounds for GB
+        # epochs an MLP or network ran, boosting rounds for GB; updates of the PyTorch engine, and whether it hit their cap
         "n_iter": _iterations(clf),
+        "n_updates": getattr(clf, "n_updates_", None),
+        "capped": getattr(clf, "capped_", None),
         "validation_accuracy": val["accuracy"],
         "validation_false_negative_rate": val["false_negative_rate"],
         "validation_false_positive_rate": val["false_positive_rate"],

@@ -49,7 +49,7 @@ def run(ctx: Context) -> dict:
     grid_L = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
-    chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents) if t.repeat == 0 and (t.model, t.L) in wanted]
+    chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents, ctx.params.execution.device) if t.repeat == 0 and (t.model, t.L) in wanted]
     splits = dataset.load_splits(ctx.inputs["generate"])
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:

@@ -5,10 +5,16 @@ the safe threshold) and, for the MLPs and PyTorch networks, a TorchScript logit 
 
 Writes <model>.onnx, <model>.card.json, <model>.pt and exports.csv (one row per model: L, agreement of
 the ONNX model with the in-memory one, safe threshold, its test FN / FP rates and FN upper bound).
+
+At the paper's scale (`export.pool`): XGBoost's incumbent and the MLP with the fewest weights (the
+fastest to query) are retrained at the same L on a fresh pool of FCL-labelled rows and exported as
+<model>-pool.onnx with their cards; pool.csv sets each beside the same model at the tables' row count.
+XGBoost stands for the boosters: HistGradientBoosting on a million rows takes ~15 min on one core here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from dataclasses import asdict
@@ -16,15 +22,15 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from pipeline import checker, dataset, export, parallel, selection, train
+from pipeline import checker, dataset, export, parallel, robot, selection, train
 from pipeline.atomic import write_json
 from pipeline.metrics import rates
 from pipeline.runner import Context, package_versions
 
 NAME = "export"
-PARAMS = ("export", "robot.urdf", "robot.packages", "train")
+PARAMS = ("export", "robot", "train", "generate.chunk_size", "generate.max_draws")
 DEPS = ("generate", "encode", "search", "train")
-PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime")
+PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime", "python-fcl")
 
 
 def _export(splits: dataset.Splits, task: train.Task) -> dict:
@@ -57,46 +63,81 @@ def _export(splits: dataset.Splits, task: train.Task) -> dict:
             "max_abs_diff": float(diff.max()), "rows_over_1e-4": float(np.mean(diff > 1e-4))}
 
 
+def _mlp_weights(task: train.Task, dof: int) -> int:
+    """Weights of an MLP configuration at its L: what one query costs."""
+    c = dict(task.config)
+    depth, width = int(c["classifier:hidden_layer_depth"]), int(c["classifier:num_nodes_per_layer"])
+    return dof * (1 + 2 * task.L) * width + (depth - 1) * width * width + width
+
+
+def _pool_models(chosen: list[train.Task], dof: int) -> list[train.Task]:
+    """The checkers retrained at scale: XGBoost's incumbent, and the MLP with the fewest weights."""
+    boosters = [t for t in chosen if t.family == "xgboost"]
+    mlps = sorted((t for t in chosen if t.family == "mlp"), key=lambda t: _mlp_weights(t, dof))
+    return boosters[:1] + mlps[:1]
+
+
+def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: int) -> dict:
+    """The ONNX model, TorchScript logit and card of one export; returns its exports.csv row."""
+    p, task = ctx.params.export, res["task"]
+    (ctx.out / f"{stem}.onnx").write_bytes(res["onnx"])
+    if res["logit"] is not None:
+        (ctx.out / f"{stem}.pt").write_bytes(res["logit"])
+    pv, pt = res["p"]["validation"], res["p"]["test"]
+    safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
+    at_half = rates(y["test"], pt >= 0.5)
+    card = {
+        "model": task.model, "family": task.family, "architecture": task.architecture, "frequencies_mode": task.frequencies, "config": dict(task.config),
+        "L": task.L, "frequencies": res["frequencies"], "seed": task.seed, "training_rows": rows,
+        # urdf: null = the bundled robot (the manifest holds the absolute path of the machine that labelled)
+        "robot": manifest["robot"], "urdf": ctx.params.robot.urdf, "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
+        "joints": manifest["joints"], "ranges": manifest["sampling_ranges"], "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
+        "input": "q: (n, dof) float64 radians in the joint order above", "output": "probabilities: (n, 2) float32 (free, collision)",
+        "test_at_0.5": at_half,
+        "thresholds": {"safe": safe.value, "default": 0.5, "safe_rule": asdict(safe)},
+        "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
+        "gradient": res["logit"] is not None,
+        "versions": package_versions(PACKAGES),
+    }
+    write_json(ctx.out / f"{stem}.card.json", card)
+    return {"model": task.model, "L": task.L, "training rows": rows, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
+            "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
+            "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None,
+            "skipped": None}
+
+
 def run(ctx: Context) -> dict:
     p = ctx.params.export
     cmp = selection.read(ctx.inputs["train"])
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     manifest = json.loads((ctx.inputs["generate"] / dataset.MANIFEST_FILE).read_text())
-    chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
+    chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
     splits = dataset.load_splits(ctx.inputs["generate"])
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for res in parallel.imap(_export, chosen, n_jobs, "export", splits):
-            task, stem = res["task"], train.slug(res["task"].model)
+            task = res["task"]
             if "skipped" in res:
                 rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
                 continue
-            (ctx.out / f"{stem}.onnx").write_bytes(res["onnx"])
-            if res["logit"] is not None:
-                (ctx.out / f"{stem}.pt").write_bytes(res["logit"])
-            pv, pt = res["p"]["validation"], res["p"]["test"]
-            safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
-            at_half = rates(y["test"], pt >= 0.5)
-            card = {
-                "model": task.model, "family": task.family, "architecture": task.architecture, "frequencies_mode": task.frequencies, "config": dict(task.config),
-                "L": task.L, "frequencies": res["frequencies"], "seed": task.seed,
-                # urdf: null = the bundled robot (the manifest holds the absolute path of the machine that labelled)
-                "robot": manifest["robot"], "urdf": ctx.params.robot.urdf, "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
-                "joints": manifest["joints"], "ranges": manifest["sampling_ranges"], "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
-                "input": "q: (n, dof) float64 radians in the joint order above", "output": "probabilities: (n, 2) float32 (free, collision)",
-                "test_at_0.5": at_half,
-                "thresholds": {"safe": safe.value, "default": 0.5, "safe_rule": asdict(safe)},
-                "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
-                "gradient": res["logit"] is not None,
-                "versions": package_versions(PACKAGES),
-            }
-            write_json(ctx.out / f"{stem}.card.json", card)
-            rows.append({"model": task.model, "L": task.L, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
-                         "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
-                         "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None,
-                         "skipped": None})
+            rows.append(_write(ctx, res, train.slug(task.model), manifest, y, len(splits.y["train"][:task.max_samples])))
     table = pd.DataFrame(rows).sort_values("model")
     table.to_csv(ctx.out / "exports.csv", index=False)
-    return {"exported": int(table.skipped.isna().sum()), "skipped": table.model[table.skipped.notna()].tolist()}
+
+    scaled = _pool_models(chosen, splits.theta["train"].shape[1]) if p.pool.rows else []
+    pool_rows = []
+    if scaled:
+        pr, g = ctx.params.robot, ctx.params.generate
+        bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+        with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+            q, collision, draws = dataset.labelled_pool(ctx.inputs["generate"], bot, p.pool.rows, p.pool.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
+            big = dataclasses.replace(splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision})
+            tasks = [dataclasses.replace(t, max_samples=None) for t in scaled]
+            for res in parallel.imap(_export, tasks, n_jobs, "export at scale", big):
+                pool_rows.append(_write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q)))
+        tables_rows = table.set_index("model")
+        pool_rows = [tables_rows.loc[r["model"]].to_dict() | {"model": r["model"], "draws": None} for r in pool_rows] + [r | {"draws": draws} for r in pool_rows]
+        pd.DataFrame(pool_rows).drop(columns="skipped").sort_values(["model", "training rows"]).to_csv(ctx.out / "pool.csv", index=False)
+    return {"exported": int(table.skipped.isna().sum()), "skipped": table.model[table.skipped.notna()].tolist(), "at scale": [t.model for t in scaled]}

@@ -10,6 +10,7 @@ and <results>/report.md, the same text with links into report/.
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 
@@ -27,28 +28,35 @@ PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose ver
 
 def _scaled(resolved: dict) -> list[str]:
     """What this profile changed from the paper's protocol."""
-    ours = {k: resolved[k.split(".")[0]][k.split(".")[1]] for k in paper_results.PROTOCOL}
+    ours = {k: functools.reduce(lambda d, part: d[part], k.split("."), resolved) for k in paper_results.PROTOCOL}
     out = [f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})" for k, v in ours.items() if v != paper_results.PROTOCOL[k]]
     out += [f"`train.max_samples.{f}` = {n} training rows (paper: all)" for f, n in resolved["train"]["max_samples"].items()]
     return out
 
 
+def _engine_rule(t: dict) -> str:
+    c = t["convergence"]
+    return (f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:,} updates "
+            f"(checked every {c['eval_every']:,}; the best weights kept), at most {c['max_updates']:,} updates")
+
+
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
-    """What the MLP fits really ran: cap, patience, and the epochs early stopping left them."""
+    """How the MLPs were trained, and what the stopping rule left them."""
     s, t = resolved["search"], resolved["train"]
-    epochs = runs[report.in_table(runs, "mlp")].n_iter
-    ran = f"; they ran {epochs.mean():.1f} epochs on average (min {epochs.min():.0f}, max {epochs.max():.0f})" if len(epochs) else ""
-    return (f"Adam, up to {t['mlp_max_epochs']} epochs per training with early stopping after {t['mlp_patience']} epochs without "
-            f"improvement (tol 1e-4; on a 10% validation cut or the training loss, as each configuration says){ran}. "
-            f"Search trials: up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} (auto-sklearn: 512 and 32).")
+    mlp = runs[report.in_table(runs, "mlp")]
+    ran = (f"; they ran a median {mlp.n_updates.median():,.0f} updates ({mlp.n_updates.min():,.0f} to {mlp.n_updates.max():,.0f}), {mlp.capped.mean():.0%} of them to the cap"
+           if len(mlp) else "")
+    batch = f"mini-batches of {t['mlp_batch_size']}" if t["mlp_batch_size"] else "each configuration's own mini-batch (auto-sklearn's min(200, rows))"
+    return (f"the PyTorch engine (`pipeline.nets.train_module`, one thread per worker): each scikit-learn configuration's layers, widths, activation, "
+            f"L2 penalty (alpha) and learning rate, {batch}, scikit-learn's initialisation; {_engine_rule(t)}{ran}. Its own early_stopping key is replaced by that rule. "
+            f"Search trials: scikit-learn's MLPClassifier, up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} epochs (auto-sklearn: 512 and 32).")
 
 
 def _net_protocol(resolved: dict, torch_version: str) -> str:
     t = resolved["train"]
-    rows = ", ".join(f"{n} {t['max_samples'][n]:,}" for n in t["nets"] if n in t["max_samples"]) or "all"
-    return (f"PyTorch {torch_version}, Adam (learning rate {t['net_learning_rate']}), binary cross-entropy, {t['net_epochs']} epochs, "
-            f"mini-batches of {t['net_batch_size']}, no early stopping, one thread per worker; at L {t['net_L']}; training rows: {rows}; "
-            f"networks and frequency modes: " + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items()))
+    rows = ", ".join(f"{n} {t['max_samples'][n]:,}" for n in t["nets"] if n in t["max_samples"]) or "the whole training split"
+    return (f"PyTorch {torch_version}, {_engine_rule(t)}, learning rate {t['net_learning_rate']}, mini-batches of {t['net_batch_size']}, one thread per worker; "
+            f"at L {t['net_L']}; training rows: {rows}; networks and frequency modes: " + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items()))
 
 
 def _robot_loss_curves(ctx: Context, curves: dict) -> tuple[str, dict[str, np.ndarray]] | None:
@@ -57,11 +65,12 @@ def _robot_loss_curves(ctx: Context, curves: dict) -> tuple[str, dict[str, np.nd
     if "fixed" not in t.nets.get("mlp_torch", []):
         return None
     model = train.model_name("mlp_torch", t.net_mlp)
-    panel = {label: np.array([curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]) for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))}
-    return f"Robot (6D): {model}, raw against L = {L}", panel
+    runs = {label: [curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)] for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))}
+    epochs = min(len(c) for rs in runs.values() for c in rs)  # each run stops when it converges: the epochs every one ran
+    return f"Robot (6D): {model}, raw against L = {L}, first {epochs} epochs", {label: np.array([c[:epochs] for c in rs]) for label, rs in runs.items()}
 
 
-def _studies(ctx: Context, md: dict, manifest: dict):
+def _studies(ctx: Context, md: dict, manifest: dict, cmp: pd.DataFrame, train_rows: int):
     """The paper's qualitative studies: tables into md, figures into the report folder; returns the
     renderer of their sections."""
     out, ins, alpha = ctx.out, ctx.inputs, ctx.params.report.alpha
@@ -115,9 +124,10 @@ def _studies(ctx: Context, md: dict, manifest: dict):
         lines += ["", "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)", "",
                   f"{ss_fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({ss_fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
                   f"({ss_fit['pool']['rows']:,} rows from {ss_fit['pool']['draws']:,} draws), {ctx.params.samplesize.trials} trials per size and L, scored on the main test split. "
-                  f"{ctx.params.samplesize.epochs} epochs, more for the small sizes so each gets at least {ctx.params.samplesize.min_steps:,} updates. "
+                  f"Each training stops by the train stage's rule ({_engine_rule(ctx.resolved['train'])}); the median run took {ss_summary.updates.median():,.0f} updates. "
                   f"The sizes stop at {ss_summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.", ""]
         lines += [f"- {t}" for t in report.sample_size_sentences(ss_summary, ss_fit)]
+        lines += [f"- **One answer.** {report.consistency_sentence(cmp, ss_summary, ss_fit, train_rows)}"]
         lines += ["", md["samplesize"], "", f"![accuracy against training rows]({prefix}samplesize.png)"]
         lines += ["", "## Loss curves (paper: Training performance, Fig. loss_curves)", "", "Mean training cross-entropy per epoch over the repeats, the band one standard deviation.", ""]
         lines += [f"- {title}: {report.loss_sentence(c)}." for title, c in loss_panels]
@@ -171,6 +181,11 @@ def run(ctx: Context) -> dict:
     md["timing"] = report.write_table(report.timing_table(timing), out, "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
     md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
+    pool_file = ins["export"] / "pool.csv"
+    pool = pd.read_csv(pool_file) if pool_file.exists() else None
+    if pool is not None:
+        cols = ["model", "L", "training rows", "test accuracy (0.5)", "safe threshold", "FNR (safe, test)", "FPR (safe, test)"]
+        md["pool"] = report.write_table(pool[cols].set_index("model").round(4), out, "pool", "Checkers at the paper's scale against the same models at the tables' row count")
     md["verified"] = report.write_table(verified.round(4), out, "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
     report.plot_timing(timing, out / "timing.png")
     if mlp_models:
@@ -183,7 +198,10 @@ def run(ctx: Context) -> dict:
         report.plot_accuracy(summary, cmp, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
     report.plot_safety(cmp, sim, out / "safety.png")
 
-    studies = _studies(ctx, md, manifest)
+    convergence = report.convergence_table(runs)
+    md["convergence"] = report.write_table(convergence.round(3), out, "convergence", "Updates the PyTorch engine ran per family, and the share that hit the cap")
+    train_rows = int(runs[report.in_table(runs, "mlp")].n_train_rows.median()) if report.in_table(runs, "mlp").any() else int(runs.n_train_rows.max())
+    studies = _studies(ctx, md, manifest, cmp, train_rows)
     planning_section = planning_report.section(ins["planning"], out, ctx.params.planning, stages["planning"]["summary"]["models"])
 
     counts = manifest["counts"]
@@ -217,6 +235,9 @@ def run(ctx: Context) -> dict:
         if walltime_hit:
             lines += ["", f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed."]
         lines += ["", "## MLP architectures per search L (paper Table 1)", "", "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L (its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.", "", md["architectures"]]
+        lines += ["", "## Training to convergence", "",
+                  f"Every MLP and network trains in one PyTorch engine until its held-out loss stops improving ({_engine_rule(resolved['train'])}). "
+                  "Training rows per family are in the table (the engine's held-out cut comes out of them); the classical families' are in the header's scaling list.", "", md["convergence"]]
         lines += ["", "## MLPs with and without positional encoding (paper Table 2)", "", report.significance_sentence(cmp[is_mlp], alpha), "", md["comparison-mlp"]]
         if mlp_models:
             lines += ["", f"![MLP accuracy vs L]({prefix}accuracy-mlp.png)"]
@@ -253,6 +274,13 @@ def run(ctx: Context) -> dict:
                   f"Its safe threshold is the largest whose validation false-negative rate is at most {ctx.params.export.target_fnr:g}; the table gives what it costs on the test split, "
                   f"with a one-sided {int(100 * ctx.params.export.confidence)}% upper bound on the test false-negative rate."
                   + (f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}." if len(skipped) else ""), "", md["export"]]
+        if pool is not None:
+            best = pool.loc[pool["test accuracy (0.5)"].idxmax()]
+            lines += ["", "### Checkers at the paper's scale", "",
+                      f"XGBoost's incumbent and the MLP with the fewest weights, retrained at the same L and seed on a fresh pool of {pool['training rows'].max():,} FCL-labelled rows "
+                      f"({int(pool.draws.max()):,} draws; `results/export/<model>-pool.onnx`), scored on the same test split. The best reaches test accuracy {best['test accuracy (0.5)']:.4f} "
+                      f"({best.model}, {best['training rows']:,} rows) and, at its safe threshold, a test FN rate of {best['FNR (safe, test)']:.4f} for an FP rate of {best['FPR (safe, test)']:.4f} "
+                      f"(target: accuracy >= 0.97 and FP <= 0.15 at FN <= 0.005).", "", md["pool"]]
         lines += planning_section(prefix)
         lines += studies(prefix)
         lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]

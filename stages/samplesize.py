@@ -1,10 +1,10 @@
 """samplesize: the paper's Fig. "acc_vs_datano". A fresh pool of FCL-labelled, balanced training rows
 (seed `samplesize.seed`, the main dataset's allowed-collision matrix); the paper's MLP of
-`samplesize.net_mlp` (PyTorch, fixed epochs) trained `trials` times on the first n rows for each size,
+`samplesize.net_mlp` (PyTorch, stopped by train.convergence as the train stage's trainings) trained `trials` times on the first n rows for each size,
 at L = 0 and at the L the train stage chose on validation for that MLP (MLP<net_mlp> (paper)); scored on
 the main dataset's test and validation splits, so every size is judged on the same rows.
 
-Writes runs.csv (n_train, L, trial, epochs, train / test / validation accuracy, fit seconds), summary.csv
+Writes runs.csv (n_train, L, trial, updates run, whether they hit the cap, train / test / validation accuracy, fit seconds), summary.csv
 (per size and L: mean and std of train and test accuracy and of their gap) and fit.json (per L, the
 power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapolate_to` rows).
 """
@@ -23,7 +23,7 @@ from pipeline.nets import NetClassifier
 from pipeline.runner import Context
 
 NAME = "samplesize"
-PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures")
+PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures", "train.convergence")
 DEPS = ("generate", "train")
 PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
 
@@ -31,13 +31,16 @@ PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
 def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: dict) -> dict:
     """In a worker: one training on the first n_train pool rows, scored on train, test and validation."""
     n = task["n_train"]
-    clf = NetClassifier(task["net"], task["L"], "fixed", task["epochs"], task["batch_size"], task["learning_rate"], seed=task["trial"])
+    c = task["convergence"]
+    clf = NetClassifier(task["net"], task["L"], "fixed", None, task["batch_size"], task["learning_rate"], seed=task["trial"], max_updates=c.max_updates,
+                        patience=c.patience, eval_every=c.eval_every, holdout=c.holdout, device=task["device"])
     t = time.perf_counter()
     clf.fit(pool_q[:n], pool_y[:n])
     fit_s = time.perf_counter() - t
     acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
     acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
-    return {k: task[k] for k in ("n_train", "L", "trial", "epochs")} | {f"{s}_accuracy": a for s, a in acc.items()} | {"fit_seconds": fit_s}
+    return ({k: task[k] for k in ("n_train", "L", "trial")} | {"n_updates": clf.n_updates_, "capped": clf.capped_}
+            | {f"{s}_accuracy": a for s, a in acc.items()} | {"fit_seconds": fit_s})
 
 
 def run(ctx: Context) -> dict:
@@ -49,17 +52,12 @@ def run(ctx: Context) -> dict:
                           f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}")
     best_L = int(cmp.loc[reference].chosen_L)
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
-    fcl = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
-    per_class = -(-max(p.sizes) // 2)
-    (ctx.work / "pool").mkdir(exist_ok=True)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        labelled = dataset.label_until_balanced([fcl], per_class, p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
-    pool = dataset.balance_and_split(labelled, dataset.SplitSizes(per_class, 0, 0), bot.joint_names, p.seed)
-    pool_q, pool_y = pool[list(bot.joint_names)].to_numpy(), pool.collision.to_numpy()
+        pool_q, pool_y, draws = dataset.labelled_pool(ctx.inputs["generate"], bot, max(p.sizes), p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
 
     net = f"mlp{p.net_mlp}"
-    tasks = [{"n_train": n, "L": L, "trial": t, "net": net, "epochs": sample_size.epochs_for(n, p.epochs, p.min_steps, p.batch_size), "batch_size": p.batch_size,
-              "learning_rate": p.learning_rate} for n in sorted(p.sizes, reverse=True) for L in (0, best_L) for t in range(p.trials)]  # largest first: no straggler
+    tasks = [{"n_train": n, "L": L, "trial": t, "net": net, "batch_size": p.batch_size, "learning_rate": p.learning_rate,
+              "convergence": ctx.params.train.convergence, "device": ctx.params.execution.device} for n in sorted(p.sizes, reverse=True) for L in (0, best_L) for t in range(p.trials)]  # largest first: no straggler
     splits = dataset.load_splits(ctx.inputs["generate"])
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         rows = list(parallel.imap(_fit, tasks, n_jobs, "samplesize", pool_q, pool_y, splits))
@@ -67,12 +65,12 @@ def run(ctx: Context) -> dict:
     runs["gap"] = runs.train_accuracy - runs.test_accuracy
     runs.to_csv(ctx.out / "runs.csv", index=False)
     summary = runs.groupby(["L", "n_train"]).agg(train_mean=("train_accuracy", "mean"), train_std=("train_accuracy", "std"), test_mean=("test_accuracy", "mean"),
-                                                  test_std=("test_accuracy", "std"), gap_mean=("gap", "mean"), gap_std=("gap", "std"), epochs=("epochs", "first")).reset_index()
+                                                  test_std=("test_accuracy", "std"), gap_mean=("gap", "mean"), gap_std=("gap", "std"), updates=("n_updates", "median")).reset_index()
     summary.to_csv(ctx.out / "summary.csv", index=False)
     fits = {}
     for L, s in summary.groupby("L"):
         f = sample_size.fit_power_law(s.n_train, s.test_mean)
         fits[str(L)] = None if f is None else f | {"at_target": float(sample_size.power_law(p.extrapolate_to, f["a"], f["b"], f["c"]))}
     write_json(ctx.out / "fit.json", {"reference_model": reference, "best_L": best_L, "net": net, "target": p.extrapolate_to, "fits": fits,
-                                       "pool": {"rows": len(pool), "draws": len(labelled.precise)}})
+                                       "pool": {"rows": len(pool_q), "draws": draws}})
     return {"best L": best_L, "extrapolated test accuracy": {L: None if f is None else round(f["at_target"], 4) for L, f in fits.items()}}

@@ -95,7 +95,9 @@ def run(ctx: Context) -> dict:
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
     rows, exported = [], []
-    for path in tqdm(sorted(ctx.inputs["export"].glob("*.onnx")), desc="timing models", unit="model"):
+    listed = pd.read_csv(ctx.inputs["export"] / "exports.csv")
+    paths = [ctx.inputs["export"] / f"{train.slug(m)}.onnx" for m in listed.model[listed.skipped.isna()]]  # the tables' checkers, not the -pool ones
+    for path in tqdm(paths, desc="timing models", unit="model"):
         card = json.loads(path.with_name(path.stem + ".card.json").read_text())
         exported.append(card["model"])
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])

@@ -29,7 +29,7 @@ def run(ctx: Context) -> dict:
     p = ctx.params.train
     grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
-    tasks = train.tasks(p, grid, incumbents)
+    tasks = train.tasks(p, grid, incumbents, ctx.params.execution.device)
     todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
     # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
     # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must

@@ -13,7 +13,7 @@ from sklearn.impute import SimpleImputer
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler, Normalizer, PowerTransformer, QuantileTransformer, RobustScaler, StandardScaler
 
-from pipeline.families import Fit
+from pipeline.families import Engine, Fit
 from pipeline.families import family as family_of
 
 
@@ -34,14 +34,17 @@ def _rescaler(cfg: Mapping[str, Any], seed: int):
     return "passthrough" if choice == "none" else simple[choice]()
 
 
-def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0, L: int = 0) -> Pipeline:
+def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0, L: int = 0,
+                    engine: Engine | None = None) -> Pipeline:
     """Unfitted Pipeline(imputation, VarianceThreshold, rescaling, classifier) for one configuration; a
-    network that encodes raw angles itself (its config: net, frequencies, epochs, ...) is the classifier alone."""
+    network that encodes raw angles itself (its config: net, frequencies, batch_size, learning_rate) is the
+    classifier alone. With `engine`, MLPs and networks train in PyTorch (the train stage); without, an MLP
+    is scikit-learn's with `max_epochs` and `patience` in epochs (the search)."""
     fam = family_of(family)
     if fam.encodes:
-        return Pipeline([("classifier", fam.build(config, Fit(n_features, max_epochs, patience, seed, weighted=False, L=L)))])
+        return Pipeline([("classifier", fam.build(config, Fit(n_features, max_epochs, patience, seed, weighted=False, L=L, engine=engine)))])
     clf_params = {k.split(":", 1)[1]: v for k, v in config.items() if k.startswith("classifier:")}
-    fit = Fit(n_features, max_epochs, patience, seed, weighted=config["balancing:strategy"] == "weighting")
+    fit = Fit(n_features, max_epochs, patience, seed, weighted=config["balancing:strategy"] == "weighting", engine=engine)
     return Pipeline([
         ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
         ("variance", VarianceThreshold(0.0)),
