@@ -54,6 +54,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py
 	$(PY) benchmarks/bench_stages.py
+	$(PY) benchmarks/bench_training.py
 
 autosklearn-env: $(ASKL)/.installed
 

@@ -13,6 +13,7 @@ import pytest
 from pipeline import checker, export
 from pipeline.encoding import positional_encoding
 from pipeline.errors import PipelineError
+from pipeline.families import Engine
 from pipeline.nets import NetClassifier
 from pipeline.search.builder import build_estimator
 from pipeline.search.spaces import configspace
@@ -159,12 +160,13 @@ def test_gradient_matches_finite_differences(family, tmp_path):
 
     q, y = _toy(300)
     L = 2
-    if family == "mlp":
+    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=40, mlp_batch_size=None)
+    if family == "mlp":  # trained by the engine, exported as scikit-learn's MLPClassifier holding its weights
         config = dict(configspace("mlp").get_default_configuration()) | {"classifier:activation": "tanh"}
-        model = build_estimator("mlp", config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(positional_encoding(q, L, np.float32), y)
+        model = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(positional_encoding(q, L, np.float32), y)
         p = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     else:
-        model = build_estimator(family, {"net": "mlp9", "frequencies": "learned", "epochs": 2, "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L).fit(q, y)
+        model = build_estimator(family, {"net": "mlp9", "frequencies": "learned", "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L, engine=engine).fit(q, y)
         p = model.predict_proba(q)[:, 1]
     module = export.logit_module(model, DOF, L)
     with torch.no_grad():
@@ -237,3 +239,24 @@ def test_cli_check(exported, tmp_path, capsys):
     (tmp_path / "bad.csv").write_text("0,0,x\n")
     assert main(["check", "--model", str(path), "--input", str(tmp_path / "bad.csv")]) == 2
     assert "not a CSV of numbers" in capsys.readouterr().err
+
+
+def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
+    """export.pool retrains XGBoost's incumbent and the MLP cheapest to query at its L: 1 x 128 at L = 0
+    (6 x 128 + 128 = 896 weights) before 3 x 51 at L = 3 (42 x 51 + 2 x 51^2 + 51 = 7,395); GB is never
+    retrained at scale (a million-row HistGradientBoosting fit costs ~15 min a core here)."""
+    from stages.export import _mlp_weights, _pool_models
+
+    from pipeline.train import Task
+
+    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
+
+    def task(model, family, L, depth=None, width=None):
+        config = {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width} if depth else {}
+        return Task(model, family, "searched", 3, tuple(sorted(config.items())), L, 0, 0, None, engine)
+
+    deep, wide = task("MLP3 (paper)", "mlp", 3, 3, 51), task("MLP0", "mlp", 0, 1, 128)
+    assert _mlp_weights(deep, 6) == 42 * 51 + 2 * 51 * 51 + 51 and _mlp_weights(wide, 6) == 6 * 128 + 128
+    chosen = [task("GB3", "gradient_boosting", 2), deep, task("XGB3", "xgboost", 1), wide]
+    assert [t.model for t in _pool_models(chosen, 6)] == ["XGB3", "MLP0"]
+    assert _pool_models([task("GB3", "gradient_boosting", 2)], 6) == []

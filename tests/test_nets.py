@@ -4,13 +4,15 @@ reference of the paper's equation (1)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
 from torch import nn
 
 from pipeline.encoding import encoded_width, positional_encoding
-from pipeline.nets import SKIP_LAYER, Checker, Encoding, NetClassifier, build
+from pipeline.nets import SKIP_LAYER, Checker, Encoding, NetClassifier, TorchMLP, build, resolve_device, train_module
 
 GRID = [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]
 DOF = 6
@@ -122,3 +124,80 @@ def test_bad_network_and_mode_are_named():
         build("resnet", 6)
     with pytest.raises(ValueError, match="frequencies must be one of"):
         NetClassifier("mlp3", frequencies="random").fit(*_toy(20))
+
+
+def _field(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A 3-joint field with detail, standardised as the Pipeline's rescaling gives it to an MLP."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-np.pi, np.pi, (n, 3))
+    y = (np.sin(2 * q[:, 0]) * np.cos(q[:, 1]) + 0.5 * np.sin(3 * q[:, 2]) > 0).astype(int)
+    return (q / np.pi).astype(np.float32), y
+
+
+def test_engine_matches_scikit_learn_on_the_same_configuration():
+    """The search scores configurations with scikit-learn's MLPClassifier and the train stage trains them
+    in the engine: with the same rows, configuration (3 x 51 ReLU, alpha 1e-4, learning rate 1e-3, batch
+    200) and budget (60 epochs' updates, no early stopping: patience beyond the cap, a 4-row held-out cut),
+    the engine's mean test accuracy over two seeds is within 2 points of scikit-learn's, and both learn
+    the field (chance is 0.5)."""
+    from sklearn.neural_network import MLPClassifier
+
+    X, y = _field(4000, 0)
+    Xt, yt = _field(3000, 1)
+    epochs, n_fit = 60, 4000 - 4
+    ours, theirs = [], []
+    for seed in (0, 1):
+        engine = TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, None, max_updates=epochs * -(-n_fit // 200), patience=10**9, eval_every=10**9,
+                          holdout=0.001, seed=seed).fit(X, y)
+        ref = MLPClassifier((51,) * 3, activation="relu", alpha=1e-4, learning_rate_init=1e-3, early_stopping=False, n_iter_no_change=epochs + 1,
+                            max_iter=epochs, random_state=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol
+            ref.fit(X, y)
+        ours.append((engine.predict(Xt) == yt).mean())
+        theirs.append((ref.predict(Xt) == yt).mean())
+    assert min(ours + theirs) > 0.8, (ours, theirs)
+    assert abs(np.mean(ours) - np.mean(theirs)) <= 0.02, (ours, theirs)
+
+
+def test_patience_counts_updates_and_keeps_the_best_weights():
+    """Random labels: the held-out loss stops improving early, so the run ends exactly `patience` updates
+    after its best evaluation, with the weights of that evaluation (the held-out cut is the seed's first
+    permutation, recomputed here)."""
+    rng = np.random.default_rng(0)
+    X = torch.as_tensor(rng.normal(size=(2000, 4)), dtype=torch.float32)
+    y = torch.as_tensor(rng.integers(0, 2, 2000), dtype=torch.float32)
+    torch.manual_seed(0)
+    body = build("relu64x64", 4)
+    done = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, max_updates=5000, patience=200, eval_every=50, holdout=0.1)
+    assert not done.capped and done.n_updates - done.best_update == 200 and done.n_updates < 5000
+    assert len(done.heldout_curve) == done.n_updates // 50
+    held = torch.randperm(2000, generator=torch.Generator().manual_seed(5))[:200]
+    with torch.no_grad():
+        kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
+    assert kept == pytest.approx(min(done.heldout_curve), rel=1e-5)
+    capped = train_module(build("relu8", 4), X, y, batch_size=32, learning_rate=1e-3, seed=0, max_updates=30, patience=1000, eval_every=10)
+    assert capped.capped and capped.n_updates == 30
+
+
+def test_engine_mlp_is_deterministic_per_seed():
+    X, y = _field(800, 2)
+    fits = [TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, max_updates=200, patience=100, eval_every=20, seed=s).fit(X, y) for s in (7, 7, 8)]
+    assert all(np.array_equal(a, b) for a, b in zip(fits[0].mlp_.coefs_, fits[1].mlp_.coefs_))
+    assert not np.array_equal(fits[0].mlp_.coefs_[0], fits[2].mlp_.coefs_[0])
+    assert type(fits[0].mlp_).__name__ == "MLPClassifier" and [c.shape for c in fits[0].mlp_.coefs_] == [(3, 16), (16, 16), (16, 1)]
+
+
+def test_device_cuda_or_a_clear_error():
+    """On a GPU machine the engine trains on CUDA, ends on the CPU and learns what the CPU run learns;
+    without one, asking for CUDA is an error naming the key, and auto falls back to the CPU."""
+    if not torch.cuda.is_available():
+        assert resolve_device("auto") == "cpu"
+        with pytest.raises(RuntimeError, match="execution.device is cuda"):
+            resolve_device("cuda")
+        pytest.skip("no CUDA device: the CUDA training check needs one")
+    X, y = _field(4000, 3)
+    Xt, yt = _field(2000, 4)
+    acc = {d: (TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d).fit(X, y).predict(Xt) == yt).mean()
+           for d in ("cpu", "cuda")}
+    assert abs(acc["cpu"] - acc["cuda"]) <= 0.02 and min(acc.values()) > 0.85, acc

@@ -22,7 +22,8 @@ TINY = {
     "generate": {"n_train": 400, "chunk_size": 300},
     "encode": {"L": [0, 1, 2]},
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {"repeats": 2, "mlp_max_epochs": 5, "mlp_patience": 2, "max_samples": {}, "paper_architectures": [], "nets": {}},
+    "train": {"repeats": 2, "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100}, "max_samples": {}, "paper_architectures": [],
+              "other_L": [0, 1], "nets": {}},
 }
 
 

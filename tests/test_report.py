@@ -174,3 +174,34 @@ def test_one_selection_chosen_on_validation_never_on_test(runs):
     cmp = report.compare(runs, alpha=0.05).set_index("model")
     assert (cmp.chosen_L == sel.chosen_L.loc[cmp.index]).all() and (cmp.operating_L == sel.operating_L.loc[cmp.index]).all()
     assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
+
+
+def test_convergence_table_counts_updates_and_the_capped_share(runs):
+    """Median and largest updates per engine family and the share capped, by hand; GB (no updates) is left out."""
+    runs = runs.assign(n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
+                       capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None))
+    table = report.convergence_table(runs)
+    mlp = runs[runs.family == "mlp"]
+    assert list(table.index) == ["mlp"]
+    row = table.loc["mlp"]
+    assert row.runs == len(mlp) == 24 and row.median_updates == int(np.median(mlp.n_updates)) and row.max_updates == mlp.n_updates.max()
+    assert row.capped_share == pytest.approx(np.mean(np.arange(len(runs))[runs.family == "mlp"] % 4 == 0))
+
+
+def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
+    """MLP3 (paper) gains about +1.2 points at its chosen L (1) in the fixture; a sample-size study that
+    loses 0.5 points at the size nearest the tables' rows disagrees, one that gains agrees; the size used
+    is the nearest to the tables' training rows."""
+    cmp = report.compare(runs, alpha=0.05)
+    fit = {"reference_model": "MLP3 (paper)", "best_L": 1}
+    sizes = [50, 90, 400]
+
+    def study(gain_at_90):
+        rows = [{"L": 0, "n_train": n, "test_mean": 0.9} for n in sizes]
+        rows += [{"L": 1, "n_train": n, "test_mean": 0.9 + (gain_at_90 if n == 90 else -0.05)} for n in sizes]
+        return pd.DataFrame(rows)
+
+    agree = report.consistency_sentence(cmp, study(+0.004), fit, train_rows=100)
+    assert "They agree." in agree and "+0.40 points at L = 1 with 90 rows" in agree
+    disagree = report.consistency_sentence(cmp, study(-0.005), fit, train_rows=100)
+    assert "They disagree" in disagree and "-0.50 points" in disagree

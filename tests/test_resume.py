@@ -20,7 +20,8 @@ SECTIONS = {
     "generate": {"n_train": 4000, "chunk_size": 500},
     "encode": {"L": [0, 1]},
     "search": {"backend": "smac", "families": {"lda": [0, 1], "gaussian_nb": [0, 1], "mlp": [1]}, "n_trials": 4, "family_trials": {}, "walltime_s": None, "max_samples": 600},
-    "train": {"repeats": 2, "paper_architectures": [3], "max_samples": {}, "mlp_max_epochs": 6, "mlp_patience": 2, "nets": {}},
+    "train": {"repeats": 2, "paper_architectures": [3], "max_samples": {}, "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+              "other_L": [0, 1], "nets": {}},
     "cspace": {"models": ["MLP1", "LDA1"]},  # models this search trains
 }
 

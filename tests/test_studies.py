@@ -54,16 +54,11 @@ def test_cspace_grid_moves_two_joints_over_their_ranges(chain7_urdf):
         cspace.map_joints(bot, [names[0], names[0]])
 
 
-def test_power_law_fit_recovers_known_curve_and_epochs_cover_min_steps():
+def test_power_law_fit_recovers_known_curve():
     n = np.array([1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5])
     acc = sample_size.power_law(n, 0.97, 0.8, 0.45)
     f = sample_size.fit_power_law(n, acc)
     assert f is not None and abs(f["a"] - 0.97) < 1e-4 and abs(f["c"] - 0.45) < 1e-3 and f["rmse"] < 1e-6
-    assert sample_size.epochs_for(100_000, 20, 2000, 512) == 20  # 196 batches x 20 epochs > 2000
-    assert sample_size.epochs_for(1000, 20, 2000, 512) == 1000  # 2 batches an epoch
-    for rows in (700, 5000, 33_333):
-        e = sample_size.epochs_for(rows, 3, 500, 256)
-        assert e * -(-rows // 256) >= 500 and (e - 1) * -(-rows // 256) < 500
 
 
 def test_outcome_colours_follow_the_paper():
