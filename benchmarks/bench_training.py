@@ -34,7 +34,7 @@ def engine_rate(module: torch.nn.Module, X: torch.Tensor, y: torch.Tensor, batch
 
 
 def sklearn_rate(width: int, activation: str, X: np.ndarray, y: np.ndarray, epochs: int) -> float:
-    clf = MLPClassifier((width,) * 3, activation=activation, batch_size=200, max_iter=epochs, n_iter_no_change=epochs + 1, tol=-np.inf, random_state=0)
+    clf = MLPClassifier((width,) * 3, activation=activation, batch_size=200, max_iter=epochs, n_iter_no_change=epochs + 1, tol=0.0, random_state=0)
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the point
@@ -45,7 +45,7 @@ def sklearn_rate(width: int, activation: str, X: np.ndarray, y: np.ndarray, epoc
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=20000)
-    ap.add_argument("--epochs", type=int, default=3)
+    ap.add_argument("--epochs", type=int, default=5)
     ap.add_argument("--out", default=None, help="also write the table as JSON here")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -54,6 +54,8 @@ def main() -> None:
     y = (X[:, 0] * X[:, 1] > 0).astype(np.float32)
     Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
     devices = ["cpu"] + (["cuda"] if resolve_device("auto") == "cuda" else [])
+    for device in devices:  # warm-up: torch's first calls on a device pay one-off set-up costs
+        engine_rate(Body([Layer(8, "relu")], 42, None), Xt[:2000], yt[:2000], 200, 1, device)
     rows = []
     for name, (width, act) in MLPS.items():
         row = {"network": name, "scikit-learn, batch 200": sklearn_rate(width, act, X, y.astype(int), args.epochs)}

@@ -448,8 +448,8 @@ def consistency_sentence(cmp: pd.DataFrame, ss_summary: pd.DataFrame, ss_fit: di
             f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
             f"at L = {Lb} with {n:,} rows. They {verdict}.")
     if verdict == "disagree":
-        text += (" Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats"
-                 if abs(table_gain) < 1 and abs(study_gain) < 1 else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look")
+        text += (" Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats."
+                 if abs(table_gain) < 1 and abs(study_gain) < 1 else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look.")
     return text
 
 

@@ -182,7 +182,7 @@ def run(ctx: Context) -> dict:
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
     md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
     pool_file = ins["export"] / "pool.csv"
-    pool = pd.read_csv(pool_file) if pool_file.exists() else None
+    pool = pd.read_csv(pool_file).astype({"training rows": int}) if pool_file.exists() else None
     if pool is not None:
         cols = ["model", "L", "training rows", "test accuracy (0.5)", "safe threshold", "FNR (safe, test)", "FPR (safe, test)"]
         md["pool"] = report.write_table(pool[cols].set_index("model").round(4), out, "pool", "Checkers at the paper's scale against the same models at the tables' row count")
@@ -277,9 +277,9 @@ def run(ctx: Context) -> dict:
         if pool is not None:
             best = pool.loc[pool["test accuracy (0.5)"].idxmax()]
             lines += ["", "### Checkers at the paper's scale", "",
-                      f"XGBoost's incumbent and the MLP with the fewest weights, retrained at the same L and seed on a fresh pool of {pool['training rows'].max():,} FCL-labelled rows "
+                      f"XGBoost's incumbent and the MLP with the fewest weights, retrained at the same L and seed on a fresh pool of {int(pool['training rows'].max()):,} FCL-labelled rows "
                       f"({int(pool.draws.max()):,} draws; `results/export/<model>-pool.onnx`), scored on the same test split. The best reaches test accuracy {best['test accuracy (0.5)']:.4f} "
-                      f"({best.model}, {best['training rows']:,} rows) and, at its safe threshold, a test FN rate of {best['FNR (safe, test)']:.4f} for an FP rate of {best['FPR (safe, test)']:.4f} "
+                      f"({best.model}, {int(best['training rows']):,} rows) and, at its safe threshold, a test FN rate of {best['FNR (safe, test)']:.4f} for an FP rate of {best['FPR (safe, test)']:.4f} "
                       f"(target: accuracy >= 0.97 and FP <= 0.15 at FN <= 0.005).", "", md["pool"]]
         lines += planning_section(prefix)
         lines += studies(prefix)

@@ -137,7 +137,8 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])
     runs = pd.read_csv(tmp_path / "results" / "train" / "runs.csv")
-    assert len(runs) == 2 * 3 * 2 and count["n"] == len(runs) - 3  # 2 models x 3 L x 2 repeats, 3 reused
+    assert len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
+    assert sorted(runs[runs.family == "lda"].L.unique()) == [0, 1] and sorted(runs[runs.family == "mlp"].L.unique()) == [0, 1, 2]
     assert set(runs.seed) == {0, 1} and runs.test_accuracy.between(0, 1).all()
     assert {"false_negative_rate", "false_positive_rate", "train_accuracy", "fit_seconds", "predict_seconds"} <= set(runs.columns)
 
