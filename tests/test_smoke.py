@@ -60,15 +60,19 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     encoding = json.loads((root / "encode" / "encoding.json").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
     runs = pd.read_csv(root / "train" / "runs.csv")
-    # (5 searched models + MLP3 (paper)) x 3 L x 2 repeats + 6 PyTorch networks x net_L [0, 1] x 2 repeats
-    assert len(runs) == (5 + 1) * 3 * 2 + 6 * 2 * 2
-    nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "NeRF_MLP+BN (learned freq.)", "PT-MLP3", "PT-MLP3 (learned freq.)"}
+    # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch networks x net_L [0, 1] x 2
+    assert len(runs) == 3 * 3 * 2 + 3 * 2 * 2 + 5 * 2 * 2
+    nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
     assert nets <= set(runs.model) and set(runs[runs.model.isin(nets)].L) == {0, 1}
     assert set(runs.architecture) == {"searched", "paper"} and runs.validation_accuracy.between(0, 1).all()
+    engine = runs[runs.n_updates.notna()]  # every MLP and network stopped by the engine: patience (60) or the cap (200)
+    assert set(engine.family) == {"mlp", "nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch"} and engine.n_updates.between(60, 200).all()
+    assert (engine.n_updates[engine.capped.astype(bool)] == 200).all()
     curves = json.loads((root / "train" / "curves.json").read_text())
-    assert len(curves["NeRF_MLP+BN-learned-freq-L1-r0"]["loss"]) == 2 and np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
+    run = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 1) & (runs.repeat == 1)].iloc[0]
+    assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter and np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
     text = (root / "report.md").read_text()
-    for heading in ("MLP architectures per search L", "MLPs with and without positional encoding", "NeRF-like networks", "Learned encoding frequencies", "Classical classifiers", "False negatives"):
+    for heading in ("MLP architectures per search L", "Training to convergence", "One answer", "Checkers at the paper's scale", "MLPs with and without positional encoding", "NeRF-like networks", "Learned encoding frequencies", "Classical classifiers", "False negatives"):
         assert heading in text
     assert "(paper)" in text
     for heading in ("2D synthetic study", "Training-set size", "Loss curves", "Configuration-space maps", "two collision models"):
@@ -137,7 +141,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     other = tmp_path / "again"
     other.mkdir()
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
-    raw["execution"] = {"backend": "dask", "scheduler_address": dask_cluster, "n_jobs": -1}
+    raw["execution"] = {"backend": "dask", "scheduler_address": dask_cluster, "n_jobs": -1, "device": "auto"}
     (other / "params.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
     again = subprocess.run([*cmd[:-1], str(other / "params.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
