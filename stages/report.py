@@ -1,8 +1,8 @@
 """report: report.md with the paper's tables beside ours, each table as CSV and LaTeX, figures as PNG.
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
-split's. Writes into its folder: report.md, architectures / comparison-mlp / comparison-nets / frequencies /
-comparison-other / safety / search / timing / export / verified / planning / repair / trajopt / synthetic / samplesize / cspace / geometry
+split's. Writes into its folder: report.md, architectures / convergence / comparison-mlp / comparison-nets / frequencies /
+comparison-other / safety / search / timing / export / pool / verified / planning / repair / trajopt / synthetic / samplesize / cspace / geometry
 (.csv, .tex), summary.csv (mean/std per model and L), accuracy-mlp.png, accuracy-nets.png, frequencies.png,
 accuracy-other.png, safety.png, timing.png, planning.png, synthetic.png, samplesize.png, loss.png, cspace.png, models.png;
 and <results>/report.md, the same text with links into report/.
@@ -185,7 +185,8 @@ def run(ctx: Context) -> dict:
     pool = pd.read_csv(pool_file).astype({"training rows": int}) if pool_file.exists() else None
     if pool is not None:
         cols = ["model", "L", "training rows", "test accuracy (0.5)", "safe threshold", "FNR (safe, test)", "FPR (safe, test)"]
-        md["pool"] = report.write_table(pool[cols].set_index("model").round(4), out, "pool", "Checkers at the paper's scale against the same models at the tables' row count")
+        shown = pool[cols].assign(**{"training rows": pool["training rows"].map("{:,}".format)})  # tabulate prints 1e+06 for a float column
+        md["pool"] = report.write_table(shown.set_index("model").round(4), out, "pool", "Checkers at the paper's scale against the same models at the tables' row count")
     md["verified"] = report.write_table(verified.round(4), out, "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
     report.plot_timing(timing, out / "timing.png")
     if mlp_models:
