@@ -57,7 +57,7 @@ train:
   convergence:            # when an MLP or network stops: every one trains in PyTorch (pipeline.nets.train_module)
     holdout: 0.1          # share of its training rows held out to watch its loss on (never the validation split)
     eval_every: 250       # updates between held-out loss evaluations
-    patience: 1500        # stop after this many updates without a held-out loss improvement, keeping the best weights
+    patience: 1000        # stop after this many updates without a held-out loss improvement (4 checks), keeping the best weights
     max_updates: 25000    # cap (the report gives the share of runs that reach it)
   mlp_batch_size: null    # mini-batch of the scikit-learn MLP configurations; null = their own (auto-sklearn's min(200, rows))
   nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned

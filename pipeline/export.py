@@ -83,6 +83,72 @@ def _ints_for_missing_flags() -> None:
     tree_ensemble.add_node = add_node
 
 
+def _quantile_converter(scope, operator, container) -> None:
+    """QuantileTransformer (uniform output) as a binary search over each feature's quantiles, written
+    node by node: skl2onnx's own converter builds the same search through its algebra API, which re-walks
+    the whole expression at every step (486 s for 1,553 quantiles x 30 features here, against
+    milliseconds). Computes scikit-learn's transform in float64: the mean of the forward and the reversed
+    interpolation (which splits tied quantiles evenly), then 0 / 1 within 1e-7 of the ends."""
+    from onnx import TensorProto
+    from skl2onnx.common.data_types import guess_proto_type
+
+    qt = operator.raw_operator
+    if qt.output_distribution != "uniform":
+        raise ValueError(f"ONNX export of a QuantileTransformer needs output_distribution='uniform', not {qt.output_distribution!r}")
+    q, r = np.asarray(qt.quantiles_, np.float64), np.asarray(qt.references_, np.float64)
+    n_q, n_f = q.shape
+    steps = max(1, int(n_q - 1).bit_length())  # 2**steps >= n_q: the search lands on any index
+    name = scope.get_unique_variable_name
+
+    def const(values, dtype=TensorProto.DOUBLE) -> str:
+        values = np.asarray(values)
+        n = name("qt_const")
+        container.add_initializer(n, dtype, list(values.shape), values.ravel().tolist())
+        return n
+
+    def node(op, inputs, **attrs) -> str:
+        out = name(f"qt_{op.lower()}")
+        container.add_node(op, inputs, [out], name=name(f"QT{op}"), **attrs)
+        return out
+
+    x = node("Cast", [operator.inputs[0].full_name], to=TensorProto.DOUBLE)
+    offsets = const((np.arange(n_f) * (2**steps + 1))[None, :], TensorProto.INT64)
+
+    def interp(x: str, xp: np.ndarray, fp: np.ndarray) -> str:
+        """np.interp per column: j = the last index with xp[j] <= x (0 below xp[0]), then the line to j + 1."""
+        padded = np.vstack([xp, np.full((2**steps + 1 - n_q, n_f), np.inf)])  # +inf never <= x: the search stays in range
+        table = const(padded.T.ravel())
+        j = node("Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)])  # zeros (n, n_f)
+        for k in reversed(range(steps)):
+            candidate = node("Add", [j, const(np.int64(2**k), TensorProto.INT64)])
+            ok = node("LessOrEqual", [node("Gather", [table, node("Add", [candidate, offsets])], axis=0), x])
+            j = node("Where", [ok, candidate, j])
+        upper = node("Min", [node("Add", [j, const(np.int64(1), TensorProto.INT64)]), const(np.int64(n_q - 1), TensorProto.INT64)])
+        flat_x, flat_f, rows = const(xp.T.ravel()), const(np.tile(fp, n_f)), const((np.arange(n_f) * n_q)[None, :], TensorProto.INT64)
+        at = {i: node("Add", [i, rows]) for i in (j, upper)}
+        x0, x1 = (node("Gather", [flat_x, at[i]], axis=0) for i in (j, upper))
+        y0, y1 = (node("Gather", [flat_f, at[i]], axis=0) for i in (j, upper))
+        dx = node("Sub", [x1, x0])
+        flat = node("LessOrEqual", [dx, const(0.0)])
+        slope = node("Where", [flat, const(0.0), node("Div", [node("Sub", [y1, y0]), node("Where", [flat, const(1.0), dx])])])
+        return node("Add", [y0, node("Mul", [slope, node("Sub", [x, x0])])])
+
+    forward = interp(x, q, r)
+    backward = interp(node("Neg", [x]), -q[::-1], -r[::-1])
+    y = node("Mul", [node("Sub", [forward, backward]), const(0.5)])
+    y = node("Where", [node("Greater", [node("Add", [x, const(1e-7)]), const(q[-1][None, :])]), const(1.0), y])
+    y = node("Where", [node("Less", [node("Sub", [x, const(1e-7)]), const(q[0][None, :])]), const(0.0), y])
+    container.add_node("Cast", [y], [operator.outputs[0].full_name], name=name("QTCast"), to=guess_proto_type(operator.outputs[0].type))
+
+
+def _register_quantile() -> None:
+    from skl2onnx import update_registered_converter
+    from skl2onnx.shape_calculators.quantile_transformer import quantile_transformer_shape_calculator
+    from sklearn.preprocessing import QuantileTransformer
+
+    update_registered_converter(QuantileTransformer, "SklearnQuantileTransformer", quantile_transformer_shape_calculator, _quantile_converter)
+
+
 def _as_logistic(lda):
     """A binary LDA is expit(decision), which is what a LogisticRegression with its coefficients computes;
     skl2onnx's own LDA converter scores binary LDA differently from scikit-learn 1.9 (up to 0.15 apart)."""
@@ -110,6 +176,7 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
 
     # skl2onnx asks every step whether it is a classifier, which a 'passthrough' string cannot answer
     pipeline = Pipeline([step for step in scikit_learn(pipeline).steps if not (isinstance(step[1], str) and step[1] == "passthrough")])
+    _register_quantile()
     kind = type(pipeline[-1]).__name__
     if kind == "XGBClassifier":
         _register_xgboost()

@@ -33,7 +33,7 @@ from sklearn.svm import SVC
 
 from pipeline.paper_results import ARCHITECTURES
 
-RF_TREES = 128  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 128 trees ~30 s
+RF_TREES = 64  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 64 trees ~15 s
 HGB_MAX_ITER = 512
 
 

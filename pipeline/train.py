@@ -7,6 +7,7 @@ import re
 import time
 import warnings
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -142,7 +143,8 @@ def fit_task(splits: Splits, task: Task):
 def run_task(splits: Splits, task: Task) -> dict[str, Any]:
     """Fit on the training split (first max_samples rows), score on the validation and test splits.
     The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
-    the encoding frequencies after training of the PyTorch networks."""
+    the encoding frequencies after training of the PyTorch networks. Repeat 0's row also carries the
+    fitted model ('fitted'), which the train stage keeps for the stages that export or map it."""
     model, fit_s = fit_task(splits, task)
     input_L, dtype = model_input(task)
     X, y = splits.encoded("train", input_L, task.max_samples, dtype)
@@ -175,4 +177,22 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         "predict_seconds": predict_s,
         "predict_us_per_sample": 1e6 * predict_s / n_test,
         "curves": {"loss": [float(v) for v in getattr(clf, "loss_curve_", [])], "frequencies": None if frequencies is None else frequencies.tolist()},
-    }
+    } | ({"fitted": model} if task.repeat == 0 else {})
+
+
+MODELS_DIR = "models"  # in train's folder: repeat 0's fitted model at each model's L = 0, chosen L and operating L
+
+
+def model_path(train_dir: Path, model: str, L: int) -> Path:
+    """Where the train stage keeps repeat 0's fitted `model` at `L` (one of 0, its chosen L, its operating L)."""
+    return train_dir / MODELS_DIR / f"{Task.key_of(model, L, 0)}.joblib"
+
+
+def load_model(train_dir: Path, model: str, L: int):
+    """Repeat 0's fitted model at L, as train scored it (so export and cspace do not refit)."""
+    import joblib
+
+    path = model_path(train_dir, model, L)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: train keeps repeat 0's model at L = 0 and at each model's chosen and operating L only")
+    return joblib.load(path)

@@ -1,6 +1,6 @@
 """cspace: the paper's Fig. "configuration_space". A grid over two joints (the other joints at the default
 configuration), labelled by FCL on the precise model with the labels' allowed-collision matrix, and by
-each model of `cspace.models` refitted with repeat 0's seed raw (L = 0) and encoded (its L > 0 chosen on
+each model of `cspace.models` (repeat 0's fitted model, as train kept it) raw (L = 0) and encoded (its L > 0 chosen on
 validation, as in the report's tables).
 
 Writes maps.npz (the grid's joint values, FCL's truth and every prediction, keyed '<model>|<L>') and
@@ -26,9 +26,9 @@ DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "python-fcl")
 
 
-def _predict(splits: dataset.Splits, q: np.ndarray, task: train.Task) -> tuple[train.Task, np.ndarray]:
-    """In a worker: the model train scored for this task, refitted, on the grid."""
-    model, _ = train.fit_task(splits, task)
+def _predict(q: np.ndarray, job: tuple[train.Task, object]) -> tuple[train.Task, np.ndarray]:
+    """In a worker: the model train scored for this task, on the grid."""
+    task, model = job
     input_L, dtype = train.model_input(task)
     return task, model.predict(positional_encoding(q, input_L, dtype=dtype)).astype(bool)
 
@@ -50,12 +50,12 @@ def run(ctx: Context) -> dict:
     incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
     chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents, ctx.params.execution.device) if t.repeat == 0 and (t.model, t.L) in wanted]
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    jobs = [(t, train.load_model(ctx.inputs["train"], t.model, t.L)) for t in chosen]
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         truth = fcl.check(q, n_jobs=n_jobs)
         maps = {"x": xs, "y": ys, "truth": truth}
-        for task, pred in parallel.imap(_predict, chosen, n_jobs, "cspace", splits, q):
+        for task, pred in parallel.imap(_predict, jobs, n_jobs, "cspace", q):
             maps[f"{task.model}|{task.L}"] = pred
             rows.append({"model": task.model, "variant": wanted[task.model, task.L], "L": task.L, **rates(truth, pred)})
     rows.sort(key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"])))  # the figure's order: raw row, then encoded

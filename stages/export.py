@@ -1,5 +1,5 @@
-"""export: every trained model with probabilities, at its L chosen on validation (over the whole grid),
-refitted with repeat 0's seed (the same model train scored), to ONNX with the encoding inside: it reads
+"""export: every trained model with probabilities, at its L chosen on validation (over the whole grid):
+repeat 0's fitted model as train kept it (the model train scored), to ONNX with the encoding inside: it reads
 raw joint angles. Beside each, a card (robot, joints, ranges, L, frequencies, test metrics at 0.5 and at
 the safe threshold) and, for the MLPs and PyTorch networks, a TorchScript logit for gradients.
 
@@ -33,14 +33,17 @@ DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime", "python-fcl")
 
 
-def _export(splits: dataset.Splits, task: train.Task) -> dict:
-    """In a worker: refit, convert, and score both the ONNX model and the in-memory one."""
+def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> dict:
+    """In a worker: convert the task's fitted model (or fit it, given None), and score both the ONNX
+    model and the in-memory one."""
     import onnxruntime as ort
     import torch
 
+    task, model = job
     if not hasattr(train.estimator(task, 1), "predict_proba"):  # known before fitting
         return {"task": task, "skipped": "gives no probabilities (libsvm without probability=True)"}
-    model, _ = train.fit_task(splits, task)
+    if model is None:
+        model, _ = train.fit_task(splits, task)
     dof = splits.theta["train"].shape[1]
     clf = model[-1]
     graph = export.torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else export.sklearn_onnx(model, dof, task.L)
@@ -117,7 +120,8 @@ def run(ctx: Context) -> dict:
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for res in parallel.imap(_export, chosen, n_jobs, "export", splits):
+        jobs = [(t, train.load_model(ctx.inputs["train"], t.model, t.L)) for t in chosen]
+        for res in parallel.imap(_export, jobs, n_jobs, "export", splits):
             task = res["task"]
             if "skipped" in res:
                 rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
@@ -134,8 +138,8 @@ def run(ctx: Context) -> dict:
         with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
             q, collision, draws = dataset.labelled_pool(ctx.inputs["generate"], bot, p.pool.rows, p.pool.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
             big = dataclasses.replace(splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision})
-            tasks = [dataclasses.replace(t, max_samples=None) for t in scaled]
-            for res in parallel.imap(_export, tasks, n_jobs, "export at scale", big):
+            jobs = [(dataclasses.replace(t, max_samples=None), None) for t in scaled]  # fitted here, on the pool
+            for res in parallel.imap(_export, jobs, n_jobs, "export at scale", big):
                 pool_rows.append(_write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q)))
         tables_rows = table.set_index("model")
         pool_rows = [tables_rows.loc[r["model"]].to_dict() | {"model": r["model"], "draws": None} for r in pool_rows] + [r | {"draws": draws} for r in pool_rows]

@@ -11,11 +11,13 @@ encoding frequencies after training (networks).
 from __future__ import annotations
 
 import json
+import shutil
 
+import joblib
 import pandas as pd
 
 from pipeline import dataset, parallel, selection, train
-from pipeline.atomic import write_json
+from pipeline.atomic import replacing, write_json
 from pipeline.families import FAMILIES
 from pipeline.runner import Context
 
@@ -39,10 +41,17 @@ def run(ctx: Context) -> dict:
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):
             key = train.Task.key_of(row["model"], row["L"], row["repeat"])
-            write_json(ctx.work / f"{key}.json", row)  # here, not in the worker; atomic: a killed run keeps every finished repeat
+            if "fitted" in row:
+                with replacing(ctx.work / f"{key}.joblib") as tmp:
+                    joblib.dump(row.pop("fitted"), tmp)
+            write_json(ctx.work / f"{key}.json", row)  # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
     rows = [json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks]
     write_json(ctx.out / "curves.json", {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
     runs.to_csv(ctx.out / "runs.csv", index=False)
-    selection.select(runs).to_csv(ctx.out / selection.SELECTION_FILE, index=False)  # the one choice of L every later stage uses
+    chosen = selection.select(runs)
+    chosen.to_csv(ctx.out / selection.SELECTION_FILE, index=False)  # the one choice of L every later stage uses
+    (ctx.out / train.MODELS_DIR).mkdir()
+    for model, L in {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}:
+        shutil.move(ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib", train.model_path(ctx.out, model, L))
     return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}

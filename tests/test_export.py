@@ -53,6 +53,27 @@ def test_sklearn_export_matches_the_model(family, rescaling):
     assert np.abs(ours - theirs).max() <= 1e-4
 
 
+def test_quantile_rescaling_matches_scikit_learn_at_ties_ends_and_beyond():
+    """Our QuantileTransformer graph against scikit-learn's transform, on rows that hit every branch:
+    tied quantiles (a column with 5 values), the quantiles themselves, and values outside the fitted range.
+    float32 output, so the tolerance is one float32 ulp at 1."""
+    from skl2onnx import to_onnx
+    from skl2onnx.common.data_types import FloatTensorType
+    from sklearn.preprocessing import QuantileTransformer
+
+    rng = np.random.default_rng(0)
+    X = rng.random((3000, 4)).astype(np.float32)
+    X[:, 1] = np.round(X[:, 1] * 4) / 4
+    qt = QuantileTransformer(n_quantiles=777, output_distribution="uniform").fit(X)
+    export._register_quantile()
+    graph = to_onnx(qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": export.OPSET})
+    rows = np.vstack([rng.random((2000, 4)) * 1.4 - 0.2, qt.quantiles_]).astype(np.float32)
+    ours = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"]).run(None, {"X": rows})[0]
+    np.testing.assert_allclose(ours, qt.transform(rows), rtol=0, atol=6e-8)
+    with pytest.raises(ValueError, match="output_distribution='uniform'"):
+        to_onnx(QuantileTransformer(n_quantiles=10, output_distribution="normal").fit(X), initial_types=[("X", FloatTensorType([None, 4]))])
+
+
 @pytest.mark.parametrize("family,rows", [("gradient_boosting", 0.01), ("xgboost", 0.05)])
 def test_booster_export_matches_but_at_split_boundaries(family, rows):
     """ONNX's TreeEnsemble compares float32 thresholds: HistGradientBoosting's float64 bin edges and
