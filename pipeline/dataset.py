@@ -20,8 +20,6 @@ from pipeline.errors import RobotError
 from pipeline.robot import Robot
 
 SPLITS = ("train", "test", "validation")
-DATASET_FILE = "dataset.parquet"
-MANIFEST_FILE = "manifest.json"  # the labels' provenance: robot sources, allowed-collision matrices, rates
 LABEL_COLUMNS = ("collision", "collision_simplified", "split")
 
 
@@ -165,26 +163,27 @@ class Splits:
         return positional_encoding(theta, L, dtype=dtype), y
 
 
-def labelled_pool(dataset_dir: Path, robot: Robot, rows: int, seed: int, chunk_size: int, work: Path, n_jobs: int, max_draws: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """A fresh pool beside the dataset in `dataset_dir`: `rows` balanced rows labelled by FCL on the precise
-    model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
+def labelled_pool(manifest: Path, robot: Robot, rows: int, seed: int, chunk_size: int, work: Path, n_jobs: int, max_draws: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """A fresh pool beside a dataset (`manifest`, its generate manifest): `rows` balanced rows labelled by
+    FCL on the precise model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
     run resumes). Returns (q (rows, dof) radians, collision (rows,) bool, draws it took)."""
     per_class = -(-rows // 2)
     work.mkdir(parents=True, exist_ok=True)
-    labelled = label_until_balanced([labels_checker(dataset_dir, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws)
+    labelled = label_until_balanced([labels_checker(manifest, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws)
     pool = balance_and_split(labelled, SplitSizes(per_class, 0, 0), robot.joint_names, seed)
     return pool[list(robot.joint_names)].to_numpy(), pool.collision.to_numpy(), len(labelled.precise)
 
 
-def labels_checker(dataset_dir: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:
-    """FCL on `geometry` with the allowed-collision matrix the labels in `dataset_dir` were made with, so
-    its answers are comparable with those labels."""
-    acm = json.loads((dataset_dir / MANIFEST_FILE).read_text())["allowed_collision_matrix"][geometry]
+def labels_checker(manifest: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:
+    """FCL on `geometry` with the allowed-collision matrix the labels of `manifest` (a generate manifest)
+    were made with, so its answers are comparable with those labels."""
+    acm = json.loads(manifest.read_text())["allowed_collision_matrix"][geometry]
     return SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix.from_json(acm))
 
 
-def load_splits(dataset_dir: Path) -> Splits:
-    df = pd.read_parquet(dataset_dir / DATASET_FILE)
+def load_splits(dataset: Path) -> Splits:
+    """The train / validation / test joint angles and precise labels of a generate dataset file."""
+    df = pd.read_parquet(dataset)
     joints = joint_columns(df)
     parts = {s: df[df["split"] == s] for s in SPLITS}
     return Splits({s: p[joints].to_numpy() for s, p in parts.items()}, {s: p["collision"].to_numpy() for s, p in parts.items()})

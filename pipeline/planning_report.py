@@ -79,13 +79,11 @@ def plot_planning(summary: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def section(planning_dir: Path, out: Path, p, models: dict[str, str]) -> Callable[[str], list[str]]:
-    """Write the section's tables (planning, repair, trajopt) and figure (planning.png) into `out`;
-    return the renderer of its Markdown lines (given the figure's link prefix)."""
-    plans = pd.read_csv(planning_dir / "plans.csv")
-    summary = pd.read_csv(planning_dir / "planning.csv")
-    repair = pd.read_csv(planning_dir / "repair.csv")
-    trajopt = pd.read_csv(planning_dir / "trajopt.csv")
+def section(tables: dict[str, Path], out: Path, p, models: dict[str, str]) -> Callable[[str], list[str]]:
+    """Write the section's tables (planning, repair, trajopt) and figure (planning.png) into `out`, from the
+    planning stage's CSVs (`tables`: its outputs plans, planning, repair, trajopt -> path); return the
+    renderer of its Markdown lines (given the figure's link prefix)."""
+    plans, summary, repair, trajopt = (pd.read_csv(tables[name]) for name in ("plans", "planning", "repair", "trajopt"))
     md = {
         "planning": write_table(planning_table(summary), out, "planning", "RRTConnect with each checker: success, time, calls, path length, fine re-check"),
         "repair": write_table(repair_table(repair), out, "repair", "Repairing colliding configurations: gradient descent on the logit against rejection sampling"),

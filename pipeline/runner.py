@@ -1,7 +1,9 @@
 """Cached, atomic, resumable, locked stage execution (what `python -m pipeline run|status` drives).
 
 A stage is a module in `stages/` declaring NAME, PARAMS (dotted params keys it reads), DEPS (upstream
-stages), PACKAGES (distributions its results depend on), optionally fingerprint(params) (content hashes
+stages), PACKAGES (distributions its results depend on), OUTPUTS (name -> the file or folder it writes;
+'{}' in one stands for a part the stage fills, as '{}.onnx'; consumers ask `ctx.input(stage, name)`, so
+an artefact's file name is spelt once, and a stage that writes anything undeclared fails), optionally fingerprint(params) (content hashes
 of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
 source of every project module it imports directly or not, the package versions and the fingerprint;
 stage.json records each part, so `status` can say which one changed. Work happens in a temporary folder
@@ -17,6 +19,7 @@ import fcntl
 import hashlib
 import importlib
 import importlib.metadata
+import fnmatch
 import json
 import os
 import shutil
@@ -76,10 +79,43 @@ class Context:
     inputs: dict[str, Path]
     work: Path
     n_jobs: int
+    stage: str = ""
+
+    def output(self, name: str, part: str = "") -> Path:
+        """Where this stage writes its declared output `name` (`part` fills a '{}' in it)."""
+        return self.out / artefact_name(self.stage, name, part)
+
+    def input(self, stage: str, name: str, part: str = "") -> Path:
+        """The declared output `name` of upstream `stage`, one of this stage's DEPS."""
+        if stage not in self.inputs:
+            raise PipelineError(f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} do not list {stage!r}")
+        return self.inputs[stage] / artefact_name(stage, name, part)
 
 
 def stage_module(name: str) -> ModuleType:
     return importlib.import_module(f"stages.{name}")
+
+
+def artefact_name(stage: str, name: str, part: str = "") -> str:
+    """The file name of `stage`'s declared output `name`, its '{}' filled with `part`."""
+    outputs = stage_module(stage).OUTPUTS
+    if name not in outputs:
+        raise PipelineError(f"stage {stage!r} declares no output {name!r}; its OUTPUTS: {sorted(outputs)}")
+    pattern = outputs[name]
+    if ("{}" in pattern) != bool(part):
+        raise PipelineError(f"output {name!r} of stage {stage!r} is {pattern!r}: " + ("it takes no part" if part else "give the part that fills '{}'"))
+    return pattern.replace("{}", part)
+
+
+def artefact(root: Path, stage: str, name: str, part: str = "") -> Path:
+    """A declared output of `stage` in the results folder `root` (for tests, benchmarks and users' scripts)."""
+    return root / stage / artefact_name(stage, name, part)
+
+
+def _undeclared(stage: str, folder: Path) -> list[str]:
+    """What `stage` wrote into `folder` that its OUTPUTS do not declare."""
+    patterns = [p.replace("{}", "*") for p in stage_module(stage).OUTPUTS.values()]
+    return sorted(f.name for f in folder.iterdir() if not any(fnmatch.fnmatchcase(f.name, p) for p in patterns))
 
 
 @dataclass(frozen=True)
@@ -309,10 +345,13 @@ def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict
     work = root / ".work" / f"{name}-{key[:16]}"
     work.mkdir(parents=True, exist_ok=True)
     declared = DeclaredParams(params, declaration(name).params, name)
-    ctx = Context(declared, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs)
+    ctx = Context(declared, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs, name)
     start = time.time()
     try:
         summary = mod.run(ctx) or {}
+        extra = _undeclared(name, tmp)
+        if extra:
+            raise PipelineError(f"stage {name!r} wrote {extra}, which its OUTPUTS {sorted(mod.OUTPUTS)} do not declare")
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pandas as pd
 
-SELECTION_FILE = "selection.csv"
 IDENTITY = ["model", "family", "architecture", "frequencies", "search_L"]  # what a run is (search_L: NaN for fixed networks)
 
 
@@ -29,6 +28,6 @@ def select(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def read(train_dir: Path) -> pd.DataFrame:
-    """The train stage's selection.csv, indexed by model."""
-    return pd.read_csv(train_dir / SELECTION_FILE).set_index("model")
+def read(path: Path) -> pd.DataFrame:
+    """The train stage's selection (its output 'selection', a CSV of `select`'s rows), indexed by model."""
+    return pd.read_csv(path).set_index("model")

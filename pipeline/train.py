@@ -180,19 +180,16 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
     } | ({"fitted": model} if task.repeat == 0 else {})
 
 
-MODELS_DIR = "models"  # in train's folder: repeat 0's fitted model at each model's L = 0, chosen L and operating L
+def model_path(models: Path, model: str, L: int) -> Path:
+    """Where in `models` (the train stage's output of that name) repeat 0's fitted `model` at `L` is kept."""
+    return models / f"{Task.key_of(model, L, 0)}.joblib"
 
 
-def model_path(train_dir: Path, model: str, L: int) -> Path:
-    """Where the train stage keeps repeat 0's fitted `model` at `L` (one of 0, its chosen L, its operating L)."""
-    return train_dir / MODELS_DIR / f"{Task.key_of(model, L, 0)}.joblib"
-
-
-def load_model(train_dir: Path, model: str, L: int):
+def load_model(models: Path, model: str, L: int):
     """Repeat 0's fitted model at L, as train scored it (so export and cspace do not refit)."""
     import joblib
 
-    path = model_path(train_dir, model, L)
+    path = model_path(models, model, L)
     if not path.exists():
         raise FileNotFoundError(f"{path}: train keeps repeat 0's model at L = 0 and at each model's chosen and operating L only")
     return joblib.load(path)

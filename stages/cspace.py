@@ -24,6 +24,7 @@ NAME = "cspace"
 PARAMS = ("cspace", "robot", "train")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "python-fcl")
+OUTPUTS = {"cspace": "cspace.csv", "maps": "maps.npz"}
 
 
 def _predict(q: np.ndarray, job: tuple[train.Task, object]) -> tuple[train.Task, np.ndarray]:
@@ -35,7 +36,7 @@ def _predict(q: np.ndarray, job: tuple[train.Task, object]) -> tuple[train.Task,
 
 def run(ctx: Context) -> dict:
     p, pr = ctx.params.cspace, ctx.params.robot
-    cmp = selection.read(ctx.inputs["train"])
+    cmp = selection.read(ctx.input("train", "selection"))
     unknown = [m for m in p.models if m not in cmp.index]
     if unknown:
         raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
@@ -45,12 +46,12 @@ def run(ctx: Context) -> dict:
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     axes = cspace.map_joints(bot, p.joints)
     q, xs, ys = cspace.grid(bot, axes, p.resolution)
-    fcl = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
-    grid_L = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
-    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
+    grid_L = json.loads(ctx.input("encode", "encoding").read_text())["L"]
+    incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
     chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents, ctx.params.execution.device) if t.repeat == 0 and (t.model, t.L) in wanted]
-    jobs = [(t, train.load_model(ctx.inputs["train"], t.model, t.L)) for t in chosen]
+    jobs = [(t, train.load_model(ctx.input("train", "models"), t.model, t.L)) for t in chosen]
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         truth = fcl.check(q, n_jobs=n_jobs)
@@ -59,7 +60,7 @@ def run(ctx: Context) -> dict:
             maps[f"{task.model}|{task.L}"] = pred
             rows.append({"model": task.model, "variant": wanted[task.model, task.L], "L": task.L, **rates(truth, pred)})
     rows.sort(key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"])))  # the figure's order: raw row, then encoded
-    pd.DataFrame(rows).to_csv(ctx.out / "cspace.csv", index=False)
+    pd.DataFrame(rows).to_csv(ctx.output("cspace"), index=False)
     names = [bot.joint_names[a] for a in axes]
-    np.savez_compressed(ctx.out / "maps.npz", joints=np.array(names), **maps)
+    np.savez_compressed(ctx.output("maps"), joints=np.array(names), **maps)
     return {"joints": names, "collision fraction": round(float(truth.mean()), 3), "agreement": {f"{r['model']} L{r['L']}": round(r["accuracy"], 4) for r in rows}}

@@ -20,10 +20,11 @@ NAME = "encode"
 PARAMS = ("encode",)
 DEPS = ("generate",)
 PACKAGES = ("numpy",)  # distributions whose versions its results depend on
+OUTPUTS = {"encoding": "encoding.json"}  # the L grid and the encoding spec
 
 
 def run(ctx: Context) -> dict:
-    df = pd.read_parquet(ctx.inputs["generate"] / dataset.DATASET_FILE)
+    df = pd.read_parquet(ctx.input("generate", "dataset"))
     joints = dataset.joint_columns(df)
     theta = df[joints].to_numpy()
     grid = {}
@@ -41,5 +42,5 @@ def run(ctx: Context) -> dict:
             "encode_seconds_all_rows": round(seconds, 4),
         }
     spec = {"joints": joints, "rows": len(df), "dtype": "float32", "L": ctx.params.encode.L, "grid": grid}
-    write_json(ctx.out / "encoding.json", spec)
+    write_json(ctx.output("encoding"), spec)
     return {"L": ctx.params.encode.L, "max_width": max(v["width"] for v in grid.values())}

@@ -31,6 +31,7 @@ NAME = "export"
 PARAMS = ("export", "robot", "train", "generate.chunk_size", "generate.max_draws")
 DEPS = ("generate", "encode", "search", "train")
 PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime", "python-fcl")
+OUTPUTS = {"exports": "exports.csv", "pool": "pool.csv", "checker": "{}.onnx", "card": "{}" + checker.CARD_SUFFIX, "logit": "{}.pt"}  # pool.csv when export.pool.rows > 0
 
 
 def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> dict:
@@ -83,9 +84,9 @@ def _pool_models(chosen: list[train.Task], dof: int) -> list[train.Task]:
 def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: int) -> dict:
     """The ONNX model, TorchScript logit and card of one export; returns its exports.csv row."""
     p, task = ctx.params.export, res["task"]
-    (ctx.out / f"{stem}.onnx").write_bytes(res["onnx"])
+    ctx.output("checker", stem).write_bytes(res["onnx"])
     if res["logit"] is not None:
-        (ctx.out / f"{stem}.pt").write_bytes(res["logit"])
+        ctx.output("logit", stem).write_bytes(res["logit"])
     pv, pt = res["p"]["validation"], res["p"]["test"]
     safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
     at_half = rates(y["test"], pt >= 0.5)
@@ -102,7 +103,7 @@ def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: in
         "gradient": res["logit"] is not None,
         "versions": package_versions(PACKAGES),
     }
-    write_json(ctx.out / f"{stem}.card.json", card)
+    write_json(ctx.output("card", stem), card)
     return {"model": task.model, "L": task.L, "training rows": rows, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
             "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
             "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None,
@@ -111,16 +112,16 @@ def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: in
 
 def run(ctx: Context) -> dict:
     p = ctx.params.export
-    cmp = selection.read(ctx.inputs["train"])
-    grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
-    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
-    manifest = json.loads((ctx.inputs["generate"] / dataset.MANIFEST_FILE).read_text())
+    cmp = selection.read(ctx.input("train", "selection"))
+    grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
+    incumbents = json.loads(ctx.input("search", "incumbents").read_text())
+    manifest = json.loads(ctx.input("generate", "manifest").read_text())
     chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        jobs = [(t, train.load_model(ctx.inputs["train"], t.model, t.L)) for t in chosen]
+        jobs = [(t, train.load_model(ctx.input("train", "models"), t.model, t.L)) for t in chosen]
         for res in parallel.imap(_export, jobs, n_jobs, "export", splits):
             task = res["task"]
             if "skipped" in res:
@@ -128,7 +129,7 @@ def run(ctx: Context) -> dict:
                 continue
             rows.append(_write(ctx, res, train.slug(task.model), manifest, y, len(splits.y["train"][:task.max_samples])))
     table = pd.DataFrame(rows).sort_values("model")
-    table.to_csv(ctx.out / "exports.csv", index=False)
+    table.to_csv(ctx.output("exports"), index=False)
 
     scaled = _pool_models(chosen, splits.theta["train"].shape[1]) if p.pool.rows else []
     pool_rows = []
@@ -136,12 +137,12 @@ def run(ctx: Context) -> dict:
         pr, g = ctx.params.robot, ctx.params.generate
         bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
         with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-            q, collision, draws = dataset.labelled_pool(ctx.inputs["generate"], bot, p.pool.rows, p.pool.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
+            q, collision, draws = dataset.labelled_pool(ctx.input("generate", "manifest"), bot, p.pool.rows, p.pool.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
             big = dataclasses.replace(splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision})
             jobs = [(dataclasses.replace(t, max_samples=None), None) for t in scaled]  # fitted here, on the pool
             for res in parallel.imap(_export, jobs, n_jobs, "export at scale", big):
                 pool_rows.append(_write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q)))
         tables_rows = table.set_index("model")
         pool_rows = [tables_rows.loc[r["model"]].to_dict() | {"model": r["model"], "draws": None} for r in pool_rows] + [r | {"draws": draws} for r in pool_rows]
-        pd.DataFrame(pool_rows).drop(columns="skipped").sort_values(["model", "training rows"]).to_csv(ctx.out / "pool.csv", index=False)
+        pd.DataFrame(pool_rows).drop(columns="skipped").sort_values(["model", "training rows"]).to_csv(ctx.output("pool"), index=False)
     return {"exported": int(table.skipped.isna().sum()), "skipped": table.model[table.skipped.notna()].tolist(), "at scale": [t.model for t in scaled]}

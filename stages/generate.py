@@ -14,6 +14,7 @@ NAME = "generate"
 PARAMS = ("robot", "generate")
 DEPS: tuple[str, ...] = ()
 PACKAGES = ("numpy", "scipy", "python-fcl", "trimesh", "yourdfpy", "airo-models")  # distributions whose versions its results depend on
+OUTPUTS = {"dataset": "dataset.parquet", "manifest": "manifest.json"}  # what it writes; consumers ask ctx.input("generate", name)
 
 
 def fingerprint(params: Params) -> dict[str, str]:
@@ -35,7 +36,7 @@ def run(ctx: Context) -> dict:
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:  # labelling fans out like every other stage
         labelled = dataset.label_until_balanced([checkers[g] for g in robot.GEOMETRIES], sizes.per_class, g.seed, g.chunk_size, ctx.work, n_jobs, g.max_draws)
     df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
-    df.to_parquet(ctx.out / dataset.DATASET_FILE, index=False)
+    df.to_parquet(ctx.output("dataset"), index=False)
 
     n_raw = len(labelled.precise)
     sources = bot.source_hashes()
@@ -59,5 +60,5 @@ def run(ctx: Context) -> dict:
         "n_jobs": ctx.n_jobs,
         "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
     }
-    write_json(ctx.out / dataset.MANIFEST_FILE, manifest)
+    write_json(ctx.output("manifest"), manifest)
     return {"rows": len(df), "chunks_resumed": labelled.chunks_reused, "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}

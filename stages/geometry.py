@@ -18,6 +18,7 @@ NAME = "geometry"
 PARAMS = ("robot",)
 DEPS = ("generate",)  # its key covers the URDF's and the meshes' bytes
 PACKAGES = ("numpy", "trimesh", "yourdfpy", "matplotlib")
+OUTPUTS = {"geometry": "geometry.csv", "models": "models.png"}
 
 
 def run(ctx: Context) -> dict:
@@ -31,8 +32,8 @@ def run(ctx: Context) -> dict:
         models[geometry] = [(m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)]
         rows += [{"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()]
     table = pd.DataFrame(rows)
-    table.to_csv(ctx.out / "geometry.csv", index=False)
+    table.to_csv(ctx.output("geometry"), index=False)
     total = table.groupby("geometry").triangles.sum()
     titles = {"precise": f"precise (visual meshes): {total['precise']:,} triangles", "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles"}
-    figures.plot_models(models, titles, ctx.out / "models.png")
+    figures.plot_models(models, titles, ctx.output("models"))
     return {"triangles": {g: int(n) for g, n in total.items()}}

@@ -42,19 +42,20 @@ NAME = "planning"
 PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export", "timing")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
+OUTPUTS = {"plans": "plans.csv", "planning": "planning.csv", "repair": "repair.csv", "trajopt": "trajopt.csv", "repaired": "repair.npz", "queries": "queries.npz"}  # read back by pipeline.planning_report.section
 
 
 def _models(ctx: Context) -> tuple[str, str, str]:
     """(fastest exported MLP by single-call time, exported model of best validation accuracy at its
     operating L, the same among models with a gradient): chosen on timing and validation, never test.
     The MLP also has a gradient: repair and trajectory optimisation use it, and repair also the third."""
-    exported = pd.read_csv(ctx.inputs["export"] / "exports.csv")
+    exported = pd.read_csv(ctx.input("export", "exports"))
     exported = exported[exported.skipped.isna()]
-    timing = pd.read_csv(ctx.inputs["timing"] / "timing.csv")
+    timing = pd.read_csv(ctx.input("timing", "timing"))
     mlps = timing[(timing.kind == "model") & (timing.family == "mlp")]
     if mlps.empty:
         raise PipelineError("planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)")
-    cmp = selection.read(ctx.inputs["train"]).loc[exported.model]
+    cmp = selection.read(ctx.input("train", "selection")).loc[exported.model]
     with_gradient = cmp[exported.set_index("model").loc[cmp.index].gradient.astype(bool)]
     if with_gradient.empty:
         raise PipelineError("planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation")
@@ -62,13 +63,13 @@ def _models(ctx: Context) -> tuple[str, str, str]:
 
 
 def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
-    return LearnedChecker.load(ctx.inputs["export"] / f"{train.slug(model)}.onnx", **kw)
+    return LearnedChecker.load(ctx.input("export", "checker", train.slug(model)), **kw)
 
 
 def _validators(ctx: Context, bot, fast: str, best: str, precise) -> list[tuple[str, planning.Validator]]:
     """(kind, validator) in the report's order; `precise` is FCL on the labels' precise model."""
     p = ctx.params.planning
-    fcl_s = dataset.labels_checker(ctx.inputs["generate"], bot, "simplified")
+    fcl_s = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "simplified")
     simplified = lambda q: fcl_s.check(q, n_jobs=1)  # noqa: E731
     alone = {m: _load(ctx, m) for m in dict.fromkeys((fast, best))}  # at the card's safe threshold
     first = _load(ctx, fast, threshold=p.first_threshold)
@@ -113,7 +114,7 @@ def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.Data
     """Colliding test configurations repaired by descent on each model's logit (FCL confirming) and by
     rejection sampling; writes repair.npz (the configurations and every method's results)."""
     p = ctx.params.planning.repair
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.configs].astype(np.float64)
     target = planning.logit_threshold(ctx.params.planning.first_threshold)
     results = {}
@@ -124,7 +125,7 @@ def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.Data
     t = time.perf_counter()
     q, ok = planning.rejection_repair(precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed)
     results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
-    np.savez_compressed(ctx.out / "repair.npz", colliding=q0, **{method: r[0] for method, r in results.items()})
+    np.savez_compressed(ctx.output("repaired"), colliding=q0, **{method: r[0] for method, r in results.items()})
     rows = []
     for method, (q, ok, steps, sec) in results.items():
         for i in range(len(q0)):
@@ -162,20 +163,20 @@ def run(ctx: Context) -> dict:
     p, pr = ctx.params.planning, ctx.params.robot
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     fast, best, differentiable = _models(ctx)
-    fcl_p = dataset.labels_checker(ctx.inputs["generate"], bot, "precise")
+    fcl_p = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
     queries = planning.draw_queries(precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed)
-    np.savez_compressed(ctx.out / "queries.npz", start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
+    np.savez_compressed(ctx.output("queries"), start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
     planning.seed_ompl(p.seed)
     plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best, precise), precise)
-    plans.to_csv(ctx.out / "plans.csv", index=False)
+    plans.to_csv(ctx.output("plans"), index=False)
     summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
-    summary.to_csv(ctx.out / "planning.csv", index=False)
+    summary.to_csv(ctx.output("planning"), index=False)
     mlp = _load(ctx, fast)
     repair = _repair(ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != fast else []), precise)
-    repair.to_csv(ctx.out / "repair.csv", index=False)
+    repair.to_csv(ctx.output("repair"), index=False)
     trajopt = _trajopt(ctx, bot, mlp, queries, plans, precise)
-    trajopt.to_csv(ctx.out / "trajopt.csv", index=False)
+    trajopt.to_csv(ctx.output("trajopt"), index=False)
     return {"models": {"fastest MLP": fast, "best": best, "best with a gradient": differentiable},
             "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
             "repair success": repair.groupby("method").success.mean().round(3).to_dict()}

@@ -17,13 +17,14 @@ import shutil
 import numpy as np
 import pandas as pd
 
-from pipeline import atomic, dataset, figures, paper_results, planning_report, report, train
+from pipeline import atomic, figures, paper_results, planning_report, report, train
 from pipeline.runner import STAGE_FILE, Context
 
 NAME = "report"
 PARAMS = ("report", "train", "export", "timing.segment_step", "planning", "synthetic", "samplesize", "cspace.resolution")
 DEPS = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry")
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
+OUTPUTS = {"report": "report.md", "table_csv": "{}.csv", "table_tex": "{}.tex", "figure": "{}.png"}  # and <results>/report.md, the same text with links into report/
 
 
 def _scaled(resolved: dict) -> list[str]:
@@ -73,40 +74,40 @@ def _robot_loss_curves(ctx: Context, curves: dict) -> tuple[str, dict[str, np.nd
 def _studies(ctx: Context, md: dict, manifest: dict, cmp: pd.DataFrame, train_rows: int):
     """The paper's qualitative studies: tables into md, figures into the report folder; returns the
     renderer of their sections."""
-    out, ins, alpha = ctx.out, ctx.inputs, ctx.params.report.alpha
+    out, alpha = ctx.out, ctx.params.report.alpha
     syn = ctx.params.synthetic
-    field = json.loads((ins["synthetic"] / "field.json").read_text())
-    syn_runs = pd.read_csv(ins["synthetic"] / "runs.csv")
-    syn_curves = json.loads((ins["synthetic"] / "curves.json").read_text())
+    field = json.loads(ctx.input("synthetic", "field").read_text())
+    syn_runs = pd.read_csv(ctx.input("synthetic", "runs"))
+    syn_curves = json.loads(ctx.input("synthetic", "curves").read_text())
     md["synthetic"] = report.write_table(report.synthetic_table(syn_runs, field["inputs"]), out, "synthetic", "2D synthetic study: mean test accuracy, raw against encoded input")
-    with np.load(ins["synthetic"] / "maps.npz") as z:
+    with np.load(ctx.input("synthetic", "maps")) as z:
         figures.plot_synthetic({k: z[k] for k in ("truth", "raw", "encoded")},
                                {"truth": "ground truth (blue: collision)", "raw": "raw x, y (2 inputs)", "encoded": f"encoded, L = {syn.L} ({field['inputs']['encoded']} inputs)"}, out / "synthetic.png")
     loss_panels = [(f"2D synthetic: {field['net']}, raw against L = {syn.L}",
                     {label: np.array([syn_curves[f"{k}-r{r}"] for r in range(syn.repeats)]) for label, k in (("raw (L = 0)", "raw"), (f"encoded (L = {syn.L})", "encoded"))})]
-    robot_panel = _robot_loss_curves(ctx, json.loads((ins["train"] / "curves.json").read_text()))
+    robot_panel = _robot_loss_curves(ctx, json.loads(ctx.input("train", "curves").read_text()))
     loss_panels += [robot_panel] if robot_panel else []
-    figures.plot_loss_curves(loss_panels, out / "loss.png")
+    figures.plot_loss_curves(loss_panels, ctx.output("figure", "loss"))
 
-    ss_summary = pd.read_csv(ins["samplesize"] / "summary.csv")
-    ss_fit = json.loads((ins["samplesize"] / "fit.json").read_text())
-    figures.plot_sample_size(ss_summary, ss_fit["fits"], ss_fit["target"], paper_results.SAMPLE_SIZE_GAP_PCT, out / "samplesize.png")
+    ss_summary = pd.read_csv(ctx.input("samplesize", "summary"))
+    ss_fit = json.loads(ctx.input("samplesize", "fit").read_text())
+    figures.plot_sample_size(ss_summary, ss_fit["fits"], ss_fit["target"], paper_results.SAMPLE_SIZE_GAP_PCT, ctx.output("figure", "samplesize"))
     wide = ss_summary.assign(gap_pct=100 * ss_summary.gap_mean).pivot(index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"])
     wide.columns = [f"{v.removesuffix('_mean').replace('_pct', ' %')} (L = {L})" for v, L in wide.columns]
     md["samplesize"] = report.write_table(wide.round(4), out, "samplesize", "Train and test accuracy against training rows")
 
-    cs = pd.read_csv(ins["cspace"] / "cspace.csv")
-    with np.load(ins["cspace"] / "maps.npz") as z:
+    cs = pd.read_csv(ctx.input("cspace", "cspace"))
+    with np.load(ctx.input("cspace", "maps")) as z:
         joints = [str(j) for j in z["joints"]]
         rows = [[(f"{r.model} " + ("raw" if r.variant == "raw" else f"L = {r.L}"), z[f"{r.model}|{r.L}"]) for r in cs[cs.variant == v].itertuples()] for v in ("raw", "encoded")]
-        figures.plot_cspace(z["x"], z["y"], z["truth"], rows, joints, out / "cspace.png")
+        figures.plot_cspace(z["x"], z["y"], z["truth"], rows, joints, ctx.output("figure", "cspace"))
         truth_rate = float(z["truth"].mean())
     md["cspace"] = report.write_table(cs.set_index("model").round(4), out, "cspace", "Agreement of each model with FCL on the configuration-space grid")
     enc = cs[cs.variant == "encoded"].set_index("model").accuracy
     better = [m for m in enc.index if enc[m] > cs[(cs.variant == "raw") & (cs.model == m)].accuracy.iloc[0]]
 
-    geo = pd.read_csv(ins["geometry"] / "geometry.csv")
-    shutil.copy(ins["geometry"] / "models.png", out / "models.png")
+    geo = pd.read_csv(ctx.input("geometry", "geometry"))
+    shutil.copy(ctx.input("geometry", "models"), ctx.output("figure", "models"))
     totals = geo.groupby("geometry").agg(links=("link", "count"), **{"triangles drawn": ("triangles", "sum")})
     totals["FCL mesh triangles"] = [manifest["triangles"][g] for g in totals.index]
     totals["FCL primitives"] = [manifest["primitives"][g] for g in totals.index]
@@ -150,18 +151,18 @@ def _studies(ctx: Context, md: dict, manifest: dict, cmp: pd.DataFrame, train_ro
 def run(ctx: Context) -> dict:
     out, ins, resolved = ctx.out, ctx.inputs, ctx.resolved
     alpha = ctx.params.report.alpha
-    manifest = json.loads((ins["generate"] / dataset.MANIFEST_FILE).read_text())
-    incumbents = json.loads((ins["search"] / "incumbents.json").read_text())
-    runs = pd.read_csv(ins["train"] / "runs.csv")
-    curves = json.loads((ins["train"] / "curves.json").read_text())
-    timing = pd.read_csv(ins["timing"] / "timing.csv")
-    verified = pd.read_csv(ins["timing"] / "verified.csv").set_index("workload")
-    exports = pd.read_csv(ins["export"] / "exports.csv")
+    manifest = json.loads(ctx.input("generate", "manifest").read_text())
+    incumbents = json.loads(ctx.input("search", "incumbents").read_text())
+    runs = pd.read_csv(ctx.input("train", "runs"))
+    curves = json.loads(ctx.input("train", "curves").read_text())
+    timing = pd.read_csv(ctx.input("timing", "timing"))
+    verified = pd.read_csv(ctx.input("timing", "verified")).set_index("workload")
+    exports = pd.read_csv(ctx.input("export", "exports"))
     stages = {s: json.loads((ins[s] / STAGE_FILE).read_text()) for s in DEPS}
     seconds = {s: st["seconds"] for s, st in stages.items()}
 
     summary = report.summarise(runs)
-    summary.to_csv(out / "summary.csv", index=False)
+    summary.to_csv(ctx.output("table_csv", "summary"), index=False)
     cmp = report.compare(runs, alpha)
     is_mlp, is_net, is_other = (report.in_table(cmp, t) for t in ("mlp", "nets", "other"))
     mlp_models, net_models, other_models = (cmp[t].model.tolist() for t in (is_mlp, is_net, is_other))
@@ -181,29 +182,29 @@ def run(ctx: Context) -> dict:
     md["timing"] = report.write_table(report.timing_table(timing), out, "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
     md["export"] = report.write_table(exported.round(4), out, "export", "Exported models: safe threshold chosen on validation, its test error rates")
-    pool_file = ins["export"] / "pool.csv"
+    pool_file = ctx.input("export", "pool")
     pool = pd.read_csv(pool_file).astype({"training rows": int}) if pool_file.exists() else None
     if pool is not None:
         cols = ["model", "L", "training rows", "test accuracy (0.5)", "safe threshold", "FNR (safe, test)", "FPR (safe, test)"]
         shown = pool[cols].assign(**{"training rows": pool["training rows"].map("{:,}".format)})  # tabulate prints 1e+06 for a float column
         md["pool"] = report.write_table(shown.set_index("model").round(4), out, "pool", "Checkers at the paper's scale against the same models at the tables' row count")
     md["verified"] = report.write_table(verified.round(4), out, "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
-    report.plot_timing(timing, out / "timing.png")
+    report.plot_timing(timing, ctx.output("figure", "timing"))
     if mlp_models:
-        report.plot_accuracy(summary, cmp, mlp_models, out / "accuracy-mlp.png", "MLP architectures: mean test accuracy vs L")
+        report.plot_accuracy(summary, cmp, mlp_models, ctx.output("figure", "accuracy-mlp"), "MLP architectures: mean test accuracy vs L")
     if net_models:
-        report.plot_accuracy(summary, cmp, net_models, out / "accuracy-nets.png", "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies")
+        report.plot_accuracy(summary, cmp, net_models, ctx.output("figure", "accuracy-nets"), "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies")
     if not frequencies.empty:
-        report.plot_frequencies(cmp, runs, curves, manifest["joints"], out / "frequencies.png")
+        report.plot_frequencies(cmp, runs, curves, manifest["joints"], ctx.output("figure", "frequencies"))
     if other_models:
-        report.plot_accuracy(summary, cmp, other_models, out / "accuracy-other.png", "Classical classifiers: mean test accuracy vs L")
-    report.plot_safety(cmp, sim, out / "safety.png")
+        report.plot_accuracy(summary, cmp, other_models, ctx.output("figure", "accuracy-other"), "Classical classifiers: mean test accuracy vs L")
+    report.plot_safety(cmp, sim, ctx.output("figure", "safety"))
 
     convergence = report.convergence_table(runs)
     md["convergence"] = report.write_table(convergence.round(3), out, "convergence", "Updates the PyTorch engine ran per family, and the share that hit the cap")
     train_rows = int(runs[report.in_table(runs, "mlp")].n_train_rows.median()) if report.in_table(runs, "mlp").any() else int(runs.n_train_rows.max())
     studies = _studies(ctx, md, manifest, cmp, train_rows)
-    planning_section = planning_report.section(ins["planning"], out, ctx.params.planning, stages["planning"]["summary"]["models"])
+    planning_section = planning_report.section({n: ctx.input("planning", n) for n in ("plans", "planning", "repair", "trajopt")}, out, ctx.params.planning, stages["planning"]["summary"]["models"])
 
     counts = manifest["counts"]
     s = resolved["search"]
@@ -287,8 +288,8 @@ def run(ctx: Context) -> dict:
         lines += ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md["search"], ""]
         return "\n".join(lines)
 
-    (out / "report.md").write_text(render(""))
-    top = ins["generate"].parent / "report.md"  # <results>/report.md, links into report/
+    ctx.output("report").write_text(render(""))
+    top = ins["generate"].parent / ctx.output("report").name  # <results>/report.md, links into report/
     atomic.write_text(top, render("report/"))
     best = cmp.sort_values("val_operating").iloc[-1]
     return {"models": len(cmp), "best (validation)": best.model, "best L": int(best.operating_L)}

@@ -26,6 +26,7 @@ NAME = "samplesize"
 PARAMS = ("samplesize", "generate.chunk_size", "generate.max_draws", "robot", "train.paper_architectures", "train.convergence")
 DEPS = ("generate", "train")
 PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
+OUTPUTS = {"runs": "runs.csv", "summary": "summary.csv", "fit": "fit.json"}
 
 
 def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: dict) -> dict:
@@ -45,7 +46,7 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
 
 def run(ctx: Context) -> dict:
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
-    cmp = selection.read(ctx.inputs["train"])
+    cmp = selection.read(ctx.input("train", "selection"))
     reference = train.model_name("mlp", p.net_mlp, "paper")
     if reference not in cmp.index:  # before any work
         raise ConfigError(f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "
@@ -53,24 +54,24 @@ def run(ctx: Context) -> dict:
     best_L = int(cmp.loc[reference].chosen_L)
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        pool_q, pool_y, draws = dataset.labelled_pool(ctx.inputs["generate"], bot, max(p.sizes), p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
+        pool_q, pool_y, draws = dataset.labelled_pool(ctx.input("generate", "manifest"), bot, max(p.sizes), p.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
 
     net = f"mlp{p.net_mlp}"
     tasks = [{"n_train": n, "L": L, "trial": t, "net": net, "batch_size": p.batch_size, "learning_rate": p.learning_rate,
               "convergence": ctx.params.train.convergence, "device": ctx.params.execution.device} for n in sorted(p.sizes, reverse=True) for L in (0, best_L) for t in range(p.trials)]  # largest first: no straggler
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         rows = list(parallel.imap(_fit, tasks, n_jobs, "samplesize", pool_q, pool_y, splits))
     runs = pd.DataFrame(rows).sort_values(["L", "n_train", "trial"])
     runs["gap"] = runs.train_accuracy - runs.test_accuracy
-    runs.to_csv(ctx.out / "runs.csv", index=False)
+    runs.to_csv(ctx.output("runs"), index=False)
     summary = runs.groupby(["L", "n_train"]).agg(train_mean=("train_accuracy", "mean"), train_std=("train_accuracy", "std"), test_mean=("test_accuracy", "mean"),
                                                   test_std=("test_accuracy", "std"), gap_mean=("gap", "mean"), gap_std=("gap", "std"), updates=("n_updates", "median")).reset_index()
-    summary.to_csv(ctx.out / "summary.csv", index=False)
+    summary.to_csv(ctx.output("summary"), index=False)
     fits = {}
     for L, s in summary.groupby("L"):
         f = sample_size.fit_power_law(s.n_train, s.test_mean)
         fits[str(L)] = None if f is None else f | {"at_target": float(sample_size.power_law(p.extrapolate_to, f["a"], f["b"], f["c"]))}
-    write_json(ctx.out / "fit.json", {"reference_model": reference, "best_L": best_L, "net": net, "target": p.extrapolate_to, "fits": fits,
+    write_json(ctx.output("fit"), {"reference_model": reference, "best_L": best_L, "net": net, "target": p.extrapolate_to, "fits": fits,
                                        "pool": {"rows": len(pool_q), "draws": draws}})
     return {"best L": best_L, "extrapolated test accuracy": {L: None if f is None else round(f["at_target"], 4) for L, f in fits.items()}}

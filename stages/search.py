@@ -1,6 +1,6 @@
 """search: the best configuration per (model family, L) with the configured backend.
 
-Writes <family>-L<L>/incumbent.json and history.csv per search, and incumbents.json for all.
+Writes history-<family>-L<L>.csv per search (its trials) and incumbents.json (every incumbent).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ NAME = "search"
 PARAMS = ("search",)
 DEPS = ("generate",)
 PACKAGES = ("numpy", "scipy", "scikit-learn", "smac", "ConfigSpace", "xgboost-cpu")  # distributions whose versions its results depend on
+OUTPUTS = {"incumbents": "incumbents.json", "history": "history-{}.csv"}  # every incumbent; the trials of each (family, L) search, history-mlp-L0.csv
 
 
 def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
@@ -49,7 +50,7 @@ def run(ctx: Context) -> dict:
             paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
     done = {t: ctx.work / "done" / f"{t[0]}-L{t[1]}" for t in tasks}
     todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for res in parallel.imap(partial(_search, params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search", splits):
             folder = done[(res.family, res.L)]  # the driver persists each finished search, not the worker
@@ -58,10 +59,7 @@ def run(ctx: Context) -> dict:
             write_json(folder / "incumbent.json", res.to_json())  # written last: its presence marks the search done
     incumbents = []
     for t in tasks:
-        target = ctx.out / done[t].name
-        target.mkdir()
-        for f in ("incumbent.json", "history.csv"):
-            (target / f).write_bytes((done[t] / f).read_bytes())
+        ctx.output("history", done[t].name).write_bytes((done[t] / "history.csv").read_bytes())
         incumbents.append(json.loads((done[t] / "incumbent.json").read_text()))
-    write_json(ctx.out / "incumbents.json", incumbents)
+    write_json(ctx.output("incumbents"), incumbents)
     return {"searches": len(tasks), "resumed": len(tasks) - len(todo), "best": {f"{r['family']}-L{r['L']}": r["holdout_accuracy"] for r in incumbents}, "ended_by_walltime": [f"{r['family']}-L{r['L']}" for r in incumbents if r["ended_by"] == "walltime"]}

@@ -24,6 +24,7 @@ NAME = "synthetic"
 PARAMS = ("synthetic", "generate.split")
 DEPS: tuple[str, ...] = ()
 PACKAGES = ("numpy", "torch")
+OUTPUTS = {"curves": "curves.json", "runs": "runs.csv", "maps": "maps.npz", "field": "field.json"}
 MAP_RESOLUTION = 300  # grid cells per side of the figure's maps
 
 
@@ -55,11 +56,11 @@ def run(ctx: Context) -> dict:
                 maps[row["input"]] = m
             rows.append(row)
     rows.sort(key=lambda r: (r["L"], r["repeat"]))
-    write_json(ctx.out / "curves.json", {f"{r['input']}-r{r['repeat']}": r.pop("loss") for r in rows})
+    write_json(ctx.output("curves"), {f"{r['input']}-r{r['repeat']}": r.pop("loss") for r in rows})
     runs = pd.DataFrame(rows)
-    runs.to_csv(ctx.out / "runs.csv", index=False)
-    np.savez_compressed(ctx.out / "maps.npz", resolution=MAP_RESOLUTION, **{k: v.reshape(MAP_RESOLUTION, MAP_RESOLUTION) for k, v in maps.items()})
-    write_json(ctx.out / "field.json", {**field.to_json(), "collision_fraction": float(y.mean()), "net": net, "inputs": {"raw": 2, "encoded": encoded_width(2, p.L)},
+    runs.to_csv(ctx.output("runs"), index=False)
+    np.savez_compressed(ctx.output("maps"), resolution=MAP_RESOLUTION, **{k: v.reshape(MAP_RESOLUTION, MAP_RESOLUTION) for k, v in maps.items()})
+    write_json(ctx.output("field"), {**field.to_json(), "collision_fraction": float(y.mean()), "net": net, "inputs": {"raw": 2, "encoded": encoded_width(2, p.L)},
                                         "rows": {s: sl.stop - sl.start for s, sl in parts.items()}})
     mean = runs.groupby("input").test_accuracy.mean()
     return {"raw": round(float(mean["raw"]), 4), "encoded": round(float(mean["encoded"]), 4)}

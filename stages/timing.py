@@ -30,6 +30,7 @@ NAME = "timing"
 PARAMS = ("timing", "robot", "generate.seed")
 DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "onnxruntime", "python-fcl")
+OUTPUTS = {"timing": "timing.csv", "verified": "verified.csv"}
 
 
 def _single(fn, q: np.ndarray, max_seconds: float) -> np.ndarray:
@@ -90,15 +91,15 @@ def run(ctx: Context) -> dict:
     import onnxruntime as ort
 
     p = ctx.params.timing
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q = splits.theta["test"][: p.n_configs].astype(np.float64)
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
     rows, exported = [], []
-    listed = pd.read_csv(ctx.inputs["export"] / "exports.csv")
-    paths = [ctx.inputs["export"] / f"{train.slug(m)}.onnx" for m in listed.model[listed.skipped.isna()]]  # the tables' checkers, not the -pool ones
+    listed = pd.read_csv(ctx.input("export", "exports"))
+    paths = [ctx.input("export", "checker", train.slug(m)) for m in listed.model[listed.skipped.isna()]]  # the tables' checkers, not the -pool ones
     for path in tqdm(paths, desc="timing models", unit="model"):
-        card = json.loads(path.with_name(path.stem + ".card.json").read_text())
+        card = json.loads(ctx.input("export", "card", path.stem).read_text())
         exported.append(card["model"])
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
@@ -108,7 +109,7 @@ def run(ctx: Context) -> dict:
     p_robot = ctx.params.robot
     bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
     for geometry in robot.GEOMETRIES:
-        fcl = dataset.labels_checker(ctx.inputs["generate"], bot, geometry)
+        fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, geometry)
         fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731
         single = _single(fn, q[: p.n_fcl], p.max_seconds)
         t = time.perf_counter()
@@ -116,12 +117,12 @@ def run(ctx: Context) -> dict:
         rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(), "single_calls": len(single),
                      "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
         if geometry == "precise":
-            best = ctx.inputs["export"] / f"{train.slug(selection.read(ctx.inputs['train']).loc[exported].val_operating.idxmax())}.onnx"
+            best = ctx.input("export", "checker", train.slug(selection.read(ctx.input("train", "selection")).loc[exported].val_operating.idxmax()))
             q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
-            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.out / "verified.csv", index=False)
+            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.output("verified"), index=False)
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
-    table.to_csv(ctx.out / "timing.csv", index=False)
+    table.to_csv(ctx.output("timing"), index=False)
     fastest = table[table.kind == "model"].sort_values("single_us_mean").iloc[0]
     precise = table[table.checker == "FCL precise"].iloc[0]
     return {"fastest model": fastest.checker, "fastest single [us]": round(float(fastest.single_us_mean), 1), "FCL precise single [us]": round(float(precise.single_us_mean), 1),

@@ -25,19 +25,20 @@ NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
 PACKAGES = ("numpy", "scipy", "scikit-learn", "xgboost-cpu", "torch")  # distributions whose versions its results depend on
+OUTPUTS = {"runs": "runs.csv", "curves": "curves.json", "selection": "selection.csv", "models": "fitted-models"}  # fitted-models/: repeat 0's models (train.model_path)
 
 
 def run(ctx: Context) -> dict:
     p = ctx.params.train
-    grid = json.loads((ctx.inputs["encode"] / "encoding.json").read_text())["L"]
-    incumbents = json.loads((ctx.inputs["search"] / "incumbents.json").read_text())
+    grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
+    incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     tasks = train.tasks(p, grid, incumbents, ctx.params.execution.device)
     todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
     # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
     # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must
     # be in it, or loky restarts the worker as leaking.
     todo.sort(key=lambda t: (not FAMILIES[t.family].encodes, not FAMILIES[t.family].slow, -t.L))
-    splits = dataset.load_splits(ctx.inputs["generate"])
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):
             key = train.Task.key_of(row["model"], row["L"], row["repeat"])
@@ -46,12 +47,12 @@ def run(ctx: Context) -> dict:
                     joblib.dump(row.pop("fitted"), tmp)
             write_json(ctx.work / f"{key}.json", row)  # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
     rows = [json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks]
-    write_json(ctx.out / "curves.json", {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
+    write_json(ctx.output("curves"), {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
-    runs.to_csv(ctx.out / "runs.csv", index=False)
+    runs.to_csv(ctx.output("runs"), index=False)
     chosen = selection.select(runs)
-    chosen.to_csv(ctx.out / selection.SELECTION_FILE, index=False)  # the one choice of L every later stage uses
-    (ctx.out / train.MODELS_DIR).mkdir()
+    chosen.to_csv(ctx.output("selection"), index=False)  # the one choice of L every later stage uses
+    ctx.output("models").mkdir()
     for model, L in {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}:
-        shutil.move(ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib", train.model_path(ctx.out, model, L))
+        shutil.move(ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib", train.model_path(ctx.output("models"), model, L))
     return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}

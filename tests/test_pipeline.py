@@ -13,7 +13,6 @@ import pytest
 from pipeline import runner, train
 from pipeline.collision import SelfCollisionChecker
 from pipeline.config import load_params
-from pipeline.dataset import DATASET_FILE
 from pipeline.errors import PipelineError
 from pipeline.parallel import check_scheduler
 from tests.conftest import ROOT, write_params
@@ -50,19 +49,19 @@ def run(tmp_path, params, resolved, stages=None, n_jobs=1):
 def test_generate_balance_split_and_determinism(tmp_path, tiny):
     params, resolved = tiny()
     run(tmp_path, params, resolved, ["generate"])
-    df = pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE)
+    df = pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset"))
     assert list(df.columns) == ["j1", "j2", "collision", "collision_simplified", "split"]
     counts = df.groupby(["split", "collision"], observed=True).size()
     assert (counts.loc["train"] == 200).all() and (counts.loc["test"] == round(200 * 0.2 / 0.7)).all()
     assert (counts.loc["validation"] == round(200 * 0.1 / 0.7)).all()  # 70:20:10, each split 1:1
-    manifest = json.loads((tmp_path / "results" / "generate" / "manifest.json").read_text())
+    manifest = json.loads(runner.artefact(tmp_path / "results", "generate", "manifest").read_text())
     assert 0 < manifest["raw_collision_rate"]["precise"] < 1 and manifest["urdf_sha256"]
     assert {"disabled", "enabled"} <= set(manifest["allowed_collision_matrix"]["precise"])
     assert (tmp_path / "results" / "generate" / runner.RESOLVED_PARAMS).exists()
     # same params, fresh folder: the same dataset
     other = tmp_path / "again"
     runner.run(other, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
-    pd.testing.assert_frame_equal(df, pd.read_parquet(other / "generate" / DATASET_FILE))
+    pd.testing.assert_frame_equal(df, pd.read_parquet(runner.artefact(other, "generate", "dataset")))
 
 
 def test_cache_hit_miss_and_status(tmp_path, tiny):
@@ -107,7 +106,7 @@ def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
     run(tmp_path, params, resolved, ["generate"])
     assert calls["n"] == full - 4  # the two saved chunks are reused
     assert not list((tmp_path / "results" / ".work").glob("generate-*"))  # work folder removed on success
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE), pd.read_parquet(clean / "generate" / DATASET_FILE))
+    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")), pd.read_parquet(runner.artefact(clean, "generate", "dataset")))
 
 
 def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeypatch):
@@ -136,7 +135,7 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
 
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])
-    runs = pd.read_csv(tmp_path / "results" / "train" / "runs.csv")
+    runs = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
     assert len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
     assert sorted(runs[runs.family == "lda"].L.unique()) == [0, 1] and sorted(runs[runs.family == "mlp"].L.unique()) == [0, 1, 2]
     assert set(runs.seed) == {0, 1} and runs.test_accuracy.between(0, 1).all()
@@ -146,8 +145,8 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     dparams, dresolved = tiny(execution={"backend": "dask", "scheduler_address": None, "n_jobs": 2})
     root = tmp_path / "dask"
     runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
-    dask_runs = pd.read_csv(root / "train" / "runs.csv")
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results" / "generate" / DATASET_FILE), pd.read_parquet(root / "generate" / DATASET_FILE))  # labelled on Dask
+    dask_runs = pd.read_csv(runner.artefact(root, "train", "runs"))
+    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")), pd.read_parquet(runner.artefact(root, "generate", "dataset")))  # labelled on Dask
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
 
@@ -275,3 +274,29 @@ def test_status_of_a_results_folder_judges_it_against_the_params_it_was_built_wi
     assert against[0].startswith("generate  stale") and "params changed: generate" in against[0]
     empty = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "nothing"], cwd=project, env=env, capture_output=True, text=True)
     assert empty.returncode == 2 and "no finished stage" in empty.stderr
+
+
+def test_a_stage_that_writes_an_undeclared_file_fails_and_leaves_nothing(tmp_path, tiny, monkeypatch):
+    """The runner holds a stage to its OUTPUTS: an extra file fails the stage, naming it, and no stage
+    folder is left; consumers ask for outputs by declared name, and a wrong name is named."""
+    from stages import encode
+
+    params, resolved = tiny()
+    real = encode.run
+
+    def sloppy(ctx):
+        summary = real(ctx)
+        (ctx.out / "scratch.txt").write_text("left behind")
+        return summary
+
+    monkeypatch.setattr(encode, "run", sloppy)
+    with pytest.raises(PipelineError, match=r"stage 'encode' wrote \['scratch.txt'\], which its OUTPUTS \['encoding'\] do not declare"):
+        run(tmp_path, params, resolved, ["encode"])
+    assert not (tmp_path / "results" / "encode").exists() and (tmp_path / "results" / "generate").exists()
+    with pytest.raises(PipelineError, match=r"stage 'generate' declares no output 'labels'; its OUTPUTS: \['dataset', 'manifest'\]"):
+        runner.artefact(tmp_path / "results", "generate", "labels")
+    with pytest.raises(PipelineError, match=r"'\{\}.onnx': give the part"):
+        runner.artefact(tmp_path / "results", "export", "checker")
+    ctx = runner.Context(params, resolved, tmp_path / "out", {"generate": tmp_path / "results" / "generate"}, tmp_path / "work", 1, "encode")
+    with pytest.raises(PipelineError, match=r"stage 'encode' reads output 'runs' of 'train', but its DEPS \['generate'\] do not list 'train'"):
+        ctx.input("train", "runs")

@@ -95,19 +95,41 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
 
 def test_the_readme_stage_table_lists_what_each_stage_declares():
     """The README's 'Stages and artefacts' table: one row per stage, in order, whose 'reads' column is
-    the stage's PARAMS (in backticks) and then its DEPS (the report: 'all above')."""
+    the stage's PARAMS (in backticks) and then its DEPS (the report: 'all above'), and whose 'writes'
+    column names every output its OUTPUTS declare."""
     from pipeline import runner
 
     lines = (ROOT / "README.md").read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
-    rows = {}
+    rows, writes = {}, {}
     for line in lines[start:]:
         if not line.startswith("| `"):
             break
         stage, reads = (c.strip() for c in line.strip("|").split(" | ")[:2])
         rows[stage.strip("`")] = reads
+        writes[stage.strip("`")] = line.strip("|").split(" | ")[2]
     assert list(rows) == list(runner.STAGE_ORDER)
     for stage, reads in rows.items():
         dec = runner.declaration(stage)
         deps = ["all above"] if stage == "report" else list(dec.deps)
         assert reads == ", ".join([f"`{k}`" for k in dec.params] + deps), stage
+        for name, pattern in runner.stage_module(stage).OUTPUTS.items():  # every declared output, its fixed parts at least
+            assert all(piece in writes[stage] for piece in pattern.split("{}")), (stage, name, pattern)
+
+
+def test_every_artefact_file_name_is_spelt_once():
+    """A file name a stage declares in OUTPUTS appears as a string nowhere else in pipeline/ or stages/:
+    consumers reach it through ctx.input(stage, name) (or a library reader given the path)."""
+    import ast
+
+    from pipeline import runner
+
+    declared = {pattern: stage for stage in runner.STAGE_ORDER for pattern in runner.stage_module(stage).OUTPUTS.values() if "{}" not in pattern}
+    spelt = []
+    for path in sorted([*(ROOT / "pipeline").rglob("*.py"), *(ROOT / "stages").glob("*.py")]):
+        tree = ast.parse(path.read_text())
+        outputs = [n.value for n in tree.body if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "OUTPUTS" for t in n.targets)]
+        inside = {id(c) for o in outputs for c in ast.walk(o)}
+        spelt += [(path.relative_to(ROOT).as_posix(), node.lineno, node.value) for node in ast.walk(tree)
+                  if isinstance(node, ast.Constant) and node.value in declared and id(node) not in inside]
+    assert not spelt, spelt

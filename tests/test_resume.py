@@ -13,6 +13,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from pipeline import runner
+
 from tests.conftest import ROOT, write_params
 
 SECTIONS = {
@@ -68,8 +70,8 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert summary(killed_dir / "results", "train")["resumed"] >= 3
 
     a, b = clean_dir / "results", killed_dir / "results"
-    pd.testing.assert_frame_equal(pd.read_parquet(a / "generate" / "dataset.parquet"), pd.read_parquet(b / "generate" / "dataset.parquet"))
+    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(a, "generate", "dataset")), pd.read_parquet(runner.artefact(b, "generate", "dataset")))
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads((a / "search" / "incumbents.json").read_text())) == strip(json.loads((b / "search" / "incumbents.json").read_text()))
+    assert strip(json.loads(runner.artefact(a, "search", "incumbents").read_text())) == strip(json.loads(runner.artefact(b, "search", "incumbents").read_text()))
     cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy", "n_iter"]
-    pd.testing.assert_frame_equal(pd.read_csv(a / "train" / "runs.csv")[cols], pd.read_csv(b / "train" / "runs.csv")[cols])
+    pd.testing.assert_frame_equal(pd.read_csv(runner.artefact(a, "train", "runs"))[cols], pd.read_csv(runner.artefact(b, "train", "runs"))[cols])

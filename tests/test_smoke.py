@@ -53,13 +53,13 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     for stage in runner.STAGE_ORDER:
         assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
         assert (root / stage / "params.resolved.yaml").exists()
-    df = pd.read_parquet(root / "generate" / "dataset.parquet")
+    df = pd.read_parquet(runner.artefact(root, "generate", "dataset"))
     assert len(df[df.split == "train"]) == 2000 and df.collision.mean() == 0.5
-    manifest = json.loads((root / "generate" / "manifest.json").read_text())
+    manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
     assert manifest["label_geometry"] == "precise" and manifest["throughput_cfg_per_s"]["precise"] > 0
-    encoding = json.loads((root / "encode" / "encoding.json").read_text())
+    encoding = json.loads(runner.artefact(root, "encode", "encoding").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
-    runs = pd.read_csv(root / "train" / "runs.csv")
+    runs = pd.read_csv(runner.artefact(root, "train", "runs"))
     # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch networks x net_L [0, 1] x 2
     assert len(runs) == 3 * 3 * 2 + 3 * 2 * 2 + 5 * 2 * 2
     nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
@@ -68,7 +68,7 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     engine = runs[runs.n_updates.notna()]  # every MLP and network stopped by the engine: patience (60) or the cap (200)
     assert set(engine.family) == {"mlp", "nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch"} and engine.n_updates.between(60, 200).all()
     assert (engine.n_updates[engine.capped.astype(bool)] == 200).all()
-    curves = json.loads((root / "train" / "curves.json").read_text())
+    curves = json.loads(runner.artefact(root, "train", "curves").read_text())
     run = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 1) & (runs.repeat == 1)].iloc[0]
     assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter and np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
     text = (root / "report.md").read_text()
@@ -81,30 +81,30 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
                    "synthetic.png", "samplesize.png", "loss.png", "cspace.png", "models.png"):
         assert (root / "report" / figure).exists() and f"report/{figure}" in text
     # the studies: 2 inputs x 2 repeats; 3 sizes x 2 L x 2 trials; 3 models raw and encoded on the grid
-    syn = pd.read_csv(root / "synthetic" / "runs.csv")
+    syn = pd.read_csv(runner.artefact(root, "synthetic", "runs"))
     assert len(syn) == 4 and set(syn.input) == {"raw", "encoded"} and syn.test_accuracy.between(0, 1).all()
-    size = pd.read_csv(root / "samplesize" / "runs.csv")
+    size = pd.read_csv(runner.artefact(root, "samplesize", "runs"))
     assert len(size) == 12 and sorted(size.n_train.unique()) == [200, 500, 1000] and len(size.L.unique()) == 2
-    maps = pd.read_csv(root / "cspace" / "cspace.csv")
+    maps = pd.read_csv(runner.artefact(root, "cspace", "cspace"))
     assert len(maps) == 6 and (maps.groupby("model").variant.nunique() == 2).all()
     # the grid's labels are FCL's, configuration by configuration, on the configurations the grid names
     params, _ = load_params(tmp_path / "params.yaml", "smoke")
     bot = load_robot(None)
     q, xs, _ = cspace.grid(bot, cspace.map_joints(bot, None), params.cspace.resolution)
-    fcl = dataset.labels_checker(root / "generate", bot, "precise")
-    with np.load(root / "cspace" / "maps.npz") as z:
+    fcl = dataset.labels_checker(runner.artefact(root, "generate", "manifest"), bot, "precise")
+    with np.load(runner.artefact(root, "cspace", "maps")) as z:
         assert np.array_equal(z["x"], xs) and np.array_equal(z["truth"], np.array([fcl.check(q[i:i + 1], n_jobs=1)[0] for i in range(len(q))]))
-    assert (pd.read_csv(root / "geometry" / "geometry.csv").groupby("geometry").triangles.sum() > 0).all()
+    assert (pd.read_csv(runner.artefact(root, "geometry", "geometry")).groupby("geometry").triangles.sum() > 0).all()
     # planning: 7 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
-    plans = pd.read_csv(root / "planning" / "plans.csv")
+    plans = pd.read_csv(runner.artefact(root, "planning", "plans"))
     assert len(plans) == 7 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
-    with np.load(root / "planning" / "queries.npz") as z:
+    with np.load(runner.artefact(root, "planning", "queries")) as z:
         q = np.concatenate([z["start"], z["goal"]])
         assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
-    repair = pd.read_csv(root / "planning" / "repair.csv")
+    repair = pd.read_csv(runner.artefact(root, "planning", "repair"))
     assert "rejection sampling" in set(repair.method) and repair.method.str.startswith("gradient descent (").any()
     assert (repair.groupby("method").size() == 8).all()
-    with np.load(root / "planning" / "repair.npz") as z:
+    with np.load(runner.artefact(root, "planning", "repaired")) as z:
         assert fcl.check(z["colliding"], n_jobs=1).all()
         for method, g in repair.groupby("method"):
             ok = g.sort_values("config").success.to_numpy()
@@ -118,11 +118,11 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     assert "Motion planning with the checkers" in text and (root / "report" / "planning.png").exists() and "report/planning.png" in text
 
     # every exported model answers through the CLI like its card says; a bad configuration exits 2
-    exports = pd.read_csv(root / "export" / "exports.csv")
-    chosen = pd.read_csv(root / "train" / "selection.csv").set_index("model")  # one choice of L, made by train on validation
+    exports = pd.read_csv(runner.artefact(root, "export", "exports"))
+    chosen = pd.read_csv(runner.artefact(root, "train", "selection")).set_index("model")  # one choice of L, made by train on validation
     assert (exports.set_index("model").L == chosen.operating_L.loc[exports.model].to_numpy()).all()
     assert "SVM1" not in set(exports.model) or exports.set_index("model").skipped.notna()["SVM1"]
-    timing = pd.read_csv(root / "timing" / "timing.csv")
+    timing = pd.read_csv(runner.artefact(root, "timing", "timing"))
     assert {"FCL precise", "FCL simplified"} <= set(timing.checker) and (timing.single_us_mean > 0).all()
     model = root / "export" / "MLP1.onnx"
     check = [sys.executable, "-m", "pipeline", "check", "--model", str(model)]
@@ -146,8 +146,8 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
     again = subprocess.run([*cmd[:-1], str(other / "params.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads((root / "search" / "incumbents.json").read_text())) == strip(json.loads((other / "results" / "smoke" / "search" / "incumbents.json").read_text()))
+    assert strip(json.loads(runner.artefact(root, "search", "incumbents").read_text())) == strip(json.loads(runner.artefact(other / "results" / "smoke", "search", "incumbents").read_text()))
     cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy"]
-    pd.testing.assert_frame_equal(runs[cols], pd.read_csv(other / "results" / "smoke" / "train" / "runs.csv")[cols])
+    pd.testing.assert_frame_equal(runs[cols], pd.read_csv(runner.artefact(other / "results" / "smoke", "train", "runs"))[cols])
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
-    pd.testing.assert_frame_equal(syn[acc], pd.read_csv(other / "results" / "smoke" / "synthetic" / "runs.csv")[acc])
+    pd.testing.assert_frame_equal(syn[acc], pd.read_csv(runner.artefact(other / "results" / "smoke", "synthetic", "runs"))[acc])

@@ -77,7 +77,7 @@ def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
              "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in Ls for r in (0, 1)]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
-    selection.select(pd.DataFrame(rows)).to_csv(tmp_path / "train" / selection.SELECTION_FILE, index=False)  # what train writes beside it
+    selection.select(pd.DataFrame(rows)).to_csv(tmp_path / "train" / "selection.csv", index=False)  # what train writes beside it
     return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
 
 
