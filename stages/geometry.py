@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline import figures, robot
+from pipeline import mesh_figure, robot
 from pipeline.runner import Context
 
 NAME = "geometry"
@@ -35,5 +35,5 @@ def run(ctx: Context) -> dict:
     table.to_csv(ctx.output("geometry"), index=False)
     total = table.groupby("geometry").triangles.sum()
     titles = {"precise": f"precise (visual meshes): {total['precise']:,} triangles", "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles"}
-    figures.plot_models(models, titles, ctx.output("models"))
+    mesh_figure.plot_models(models, titles, ctx.output("models"))
     return {"triangles": {g: int(n) for g, n in total.items()}}

@@ -6,7 +6,10 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from pipeline import paper_results, report
+from pipeline import paper_results, sections, statistics
+from pipeline.sections import architectures, comparison, convergence, frequencies, samplesize, synthetic
+from pipeline.sections import safety as safety_section
+from pipeline.sections import timing as timing_section
 
 # per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.
 # Validation and test disagree on MLP3's best L on purpose: validation picks 2, test would pick 1.
@@ -33,7 +36,7 @@ def runs():
 
 
 def test_L_is_chosen_on_validation_and_reported_on_test(runs):
-    cmp = report.compare(runs, alpha=0.05).set_index("model")
+    cmp = statistics.compare(runs, alpha=0.05).set_index("model")
     mlp = cmp.loc["MLP3"]
     of = runs[runs.model == "MLP3"]
     base, at2, at1 = (of[of.L == L].test_accuracy for L in (0, 2, 1))
@@ -53,46 +56,46 @@ def test_identical_repeats_read_na_not_a_tiny_p_value():
     """5421/5714 three times against 5400/5714 three times: the float std of equal values is ~1e-16,
     which scipy turns into p ~ 1e-28; there is no spread to test."""
     a, b = [5421 / 5714] * 3, [5400 / 5714] * 3
-    p, text = report.welch(a, b)
+    p, text = statistics.welch(a, b)
     assert np.isnan(p) and text == "n/a (repeats identical)"
-    p, text = report.welch(a, [0.94, 0.95, 0.96])  # one group varies: the test is defined
+    p, text = statistics.welch(a, [0.94, 0.95, 0.96])  # one group varies: the test is defined
     assert p == pytest.approx(stats.ttest_ind_from_stats(a[0], 0, 3, 0.95, 0.01, 3, equal_var=False).pvalue)
-    assert report.welch([0.9], [0.8, 0.85])[1] == "n/a (1 repeat)"
+    assert statistics.welch([0.9], [0.8, 0.85])[1] == "n/a (1 repeat)"
 
 
 def test_alpha_marks_and_counts(runs):
-    strict = report.compare(runs, alpha=1e-300)
+    strict = statistics.compare(runs, alpha=1e-300)
     assert not strict.significant.any() and not any(t.endswith("*") for t in strict.p_text)
-    loose = report.compare(runs, alpha=0.05)
-    text = report.significance_sentence(loose, 0.05)
+    loose = statistics.compare(runs, alpha=0.05)
+    text = comparison.significance_sentence(loose, 0.05)
     gains = int((loose.significant & (loose.improvement_pct > 0)).sum())
     assert gains >= 1 and f"of {len(loose)} models significantly" in text and f"raises the test accuracy of {gains} " in text
 
 
 def test_tables_carry_paper_rows(runs, tmp_path):
-    cmp = report.compare(runs, 0.05)
-    table = report.comparison_table(cmp[report.in_table(cmp, "mlp")], paper_results.COMPARISON_MLP)
+    cmp = statistics.compare(runs, 0.05)
+    table = comparison.comparison_table(cmp[statistics.in_table(cmp, "mlp")], paper_results.COMPARISON_MLP)
     assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
     assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
     assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
-    other = report.comparison_table(cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER)
+    other = comparison.comparison_table(cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER)
     assert other.loc["without (paper)", "GB3"] == 0.9763
-    md = report.write_table(table, tmp_path, "comparison-mlp", "caption")
+    md = sections.write_table(table, tmp_path, "comparison-mlp", "caption")
     assert "with (paper)" in md and (tmp_path / "comparison-mlp.csv").exists()
     assert "\\caption{caption}" in (tmp_path / "comparison-mlp.tex").read_text()
-    safety = report.safety_table(cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13})
+    safety = safety_section.safety_table(cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13})
     assert safety.index[0] == "GB3" and safety.loc["GB3", "L (validation)"] == 0  # ranked on validation
 
 
 def test_architecture_table_and_figures(runs, tmp_path):
     incumbents = [{"family": "mlp", "L": 3, "holdout_accuracy": 0.9, "config": {"classifier:hidden_layer_depth": 2, "classifier:num_nodes_per_layer": 64, "classifier:activation": "tanh"}}]
-    arch = report.architecture_table(incumbents)
+    arch = architectures.architecture_table(incumbents)
     assert arch["MLP3"].tolist()[:5] == [3, 64, 64, "-", "tanh"]
     assert arch.loc["N1 (paper)", "MLP3"] == 51 and arch.loc["f_a (paper)", "MLP3"] == "relu"
-    summary = report.summarise(runs)
-    cmp = report.compare(runs, 0.05)
-    report.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
-    report.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
+    summary = statistics.summarise(runs)
+    cmp = statistics.compare(runs, 0.05)
+    comparison.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
+    safety_section.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
     assert (tmp_path / "acc.png").stat().st_size > 10_000 and (tmp_path / "safety.png").stat().st_size > 10_000
 
 
@@ -109,14 +112,14 @@ def test_learned_against_fixed_frequencies():
 
     for learned_test, helps in (([0.90, 0.91, 0.96], True), ([0.90, 0.94, 0.92], False)):
         runs = pd.DataFrame(rows("PT-MLP3", "fixed", [0.9, 0.95, 0.93], [0.90, 0.94, 0.92]) + rows("PT-MLP3 (learned freq.)", "learned", [0.9, 0.91, 0.96], learned_test))
-        cmp = report.compare(runs, 0.05)
-        table = report.frequency_table(cmp, runs, 0.05)
+        cmp = statistics.compare(runs, 0.05)
+        table = frequencies.frequency_table(cmp, runs, 0.05)
         col = table["PT-MLP3"]
         assert col["fixed: best L (validation)"] == 1 and col["learned: best L (validation)"] == 2
         a, b = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 2)].test_accuracy, runs[(runs.model == "PT-MLP3") & (runs.L == 1)].test_accuracy
         assert col["gain of learned over fixed [%]"] == pytest.approx(round(100 * (a.mean() - b.mean()) / b.mean(), 3))
         assert col["p-value (Welch, learned vs fixed)"].startswith(f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}")
-        sentence = report.frequency_sentence(table, 0.05)
+        sentence = frequencies.frequency_sentence(table, 0.05)
         assert sentence.startswith("Learned frequencies help" if helps else "Learned frequencies do not help here")
 
 
@@ -126,10 +129,10 @@ def test_synthetic_sentence_and_table_match_scipy_and_the_paper():
     runs = pd.DataFrame({"input": ["raw"] * 5 + ["encoded"] * 5, "L": [0] * 5 + [5] * 5, "repeat": list(range(5)) * 2,
                          "test_accuracy": np.r_[raw, enc], "train_accuracy": np.r_[raw, enc] + 0.01})
     p = stats.ttest_ind(enc, raw, equal_var=False).pvalue
-    text = report.synthetic_sentence(runs, alpha=0.05)
+    text = synthetic.synthetic_sentence(runs, alpha=0.05)
     assert f"{raw.mean():.4f}" in text and f"{enc.mean():.4f}" in text and f"p = {p:.2g}, significant" in text
     assert f"{100 * (enc.mean() - raw.mean()):+.2f} points" in text and "0.8899 against 0.9919" in text
-    table = report.synthetic_table(runs, {"raw": 2, "encoded": 22})
+    table = synthetic.synthetic_table(runs, {"raw": 2, "encoded": 22})
     assert table.loc["encoded", "inputs"] == 22 and table.loc["raw", "paper"] == paper_results.SYNTHETIC_ACCURACY[0]
     assert table.loc["raw", "std"] == round(raw.std(ddof=1), 4)
 
@@ -142,7 +145,7 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
             rows.append({"L": L, "n_train": n, "test_mean": 0.9 + g, "gap_mean": gap})
     fit = {"best_L": 2, "reference_model": "MLP1 (paper)", "target": 1_000_000,
            "fits": {"0": None, "2": {"a": 0.95, "b": 1.0, "c": 0.5, "rmse": 0.001, "at_target": 0.949}}}
-    lines = report.sample_size_sentences(pd.DataFrame(rows), fit)
+    lines = samplesize.sample_size_sentences(pd.DataFrame(rows), fit)
     assert "5.00 % at L = 0" not in lines[0] and "1.00 % at L = 0" in lines[0] and "1.41 % at 100,000" in lines[0]
     assert f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}" in lines[1]
     assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]
@@ -153,7 +156,7 @@ def test_timing_sentences_say_faster_or_slower(simplified_us, word):
     rows = [("MLP3", "model", "mlp", 10.0, 0.5), ("FCL precise", "FCL", "fcl", 400.0, 100.0), ("FCL simplified", "FCL", "fcl", simplified_us, 100.0)]
     timing = pd.DataFrame([{"checker": c, "kind": k, "family": f, "L": 1, "single_us_mean": t, "single_us_std": 1.0, "single_calls": 10, "batch_us_per_config": b,
                             "batch_speedup": t / b} for c, k, f, t, b in rows])
-    lines = report.timing_sentences(timing)
+    lines = timing_section.timing_sentences(timing)
     assert "MLP3, answers one configuration in 10.0 us, 40.0x faster" in lines[0]
     assert f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
 
@@ -171,7 +174,7 @@ def test_one_selection_chosen_on_validation_never_on_test(runs):
         assert sel.loc[model, "val_operating"] == pytest.approx(max(val.values()))
     scrambled = runs.assign(test_accuracy=np.random.default_rng(1).permutation(runs.test_accuracy.to_numpy()))
     pd.testing.assert_frame_equal(selection.select(scrambled), selection.select(runs))
-    cmp = report.compare(runs, alpha=0.05).set_index("model")
+    cmp = statistics.compare(runs, alpha=0.05).set_index("model")
     assert (cmp.chosen_L == sel.chosen_L.loc[cmp.index]).all() and (cmp.operating_L == sel.operating_L.loc[cmp.index]).all()
     assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
 
@@ -180,7 +183,7 @@ def test_convergence_table_counts_updates_and_the_capped_share(runs):
     """Median and largest updates per engine family and the share capped, by hand; GB (no updates) is left out."""
     runs = runs.assign(n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
                        capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None))
-    table = report.convergence_table(runs)
+    table = convergence.convergence_table(runs)
     mlp = runs[runs.family == "mlp"]
     assert list(table.index) == ["mlp"]
     row = table.loc["mlp"]
@@ -192,7 +195,7 @@ def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
     """MLP3 (paper) gains about +1.2 points at its chosen L (1) in the fixture; a sample-size study that
     loses 0.5 points at the size nearest the tables' rows disagrees, one that gains agrees; the size used
     is the nearest to the tables' training rows."""
-    cmp = report.compare(runs, alpha=0.05)
+    cmp = statistics.compare(runs, alpha=0.05)
     fit = {"reference_model": "MLP3 (paper)", "best_L": 1}
     sizes = [50, 90, 400]
 
@@ -201,7 +204,7 @@ def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
         rows += [{"L": 1, "n_train": n, "test_mean": 0.9 + (gain_at_90 if n == 90 else -0.05)} for n in sizes]
         return pd.DataFrame(rows)
 
-    agree = report.consistency_sentence(cmp, study(+0.004), fit, train_rows=100)
+    agree = samplesize.consistency_sentence(cmp, study(+0.004), fit, train_rows=100)
     assert "They agree." in agree and "+0.40 points at L = 1 with 90 rows" in agree
-    disagree = report.consistency_sentence(cmp, study(-0.005), fit, train_rows=100)
+    disagree = samplesize.consistency_sentence(cmp, study(-0.005), fit, train_rows=100)
     assert "They disagree" in disagree and "-0.50 points" in disagree

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import cspace, figures, sample_size, selection, synthetic
+from pipeline import cspace, sample_size, sections, selection, synthetic
 from pipeline.config import load_params
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
@@ -64,8 +64,8 @@ def test_power_law_fit_recovers_known_curve():
 def test_outcome_colours_follow_the_paper():
     truth = np.array([True, False, False, True])
     pred = np.array([True, False, True, False])
-    assert figures.outcome(truth, pred).tolist() == [0, 1, 2, 3]
-    assert [c for _, c in figures.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
+    assert sections.outcome(truth, pred).tolist() == [0, 1, 2, 3]
+    assert [c for _, c in sections.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
 
 
 def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:

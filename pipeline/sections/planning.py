@@ -1,15 +1,15 @@
-"""The report's planning section (stage `planning`): its tables, figure and text in one place."""
+"""Motion planning with the checkers (beyond the paper; stage `planning`): RRTConnect with each checker,
+repair along the logit's gradient, and trajectory optimisation."""
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Callable
-
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from pipeline import planning
-from pipeline.report import write_table
+from pipeline.sections import Render, Study
 
 EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
 REPAIR_TARGET = 0.9  # share of colliding configurations repaired
@@ -45,16 +45,9 @@ def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
                          "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2)})
 
 
-def plot_planning(summary: pd.DataFrame, path: Path) -> None:
+def plot_planning(summary: pd.DataFrame, path) -> None:
     """Median planning time against success rate per checker; hollow red rings mark checkers with
     colliding paths (their share written beside)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
-
     fig, ax = plt.subplots(figsize=(11, 5))
     markers = {"FCL": "s", "FCL simplified": "D", "learned alone": "^", "learned + FCL": "o"}
     for r in summary.to_dict("records"):
@@ -79,17 +72,16 @@ def plot_planning(summary: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def section(tables: dict[str, Path], out: Path, p, models: dict[str, str]) -> Callable[[str], list[str]]:
-    """Write the section's tables (planning, repair, trajopt) and figure (planning.png) into `out`, from the
-    planning stage's CSVs (`tables`: its outputs plans, planning, repair, trajopt -> path); return the
-    renderer of its Markdown lines (given the figure's link prefix)."""
-    plans, summary, repair, trajopt = (pd.read_csv(tables[name]) for name in ("plans", "planning", "repair", "trajopt"))
+def section(study: Study) -> Render:
+    ctx = study.ctx
+    p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
+    plans, summary, repair, trajopt = (pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt"))
     md = {
-        "planning": write_table(planning_table(summary), out, "planning", "RRTConnect with each checker: success, time, calls, path length, fine re-check"),
-        "repair": write_table(repair_table(repair), out, "repair", "Repairing colliding configurations: gradient descent on the logit against rejection sampling"),
-        "trajopt": write_table(trajopt_table(trajopt), out, "trajopt", "CHOMP-style trajectory optimisation against RRTConnect with simplification"),
+        "planning": study.table(planning_table(summary), "planning", "RRTConnect with each checker: success, time, calls, path length, fine re-check"),
+        "repair": study.table(repair_table(repair), "repair", "Repairing colliding configurations: gradient descent on the logit against rejection sampling"),
+        "trajopt": study.table(trajopt_table(trajopt), "trajopt", "CHOMP-style trajectory optimisation against RRTConnect with simplification"),
     }
-    plot_planning(summary, out / "planning.png")
+    plot_planning(summary, study.figure("planning"))
     s = summary.set_index("checker")
     first_name = s.index[s.index.str.contains("first on batched edges")][0]
     first, fcl = s.loc[first_name], s.loc[planning.FCL_EDGES]
