@@ -11,7 +11,7 @@ ASKL   := .venv-autosklearn
 
 LOCK   := requirements.lock
 
-.PHONY: reproduce test status clean bench autosklearn-env install lock venv-rebuild
+.PHONY: reproduce robots test status clean bench autosklearn-env install lock venv-rebuild
 
 venv-rebuild: ;
 
@@ -44,6 +44,11 @@ lock:
 
 reproduce: $(STAMP)
 	$(PY) -m pipeline run --profile $(PROFILE)
+
+# The study across robots (robots.yaml): the other robots' URDFs and meshes come from example-robot-data's wheel.
+robots: $(STAMP)
+	$(PY) -m pip install --quiet "example-robot-data==6.0.0"
+	$(PY) -m pipeline robots
 
 status: $(STAMP)
 	$(PY) -m pipeline status --profile $(PROFILE)

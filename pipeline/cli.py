@@ -1,5 +1,6 @@
-"""Command line: `python -m pipeline run [STAGE...]`, `python -m pipeline status` and
-`python -m pipeline check --model PATH q1 ... qn` (an exported learned checker)."""
+"""Command line: `python -m pipeline run [STAGE...]`, `python -m pipeline status`,
+`python -m pipeline check --model PATH q1 ... qn` (an exported learned checker) and
+`python -m pipeline robots` (the study across robots of robots.yaml)."""
 
 from __future__ import annotations
 
@@ -38,10 +39,20 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--input", type=Path, help="CSV file, one configuration per line (instead of q)")
     c.add_argument("--threshold", type=float, help="decision threshold on the collision probability (default: the card's safe one)")
     c.add_argument("--mode", choices=("model", "verified"), default="model", help="verified: FCL confirms every configuration the model calls free (needs the robot)")
+    r = sub.add_parser("robots", help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md")
+    r.add_argument("--file", type=Path, default=Path("robots.yaml"), help="the study's robots, shared params and models (default: %(default)s)")
+    r.add_argument("--params", type=Path, default=Path("params.yaml"), help="params file the overrides apply to (default: %(default)s)")
+    r.add_argument("--root", type=Path, default=Path("results/robots"), help="results folder (default: %(default)s)")
+    r.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
     args = ap.parse_args(argv)
     try:
         if args.command == "check":
             return _check(args)
+        if args.command == "robots":
+            from pipeline import robots_study
+
+            robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
+            return 0
         if args.command == "status" and args.root is not None and args.params is None:
             root = args.root
             params, resolved, source = runner.built_with(root)

@@ -1,0 +1,23 @@
+# The study across robots (`make robots`, pipeline/robots_study.py): does positional encoding's gain hold
+# beyond the paper's robot? Every robot runs generate -> encode -> search -> train with the shared params
+# below (overrides of params.yaml's default profile) into results/robots/<robot>/.
+robots:                    # name -> its `robot` section (package:// URDFs resolve like the meshes: robot.packages, ROS_PACKAGE_PATH, ament index, installed packages)
+  ur5e-mobile: {urdf: null}  # the bundled mobile UR5e + Robotiq 2F-85 on a KELO base (the paper's kind of robot)
+  panda: {urdf: "package://example-robot-data/robots/panda_description/urdf/panda.urdf"}     # Franka Panda, 7 arm joints + 2 fingers
+  xarm7: {urdf: "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"}       # UFACTORY xArm 7, 7 joints
+  kinova: {urdf: "package://example-robot-data/robots/kinova_description/robots/kinova.urdf"}  # Kinova Jaco 2, joint limits wider than pi
+  tiago: {urdf: "package://example-robot-data/robots/tiago_description/robots/tiago.urdf"}    # PAL TIAGo, a mobile manipulator (torso, arm, head)
+params:                    # shared by every robot: the same rows, grid, repeats and models
+  generate: {n_train: 20000}  # training rows per robot (validation and test in the usual 70:20:10)
+  encode: {L: [0, 1, 2, 3, 5]}  # dense where the best L lie on the bundled robot
+  search:
+    families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
+    n_trials: 12
+  train:
+    repeats: 3
+    paper_architectures: [3]  # the paper's MLP3 (3 x 51, ReLU) in the PyTorch engine
+    other_L: [0, 1, 2, 3, 5]
+    nets: {nerf_mlp: [fixed]}  # the paper's NeRF_MLP
+    net_L: [0, 1, 2]
+models: [XGB0, MLP3 (paper), NeRF_MLP]  # compared per robot: L = 0 against the L chosen on validation
+alpha: 0.05                # Welch's significance level
