@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.multiclass import check_classification_targets, type_of_target
+from sklearn.utils.validation import check_is_fitted, validate_data
 from torch import nn
 
 from pipeline.encoding import encoded_width
@@ -254,11 +256,19 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         self.max_updates, self.patience, self.eval_every, self.holdout, self.device = max_updates, patience, eval_every, holdout, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
+        """X (n, dof) raw joint angles, y (n,) two classes (collision the second, as np.unique orders them)."""
         if self.frequencies not in FREQUENCY_MODES:
             raise ValueError(f"frequencies must be one of {FREQUENCY_MODES}, got {self.frequencies!r}")
+        X, y = validate_data(self, X, y, dtype=np.float64)  # finite 2-D dense rows, one label each; sets n_features_in_
+        check_classification_targets(y)
+        kind = type_of_target(y, input_name="y", raise_unknown=True)
+        if kind != "binary":
+            raise ValueError(f"Only binary classification is supported (free / collision). The type of the target is {kind}.")
+        self.classes_, index = np.unique(y, return_inverse=True)
+        if len(self.classes_) < 2:
+            raise ValueError(f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}")
         X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
-        target = torch.as_tensor(np.asarray(y, dtype=np.float32))
-        self.classes_ = np.array([0, 1])
+        target = torch.as_tensor(index.astype(np.float32))
         with _Threads(self.threads):
             torch.manual_seed(self.seed)  # weight initialisation
             self.module_ = Checker(self.net, X.shape[1], self.L, self.frequencies == "learned")
@@ -270,7 +280,9 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         return self
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
-        """Collision logits (n,)."""
+        """Logits (n,) of the second class (collision)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
         with _Threads(self.threads), torch.no_grad():
             return self.module_(torch.from_numpy(np.array(X, dtype=np.float64))).numpy().astype(np.float64)
 
@@ -279,7 +291,13 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         return np.stack([1 - p, p], axis=1)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        return (self.decision_function(X) > 0).astype(int)
+        collides = self.decision_function(X) > 0
+        return self.classes_[collides.astype(int)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False  # binary: free or collision
+        return tags
 
 
 class TorchMLP(ClassifierMixin, BaseEstimator):

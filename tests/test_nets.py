@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 import torch
+from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
 from pipeline.encoding import encoded_width, positional_encoding
@@ -201,3 +202,10 @@ def test_device_cuda_or_a_clear_error():
     acc = {d: (TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d).fit(X, y).predict(Xt) == yt).mean()
            for d in ("cpu", "cuda")}
     assert abs(acc["cpu"] - acc["cuda"]) <= 0.02 and min(acc.values()) > 0.85, acc
+
+
+@parametrize_with_checks([NetClassifier(net="mlp3", L=1, epochs=2, batch_size=32)])
+def test_net_classifier_is_a_scikit_learn_estimator(estimator, check):
+    """scikit-learn's own estimator checks (input validation, n_features_in_, unfitted errors, label
+    types, binary-only with its message, pickling, ...), every one of them."""
+    check(estimator)
