@@ -54,6 +54,8 @@ status: $(STAMP)
 	$(PY) -m pipeline status --profile $(PROFILE)
 
 test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q -rs
 
 bench: $(STAMP)

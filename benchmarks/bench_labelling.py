@@ -46,7 +46,10 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=40_000, help="configurations for our checker")
     ap.add_argument("--n-naive", type=int, default=1_000, help="configurations for the naive baseline")
     args = ap.parse_args()
-    robots = {"mobile_ur5e_2f85 (default)": load_robot(), "ur3e (airo-models)": load_robot(str(files("airo_models") / "arms" / "ur3e" / "ur3e.urdf"))}
+    robots = {
+        "mobile_ur5e_2f85 (default)": load_robot(),
+        "ur3e (airo-models)": load_robot(str(files("airo_models") / "arms" / "ur3e" / "ur3e.urdf")),
+    }
     results = {}
     for name, robot in robots.items():
         for geometry in ("precise", "simplified"):
@@ -58,17 +61,31 @@ def main() -> None:
             all_cores, labels = rate(lambda: checker.check(q, n_jobs=-1), args.n)
             n1 = args.n // 2
             one_core_batch, _ = rate(lambda: checker.check(q[:n1]), n1)
-            one_core_chunks, _ = rate(lambda: [checker.check(c) for c in np.array_split(q[:n1], n1 // 500)], n1)
+            one_core_chunks, _ = rate(
+                lambda: [checker.check(c) for c in np.array_split(q[:n1], n1 // 500)], n1
+            )
             naive, naive_lab = rate(lambda: naive_labels(checker, q_naive), args.n_naive)
             agree = bool((checker.check(q_naive) == naive_lab).all())
             results[f"{name} {geometry}"] = {
-                "triangles": checker.n_triangles, "primitives": checker.n_primitives, "enabled_pairs": len(checker.acm.enabled), "collision_rate": round(float(labels.mean()), 3),
-                "ours_all_cores_cfg_s": round(all_cores), "ours_one_core_batch_cfg_s": round(one_core_batch), "ours_one_core_500_chunks_cfg_s": round(one_core_chunks),
-                "naive_cfg_s": round(naive, 1), "ratio_vs_naive": round(all_cores / naive, 1), "labels_agree_with_naive": agree}
+                "triangles": checker.n_triangles,
+                "primitives": checker.n_primitives,
+                "enabled_pairs": len(checker.acm.enabled),
+                "collision_rate": round(float(labels.mean()), 3),
+                "ours_all_cores_cfg_s": round(all_cores),
+                "ours_one_core_batch_cfg_s": round(one_core_batch),
+                "ours_one_core_500_chunks_cfg_s": round(one_core_chunks),
+                "naive_cfg_s": round(naive, 1),
+                "ratio_vs_naive": round(all_cores / naive, 1),
+                "labels_agree_with_naive": agree,
+            }
     print(json.dumps(results, indent=2))
-    print(f"\n{'robot, geometry':<40}{'triangles':>10}{'coll.':>7}{'ours cfg/s':>12}{'1 core':>9}{'1c chunks':>10}{'naive':>9}{'ratio':>8}  agree")
+    print(
+        f"\n{'robot, geometry':<40}{'triangles':>10}{'coll.':>7}{'ours cfg/s':>12}{'1 core':>9}{'1c chunks':>10}{'naive':>9}{'ratio':>8}  agree"
+    )
     for g, r in results.items():
-        print(f"{g:<40}{r['triangles']:>10,}{r['collision_rate']:>7}{r['ours_all_cores_cfg_s']:>12,}{r['ours_one_core_batch_cfg_s']:>9,}{r['ours_one_core_500_chunks_cfg_s']:>10,}{r['naive_cfg_s']:>9,}{r['ratio_vs_naive']:>7}x  {r['labels_agree_with_naive']}")
+        print(
+            f"{g:<40}{r['triangles']:>10,}{r['collision_rate']:>7}{r['ours_all_cores_cfg_s']:>12,}{r['ours_one_core_batch_cfg_s']:>9,}{r['ours_one_core_500_chunks_cfg_s']:>10,}{r['naive_cfg_s']:>9,}{r['ratio_vs_naive']:>7}x  {r['labels_agree_with_naive']}"
+        )
 
 
 if __name__ == "__main__":

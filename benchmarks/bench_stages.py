@@ -42,9 +42,13 @@ def no_op_seconds(repeats: int = 5) -> None:
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "pipeline", command], cwd=ROOT, check=True, capture_output=True)
+            subprocess.run(
+                [sys.executable, "-m", "pipeline", command], cwd=ROOT, check=True, capture_output=True
+            )
             times.append(time.perf_counter() - t)
-        print(f"no-op `{command}`, every stage fresh: median {sorted(times)[repeats // 2]:.2f} s over {repeats} processes")
+        print(
+            f"no-op `{command}`, every stage fresh: median {sorted(times)[repeats // 2]:.2f} s over {repeats} processes"
+        )
 
 
 def dask_ratio() -> None:
@@ -69,7 +73,9 @@ def dask_ratio() -> None:
         runner.run(root, params, resolved, ["train"], log=lambda *_: None)
         seconds[n] = time.perf_counter() - t
         tasks = json.loads((root / "train" / "stage.json").read_text())["summary"]["runs"]
-    print(f"train stage, {tasks} tasks: 1 Dask worker {seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up {seconds[1] / seconds[2]:.2f}x")
+    print(
+        f"train stage, {tasks} tasks: 1 Dask worker {seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up {seconds[1] / seconds[2]:.2f}x"
+    )
     shutil.rmtree(work)
 
 

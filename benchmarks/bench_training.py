@@ -25,7 +25,9 @@ MLPS = {"3x51 ReLU (MLP3)": (51, "relu"), "3x176 ReLU (MLP1)": (176, "relu"), "3
 NETS = ("nerf", "nerf_mlp_bn")
 
 
-def engine_rate(module: torch.nn.Module, X: torch.Tensor, y: torch.Tensor, batch: int, epochs: int, device: str) -> float:
+def engine_rate(
+    module: torch.nn.Module, X: torch.Tensor, y: torch.Tensor, batch: int, epochs: int, device: str
+) -> float:
     t = time.perf_counter()
     train_module(module, X, y, batch_size=batch, learning_rate=1e-3, seed=0, epochs=epochs, device=device)
     if device == "cuda":
@@ -34,7 +36,15 @@ def engine_rate(module: torch.nn.Module, X: torch.Tensor, y: torch.Tensor, batch
 
 
 def sklearn_rate(width: int, activation: str, X: np.ndarray, y: np.ndarray, epochs: int) -> float:
-    clf = MLPClassifier((width,) * 3, activation=activation, batch_size=200, max_iter=epochs, n_iter_no_change=epochs + 1, tol=0.0, random_state=0)
+    clf = MLPClassifier(
+        (width,) * 3,
+        activation=activation,
+        batch_size=200,
+        max_iter=epochs,
+        n_iter_no_change=epochs + 1,
+        tol=0.0,
+        random_state=0,
+    )
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the point
@@ -58,29 +68,48 @@ def main() -> None:
         engine_rate(Body([Layer(8, "relu")], 42, None), Xt[:2000], yt[:2000], 200, 1, device)
     rows = []
     for name, (width, act) in MLPS.items():
-        row = {"network": name, "scikit-learn, batch 200": sklearn_rate(width, act, X, y.astype(int), args.epochs)}
+        row = {
+            "network": name,
+            "scikit-learn, batch 200": sklearn_rate(width, act, X, y.astype(int), args.epochs),
+        }
         for device in devices:
             for batch in (200, 512, 2048):
                 torch.manual_seed(0)
-                row[f"engine {device}, batch {batch}"] = engine_rate(Body([Layer(width, act)] * 3, 42, None), Xt, yt, batch, args.epochs, device)
+                row[f"engine {device}, batch {batch}"] = engine_rate(
+                    Body([Layer(width, act)] * 3, 42, None), Xt, yt, batch, args.epochs, device
+                )
         rows.append(row)
-    theta = torch.from_numpy(rng.uniform(-np.pi, np.pi, (args.rows // 4, 6)))  # the networks encode raw angles themselves (L = 3: 42 inputs)
+    theta = torch.from_numpy(
+        rng.uniform(-np.pi, np.pi, (args.rows // 4, 6))
+    )  # the networks encode raw angles themselves (L = 3: 42 inputs)
     for net in NETS:
         row = {"network": net}
         for device in devices:
             torch.manual_seed(0)
-            row[f"engine {device}, batch 512"] = engine_rate(Checker(net, 6, 3, False), theta, yt[: len(theta)], 512, 1, device)
+            row[f"engine {device}, batch 512"] = engine_rate(
+                Checker(net, 6, 3, False), theta, yt[: len(theta)], 512, 1, device
+            )
         rows.append(row)
-    columns = sorted({k for r in rows for k in r if k != "network"}, key=lambda c: (not c.startswith("scikit"), c))
-    print(f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} epochs (NeRF networks: a quarter of the rows, 1 epoch)")
+    columns = sorted(
+        {k for r in rows for k in r if k != "network"}, key=lambda c: (not c.startswith("scikit"), c)
+    )
+    print(
+        f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} epochs (NeRF networks: a quarter of the rows, 1 epoch)"
+    )
     print("| network | " + " | ".join(columns) + " |")
     print("|---|" + "---|" * len(columns))
     for r in rows:
-        print(f"| {r['network']} | " + " | ".join(f"{r[c] / 1e3:,.0f}k" if c in r else "-" for c in columns) + " |")
+        print(
+            f"| {r['network']} | "
+            + " | ".join(f"{r[c] / 1e3:,.0f}k" if c in r else "-" for c in columns)
+            + " |"
+        )
     for r in rows:
         if "scikit-learn, batch 200" in r:
             best = max(v for k, v in r.items() if k.startswith("engine cpu"))
-            print(f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x")
+            print(
+                f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x"
+            )
     if args.out:
         with open(args.out, "w") as f:
             json.dump(rows, f, indent=1)

@@ -47,7 +47,14 @@ def fnr_upper_bound(misses: int, collisions: int, confidence: float) -> float:
     return float(stats.beta.ppf(confidence, misses + 1, collisions - misses))
 
 
-def safe_threshold(p_val: np.ndarray, y_val: np.ndarray, p_test: np.ndarray, y_test: np.ndarray, target_fnr: float, confidence: float = 0.95) -> Threshold:
+def safe_threshold(
+    p_val: np.ndarray,
+    y_val: np.ndarray,
+    p_test: np.ndarray,
+    y_test: np.ndarray,
+    target_fnr: float,
+    confidence: float = 0.95,
+) -> Threshold:
     """The largest threshold whose validation false-negative rate is at most `target_fnr` (the most
     free configurations it still lets through), scored on the test split."""
     p_coll = np.sort(np.asarray(p_val)[np.asarray(y_val, bool)])
@@ -56,14 +63,23 @@ def safe_threshold(p_val: np.ndarray, y_val: np.ndarray, p_test: np.ndarray, y_t
     val_fnr = float(np.mean(p_coll < value))
     y_test = np.asarray(y_test, bool)
     miss = int(np.sum(np.asarray(p_test)[y_test] < value))
-    return Threshold(value, target_fnr, val_fnr, miss / y_test.sum(), fnr_upper_bound(miss, int(y_test.sum()), confidence),
-                     float(np.mean(np.asarray(p_test)[~y_test] >= value)), confidence)
+    return Threshold(
+        value,
+        target_fnr,
+        val_fnr,
+        miss / y_test.sum(),
+        fnr_upper_bound(miss, int(y_test.sum()), confidence),
+        float(np.mean(np.asarray(p_test)[~y_test] >= value)),
+        confidence,
+    )
 
 
 class LearnedChecker:
     """q (n, dof) radians in the card's joint order -> collision probabilities or decisions."""
 
-    def __init__(self, session, card: dict[str, Any], path: Path, threshold: float | None = None, mode: str = "model"):
+    def __init__(
+        self, session, card: dict[str, Any], path: Path, threshold: float | None = None, mode: str = "model"
+    ):
         if mode not in MODES:
             raise PipelineError(f"mode must be one of {MODES}, got {mode!r}")
         self._session, self.card, self.path, self.mode = session, card, path, mode
@@ -78,7 +94,9 @@ class LearnedChecker:
         self._fcl = self._robot_checker() if mode == "verified" else None
 
     @classmethod
-    def load(cls, path: str | Path, threshold: float | None = None, mode: str = "model", threads: int = 1) -> "LearnedChecker":
+    def load(
+        cls, path: str | Path, threshold: float | None = None, mode: str = "model", threads: int = 1
+    ) -> "LearnedChecker":
         """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named."""
         import onnxruntime as ort
 
@@ -106,10 +124,16 @@ class LearnedChecker:
         from pipeline.robot import load_robot
 
         card = self.card
-        robot = load_robot(card["urdf"], self.joints, {j: tuple(r) for j, r in card["ranges"].items()}, card["packages"])
+        robot = load_robot(
+            card["urdf"], self.joints, {j: tuple(r) for j, r in card["ranges"].items()}, card["packages"]
+        )
         if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
-            raise PipelineError(f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); verified mode needs that robot")
-        return SelfCollisionChecker(robot, "precise", acm=AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
+            raise PipelineError(
+                f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); verified mode needs that robot"
+            )
+        return SelfCollisionChecker(
+            robot, "precise", acm=AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"])
+        )
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);
@@ -118,18 +142,25 @@ class LearnedChecker:
         if q.ndim == 1:
             q = q[None, :]
         if q.ndim != 2 or q.shape[1] != len(self.joints):
-            raise PipelineError(f"q must have shape (n, {len(self.joints)}) for joints {self.joints}, got {q.shape}")
+            raise PipelineError(
+                f"q must have shape (n, {len(self.joints)}) for joints {self.joints}, got {q.shape}"
+            )
         bad = ~np.isfinite(q)
         if bad.any():
             row, col = np.argwhere(bad)[0]
-            raise PipelineError(f"q row {row}, joint {self.joints[col]!r}: not a finite number ({q[row, col]})")
+            raise PipelineError(
+                f"q row {row}, joint {self.joints[col]!r}: not a finite number ({q[row, col]})"
+            )
         if self.wrapped.any():
             w = self.wrapped
             q = q.copy()
             q[:, w] = self._lo[w] + np.mod(q[:, w] - self._lo[w], 2 * np.pi)
         outside = ((q < self._lo) | (q > self._hi)).any(axis=1)
         if outside.any():
-            warnings.warn(f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess", stacklevel=3)
+            warnings.warn(
+                f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess",
+                stacklevel=3,
+            )
         return q, outside
 
     def outside_ranges(self, q: Any) -> np.ndarray:
@@ -170,6 +201,8 @@ class LearnedChecker:
         if self._logit is None:
             pt = self.path.with_suffix(".pt")
             if not pt.is_file():
-                raise PipelineError(f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): only the PyTorch networks and the MLPs are differentiable")
+                raise PipelineError(
+                    f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): only the PyTorch networks and the MLPs are differentiable"
+                )
             self._logit = torch.jit.load(str(pt))
         return self._logit

@@ -25,24 +25,66 @@ def results_root(params_file: Path, profile: str) -> Path:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
-    for name, help_ in (("run", "run stages (default: all) and the stale stages they need"), ("status", "show each stage as fresh, stale or missing")):
+    for name, help_ in (
+        ("run", "run stages (default: all) and the stale stages they need"),
+        ("status", "show each stage as fresh, stale or missing"),
+    ):
         p = sub.add_parser(name, help=help_)
-        p.add_argument("--profile", default=DEFAULT_PROFILE, help="profile in params.yaml (default: %(default)s)")
-        p.add_argument("--params", type=Path, help="params file (default: params.yaml; for status --root R: the params R was built with)")
+        p.add_argument(
+            "--profile", default=DEFAULT_PROFILE, help="profile in params.yaml (default: %(default)s)"
+        )
+        p.add_argument(
+            "--params",
+            type=Path,
+            help="params file (default: params.yaml; for status --root R: the params R was built with)",
+        )
         p.add_argument("--root", type=Path, help="results folder (default: results/ or results/<profile>/)")
         if name == "run":
-            p.add_argument("stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}")
+            p.add_argument(
+                "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}"
+            )
             p.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
     c = sub.add_parser("check", help="answer free/collision for configurations with an exported model")
-    c.add_argument("--model", required=True, type=Path, help="an exported <model>.onnx (its .card.json beside it)")
-    c.add_argument("q", nargs="*", type=float, help="one configuration: dof joint angles in radians, in the card's joint order")
+    c.add_argument(
+        "--model", required=True, type=Path, help="an exported <model>.onnx (its .card.json beside it)"
+    )
+    c.add_argument(
+        "q",
+        nargs="*",
+        type=float,
+        help="one configuration: dof joint angles in radians, in the card's joint order",
+    )
     c.add_argument("--input", type=Path, help="CSV file, one configuration per line (instead of q)")
-    c.add_argument("--threshold", type=float, help="decision threshold on the collision probability (default: the card's safe one)")
-    c.add_argument("--mode", choices=("model", "verified"), default="model", help="verified: FCL confirms every configuration the model calls free (needs the robot)")
-    r = sub.add_parser("robots", help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md")
-    r.add_argument("--file", type=Path, default=Path("robots.yaml"), help="the study's robots, shared params and models (default: %(default)s)")
-    r.add_argument("--params", type=Path, default=Path("params.yaml"), help="params file the overrides apply to (default: %(default)s)")
-    r.add_argument("--root", type=Path, default=Path("results/robots"), help="results folder (default: %(default)s)")
+    c.add_argument(
+        "--threshold",
+        type=float,
+        help="decision threshold on the collision probability (default: the card's safe one)",
+    )
+    c.add_argument(
+        "--mode",
+        choices=("model", "verified"),
+        default="model",
+        help="verified: FCL confirms every configuration the model calls free (needs the robot)",
+    )
+    r = sub.add_parser(
+        "robots",
+        help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md",
+    )
+    r.add_argument(
+        "--file",
+        type=Path,
+        default=Path("robots.yaml"),
+        help="the study's robots, shared params and models (default: %(default)s)",
+    )
+    r.add_argument(
+        "--params",
+        type=Path,
+        default=Path("params.yaml"),
+        help="params file the overrides apply to (default: %(default)s)",
+    )
+    r.add_argument(
+        "--root", type=Path, default=Path("results/robots"), help="results folder (default: %(default)s)"
+    )
     r.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
     args = ap.parse_args(argv)
     try:
@@ -56,7 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "status" and args.root is not None and args.params is None:
             root = args.root
             params, resolved, source = runner.built_with(root)
-            print(f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file")
+            print(
+                f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file"
+            )
         else:
             args.params = args.params or Path("params.yaml")
             params, resolved = load_params(args.params, args.profile)
@@ -99,7 +143,9 @@ def _check(args) -> int:
         p, hit = lc.predict_proba(q), lc.check(q)
     for w in caught[:1]:
         print(f"warning: {w.message}", file=sys.stderr)
-    print(f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}; joints {', '.join(lc.joints)}")
+    print(
+        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}; joints {', '.join(lc.joints)}"
+    )
     for pi, h in zip(p, hit):
         print(f"{'collision' if h else 'free':<9} p={pi:.4f}")
     return 0

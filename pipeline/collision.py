@@ -47,13 +47,20 @@ class AllowedCollisionMatrix:
         return {
             "links": list(self.links),
             "n_samples": self.n_samples,
-            "disabled": [{"pair": list(p), "reason": r, "fraction": self.fractions.get(p)} for p, r in self.disabled.items()],
+            "disabled": [
+                {"pair": list(p), "reason": r, "fraction": self.fractions.get(p)}
+                for p, r in self.disabled.items()
+            ],
             "enabled": [{"pair": list(p), "fraction": self.fractions.get(p)} for p in self.enabled],
         }
 
     @classmethod
     def from_json(cls, data: dict) -> "AllowedCollisionMatrix":
-        fractions = {tuple(d["pair"]): d["fraction"] for d in data["disabled"] + data["enabled"] if d["fraction"] is not None}
+        fractions = {
+            tuple(d["pair"]): d["fraction"]
+            for d in data["disabled"] + data["enabled"]
+            if d["fraction"] is not None
+        }
         disabled = {tuple(d["pair"]): d["reason"] for d in data["disabled"]}
         return cls(tuple(data["links"]), disabled, fractions, data["n_samples"])
 
@@ -83,14 +90,22 @@ class SelfCollisionChecker:
     `acm=None` computes the allowed-collision matrix for this robot and geometry with `compute_acm`,
     passing it `acm_options` (n_samples, always_fraction, seed)."""
 
-    def __init__(self, robot: Robot, geometry: Geometry = "precise", acm: AllowedCollisionMatrix | None = None, **acm_options):
+    def __init__(
+        self,
+        robot: Robot,
+        geometry: Geometry = "precise",
+        acm: AllowedCollisionMatrix | None = None,
+        **acm_options,
+    ):
         if geometry not in GEOMETRIES:
             raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
         self.robot = robot
         self.geometry = geometry
         elements = robot.link_elements(geometry)
         self.links = tuple(l for l in robot.link_names if l in elements)
-        self.n_triangles = sum(len(e.mesh.faces) for els in elements.values() for e in els if e.kind == "mesh")
+        self.n_triangles = sum(
+            len(e.mesh.faces) for els in elements.values() for e in els if e.kind == "mesh"
+        )
         self.n_primitives = sum(e.kind != "mesh" for els in elements.values() for e in els)
         self._objects: dict[str, list[tuple[fcl.CollisionObject, np.ndarray]]] = {}
         centres, radii, boxes, halves = [], [], [], []
@@ -139,7 +154,11 @@ class SelfCollisionChecker:
         for ob, Eb in self._objects[b]:
             W = Tb @ Eb
             ob.setTransform(fcl.Transform(W[:3, :3], W[:3, 3]))
-        return any(fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0 for oa, _ in self._objects[a] for ob, _ in self._objects[b])
+        return any(
+            fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+            for oa, _ in self._objects[a]
+            for ob, _ in self._objects[b]
+        )
 
     def check(self, q: np.ndarray, n_jobs: int = 1) -> np.ndarray:
         """(n,) bool, True where any enabled pair collides. `n_jobs` splits the batch over processes
@@ -189,8 +208,16 @@ def _fcl_objects(elements: list[Element]) -> list[tuple[fcl.CollisionObject, np.
         bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
         bvh.endModel()
         out.append((fcl.CollisionObject(bvh, fcl.Transform()), np.eye(4)))
-    shapes = {"box": lambda s: fcl.Box(*s), "cylinder": lambda s: fcl.Cylinder(*s), "sphere": lambda s: fcl.Sphere(*s)}
-    out += [(fcl.CollisionObject(shapes[e.kind](e.size), fcl.Transform()), e.origin) for e in elements if e.kind != "mesh"]
+    shapes = {
+        "box": lambda s: fcl.Box(*s),
+        "cylinder": lambda s: fcl.Cylinder(*s),
+        "sphere": lambda s: fcl.Sphere(*s),
+    }
+    out += [
+        (fcl.CollisionObject(shapes[e.kind](e.size), fcl.Transform()), e.origin)
+        for e in elements
+        if e.kind != "mesh"
+    ]
     return out
 
 
@@ -224,7 +251,11 @@ def compute_acm(
 ) -> AllowedCollisionMatrix:
     """MoveIt Setup Assistant's rules: disable adjacent links, pairs colliding at the default pose, and
     pairs colliding in >= `always_fraction` of `n_samples` uniform samples. Never-colliding pairs stay on."""
-    checker = checker if checker is not None else SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix((), {}))
+    checker = (
+        checker
+        if checker is not None
+        else SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix((), {}))
+    )
     links = checker.links
     disabled: dict[Pair, str] = {p: "adjacent" for p in adjacent_pairs(robot, links)}
     order = {l: i for i, l in enumerate(links)}
@@ -242,15 +273,25 @@ def compute_acm(
 @lru_cache(maxsize=4)
 def _worker_checker(spec: tuple) -> SelfCollisionChecker:
     (urdf, joints, ranges, packages), geometry, acm = spec
-    return SelfCollisionChecker(load_robot(urdf, joints, ranges, packages), geometry, AllowedCollisionMatrix.from_json(json.loads(acm)))
+    return SelfCollisionChecker(
+        load_robot(urdf, joints, ranges, packages),
+        geometry,
+        AllowedCollisionMatrix.from_json(json.loads(acm)),
+    )
 
 
 def _check_in_worker(spec: tuple, q: np.ndarray) -> np.ndarray:
     return _in_blocks(_worker_checker(spec)._check_serial, q)
 
 
-SERIAL_BLOCK = 2048  # configurations per FK batch: bounds the (block, links, 4, 4) arrays whatever the batch size
+SERIAL_BLOCK = (
+    2048  # configurations per FK batch: bounds the (block, links, 4, 4) arrays whatever the batch size
+)
 
 
 def _in_blocks(check, q: np.ndarray) -> np.ndarray:
-    return np.concatenate([check(q[i : i + SERIAL_BLOCK]) for i in range(0, len(q), SERIAL_BLOCK)]) if len(q) else np.zeros(0, bool)
+    return (
+        np.concatenate([check(q[i : i + SERIAL_BLOCK]) for i in range(0, len(q), SERIAL_BLOCK)])
+        if len(q)
+        else np.zeros(0, bool)
+    )

@@ -28,8 +28,22 @@ from pipeline.errors import ConfigError
 
 # Plain names, so that validating params imports no model code and the FCL ground truth's cache key
 # covers no model module (tests check them against pipeline.families and pipeline.paper_results).
-SEARCHED_FAMILIES = ("mlp", "lda", "gaussian_nb", "random_forest", "k_nearest_neighbors", "libsvm_svc", "gradient_boosting", "xgboost")
-NET_FAMILIES = ("nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch")  # the PyTorch networks of pipeline.nets (not searched)
+SEARCHED_FAMILIES = (
+    "mlp",
+    "lda",
+    "gaussian_nb",
+    "random_forest",
+    "k_nearest_neighbors",
+    "libsvm_svc",
+    "gradient_boosting",
+    "xgboost",
+)
+NET_FAMILIES = (
+    "nerf",
+    "nerf_mlp",
+    "nerf_mlp_bn",
+    "mlp_torch",
+)  # the PyTorch networks of pipeline.nets (not searched)
 TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
 
 Family = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
@@ -130,7 +144,9 @@ class SearchParams(_Section):
         if self.walltime_s is None and self.n_trials is None:
             raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
         if self.mlp_patience >= self.mlp_max_epochs:
-            raise ValueError(f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), or early stopping can never fire")
+            raise ValueError(
+                f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), or early stopping can never fire"
+            )
         return self
 
 
@@ -144,7 +160,9 @@ TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Ta
 
 
 class ConvergenceParams(_Section):
-    holdout: float = Field(gt=0, lt=0.5)  # share of a training's rows held out to watch its loss on (not the validation split)
+    holdout: float = Field(
+        gt=0, lt=0.5
+    )  # share of a training's rows held out to watch its loss on (not the validation split)
     eval_every: int = Field(gt=0)  # updates between held-out loss evaluations
     patience: int = Field(gt=0)  # updates without a held-out improvement before it stops
     max_updates: int = Field(gt=0)  # cap
@@ -152,7 +170,9 @@ class ConvergenceParams(_Section):
     @model_validator(mode="after")
     def _patience_below_cap(self):
         if self.patience >= self.max_updates:
-            raise ValueError(f"patience ({self.patience}) must be below max_updates ({self.max_updates}), or early stopping can never fire")
+            raise ValueError(
+                f"patience ({self.patience}) must be below max_updates ({self.max_updates}), or early stopping can never fire"
+            )
         if self.eval_every > self.patience:
             raise ValueError(f"eval_every ({self.eval_every}) must not exceed patience ({self.patience})")
         return self
@@ -160,11 +180,15 @@ class ConvergenceParams(_Section):
 
 class TrainParams(_Section):
     repeats: int = Field(gt=0)
-    paper_architectures: list[TableOneL]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    paper_architectures: list[
+        TableOneL
+    ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
     other_L: list[int]  # the L values the classical families (Table 4) are trained at (a part of encode.L)
     max_samples: dict[Family, Annotated[int, Field(gt=1)]]
     convergence: ConvergenceParams  # when an MLP or network training stops (every one trains in PyTorch)
-    mlp_batch_size: int | None = Field(gt=1)  # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
+    mlp_batch_size: int | None = Field(
+        gt=1
+    )  # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
     nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
     net_mlp: TableOneL  # mlp_torch's architecture: the paper's Table 1 MLP of this L
     net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
@@ -195,7 +219,9 @@ class ExecutionParams(_Section):
 
 
 class PoolParams(_Section):
-    rows: int = Field(ge=0)  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    rows: int = Field(
+        ge=0
+    )  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
     seed: int = Field(ge=0)  # seed of its samples
 
 
@@ -215,7 +241,9 @@ class TimingParams(_Section):
     @model_validator(mode="after")
     def _fits(self):
         if self.batch > self.n_configs or self.n_fcl > self.n_configs:
-            raise ValueError(f"batch ({self.batch}) and n_fcl ({self.n_fcl}) must not exceed n_configs ({self.n_configs})")
+            raise ValueError(
+                f"batch ({self.batch}) and n_fcl ({self.n_fcl}) must not exceed n_configs ({self.n_configs})"
+            )
         return self
 
 
@@ -241,7 +269,9 @@ class SyntheticParams(_Section):
     @classmethod
     def _radius(cls, v):
         if not 0 < v[0] <= v[1] <= 0.5:
-            raise ValueError(f"must be [smallest, largest] with 0 < smallest <= largest <= 0.5, got {list(v)}")
+            raise ValueError(
+                f"must be [smallest, largest] with 0 < smallest <= largest <= 0.5, got {list(v)}"
+            )
         return v
 
 
@@ -258,7 +288,9 @@ class SampleSizeParams(_Section):
     @classmethod
     def _increasing(cls, v):
         if len(v) < 3 or any(b <= a for a, b in zip(v, v[1:])):
-            raise ValueError(f"must be at least 3 increasing sizes (the extrapolation fits 3 parameters), got {v}")
+            raise ValueError(
+                f"must be at least 3 increasing sizes (the extrapolation fits 3 parameters), got {v}"
+            )
         return v
 
 
@@ -270,7 +302,9 @@ class CspaceParams(_Section):
 
 class RepairParams(_Section):
     configs: int = Field(gt=0)  # colliding test configurations to repair
-    margin: float = Field(gt=0)  # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    margin: float = Field(
+        gt=0
+    )  # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
     step: float = Field(gt=0)  # rad per gradient step, along the normalised gradient
     max_steps: int = Field(gt=0)  # gradient steps per round before a configuration is given up
     rounds: int = Field(gt=0)  # rounds of descent with FCL confirming
@@ -297,16 +331,22 @@ class PlanningParams(_Section):
     simplify_limit: float = Field(gt=0)  # s cap of OMPL's path simplification
     resolution: float = Field(gt=0)  # rad between the states checked on an edge
     recheck_step: float = Field(gt=0)  # rad per joint between the states FCL re-checks on a returned path
-    first_threshold: float = Field(gt=0, lt=1)  # probability at which the learned-first and verified validators call a state colliding
+    first_threshold: float = Field(
+        gt=0, lt=1
+    )  # probability at which the learned-first and verified validators call a state colliding
     repair: RepairParams
     trajopt: TrajoptParams
 
     @model_validator(mode="after")
     def _fits(self):
         if self.trajopt.queries > self.queries:
-            raise ValueError(f"trajopt.queries ({self.trajopt.queries}) must not exceed queries ({self.queries})")
+            raise ValueError(
+                f"trajopt.queries ({self.trajopt.queries}) must not exceed queries ({self.queries})"
+            )
         if self.repair.max_radius < self.repair.radius:
-            raise ValueError(f"repair.max_radius ({self.repair.max_radius}) must be at least repair.radius ({self.repair.radius})")
+            raise ValueError(
+                f"repair.max_radius ({self.repair.max_radius}) must be at least repair.radius ({self.repair.radius})"
+            )
         return self
 
 
@@ -330,13 +370,19 @@ class Params(_Section):
         for fam, grid in self.search.families.items():
             missing = sorted(set(grid) - set(self.encode.L))
             if missing:
-                raise ValueError(f"search.families.{fam}: L {missing} not in the train grid encode.L {self.encode.L}")
+                raise ValueError(
+                    f"search.families.{fam}: L {missing} not in the train grid encode.L {self.encode.L}"
+                )
         for key in ("net_L", "other_L"):
             grid = getattr(self.train, key)
             if set(grid) - set(self.encode.L) or 0 not in grid:
-                raise ValueError(f"train.{key}: must hold 0 and only values of encode.L {self.encode.L}, got {grid}")
+                raise ValueError(
+                    f"train.{key}: must hold 0 and only values of encode.L {self.encode.L}, got {grid}"
+                )
         if self.report.loss_L not in self.train.net_L:
-            raise ValueError(f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}")
+            raise ValueError(
+                f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}"
+            )
         return self
 
 
@@ -388,7 +434,9 @@ def load_params(path: str | Path = "params.yaml", profile: str = DEFAULT_PROFILE
     profiles = raw.pop("profiles", {}) or {}
     if profile != DEFAULT_PROFILE:
         if profile not in profiles:
-            raise ConfigError(f"profiles.{profile}: no such profile; choose one of {[DEFAULT_PROFILE, *profiles]}")
+            raise ConfigError(
+                f"profiles.{profile}: no such profile; choose one of {[DEFAULT_PROFILE, *profiles]}"
+            )
         raw = _apply_profile(raw, profiles[profile], f"profiles.{profile}")
     try:
         params = Params.model_validate(raw)
@@ -397,7 +445,9 @@ def load_params(path: str | Path = "params.yaml", profile: str = DEFAULT_PROFILE
     # relative URDF and package paths are relative to the params file
     urdf = None if params.robot.urdf is None else str((path.parent / params.robot.urdf).resolve())
     packages = {name: str((path.parent / folder).resolve()) for name, folder in params.robot.packages.items()}
-    params = params.model_copy(update={"robot": params.robot.model_copy(update={"urdf": urdf, "packages": packages})})
+    params = params.model_copy(
+        update={"robot": params.robot.model_copy(update={"urdf": urdf, "packages": packages})}
+    )
     resolved = {"profile": profile, **params.model_dump(mode="json")}
     return params, resolved
 

@@ -14,11 +14,15 @@ def map_joints(bot: Robot, joints: list[str] | None) -> tuple[int, int]:
     names = list(bot.joint_names)
     if joints is None:
         if len(names) < 3:
-            raise ConfigError(f"cspace.joints: robot {bot.name!r} has {len(names)} configuration joints {names}; name the map's two joints")
+            raise ConfigError(
+                f"cspace.joints: robot {bot.name!r} has {len(names)} configuration joints {names}; name the map's two joints"
+            )
         return 1, 2
     bad = [j for j in joints if j not in names]
     if bad or joints[0] == joints[1]:
-        raise ConfigError(f"cspace.joints: {bad or joints} must be two different configuration joints of {names}")
+        raise ConfigError(
+            f"cspace.joints: {bad or joints} must be two different configuration joints of {names}"
+        )
     return names.index(joints[0]), names.index(joints[1])
 
 

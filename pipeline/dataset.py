@@ -80,7 +80,9 @@ def label_until_balanced(
     class short (a robot that almost never, or almost always, collides)."""
     truth = checkers[0]
     if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
-        raise ValueError(f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}")
+        raise ValueError(
+            f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}"
+        )
     robot = truth.robot
     if not truth.acm.enabled:
         raise RobotError(
@@ -90,7 +92,13 @@ def label_until_balanced(
     qs, chunks = [], []
     seconds = {c.geometry: 0.0 for c in checkers}
     n_free = n_coll = reused = 0
-    bar = tqdm(total=2 * per_class, desc="generate: balanced samples", unit="cfg", disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=2 * per_class,
+        desc="generate: balanced samples",
+        unit="cfg",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     i = 0
     while min(n_free, n_coll) < per_class:
         if i * chunk_size >= max_draws:
@@ -121,10 +129,17 @@ def label_until_balanced(
         qs.append(q), chunks.append(labels)
         i += 1
     bar.close()
-    return Labelled(np.concatenate(qs), {c.geometry: np.concatenate([l[c.geometry] for l in chunks]) for c in checkers}, seconds, reused)
+    return Labelled(
+        np.concatenate(qs),
+        {c.geometry: np.concatenate([l[c.geometry] for l in chunks]) for c in checkers},
+        seconds,
+        reused,
+    )
 
 
-def balance_and_split(labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int) -> pd.DataFrame:
+def balance_and_split(
+    labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int
+) -> pd.DataFrame:
     """First `sizes.per_class` samples of each class in draw order, each class split by a seeded shuffle,
     rows shuffled. Columns: joint names, collision, collision_simplified (when labelled), split."""
     rng = np.random.default_rng(seed)
@@ -155,7 +170,9 @@ class Splits:
     theta: dict[str, np.ndarray]  # split -> (n, dof) radians, rows already shuffled
     y: dict[str, np.ndarray]  # split -> (n,) bool, True = collision
 
-    def encoded(self, split: str, L: int, max_rows: int | None = None, dtype: type = np.float32) -> tuple[np.ndarray, np.ndarray]:
+    def encoded(
+        self, split: str, L: int, max_rows: int | None = None, dtype: type = np.float32
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(X encoded at L, y) of one split; the first `max_rows` rows when given (rows are shuffled, so
         that is a uniform, still balanced-in-expectation subsample). float32 halves memory at the paper's
         size; networks that encode inside take raw float64 angles (L = 0)."""
@@ -163,13 +180,24 @@ class Splits:
         return positional_encoding(theta, L, dtype=dtype), y
 
 
-def labelled_pool(manifest: Path, robot: Robot, rows: int, seed: int, chunk_size: int, work: Path, n_jobs: int, max_draws: int) -> tuple[np.ndarray, np.ndarray, int]:
+def labelled_pool(
+    manifest: Path,
+    robot: Robot,
+    rows: int,
+    seed: int,
+    chunk_size: int,
+    work: Path,
+    n_jobs: int,
+    max_draws: int,
+) -> tuple[np.ndarray, np.ndarray, int]:
     """A fresh pool beside a dataset (`manifest`, its generate manifest): `rows` balanced rows labelled by
     FCL on the precise model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
     run resumes). Returns (q (rows, dof) radians, collision (rows,) bool, draws it took)."""
     per_class = -(-rows // 2)
     work.mkdir(parents=True, exist_ok=True)
-    labelled = label_until_balanced([labels_checker(manifest, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws)
+    labelled = label_until_balanced(
+        [labels_checker(manifest, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws
+    )
     pool = balance_and_split(labelled, SplitSizes(per_class, 0, 0), robot.joint_names, seed)
     return pool[list(robot.joint_names)].to_numpy(), pool.collision.to_numpy(), len(labelled.precise)
 
@@ -186,4 +214,7 @@ def load_splits(dataset: Path) -> Splits:
     df = pd.read_parquet(dataset)
     joints = joint_columns(df)
     parts = {s: df[df["split"] == s] for s in SPLITS}
-    return Splits({s: p[joints].to_numpy() for s, p in parts.items()}, {s: p["collision"].to_numpy() for s, p in parts.items()})
+    return Splits(
+        {s: p[joints].to_numpy() for s, p in parts.items()},
+        {s: p["collision"].to_numpy() for s, p in parts.items()},
+    )

@@ -32,10 +32,14 @@ def encoding_graph(dof: int, frequencies: np.ndarray) -> onnx.ModelProto:
     if L == 0:
         nodes.append(helper.make_node("Cast", [INPUT], ["encoded"], to=TensorProto.FLOAT))
     else:
-        inits += [numpy_helper.from_array(np.asarray(frequencies, np.float64).reshape(1, L * dof), "freq"),
-                  numpy_helper.from_array(np.tile(np.arange(dof), L).astype(np.int64), "cols")]
+        inits += [
+            numpy_helper.from_array(np.asarray(frequencies, np.float64).reshape(1, L * dof), "freq"),
+            numpy_helper.from_array(np.tile(np.arange(dof), L).astype(np.int64), "cols"),
+        ]
         nodes += [
-            helper.make_node("Gather", [INPUT, "cols"], ["q_tiled"], axis=1),  # (n, L dof): theta repeated per band
+            helper.make_node(
+                "Gather", [INPUT, "cols"], ["q_tiled"], axis=1
+            ),  # (n, L dof): theta repeated per band
             helper.make_node("Mul", ["q_tiled", "freq"], ["angles"]),
             helper.make_node("Sin", ["angles"], ["sin"]),
             helper.make_node("Cos", ["angles"], ["cos"]),
@@ -52,8 +56,13 @@ def encoding_graph(dof: int, frequencies: np.ndarray) -> onnx.ModelProto:
             helper.make_node("Concat", [INPUT, "pairs_flat"], ["encoded64"], axis=1),
             helper.make_node("Cast", ["encoded64"], ["encoded"], to=TensorProto.FLOAT),
         ]
-    graph = helper.make_graph(nodes, "positional_encoding", [helper.make_tensor_value_info(INPUT, TensorProto.DOUBLE, [None, dof])],
-                              [helper.make_tensor_value_info("encoded", TensorProto.FLOAT, [None, dof * (1 + 2 * L)])], inits)
+    graph = helper.make_graph(
+        nodes,
+        "positional_encoding",
+        [helper.make_tensor_value_info(INPUT, TensorProto.DOUBLE, [None, dof])],
+        [helper.make_tensor_value_info("encoded", TensorProto.FLOAT, [None, dof * (1 + 2 * L)])],
+        inits,
+    )
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], ir_version=IR_VERSION)
 
 
@@ -63,8 +72,13 @@ def _register_xgboost() -> None:
     from skl2onnx.common.shape_calculator import calculate_linear_classifier_output_shapes
     from xgboost import XGBClassifier
 
-    update_registered_converter(XGBClassifier, "XGBoostXGBClassifier", calculate_linear_classifier_output_shapes, convert_xgboost,
-                                options={"nocl": [True, False], "zipmap": [True, False, "columns"]})
+    update_registered_converter(
+        XGBClassifier,
+        "XGBoostXGBClassifier",
+        calculate_linear_classifier_output_shapes,
+        convert_xgboost,
+        options={"nocl": [True, False], "zipmap": [True, False, "columns"]},
+    )
 
 
 def _ints_for_missing_flags() -> None:
@@ -94,7 +108,9 @@ def _quantile_converter(scope, operator, container) -> None:
 
     qt = operator.raw_operator
     if qt.output_distribution != "uniform":
-        raise ValueError(f"ONNX export of a QuantileTransformer needs output_distribution='uniform', not {qt.output_distribution!r}")
+        raise ValueError(
+            f"ONNX export of a QuantileTransformer needs output_distribution='uniform', not {qt.output_distribution!r}"
+        )
     q, r = np.asarray(qt.quantiles_, np.float64), np.asarray(qt.references_, np.float64)
     n_q, n_f = q.shape
     steps = max(1, int(n_q - 1).bit_length())  # 2**steps >= n_q: the search lands on any index
@@ -116,29 +132,54 @@ def _quantile_converter(scope, operator, container) -> None:
 
     def interp(x: str, xp: np.ndarray, fp: np.ndarray) -> str:
         """np.interp per column: j = the last index with xp[j] <= x (0 below xp[0]), then the line to j + 1."""
-        padded = np.vstack([xp, np.full((2**steps + 1 - n_q, n_f), np.inf)])  # +inf never <= x: the search stays in range
+        padded = np.vstack(
+            [xp, np.full((2**steps + 1 - n_q, n_f), np.inf)]
+        )  # +inf never <= x: the search stays in range
         table = const(padded.T.ravel())
-        j = node("Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)])  # zeros (n, n_f)
+        j = node(
+            "Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)]
+        )  # zeros (n, n_f)
         for k in reversed(range(steps)):
             candidate = node("Add", [j, const(np.int64(2**k), TensorProto.INT64)])
             ok = node("LessOrEqual", [node("Gather", [table, node("Add", [candidate, offsets])], axis=0), x])
             j = node("Where", [ok, candidate, j])
-        upper = node("Min", [node("Add", [j, const(np.int64(1), TensorProto.INT64)]), const(np.int64(n_q - 1), TensorProto.INT64)])
-        flat_x, flat_f, rows = const(xp.T.ravel()), const(np.tile(fp, n_f)), const((np.arange(n_f) * n_q)[None, :], TensorProto.INT64)
+        upper = node(
+            "Min",
+            [
+                node("Add", [j, const(np.int64(1), TensorProto.INT64)]),
+                const(np.int64(n_q - 1), TensorProto.INT64),
+            ],
+        )
+        flat_x, flat_f, rows = (
+            const(xp.T.ravel()),
+            const(np.tile(fp, n_f)),
+            const((np.arange(n_f) * n_q)[None, :], TensorProto.INT64),
+        )
         at = {i: node("Add", [i, rows]) for i in (j, upper)}
         x0, x1 = (node("Gather", [flat_x, at[i]], axis=0) for i in (j, upper))
         y0, y1 = (node("Gather", [flat_f, at[i]], axis=0) for i in (j, upper))
         dx = node("Sub", [x1, x0])
         flat = node("LessOrEqual", [dx, const(0.0)])
-        slope = node("Where", [flat, const(0.0), node("Div", [node("Sub", [y1, y0]), node("Where", [flat, const(1.0), dx])])])
+        slope = node(
+            "Where",
+            [flat, const(0.0), node("Div", [node("Sub", [y1, y0]), node("Where", [flat, const(1.0), dx])])],
+        )
         return node("Add", [y0, node("Mul", [slope, node("Sub", [x, x0])])])
 
     forward = interp(x, q, r)
     backward = interp(node("Neg", [x]), -q[::-1], -r[::-1])
     y = node("Mul", [node("Sub", [forward, backward]), const(0.5)])
-    y = node("Where", [node("Greater", [node("Add", [x, const(1e-7)]), const(q[-1][None, :])]), const(1.0), y])
+    y = node(
+        "Where", [node("Greater", [node("Add", [x, const(1e-7)]), const(q[-1][None, :])]), const(1.0), y]
+    )
     y = node("Where", [node("Less", [node("Sub", [x, const(1e-7)]), const(q[0][None, :])]), const(0.0), y])
-    container.add_node("Cast", [y], [operator.outputs[0].full_name], name=name("QTCast"), to=guess_proto_type(operator.outputs[0].type))
+    container.add_node(
+        "Cast",
+        [y],
+        [operator.outputs[0].full_name],
+        name=name("QTCast"),
+        to=guess_proto_type(operator.outputs[0].type),
+    )
 
 
 def _register_quantile() -> None:
@@ -146,7 +187,12 @@ def _register_quantile() -> None:
     from skl2onnx.shape_calculators.quantile_transformer import quantile_transformer_shape_calculator
     from sklearn.preprocessing import QuantileTransformer
 
-    update_registered_converter(QuantileTransformer, "SklearnQuantileTransformer", quantile_transformer_shape_calculator, _quantile_converter)
+    update_registered_converter(
+        QuantileTransformer,
+        "SklearnQuantileTransformer",
+        quantile_transformer_shape_calculator,
+        _quantile_converter,
+    )
 
 
 def _as_logistic(lda):
@@ -165,7 +211,11 @@ def scikit_learn(pipeline):
     from sklearn.pipeline import Pipeline
 
     clf = pipeline.steps[-1][1]
-    return Pipeline([*pipeline.steps[:-1], (pipeline.steps[-1][0], clf.mlp_)]) if hasattr(clf, "mlp_") else pipeline
+    return (
+        Pipeline([*pipeline.steps[:-1], (pipeline.steps[-1][0], clf.mlp_)])
+        if hasattr(clf, "mlp_")
+        else pipeline
+    )
 
 
 def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
@@ -175,7 +225,13 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
     from sklearn.pipeline import Pipeline
 
     # skl2onnx asks every step whether it is a classifier, which a 'passthrough' string cannot answer
-    pipeline = Pipeline([step for step in scikit_learn(pipeline).steps if not (isinstance(step[1], str) and step[1] == "passthrough")])
+    pipeline = Pipeline(
+        [
+            step
+            for step in scikit_learn(pipeline).steps
+            if not (isinstance(step[1], str) and step[1] == "passthrough")
+        ]
+    )
     _register_quantile()
     kind = type(pipeline[-1]).__name__
     if kind == "XGBClassifier":
@@ -185,8 +241,12 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
     elif kind == "LinearDiscriminantAnalysis":
         pipeline = Pipeline([*pipeline.steps[:-1], ("classifier", _as_logistic(pipeline[-1]))])
     width = dof * (1 + 2 * L)
-    body = to_onnx(pipeline, initial_types=[("X", FloatTensorType([None, width]))], target_opset={"": OPSET, "ai.onnx.ml": 3},
-                   options={id(pipeline[-1]): {"zipmap": False}})
+    body = to_onnx(
+        pipeline,
+        initial_types=[("X", FloatTensorType([None, width]))],
+        target_opset={"": OPSET, "ai.onnx.ml": 3},
+        options={id(pipeline[-1]): {"zipmap": False}},
+    )
     body = onnx.compose.add_prefix(body, "m_")
     frequencies = (2.0 ** np.arange(L) * np.pi)[:, None].repeat(dof, axis=1)
     merged = onnx.compose.merge_models(encoding_graph(dof, frequencies), body, io_map=[("encoded", "m_X")])
@@ -209,8 +269,16 @@ def torch_onnx(checker, dof: int) -> onnx.ModelProto:
             return torch.stack([1 - p, p], dim=1)
 
     buffer = io.BytesIO()
-    torch.onnx.export(Probabilities(checker).eval(), (torch.zeros(2, dof, dtype=torch.float64),), buffer, input_names=[INPUT], output_names=[OUTPUT],
-                      dynamic_axes={INPUT: {0: "n"}, OUTPUT: {0: "n"}}, opset_version=OPSET, dynamo=False)
+    torch.onnx.export(
+        Probabilities(checker).eval(),
+        (torch.zeros(2, dof, dtype=torch.float64),),
+        buffer,
+        input_names=[INPUT],
+        output_names=[OUTPUT],
+        dynamic_axes={INPUT: {0: "n"}, OUTPUT: {0: "n"}},
+        opset_version=OPSET,
+        dynamo=False,
+    )
     return onnx.load_from_string(buffer.getvalue())
 
 

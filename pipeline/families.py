@@ -23,7 +23,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from ConfigSpace import CategoricalHyperparameter, ConfigurationSpace, EqualsCondition, InCondition, UniformFloatHyperparameter, UniformIntegerHyperparameter
+from ConfigSpace import (
+    CategoricalHyperparameter,
+    ConfigurationSpace,
+    EqualsCondition,
+    InCondition,
+    UniformFloatHyperparameter,
+    UniformIntegerHyperparameter,
+)
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
 from sklearn.naive_bayes import GaussianNB
@@ -46,7 +53,9 @@ class Engine:
     eval_every: int  # updates between held-out evaluations
     patience: int  # updates without improvement before it stops
     max_updates: int  # cap
-    mlp_batch_size: int | None  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    mlp_batch_size: (
+        int | None
+    )  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
     device: str = "cpu"  # auto | cpu | cuda
 
 
@@ -67,7 +76,9 @@ class Fit:
 class Family:
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
-    space: Callable[[], list] | None  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
+    space: (
+        Callable[[], list] | None
+    )  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
     build: Callable[[Mapping[str, Any], Fit], Any]  # classifier hyperparameters (without prefix) -> estimator
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # repeats differ by seed (False: every repeat is the same model)
@@ -107,12 +118,27 @@ def _mlp_space():
 
 def _mlp(c, fit: Fit):
     hidden = (int(c["num_nodes_per_layer"]),) * int(c["hidden_layer_depth"])
-    if fit.engine is not None:  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
-        from pipeline.nets import TorchMLP  # imported here: torch is slow to import and the search does not need it
+    if (
+        fit.engine is not None
+    ):  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
+        from pipeline.nets import (
+            TorchMLP,  # imported here: torch is slow to import and the search does not need it
+        )
 
         e = fit.engine
-        return TorchMLP(hidden, c["activation"], c["alpha"], c["learning_rate_init"], e.mlp_batch_size, e.max_updates, e.patience,
-                        e.eval_every, e.holdout, fit.seed, device=e.device)
+        return TorchMLP(
+            hidden,
+            c["activation"],
+            c["alpha"],
+            c["learning_rate_init"],
+            e.mlp_batch_size,
+            e.max_updates,
+            e.patience,
+            e.eval_every,
+            e.holdout,
+            fit.seed,
+            device=e.device,
+        )
     return MLPClassifier(
         hidden_layer_sizes=hidden,
         activation=c["activation"],
@@ -139,14 +165,24 @@ def _mlp_paper(L: int) -> dict:
 
 
 def _lda_space():
-    shrinkage, factor = _c("shrinkage", ["None", "auto", "manual"], "None"), _f("shrinkage_factor", 0.0, 1.0, 0.5)
-    return [shrinkage, factor, _f("tol", 1e-5, 1e-1, 1e-4, log=True), EqualsCondition(factor, shrinkage, "manual")]
+    shrinkage, factor = (
+        _c("shrinkage", ["None", "auto", "manual"], "None"),
+        _f("shrinkage_factor", 0.0, 1.0, 0.5),
+    )
+    return [
+        shrinkage,
+        factor,
+        _f("tol", 1e-5, 1e-1, 1e-4, log=True),
+        EqualsCondition(factor, shrinkage, "manual"),
+    ]
 
 
 def _lda(c, fit: Fit):
     if c["shrinkage"] == "None":
         return LinearDiscriminantAnalysis(solver="svd", tol=c["tol"])
-    return LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto" if c["shrinkage"] == "auto" else c["shrinkage_factor"], tol=c["tol"])
+    return LinearDiscriminantAnalysis(
+        solver="lsqr", shrinkage="auto" if c["shrinkage"] == "auto" else c["shrinkage_factor"], tol=c["tol"]
+    )
 
 
 def _rf_space():
@@ -175,15 +211,25 @@ def _rf(c, fit: Fit):
 
 
 def _knn_space():
-    return [_i("n_neighbors", 1, 100, 1, log=True), _c("weights", ["uniform", "distance"], "uniform"), _c("p", [1, 2], 2)]
+    return [
+        _i("n_neighbors", 1, 100, 1, log=True),
+        _c("weights", ["uniform", "distance"], "uniform"),
+        _c("p", [1, 2], 2),
+    ]
 
 
 def _knn(c, fit: Fit):
-    return KNeighborsClassifier(n_neighbors=int(c["n_neighbors"]), weights=c["weights"], p=int(c["p"]), n_jobs=1)
+    return KNeighborsClassifier(
+        n_neighbors=int(c["n_neighbors"]), weights=c["weights"], p=int(c["p"]), n_jobs=1
+    )
 
 
 def _svc_space():
-    kernel, degree, coef0 = _c("kernel", ["rbf", "poly", "sigmoid"], "rbf"), _i("degree", 2, 5, 3), _f("coef0", -1.0, 1.0, 0.0)
+    kernel, degree, coef0 = (
+        _c("kernel", ["rbf", "poly", "sigmoid"], "rbf"),
+        _i("degree", 2, 5, 3),
+        _f("coef0", -1.0, 1.0, 0.0),
+    )
     return [
         _f("C", 0.03125, 32768, 1.0, log=True),
         kernel,
@@ -214,7 +260,11 @@ def _svc(c, fit: Fit):
 
 
 def _gb_space():
-    early, n_iter, frac = _c("early_stop", ["off", "valid", "train"], "off"), _i("n_iter_no_change", 1, 20, 10), _f("validation_fraction", 0.01, 0.4, 0.1)
+    early, n_iter, frac = (
+        _c("early_stop", ["off", "valid", "train"], "off"),
+        _i("n_iter_no_change", 1, 20, 10),
+        _f("validation_fraction", 0.01, 0.4, 0.1),
+    )
     return [
         _f("learning_rate", 0.01, 1.0, 0.1, log=True),
         _i("min_samples_leaf", 1, 200, 20, log=True),
@@ -263,7 +313,9 @@ def _xgb_space():
 
 
 def _xgb(c, fit: Fit):
-    from xgboost import XGBClassifier  # imported here: xgboost is slow to import and only this family needs it
+    from xgboost import (
+        XGBClassifier,  # imported here: xgboost is slow to import and only this family needs it
+    )
 
     return XGBClassifier(
         n_estimators=int(c["n_estimators"]),
@@ -281,31 +333,90 @@ def _xgb(c, fit: Fit):
 
 
 def _net(c, fit: Fit):
-    from pipeline.nets import NetClassifier  # imported here: torch is slow to import and only these families need it
+    from pipeline.nets import (
+        NetClassifier,  # imported here: torch is slow to import and only these families need it
+    )
 
     e = fit.engine
     if e is None:
         raise ValueError("the PyTorch networks train only in the engine (Fit.engine)")
-    return NetClassifier(net=c["net"], L=fit.L, frequencies=c["frequencies"], epochs=None, batch_size=int(c["batch_size"]),
-                         learning_rate=float(c["learning_rate"]), seed=fit.seed, max_updates=e.max_updates, patience=e.patience,
-                         eval_every=e.eval_every, holdout=e.holdout, device=e.device)
+    return NetClassifier(
+        net=c["net"],
+        L=fit.L,
+        frequencies=c["frequencies"],
+        epochs=None,
+        batch_size=int(c["batch_size"]),
+        learning_rate=float(c["learning_rate"]),
+        seed=fit.seed,
+        max_updates=e.max_updates,
+        patience=e.patience,
+        eval_every=e.eval_every,
+        holdout=e.holdout,
+        device=e.device,
+    )
 
 
-FAMILIES: dict[str, Family] = {f.name: f for f in (
-    Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
-    Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
-    Family("gaussian_nb", "GNB", list, lambda c, fit: GaussianNB(), "gaussian_nb", seeded=False, slow=False, table="other"),  # no hyperparameters
-    Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
-    Family("k_nearest_neighbors", "KNN", _knn_space, _knn, "k_nearest_neighbors", seeded=False, slow=False, table="other"),
-    Family("libsvm_svc", "SVM", _svc_space, _svc, "libsvm_svc", seeded=False, slow=True, table="other", unbounded=True),  # libsvm max_iter=-1
-    Family("gradient_boosting", "GB", _gb_space, _gb, "gradient_boosting", seeded=True, slow=False, table="other"),  # seed matters only with early stopping
-    Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
-    # PyTorch networks (pipeline.nets), trained at the paper's fixed architectures
-    Family("nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),  # the original NeRF
-    Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
-    Family("nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
-    Family("mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True),  # a Table 1 MLP in PyTorch: PT-MLP3
-)}
+FAMILIES: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
+        Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
+        Family(
+            "gaussian_nb",
+            "GNB",
+            list,
+            lambda c, fit: GaussianNB(),
+            "gaussian_nb",
+            seeded=False,
+            slow=False,
+            table="other",
+        ),  # no hyperparameters
+        Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
+        Family(
+            "k_nearest_neighbors",
+            "KNN",
+            _knn_space,
+            _knn,
+            "k_nearest_neighbors",
+            seeded=False,
+            slow=False,
+            table="other",
+        ),
+        Family(
+            "libsvm_svc",
+            "SVM",
+            _svc_space,
+            _svc,
+            "libsvm_svc",
+            seeded=False,
+            slow=True,
+            table="other",
+            unbounded=True,
+        ),  # libsvm max_iter=-1
+        Family(
+            "gradient_boosting",
+            "GB",
+            _gb_space,
+            _gb,
+            "gradient_boosting",
+            seeded=True,
+            slow=False,
+            table="other",
+        ),  # seed matters only with early stopping
+        Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
+        # PyTorch networks (pipeline.nets), trained at the paper's fixed architectures
+        Family(
+            "nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
+        ),  # the original NeRF
+        Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
+        Family(
+            "nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
+        ),
+        Family(
+            "mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True
+        ),  # a Table 1 MLP in PyTorch: PT-MLP3
+    )
+}
 
 
 def family(name: str) -> Family:
@@ -323,5 +434,7 @@ def space_of(name: str, cs: ConfigurationSpace) -> None:
     """Add family `name`'s classifier hyperparameters to `cs`."""
     space = family(name).space
     if space is None:
-        raise ValueError(f"family {name!r} is not searched (the paper fixes its architecture); train it through train.nets")
+        raise ValueError(
+            f"family {name!r} is not searched (the paper fixes its architecture); train it through train.nets"
+        )
     cs.add(space())

@@ -21,7 +21,9 @@ def _shade(normals: np.ndarray, base: np.ndarray) -> np.ndarray:
     return np.column_stack([base[None, :3] * k[:, None], np.ones(len(k))])
 
 
-def plot_models(models: dict[str, list[tuple[np.ndarray, np.ndarray]]], titles: dict[str, str], path: Path) -> None:
+def plot_models(
+    models: dict[str, list[tuple[np.ndarray, np.ndarray]]], titles: dict[str, str], path: Path
+) -> None:
     """Per geometry (columns): the posed triangles shaded (top) and as a wireframe (bottom), the paper's
     Fig. fcl_models. models: geometry -> [(vertices (v, 3) in the world, faces (f, 3))] per link."""
     fig = plt.figure(figsize=(6 * len(models), 10))
@@ -35,9 +37,13 @@ def plot_models(models: dict[str, list[tuple[np.ndarray, np.ndarray]]], titles: 
         for r, wire in enumerate((False, True)):
             ax = fig.add_subplot(2, len(models), r * len(models) + c + 1, projection="3d")
             if wire:
-                poly = Poly3DCollection(tris, facecolors=(1, 1, 1, 0), edgecolors=(0.1, 0.1, 0.3, 0.6), linewidths=0.15)
+                poly = Poly3DCollection(
+                    tris, facecolors=(1, 1, 1, 0), edgecolors=(0.1, 0.1, 0.3, 0.6), linewidths=0.15
+                )
             else:
-                poly = Poly3DCollection(tris, facecolors=_shade(normals, np.array([0.55, 0.6, 0.7])), edgecolors="none")
+                poly = Poly3DCollection(
+                    tris, facecolors=_shade(normals, np.array([0.55, 0.6, 0.7])), edgecolors="none"
+                )
             ax.add_collection3d(poly)
             for set_lim, m, h in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, (half, half, half)):
                 set_lim(m - h, m + h)

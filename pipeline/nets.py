@@ -62,7 +62,9 @@ def layers_of(name: str) -> tuple[list[Layer], int | None]:
         return _nerf_mlp(batch_norm=name == "nerf_mlp_bn"), SKIP_LAYER
     arch = ARCHITECTURES.get(name.upper())
     if arch is None:
-        raise ValueError(f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn, one of {[k.lower() for k in ARCHITECTURES]} or e.g. relu32x32")
+        raise ValueError(
+            f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn, one of {[k.lower() for k in ARCHITECTURES]} or e.g. relu32x32"
+        )
     return [Layer(arch["N"], arch["activation"]) for _ in range(3)], None
 
 
@@ -78,7 +80,11 @@ class Body(nn.Module):
         blocks, width = [], in_features
         for i, layer in enumerate(layers, start=1):
             fan_in = width + (in_features if i == skip else 0)
-            parts = [nn.Linear(fan_in, layer.width)] + ([nn.BatchNorm1d(layer.width)] if layer.batch_norm else []) + [_ACTIVATIONS[layer.activation]()]
+            parts = (
+                [nn.Linear(fan_in, layer.width)]
+                + ([nn.BatchNorm1d(layer.width)] if layer.batch_norm else [])
+                + [_ACTIVATIONS[layer.activation]()]
+            )
             blocks.append(nn.Sequential(*parts))
             width = layer.width
         self.hidden = nn.ModuleList(blocks)
@@ -174,9 +180,22 @@ class Trained:
     capped: bool
 
 
-def train_module(module: nn.Module, X: torch.Tensor, target: torch.Tensor, *, batch_size: int, learning_rate: float, seed: int,
-                 epochs: int | None = None, max_updates: int | None = None, patience: int | None = None, eval_every: int = 250,
-                 holdout: float = 0.1, l2: float = 0.0, device: str = "cpu") -> Trained:
+def train_module(
+    module: nn.Module,
+    X: torch.Tensor,
+    target: torch.Tensor,
+    *,
+    batch_size: int,
+    learning_rate: float,
+    seed: int,
+    epochs: int | None = None,
+    max_updates: int | None = None,
+    patience: int | None = None,
+    eval_every: int = 250,
+    holdout: float = 0.1,
+    l2: float = 0.0,
+    device: str = "cpu",
+) -> Trained:
     """The one training loop of every MLP and network: Adam on binary cross-entropy over shuffled mini-batches.
 
     Stops after `epochs` epochs, or `max_updates` updates, or (with `patience`) once the loss on a held-out
@@ -196,13 +215,18 @@ def train_module(module: nn.Module, X: torch.Tensor, target: torch.Tensor, *, ba
         held, fit_rows = perm[:n_held].to(dev), perm[n_held:]
     module.to(dev)
     weights = [w for name, w in module.named_parameters() if name.endswith("weight") and w.ndim == 2]
-    optimiser = torch.optim.Adam(module.parameters(), lr=learning_rate, fused=True)  # one kernel for all tensors: 1.4x a 3 x 51 MLP's updates on one CPU thread
+    optimiser = torch.optim.Adam(
+        module.parameters(), lr=learning_rate, fused=True
+    )  # one kernel for all tensors: 1.4x a 3 x 51 MLP's updates on one CPU thread
     loss_fn = nn.BCEWithLogitsLoss()
     losses, heldout, updates, best, best_update, best_state = [], [], 0, math.inf, 0, None
     epoch, done = 0, False
     module.train()
     while not done and (epochs is None or epoch < epochs):
-        total, rows = torch.zeros((), device=dev), 0  # summed on the device: a float() per update would sync a GPU
+        total, rows = (
+            torch.zeros((), device=dev),
+            0,
+        )  # summed on the device: a float() per update would sync a GPU
         for idx in fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size):
             if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
                 continue
@@ -221,7 +245,9 @@ def train_module(module: nn.Module, X: torch.Tensor, target: torch.Tensor, *, ba
                     value = float(loss_fn(module(X[held]), target[held]))
                 module.train()
                 heldout.append(value)
-                if value < best * (1 - 1e-4):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
+                if value < best * (
+                    1 - 1e-4
+                ):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
                     best, best_update = value, updates
                     best_state = {k: v.detach().clone() for k, v in module.state_dict().items()}
                 elif updates - best_update >= patience:
@@ -232,7 +258,11 @@ def train_module(module: nn.Module, X: torch.Tensor, target: torch.Tensor, *, ba
                 break
         losses.append(float(total) / max(rows, 1))
         epoch += 1
-    capped = max_updates is not None and updates >= max_updates and not (held is not None and updates - best_update >= patience)
+    capped = (
+        max_updates is not None
+        and updates >= max_updates
+        and not (held is not None and updates - best_update >= patience)
+    )
     if best_state is not None:
         module.load_state_dict(best_state)
     module.eval().to("cpu")
@@ -248,34 +278,80 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
     loss per epoch), n_iter_ (epochs run), n_updates_, capped_ (stopped at max_updates), frequencies_
     ((L, dof) frequencies after training), classes_."""
 
-    def __init__(self, net: str = "nerf", L: int = 0, frequencies: str = "fixed", epochs: int | None = 30, batch_size: int = 256,
-                 learning_rate: float = 1e-3, seed: int = 0, threads: int = 1, max_updates: int | None = None, patience: int | None = None,
-                 eval_every: int = 250, holdout: float = 0.1, device: str = "cpu"):
+    def __init__(
+        self,
+        net: str = "nerf",
+        L: int = 0,
+        frequencies: str = "fixed",
+        epochs: int | None = 30,
+        batch_size: int = 256,
+        learning_rate: float = 1e-3,
+        seed: int = 0,
+        threads: int = 1,
+        max_updates: int | None = None,
+        patience: int | None = None,
+        eval_every: int = 250,
+        holdout: float = 0.1,
+        device: str = "cpu",
+    ):
         self.net, self.L, self.frequencies, self.epochs = net, L, frequencies, epochs
-        self.batch_size, self.learning_rate, self.seed, self.threads = batch_size, learning_rate, seed, threads
-        self.max_updates, self.patience, self.eval_every, self.holdout, self.device = max_updates, patience, eval_every, holdout, device
+        self.batch_size, self.learning_rate, self.seed, self.threads = (
+            batch_size,
+            learning_rate,
+            seed,
+            threads,
+        )
+        self.max_updates, self.patience, self.eval_every, self.holdout, self.device = (
+            max_updates,
+            patience,
+            eval_every,
+            holdout,
+            device,
+        )
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
         """X (n, dof) raw joint angles, y (n,) two classes (collision the second, as np.unique orders them)."""
         if self.frequencies not in FREQUENCY_MODES:
             raise ValueError(f"frequencies must be one of {FREQUENCY_MODES}, got {self.frequencies!r}")
-        X, y = validate_data(self, X, y, dtype=np.float64)  # finite 2-D dense rows, one label each; sets n_features_in_
+        X, y = validate_data(
+            self, X, y, dtype=np.float64
+        )  # finite 2-D dense rows, one label each; sets n_features_in_
         check_classification_targets(y)
         kind = type_of_target(y, input_name="y", raise_unknown=True)
         if kind != "binary":
-            raise ValueError(f"Only binary classification is supported (free / collision). The type of the target is {kind}.")
+            raise ValueError(
+                f"Only binary classification is supported (free / collision). The type of the target is {kind}."
+            )
         self.classes_, index = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
-            raise ValueError(f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}")
+            raise ValueError(
+                f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}"
+            )
         X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
         target = torch.as_tensor(index.astype(np.float32))
         with _Threads(self.threads):
             torch.manual_seed(self.seed)  # weight initialisation
             self.module_ = Checker(self.net, X.shape[1], self.L, self.frequencies == "learned")
-            done = train_module(self.module_, X, target, batch_size=self.batch_size, learning_rate=self.learning_rate, seed=self.seed,
-                                epochs=self.epochs, max_updates=self.max_updates, patience=self.patience, eval_every=self.eval_every,
-                                holdout=self.holdout, device=self.device)
-        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = done.loss_curve, len(done.loss_curve), done.n_updates, done.capped
+            done = train_module(
+                self.module_,
+                X,
+                target,
+                batch_size=self.batch_size,
+                learning_rate=self.learning_rate,
+                seed=self.seed,
+                epochs=self.epochs,
+                max_updates=self.max_updates,
+                patience=self.patience,
+                eval_every=self.eval_every,
+                holdout=self.holdout,
+                device=self.device,
+            )
+        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
+            done.loss_curve,
+            len(done.loss_curve),
+            done.n_updates,
+            done.capped,
+        )
         self.frequencies_ = self.module_.encoding.frequencies.detach().numpy().copy()
         return self
 
@@ -309,11 +385,34 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
 
     Learned attributes: mlp_, classes_, loss_curve_, n_iter_ (epochs run), n_updates_, capped_."""
 
-    def __init__(self, hidden_layer_sizes: tuple[int, ...] = (100,), activation: str = "relu", alpha: float = 1e-4,
-                 learning_rate_init: float = 1e-3, batch_size: int | None = None, max_updates: int = 20000, patience: int = 2000,
-                 eval_every: int = 250, holdout: float = 0.1, seed: int = 0, threads: int = 1, device: str = "cpu"):
-        self.hidden_layer_sizes, self.activation, self.alpha, self.learning_rate_init = hidden_layer_sizes, activation, alpha, learning_rate_init
-        self.batch_size, self.max_updates, self.patience, self.eval_every, self.holdout = batch_size, max_updates, patience, eval_every, holdout
+    def __init__(
+        self,
+        hidden_layer_sizes: tuple[int, ...] = (100,),
+        activation: str = "relu",
+        alpha: float = 1e-4,
+        learning_rate_init: float = 1e-3,
+        batch_size: int | None = None,
+        max_updates: int = 20000,
+        patience: int = 2000,
+        eval_every: int = 250,
+        holdout: float = 0.1,
+        seed: int = 0,
+        threads: int = 1,
+        device: str = "cpu",
+    ):
+        self.hidden_layer_sizes, self.activation, self.alpha, self.learning_rate_init = (
+            hidden_layer_sizes,
+            activation,
+            alpha,
+            learning_rate_init,
+        )
+        self.batch_size, self.max_updates, self.patience, self.eval_every, self.holdout = (
+            batch_size,
+            max_updates,
+            patience,
+            eval_every,
+            holdout,
+        )
         self.seed, self.threads, self.device = seed, threads, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
@@ -322,7 +421,9 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
 
         X = np.asarray(X, dtype=np.float32)
         y = np.asarray(y)
-        batch = min(200, len(X)) if self.batch_size is None else self.batch_size  # None: scikit-learn's 'auto'
+        batch = (
+            min(200, len(X)) if self.batch_size is None else self.batch_size
+        )  # None: scikit-learn's 'auto'
         with _Threads(self.threads):
             torch.manual_seed(self.seed)
             body = Body([Layer(int(w), self.activation) for w in self.hidden_layer_sizes], X.shape[1], None)
@@ -332,20 +433,47 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
                     bound = math.sqrt(factor / (lin.in_features + lin.out_features))
                     lin.weight.uniform_(-bound, bound)
                     lin.bias.uniform_(-bound, bound)
-            done = train_module(body, torch.from_numpy(X.copy()), torch.as_tensor(y.astype(np.float32)), batch_size=batch,
-                                learning_rate=self.learning_rate_init, seed=self.seed, max_updates=self.max_updates, patience=self.patience,
-                                eval_every=self.eval_every, holdout=self.holdout, l2=self.alpha, device=self.device)
-        mlp = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), activation=self.activation, alpha=self.alpha,
-                            learning_rate_init=self.learning_rate_init, batch_size=batch, random_state=self.seed)
+            done = train_module(
+                body,
+                torch.from_numpy(X.copy()),
+                torch.as_tensor(y.astype(np.float32)),
+                batch_size=batch,
+                learning_rate=self.learning_rate_init,
+                seed=self.seed,
+                max_updates=self.max_updates,
+                patience=self.patience,
+                eval_every=self.eval_every,
+                holdout=self.holdout,
+                l2=self.alpha,
+                device=self.device,
+            )
+        mlp = MLPClassifier(
+            hidden_layer_sizes=tuple(self.hidden_layer_sizes),
+            activation=self.activation,
+            alpha=self.alpha,
+            learning_rate_init=self.learning_rate_init,
+            batch_size=batch,
+            random_state=self.seed,
+        )
         linears = [block[0] for block in body.hidden] + [body.output]
         mlp.coefs_ = [lin.weight.detach().double().numpy().T.copy() for lin in linears]
         mlp.intercepts_ = [lin.bias.detach().double().numpy().copy() for lin in linears]
         mlp._label_binarizer = LabelBinarizer().fit(y)
         mlp.classes_ = mlp._label_binarizer.classes_
-        mlp.n_features_in_, mlp.n_layers_, mlp.n_outputs_, mlp.out_activation_ = X.shape[1], len(linears) + 1, 1, "logistic"
+        mlp.n_features_in_, mlp.n_layers_, mlp.n_outputs_, mlp.out_activation_ = (
+            X.shape[1],
+            len(linears) + 1,
+            1,
+            "logistic",
+        )
         mlp.loss_curve_, mlp.n_iter_, mlp.t_ = done.loss_curve, len(done.loss_curve), done.n_updates * batch
         self.mlp_, self.classes_ = mlp, mlp.classes_
-        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = done.loss_curve, len(done.loss_curve), done.n_updates, done.capped
+        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
+            done.loss_curve,
+            len(done.loss_curve),
+            done.n_updates,
+            done.capped,
+        )
         return self
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:

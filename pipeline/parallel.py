@@ -29,7 +29,9 @@ def check_scheduler(address: str) -> None:
     try:
         Client(address, timeout=f"{CONNECT_TIMEOUT_S}s").close()
     except (OSError, TimeoutError) as exc:
-        raise PipelineError(f"execution.scheduler_address: no Dask scheduler answers at {address} within {CONNECT_TIMEOUT_S} s ({exc})") from None
+        raise PipelineError(
+            f"execution.scheduler_address: no Dask scheduler answers at {address} within {CONNECT_TIMEOUT_S} s ({exc})"
+        ) from None
 
 
 @contextmanager
@@ -48,9 +50,13 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
         salted = [w for w, h in client.run(hash, probe).items() if h != hash(probe)]
         if salted:  # Dask's nanny gives workers HASH_SEED unless its pre-spawn-environ config says otherwise
             client.close()
-            raise PipelineError(f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat")
+            raise PipelineError(
+                f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
+            )
     else:
-        cluster = LocalCluster(n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     try:
         with joblib.parallel_config(backend="dask"):
@@ -72,7 +78,9 @@ def imap(fn: Callable[..., Any], tasks: Iterable[Any], n_jobs: int, desc: str, *
         if n_jobs == 1:
             results: Iterable[Any] = (fn(*shared, t) for t in tasks)
         else:
-            results = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(joblib.delayed(fn)(*shared, t) for t in tasks)
+            results = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
+                joblib.delayed(fn)(*shared, t) for t in tasks
+            )
         for result in results:
             bar.update()
             yield result

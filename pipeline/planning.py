@@ -94,7 +94,11 @@ class Validator:
         if self.edge is None:
             return {}
         first = self.meters[1]
-        out = {"edges": first.calls, "edges flagged": first.hit_calls / max(first.calls, 1), "flagged time share": first.hit_seconds / max(first.seconds, 1e-12)}
+        out = {
+            "edges": first.calls,
+            "edges flagged": first.hit_calls / max(first.calls, 1),
+            "flagged time share": first.hit_seconds / max(first.seconds, 1e-12),
+        }
         if len(self.meters) > 2:
             out["edges confirmed by FCL"] = self.meters[2].calls
         return out
@@ -151,8 +155,16 @@ def recheck(path: np.ndarray, check: Check, step: float) -> Recheck:
     return Recheck(bool(hit.any()), int(hit.sum()), float(worst))
 
 
-def draw_queries(check: Check, lower: np.ndarray, upper: np.ndarray, n: int, radius: float, resolution: float, seed: int,
-                 max_draws: int = 200_000) -> list[tuple[np.ndarray, np.ndarray]]:
+def draw_queries(
+    check: Check,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    n: int,
+    radius: float,
+    resolution: float,
+    seed: int,
+    max_draws: int = 200_000,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """n (start, goal) pairs that `check` calls free: starts uniform in [lower, upper], each goal uniform
     within `radius` rad per joint of its start (inside the ranges), and the straight edge between them
     colliding, so the planner has work to do. Raises PipelineError naming the draw count when the robot
@@ -162,7 +174,9 @@ def draw_queries(check: Check, lower: np.ndarray, upper: np.ndarray, n: int, rad
     drawn = 0
     while len(out) < n:
         if drawn >= max_draws:
-            raise PipelineError(f"planning: only {len(out)} of {n} queries (free start and goal, colliding straight edge) in {drawn} draws")
+            raise PipelineError(
+                f"planning: only {len(out)} of {n} queries (free start and goal, colliding straight edge) in {drawn} draws"
+            )
         a = rng.uniform(lower, upper, size=(256, len(lower)))
         b = np.clip(a + rng.uniform(-radius, radius, size=a.shape), lower, upper)
         drawn += 2 * len(a)
@@ -201,8 +215,16 @@ def seed_ompl(seed: int) -> None:
     ou.RNG.setSeed(seed)
 
 
-def plan(validator: Validator, start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-         resolution: float, time_limit: float, simplify_limit: float) -> PlanResult:
+def plan(
+    validator: Validator,
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    resolution: float,
+    time_limit: float,
+    simplify_limit: float,
+) -> PlanResult:
     """RRTConnect from start to goal in the box [lower, upper], edges checked every `resolution` rad,
     then OMPL's path simplification (at most `simplify_limit` s), each timed apart."""
     ob, og, _ = _ompl()
@@ -219,10 +241,13 @@ def plan(validator: Validator, start: np.ndarray, goal: np.ndarray, lower: np.nd
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
     if validator.edge is not None:
+
         class EdgeValidator(ob.MotionValidator):
             def checkMotion(self, s1, s2, *last_valid):
                 if last_valid:
-                    raise PipelineError("planning: the planner asked for the last valid state of an edge, which batched validators do not give")
+                    raise PipelineError(
+                        "planning: the planner asked for the last valid state of an edge, which batched validators do not give"
+                    )
                 return not bool(validator.edge(edge_states(as_array(s1), as_array(s2), resolution))[0])
 
         motion = EdgeValidator(si)
@@ -244,26 +269,59 @@ def plan(validator: Validator, start: np.ndarray, goal: np.ndarray, lower: np.nd
         simplify_seconds = float(ss.getLastSimplificationTime())
         simplified = np.array([as_array(x) for x in ss.getSolutionPath().getStates()])
     after = validator.totals()
-    return PlanResult(solved, float(ss.getLastPlanComputationTime()), simplify_seconds, after_plan[2] - before[2], after[2] - after_plan[2],
-                      after[0] - before[0], after[1] - before[1], raw, simplified)
+    return PlanResult(
+        solved,
+        float(ss.getLastPlanComputationTime()),
+        simplify_seconds,
+        after_plan[2] - before[2],
+        after[2] - after_plan[2],
+        after[0] - before[0],
+        after[1] - before[1],
+        raw,
+        simplified,
+    )
 
 
 def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
     """Per checker (plans.csv of the planning stage): success rate, planning time over the solved
     queries (median, p90), the checker's share of it, calls, path lengths and the fine re-check's
     colliding share and worst penetration."""
-    solved_columns = ["plan_s", "simplify_s", "checker_plan_s", "calls", "configurations", "length_raw", "length_simplified", "collides", "penetration"]
-    plans = plans.reindex(columns=[*plans.columns, *(c for c in solved_columns if c not in plans)])  # absent when no query was tried or solved
+    solved_columns = [
+        "plan_s",
+        "simplify_s",
+        "checker_plan_s",
+        "calls",
+        "configurations",
+        "length_raw",
+        "length_simplified",
+        "collides",
+        "penetration",
+    ]
+    plans = plans.reindex(
+        columns=[*plans.columns, *(c for c in solved_columns if c not in plans)]
+    )  # absent when no query was tried or solved
     rows = []
     for (name, kind), g in plans.groupby(["checker", "kind"], sort=False):
         s = g[g.solved]
-        rows.append({"checker": name, "kind": kind, "queries": len(g), "success": g.solved.mean(),
-                     "endpoints rejected": int((g.reason == ENDPOINTS_REJECTED).sum()),
-                     "plan median [s]": s.plan_s.median(), "plan p90 [s]": s.plan_s.quantile(0.9),
-                     "simplify median [s]": s.simplify_s.median(), "checker share": s.checker_plan_s.sum() / max(s.plan_s.sum(), 1e-12),
-                     "calls median": s.calls.median(), "configurations median": s.configurations.median(),
-                     "length raw": s.length_raw.median(), "length simplified": s.length_simplified.median(),
-                     "colliding paths": s.collides.astype(float).mean(), "worst penetration [rad]": s.penetration.max()})
+        rows.append(
+            {
+                "checker": name,
+                "kind": kind,
+                "queries": len(g),
+                "success": g.solved.mean(),
+                "endpoints rejected": int((g.reason == ENDPOINTS_REJECTED).sum()),
+                "plan median [s]": s.plan_s.median(),
+                "plan p90 [s]": s.plan_s.quantile(0.9),
+                "simplify median [s]": s.simplify_s.median(),
+                "checker share": s.checker_plan_s.sum() / max(s.plan_s.sum(), 1e-12),
+                "calls median": s.calls.median(),
+                "configurations median": s.configurations.median(),
+                "length raw": s.length_raw.median(),
+                "length simplified": s.length_simplified.median(),
+                "colliding paths": s.collides.astype(float).mean(),
+                "worst penetration [rad]": s.penetration.max(),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -286,7 +344,15 @@ class Repair:
     steps: np.ndarray  # (n,) gradient steps taken
 
 
-def repair(logit: Logit, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, target: float, step: float, max_steps: int) -> Repair:
+def repair(
+    logit: Logit,
+    q0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    target: float,
+    step: float,
+    max_steps: int,
+) -> Repair:
     """Gradient descent on the collision logit from each configuration of q0, in steps of `step` rad
     along the normalised gradient, kept inside [lower, upper], until its logit is below `target` or
     `max_steps` steps are spent (then it fails cleanly: model_free False)."""
@@ -298,7 +364,7 @@ def repair(logit: Logit, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, t
     for _ in range(max_steps):
         x = q.clone().requires_grad_(True)
         z = logit(x)
-        active = (z.detach() >= target)
+        active = z.detach() >= target
         if not active.any():
             break
         (grad,) = torch.autograd.grad(z.sum(), x)
@@ -311,15 +377,25 @@ def repair(logit: Logit, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, t
     return Repair(q.numpy(), free, steps.numpy())
 
 
-def repair_confirmed(logit: Logit, check: Check, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, threshold_logit: float,
-                     margin: float, step: float, max_steps: int, rounds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def repair_confirmed(
+    logit: Logit,
+    check: Check,
+    q0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    threshold_logit: float,
+    margin: float,
+    step: float,
+    max_steps: int,
+    rounds: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """repair() with `check` (FCL) confirming each result: a configuration the model calls free but FCL
     does not is descended again with the margin doubled, up to `rounds` rounds. Returns (q, confirmed
     free, gradient steps)."""
     q, ok, steps = np.array(q0, np.float64), np.zeros(len(q0), bool), np.zeros(len(q0), np.int64)
     todo = np.arange(len(q0))
     for r in range(rounds):
-        res = repair(logit, q[todo], lower, upper, threshold_logit - margin * 2 ** r, step, max_steps)
+        res = repair(logit, q[todo], lower, upper, threshold_logit - margin * 2**r, step, max_steps)
         q[todo], steps[todo] = res.q, steps[todo] + res.steps
         done = np.zeros(len(todo), bool)
         if res.model_free.any():
@@ -331,8 +407,17 @@ def repair_confirmed(logit: Logit, check: Check, q0: np.ndarray, lower: np.ndarr
     return q, ok, steps
 
 
-def rejection_repair(check: Check, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, radius: float, growth: float,
-                     max_radius: float, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def rejection_repair(
+    check: Check,
+    q0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    radius: float,
+    growth: float,
+    max_radius: float,
+    samples: int,
+    seed: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """The baseline: per configuration, `samples` uniform draws in the box q0 +- r (within the ranges),
     r = radius, radius * growth, ... up to max_radius; the nearest draw `check` calls free wins.
     Returns (q, found)."""
@@ -357,8 +442,19 @@ class Trajectory:
     iterations: int
 
 
-def optimise_path(logit: Logit, start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray, waypoints: int,
-                  subdivisions: int, target: float, smoothness: float, learning_rate: float, iterations: int) -> Trajectory:
+def optimise_path(
+    logit: Logit,
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    waypoints: int,
+    subdivisions: int,
+    target: float,
+    smoothness: float,
+    learning_rate: float,
+    iterations: int,
+) -> Trajectory:
     """CHOMP-style optimisation of the straight path start -> goal: `waypoints` interior points moved by
     Adam on a sharp softplus(logit - target) summed over the path (each segment cut in `subdivisions`) plus
     `smoothness` times the sum of squared segment lengths; stops once the model calls every state of
@@ -378,14 +474,18 @@ def optimise_path(logit: Logit, start: np.ndarray, goal: np.ndarray, lower: np.n
         return torch.cat([(a[None] + frac * (b - a)[None]).transpose(0, 1).reshape(-1, len(s)), g[None]]), pts
 
     it = 0
-    for it in range(1, iterations + 1):
+    for it in range(1, iterations + 1):  # noqa: B007 (read after the loop: the steps taken)
         d, pts = dense(inner)
         z = logit(d)
-        if float(z.detach()[1:-1].max()) < target:  # the fixed start and goal cannot move: judged by FCL alone
+        if (
+            float(z.detach()[1:-1].max()) < target
+        ):  # the fixed start and goal cannot move: judged by FCL alone
             break
         # a sharp softplus: states well below the target cost (almost) nothing, as CHOMP's obstacle
         # cost vanishes beyond its margin, so only the colliding stretch is pushed
-        cost = torch.nn.functional.softplus(z - target, beta=SHARPNESS).sum() + smoothness * (pts[1:] - pts[:-1]).pow(2).sum() * (waypoints + 1)
+        cost = torch.nn.functional.softplus(z - target, beta=SHARPNESS).sum() + smoothness * (
+            pts[1:] - pts[:-1]
+        ).pow(2).sum() * (waypoints + 1)
         opt.zero_grad()
         cost.backward()
         opt.step()

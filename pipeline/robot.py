@@ -47,7 +47,9 @@ def _load_mesh_file(path: Path) -> trimesh.Trimesh:
 CYLINDER_SECTIONS = 32
 _ICOSPHERE = trimesh.creation.icosphere(subdivisions=2)
 # an icosphere's faces lie inside the sphere through its vertices: scaled by this, it encloses the sphere
-_ICOSPHERE_OUT = 1.0 / float(np.min(np.abs(np.einsum("ij,ij->i", _ICOSPHERE.face_normals, _ICOSPHERE.triangles_center))))
+_ICOSPHERE_OUT = 1.0 / float(
+    np.min(np.abs(np.einsum("ij,ij->i", _ICOSPHERE.face_normals, _ICOSPHERE.triangles_center)))
+)
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,9 @@ class Element:
         if self.kind == "box":
             m = trimesh.creation.box(extents=self.size)
         elif self.kind == "cylinder":
-            m = trimesh.creation.cylinder(radius=self.size[0], height=self.size[1], sections=CYLINDER_SECTIONS)
+            m = trimesh.creation.cylinder(
+                radius=self.size[0], height=self.size[1], sections=CYLINDER_SECTIONS
+            )
         else:
             m = trimesh.creation.icosphere(subdivisions=2, radius=self.size[0])
         return m.apply_transform(self.origin)
@@ -82,7 +86,9 @@ class Element:
             local = trimesh.creation.box(extents=self.size).vertices
         elif self.kind == "cylinder":
             r, length = self.size
-            local = trimesh.creation.cylinder(radius=r / np.cos(np.pi / CYLINDER_SECTIONS), height=length, sections=CYLINDER_SECTIONS).vertices
+            local = trimesh.creation.cylinder(
+                radius=r / np.cos(np.pi / CYLINDER_SECTIONS), height=length, sections=CYLINDER_SECTIONS
+            ).vertices
         else:
             local = _ICOSPHERE.vertices * self.size[0] * _ICOSPHERE_OUT
         return trimesh.transform_points(np.asarray(local, float), self.origin)
@@ -153,7 +159,12 @@ class Robot:
     @property
     def spec(self) -> tuple[str, tuple[str, ...], tuple[tuple[float, float], ...], PackageMap]:
         """Hashable, picklable description that `load_robot` rebuilds the same robot from."""
-        return (str(self.urdf_path), self.joint_names, tuple(zip(self.lower.tolist(), self.upper.tolist())), self.packages)
+        return (
+            str(self.urdf_path),
+            self.joint_names,
+            tuple(zip(self.lower.tolist(), self.upper.tolist())),
+            self.packages,
+        )
 
     def default_configuration(self) -> np.ndarray:
         """Zero pose, moved to mid-range for a joint whose sampling range excludes zero (as MoveIt does)."""
@@ -169,7 +180,9 @@ class Robot:
     def validate_q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.dof:
-            raise RobotError(f"q must have shape (n, {self.dof}) for joints {list(self.joint_names)}, got {q.shape}")
+            raise RobotError(
+                f"q must have shape (n, {self.dof}) for joints {list(self.joint_names)}, got {q.shape}"
+            )
         if not np.isfinite(q).all():
             bad = int(np.argwhere(~np.isfinite(q))[0, 0])
             raise RobotError(f"q holds NaN or infinite values (first at row {bad})")
@@ -206,7 +219,10 @@ class Robot:
         collisions = geometry == "simplified" and self.has_collision_geometry
         out = {}
         for link in self._urdf.robot.links:
-            elements = [_element(e, self.urdf_path, self.packages) for e in (link.collisions if collisions else link.visuals)]
+            elements = [
+                _element(e, self.urdf_path, self.packages)
+                for e in (link.collisions if collisions else link.visuals)
+            ]
             if elements and geometry == "simplified" and not collisions:
                 hull = trimesh.Trimesh(np.concatenate([e.enclosing_points() for e in elements])).convex_hull
                 elements = [Element("mesh", np.eye(4), mesh=hull)]
@@ -216,7 +232,10 @@ class Robot:
 
     def link_meshes(self, geometry: Geometry) -> dict[str, trimesh.Trimesh]:
         """Every link that has geometry of this kind, its elements tessellated and merged in the link frame."""
-        return {link: trimesh.util.concatenate([e.tessellation() for e in els]) for link, els in self.link_elements(geometry).items()}
+        return {
+            link: trimesh.util.concatenate([e.tessellation() for e in els])
+            for link, els in self.link_elements(geometry).items()
+        }
 
     def source_hashes(self) -> dict[str, str]:
         """sha256 of the URDF and of every mesh file it references (see `urdf_files.source_hashes`)."""
@@ -231,7 +250,9 @@ def _parse_urdf(urdf_path: Path) -> yourdfpy.URDF:
     if not urdf_path.is_file():
         raise RobotError(f"URDF not found: {urdf_path}")
     try:
-        return yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
+        return yourdfpy.URDF.load(
+            str(urdf_path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
     except Exception as exc:  # yourdfpy/lxml raise assorted types on malformed XML
         raise RobotError(f"URDF {urdf_path}: cannot be parsed ({exc})") from exc
 
@@ -240,11 +261,18 @@ def _default_range(joint: yourdfpy.Joint) -> tuple[float, float]:
     """A revolute joint repeats its pose every 2 pi: its URDF limits where they span at most 2 pi,
     else the 2 pi window centred on their midpoint (the UR5e's +-2 pi give the paper's [-pi, pi]);
     continuous joints and joints without limits: [-pi, pi]."""
-    if joint.type == "continuous" or joint.limit is None or joint.limit.lower is None or joint.limit.upper is None:
+    if (
+        joint.type == "continuous"
+        or joint.limit is None
+        or joint.limit.lower is None
+        or joint.limit.upper is None
+    ):
         return (-np.pi, np.pi)
     lo, hi = float(joint.limit.lower), float(joint.limit.upper)
     if not lo < hi:
-        raise RobotError(f"joint {joint.name!r}: its URDF limits [{lo}, {hi}] hold no range; give its range in robot.ranges")
+        raise RobotError(
+            f"joint {joint.name!r}: its URDF limits [{lo}, {hi}] hold no range; give its range in robot.ranges"
+        )
     if hi - lo <= 2 * np.pi:
         return (lo, hi)
     mid = (lo + hi) / 2
@@ -266,7 +294,11 @@ def load_robot(
     model = _parse_urdf(urdf_path)
     joint_map = {j.name: j for j in model.robot.joints}
     if joints is None:
-        joints = DEFAULT_JOINTS if urdf is None else [j.name for j in model.robot.joints if j.type in _CONFIG_JOINT_TYPES and j.mimic is None]
+        joints = (
+            DEFAULT_JOINTS
+            if urdf is None
+            else [j.name for j in model.robot.joints if j.type in _CONFIG_JOINT_TYPES and j.mimic is None]
+        )
     joints = tuple(joints)
     if not joints:
         raise RobotError(f"URDF {urdf_path}: no configuration joints (need at least one revolute joint)")
@@ -274,14 +306,18 @@ def load_robot(
         if name not in joint_map:
             raise RobotError(f"joint {name!r} is not in {urdf_path.name}; its joints are {sorted(joint_map)}")
         if joint_map[name].type not in _CONFIG_JOINT_TYPES:
-            raise RobotError(f"joint {name!r} is {joint_map[name].type}; configuration joints must be revolute or continuous")
+            raise RobotError(
+                f"joint {name!r} is {joint_map[name].type}; configuration joints must be revolute or continuous"
+            )
     if len(set(joints)) != len(joints):
         raise RobotError(f"configuration joints repeat a name: {list(joints)}")
 
     if ranges is None or isinstance(ranges, Mapping):
         unknown = set(ranges or {}) - set(joints)
         if unknown:
-            raise RobotError(f"sampling range given for {sorted(unknown)}, which are not configuration joints {list(joints)}")
+            raise RobotError(
+                f"sampling range given for {sorted(unknown)}, which are not configuration joints {list(joints)}"
+            )
         bounds = [tuple((ranges or {}).get(j) or _default_range(joint_map[j])) for j in joints]
     else:
         bounds = [tuple(r) for r in ranges]

@@ -37,7 +37,9 @@ class StudyConfig(BaseModel):
     """robots.yaml: which robots, what they share, which models to compare."""
 
     model_config = ConfigDict(extra="forbid")
-    robots: dict[str, dict]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    robots: dict[
+        str, dict
+    ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
     alpha: float = 0.05  # significance level of Welch's t-test
@@ -49,7 +51,9 @@ def load_study(path: Path) -> StudyConfig:
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f"{path}: {exc}") from None
     except ValidationError as exc:
-        raise ConfigError(f"{path}: " + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())) from None
+        raise ConfigError(
+            f"{path}: " + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        ) from None
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -65,7 +69,10 @@ def urdf_of(robot: dict) -> str | None:
     if urdf is None or not str(urdf).startswith("package://"):
         return urdf
     name, _, rest = str(urdf).removeprefix("package://").partition("/")
-    return str(urdf_files.package_dir(name, urdf_files.package_map(robot.get("packages")), f"robots.yaml's {urdf}") / rest)
+    return str(
+        urdf_files.package_dir(name, urdf_files.package_map(robot.get("packages")), f"robots.yaml's {urdf}")
+        / rest
+    )
 
 
 def robot_params(study: StudyConfig, name: str, params_file: Path, root: Path):
@@ -101,25 +108,49 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
         manifest = json.loads(runner.artefact(root / name, "generate", "manifest").read_text())
         missing = [m for m in study.models if m not in set(runs.model)]
         if missing:
-            raise ConfigError(f"robots.yaml models: {missing} were not trained for {name}; trained: {sorted(set(runs.model))}")
+            raise ConfigError(
+                f"robots.yaml models: {missing} were not trained for {name}; trained: {sorted(set(runs.model))}"
+            )
         cmp = statistics.compare(runs[runs.model.isin(study.models)], study.alpha).set_index("model")
         for model in study.models:
             r = cmp.loc[model]
-            rows.append({"robot": name, "joints": len(manifest["joints"]), "raw collision rate": manifest["raw_collision_rate"]["precise"],
-                         "triangles": manifest["triangles"]["precise"], "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
-                         "model": model, "accuracy L = 0": r.acc_L0, "L (validation)": r.chosen_L, "accuracy at L": r.acc_chosen,
-                         "gain [points]": 100 * (r.acc_chosen - r.acc_L0), "p (Welch)": r.p_value, "significant": r.significant, "repeats": r.repeats})
+            rows.append(
+                {
+                    "robot": name,
+                    "joints": len(manifest["joints"]),
+                    "raw collision rate": manifest["raw_collision_rate"]["precise"],
+                    "triangles": manifest["triangles"]["precise"],
+                    "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
+                    "model": model,
+                    "accuracy L = 0": r.acc_L0,
+                    "L (validation)": r.chosen_L,
+                    "accuracy at L": r.acc_chosen,
+                    "gain [points]": 100 * (r.acc_chosen - r.acc_L0),
+                    "p (Welch)": r.p_value,
+                    "significant": r.significant,
+                    "repeats": r.repeats,
+                }
+            )
     return pd.DataFrame(rows)
 
 
 def sentence(table: pd.DataFrame, alpha: float) -> str:
     """The study's answer in one sentence."""
-    up, down = table.significant & (table["gain [points]"] > 0), table.significant & (table["gain [points]"] < 0)
+    up, down = (
+        table.significant & (table["gain [points]"] > 0),
+        table.significant & (table["gain [points]"] < 0),
+    )
     robots = table.robot.nunique()
-    held = [r for r, g in table.groupby("robot", sort=False) if (g.significant & (g["gain [points]"] > 0)).any()]
-    return (f"Across {robots} robots and {table.model.nunique()} models, positional encoding at the L chosen on validation raises test accuracy significantly "
-            f"(Welch p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
-            f"the gain holds for at least one model on {len(held)} of {robots} robots" + (f" ({', '.join(held)})" if held else "") + ".")
+    held = [
+        r for r, g in table.groupby("robot", sort=False) if (g.significant & (g["gain [points]"] > 0)).any()
+    ]
+    return (
+        f"Across {robots} robots and {table.model.nunique()} models, positional encoding at the L chosen on validation raises test accuracy significantly "
+        f"(Welch p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
+        f"the gain holds for at least one model on {len(held)} of {robots} robots"
+        + (f" ({', '.join(held)})" if held else "")
+        + "."
+    )
 
 
 def plot_gains(table: pd.DataFrame, path: Path) -> None:
@@ -149,12 +180,31 @@ def plot_gains(table: pd.DataFrame, path: Path) -> None:
 def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
     table.to_csv(root / "gains.csv", index=False)
     plot_gains(table, root / "gains.png")
-    shown = table.assign(**{"p (Welch)": table["p (Welch)"].map(lambda p: "n/a" if np.isnan(p) else f"{p:.2g}" + (" *" if p < study.alpha else ""))}).drop(columns="significant")
-    facts = "; ".join(f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles"
-                      for r, g in table.groupby("robot", sort=False))
-    text = ["# Positional encoding across robots", "",
-            "Generated by `make robots` (`python -m pipeline robots`) from the pipeline's own runs, one results folder per robot beside this file "
-            "(its `params.yaml` is what it was built from). Per robot and model: mean test accuracy at L = 0 and at the L chosen on validation, "
-            "Welch's t-test over the repeats.", "", f"**Answer.** {sentence(table, study.alpha)}", "", f"Robots: {facts}.", "",
-            shown.set_index(["robot", "model"]).round(4).to_markdown(), "", "![gain per robot and model](gains.png)", ""]
+    shown = table.assign(
+        **{
+            "p (Welch)": table["p (Welch)"].map(
+                lambda p: "n/a" if np.isnan(p) else f"{p:.2g}" + (" *" if p < study.alpha else "")
+            )
+        }
+    ).drop(columns="significant")
+    facts = "; ".join(
+        f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles"
+        for r, g in table.groupby("robot", sort=False)
+    )
+    text = [
+        "# Positional encoding across robots",
+        "",
+        "Generated by `make robots` (`python -m pipeline robots`) from the pipeline's own runs, one results folder per robot beside this file "
+        "(its `params.yaml` is what it was built from). Per robot and model: mean test accuracy at L = 0 and at the L chosen on validation, "
+        "Welch's t-test over the repeats.",
+        "",
+        f"**Answer.** {sentence(table, study.alpha)}",
+        "",
+        f"Robots: {facts}.",
+        "",
+        shown.set_index(["robot", "model"]).round(4).to_markdown(),
+        "",
+        "![gain per robot and model](gains.png)",
+        "",
+    ]
     write_text(root / "report.md", "\n".join(text))

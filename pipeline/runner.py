@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import ast
 import fcntl
+import fnmatch
 import hashlib
 import importlib
 import importlib.metadata
-import fnmatch
 import json
 import os
 import shutil
@@ -38,7 +38,20 @@ from pipeline.atomic import write_json
 from pipeline.config import Params, load_resolved, params_slice
 from pipeline.errors import PipelineError
 
-STAGE_ORDER = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry", "report")
+STAGE_ORDER = (
+    "generate",
+    "encode",
+    "search",
+    "train",
+    "export",
+    "timing",
+    "planning",
+    "synthetic",
+    "samplesize",
+    "cspace",
+    "geometry",
+    "report",
+)
 STAGE_FILE = "stage.json"
 RESOLVED_PARAMS = "params.resolved.yaml"
 LOCK_FILE = ".lock"
@@ -46,7 +59,9 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PROJECT_PACKAGES = ("pipeline", "stages")
 
 
-UNKEYED_PARAMS = ("execution",)  # where work runs, not what it gives: every stage may read it, none is keyed on it
+UNKEYED_PARAMS = (
+    "execution",
+)  # where work runs, not what it gives: every stage may read it, none is keyed on it
 
 
 class DeclaredParams:
@@ -64,7 +79,9 @@ class DeclaredParams:
             return value
         if any(d.startswith(key + ".") for d in self._declared):
             return DeclaredParams(value, self._declared, self._stage, key + ".")
-        raise PipelineError(f"stage {self._stage!r} reads params key {key!r}, which its PARAMS {list(self._declared)} do not declare")
+        raise PipelineError(
+            f"stage {self._stage!r} reads params key {key!r}, which its PARAMS {list(self._declared)} do not declare"
+        )
 
 
 @dataclass(frozen=True)
@@ -88,7 +105,9 @@ class Context:
     def input(self, stage: str, name: str, part: str = "") -> Path:
         """The declared output `name` of upstream `stage`, one of this stage's DEPS."""
         if stage not in self.inputs:
-            raise PipelineError(f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} do not list {stage!r}")
+            raise PipelineError(
+                f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} do not list {stage!r}"
+            )
         return self.inputs[stage] / artefact_name(stage, name, part)
 
 
@@ -103,7 +122,10 @@ def artefact_name(stage: str, name: str, part: str = "") -> str:
         raise PipelineError(f"stage {stage!r} declares no output {name!r}; its OUTPUTS: {sorted(outputs)}")
     pattern = outputs[name]
     if ("{}" in pattern) != bool(part):
-        raise PipelineError(f"output {name!r} of stage {stage!r} is {pattern!r}: " + ("it takes no part" if part else "give the part that fills '{}'"))
+        raise PipelineError(
+            f"output {name!r} of stage {stage!r} is {pattern!r}: "
+            + ("it takes no part" if part else "give the part that fills '{}'")
+        )
     return pattern.replace("{}", part)
 
 
@@ -115,7 +137,9 @@ def artefact(root: Path, stage: str, name: str, part: str = "") -> Path:
 def _undeclared(stage: str, folder: Path) -> list[str]:
     """What `stage` wrote into `folder` that its OUTPUTS do not declare."""
     patterns = [p.replace("{}", "*") for p in stage_module(stage).OUTPUTS.values()]
-    return sorted(f.name for f in folder.iterdir() if not any(fnmatch.fnmatchcase(f.name, p) for p in patterns))
+    return sorted(
+        f.name for f in folder.iterdir() if not any(fnmatch.fnmatchcase(f.name, p) for p in patterns)
+    )
 
 
 @dataclass(frozen=True)
@@ -144,8 +168,12 @@ def declaration(name: str) -> Declaration:
     try:
         get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES")}
     except (KeyError, ValueError) as exc:
-        raise PipelineError(f"{path}: NAME, PARAMS, DEPS and PACKAGES must be literal top-level assignments ({exc})") from None
-    return Declaration(get["NAME"], tuple(get["PARAMS"]), tuple(get["DEPS"]), tuple(get["PACKAGES"]), fingerprints)
+        raise PipelineError(
+            f"{path}: NAME, PARAMS, DEPS and PACKAGES must be literal top-level assignments ({exc})"
+        ) from None
+    return Declaration(
+        get["NAME"], tuple(get["PARAMS"]), tuple(get["DEPS"]), tuple(get["PACKAGES"]), fingerprints
+    )
 
 
 def _module_file(name: str) -> Path | None:
@@ -233,10 +261,15 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
 def built_with(root: Path) -> tuple[Params, dict, Path]:
     """The params a results folder was built with: those saved beside its most recently finished stage
     (params, resolved dict, the file). Raises PipelineError when no stage of it has finished."""
-    done = [(read_stage(root, name)["finished"], root / name / RESOLVED_PARAMS) for name in STAGE_ORDER
-            if read_stage(root, name) is not None and (root / name / RESOLVED_PARAMS).is_file()]
+    done = [
+        (read_stage(root, name)["finished"], root / name / RESOLVED_PARAMS)
+        for name in STAGE_ORDER
+        if read_stage(root, name) is not None and (root / name / RESOLVED_PARAMS).is_file()
+    ]
     if not done:
-        raise PipelineError(f"{root}: no finished stage with its {RESOLVED_PARAMS}; give --params FILE to compare with")
+        raise PipelineError(
+            f"{root}: no finished stage with its {RESOLVED_PARAMS}; give --params FILE to compare with"
+        )
     source = max(done)[1]
     return (*load_resolved(source), source)
 
@@ -257,7 +290,13 @@ def _changes(old: dict, new: dict) -> list[str]:
 def why_stale(done: dict, part: dict) -> str:
     """Which parts of a stage's key changed since `done` (its stage.json) was written."""
     reasons = []
-    for label, field in (("params changed", "params"), ("code changed", "code"), ("package versions changed", "packages"), ("input files changed", "inputs"), ("upstream stage rebuilt", "deps")):
+    for label, field in (
+        ("params changed", "params"),
+        ("code changed", "code"),
+        ("package versions changed", "packages"),
+        ("input files changed", "inputs"),
+        ("upstream stage rebuilt", "deps"),
+    ):
         changed = _changes(done.get(field, {}), part[field])
         if changed:
             reasons.append(f"{label}: {', '.join(changed)}")
@@ -298,7 +337,11 @@ def results_lock(root: Path, log=print) -> Iterator[None]:
             ) from None
         if previous:
             log(f"taking over the stale lock of a run that no longer exists: {previous}")
-        me = {"pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": " ".join(sys.argv)}
+        me = {
+            "pid": os.getpid(),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "command": " ".join(sys.argv),
+        }
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(me).encode(), 0)
         try:
@@ -320,7 +363,14 @@ def _with_upstream(targets: list[str]) -> list[str]:
     return [s for s in STAGE_ORDER if s in needed]
 
 
-def run(root: Path, params: Params, resolved: dict, targets: list[str] | None = None, n_jobs: int | None = None, log=print) -> dict[str, bool]:
+def run(
+    root: Path,
+    params: Params,
+    resolved: dict,
+    targets: list[str] | None = None,
+    n_jobs: int | None = None,
+    log=print,
+) -> dict[str, bool]:
     """Run `targets` (default all) and whatever stale stages they depend on, holding the results
     folder's lock. Returns stage -> did work."""
     parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
@@ -331,7 +381,9 @@ def run(root: Path, params: Params, resolved: dict, targets: list[str] | None = 
         return did
 
 
-def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log) -> bool:
+def _run_stage(
+    root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log
+) -> bool:
     key = part["key"]
     done = read_stage(root, name)
     if done is not None and done["key"] == key:
@@ -345,13 +397,23 @@ def _run_stage(root: Path, name: str, part: dict, params: Params, resolved: dict
     work = root / ".work" / f"{name}-{key[:16]}"
     work.mkdir(parents=True, exist_ok=True)
     declared = DeclaredParams(params, declaration(name).params, name)
-    ctx = Context(declared, resolved, tmp, {d: root / d for d in mod.DEPS}, work, n_jobs or params.execution.n_jobs, name)
+    ctx = Context(
+        declared,
+        resolved,
+        tmp,
+        {d: root / d for d in mod.DEPS},
+        work,
+        n_jobs or params.execution.n_jobs,
+        name,
+    )
     start = time.time()
     try:
         summary = mod.run(ctx) or {}
         extra = _undeclared(name, tmp)
         if extra:
-            raise PipelineError(f"stage {name!r} wrote {extra}, which its OUTPUTS {sorted(mod.OUTPUTS)} do not declare")
+            raise PipelineError(
+                f"stage {name!r} wrote {extra}, which its OUTPUTS {sorted(mod.OUTPUTS)} do not declare"
+            )
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

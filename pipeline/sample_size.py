@@ -21,7 +21,19 @@ def fit_power_law(n: np.ndarray, acc: np.ndarray) -> dict[str, float] | None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            (a, b, c), _ = curve_fit(power_law, n, acc, p0=(min(1.0, acc.max() + 0.01), 1.0, 0.5), bounds=([0, 0, 1e-3], [1, np.inf, 2]), maxfev=20000)
+            (a, b, c), _ = curve_fit(
+                power_law,
+                n,
+                acc,
+                p0=(min(1.0, acc.max() + 0.01), 1.0, 0.5),
+                bounds=([0, 0, 1e-3], [1, np.inf, 2]),
+                maxfev=20000,
+            )
     except (RuntimeError, ValueError):
         return None
-    return {"a": float(a), "b": float(b), "c": float(c), "rmse": float(np.sqrt(np.mean((power_law(n, a, b, c) - acc) ** 2)))}
+    return {
+        "a": float(a),
+        "b": float(b),
+        "c": float(c),
+        "rmse": float(np.sqrt(np.mean((power_law(n, a, b, c) - acc) ** 2))),
+    }

@@ -9,7 +9,13 @@ from pathlib import Path
 
 import pandas as pd
 
-IDENTITY = ["model", "family", "architecture", "frequencies", "search_L"]  # what a run is (search_L: NaN for fixed networks)
+IDENTITY = [
+    "model",
+    "family",
+    "architecture",
+    "frequencies",
+    "search_L",
+]  # what a run is (search_L: NaN for fixed networks)
 
 
 def select(runs: pd.DataFrame) -> pd.DataFrame:
@@ -23,8 +29,15 @@ def select(runs: pd.DataFrame) -> pd.DataFrame:
         s = s.sort_values("L")
         enc = s[s.L > 0] if (s.L > 0).any() else s
         chosen, operating = enc.loc[enc.validation_accuracy.idxmax()], s.loc[s.validation_accuracy.idxmax()]
-        rows.append({**{k: chosen[k] for k in IDENTITY}, "chosen_L": int(chosen.L), "val_chosen": chosen.validation_accuracy,
-                     "operating_L": int(operating.L), "val_operating": operating.validation_accuracy})
+        rows.append(
+            {
+                **{k: chosen[k] for k in IDENTITY},
+                "chosen_L": int(chosen.L),
+                "val_chosen": chosen.validation_accuracy,
+                "operating_L": int(operating.L),
+                "val_operating": operating.validation_accuracy,
+            }
+        )
     return pd.DataFrame(rows)
 
 

@@ -28,7 +28,12 @@ def model_order(record) -> tuple:
     """MLP0, MLP0 (paper), MLP1, ..., then GB3, KNN3, ...: family prefix, search L, ours before the paper's,
     fixed frequencies before learned."""
     fam = FAMILIES[record.family]
-    return (fam.short, search_L(record.search_L) or 0, record.architecture == "paper" and not fam.encodes, record.frequencies == "learned")
+    return (
+        fam.short,
+        search_L(record.search_L) or 0,
+        record.architecture == "paper" and not fam.encodes,
+        record.frequencies == "learned",
+    )
 
 
 def in_table(df: pd.DataFrame, table: str) -> pd.Series:
@@ -39,7 +44,9 @@ def in_table(df: pd.DataFrame, table: str) -> pd.Series:
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean and std over repeats per (model, L), on the validation and the test split."""
-    g = runs.groupby(["model", "family", "architecture", "frequencies", "search_L", "L"], sort=True, dropna=False)  # search_L: NaN for fixed networks
+    g = runs.groupby(
+        ["model", "family", "architecture", "frequencies", "search_L", "L"], sort=True, dropna=False
+    )  # search_L: NaN for fixed networks
     out = g.agg(
         val_accuracy_mean=("validation_accuracy", "mean"),
         accuracy_mean=("test_accuracy", "mean"),
@@ -87,33 +94,37 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
         if p_text == "n/a (repeats identical)" and not FAMILIES[base.family].seeded:
             p_text = "n/a (repeats identical: the model ignores the seed)"
-        rows.append({
-            "model": model,
-            "family": base.family,
-            "architecture": base.architecture,
-            "frequencies": base.frequencies,
-            "search_L": search_L(base.search_L),
-            "acc_L0": base.accuracy_mean,
-            "chosen_L": int(chosen.L),
-            "val_chosen": chosen.val_accuracy_mean,
-            "acc_chosen": chosen.accuracy_mean,
-            "improvement_pct": 100 * (chosen.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
-            "p_value": p,
-            "p_text": p_text + (" *" if p < alpha else ""),
-            "significant": bool(p < alpha),
-            "test_best_L": int(test_best.L),
-            "acc_test_best": test_best.accuracy_mean,
-            "improvement_test_best_pct": 100 * (test_best.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
-            "fnr_without": base.fnr_mean,
-            "fnr_with": chosen.fnr_mean,
-            "fpr_with": chosen.fpr_mean,
-            "operating_L": int(operating.L),
-            "val_operating": operating.val_accuracy_mean,
-            "acc_operating": operating.accuracy_mean,
-            "fnr_operating": operating.fnr_mean,
-            "fpr_operating": operating.fpr_mean,
-            "repeats": int(chosen.repeats),
-        })
+        rows.append(
+            {
+                "model": model,
+                "family": base.family,
+                "architecture": base.architecture,
+                "frequencies": base.frequencies,
+                "search_L": search_L(base.search_L),
+                "acc_L0": base.accuracy_mean,
+                "chosen_L": int(chosen.L),
+                "val_chosen": chosen.val_accuracy_mean,
+                "acc_chosen": chosen.accuracy_mean,
+                "improvement_pct": 100 * (chosen.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
+                "p_value": p,
+                "p_text": p_text + (" *" if p < alpha else ""),
+                "significant": bool(p < alpha),
+                "test_best_L": int(test_best.L),
+                "acc_test_best": test_best.accuracy_mean,
+                "improvement_test_best_pct": 100
+                * (test_best.accuracy_mean - base.accuracy_mean)
+                / base.accuracy_mean,
+                "fnr_without": base.fnr_mean,
+                "fnr_with": chosen.fnr_mean,
+                "fpr_with": chosen.fpr_mean,
+                "operating_L": int(operating.L),
+                "val_operating": operating.val_accuracy_mean,
+                "acc_operating": operating.accuracy_mean,
+                "fnr_operating": operating.fnr_mean,
+                "fpr_operating": operating.fpr_mean,
+                "repeats": int(chosen.repeats),
+            }
+        )
     out = pd.DataFrame(rows)
     order = sorted(range(len(out)), key=lambda i: model_order(out.iloc[i]))
     return out.iloc[order].reset_index(drop=True)

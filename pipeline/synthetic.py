@@ -44,7 +44,11 @@ def sample(field: CircleField, n: int, seed: int) -> tuple[np.ndarray, np.ndarra
 def split(n: int, fractions: tuple[float, float, float]) -> dict[str, slice]:
     """Consecutive train / test / validation slices of n uniform (so already shuffled) points."""
     n_train, n_test = round(n * fractions[0]), round(n * fractions[1])
-    return {"train": slice(0, n_train), "test": slice(n_train, n_train + n_test), "validation": slice(n_train + n_test, n)}
+    return {
+        "train": slice(0, n_train),
+        "test": slice(n_train, n_train + n_test),
+        "validation": slice(n_train + n_test, n),
+    }
 
 
 def grid(resolution: int) -> np.ndarray:

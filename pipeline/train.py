@@ -18,14 +18,16 @@ from pipeline.encoding import encoded_width
 from pipeline.families import FAMILIES, Engine
 from pipeline.families import family as family_of
 from pipeline.metrics import rates
-from pipeline.search.spaces import paper_configuration
 from pipeline.search.builder import build_estimator
+from pipeline.search.spaces import paper_configuration
 
 PAPER_SUFFIX = " (paper)"
 LEARNED_SUFFIX = " (learned freq.)"
 
 
-def model_name(family: str, search_L: int | None, architecture: str = "searched", frequencies: str = "fixed") -> str:
+def model_name(
+    family: str, search_L: int | None, architecture: str = "searched", frequencies: str = "fixed"
+) -> str:
     """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
     'MLP3 (paper)' the paper's Table 1 architecture for L = 3 (scikit-learn); the PyTorch networks are
     named by family ('NeRF_MLP+BN', 'PT-MLP3' for the paper's MLP3), '... (learned freq.)' with learned
@@ -53,8 +55,12 @@ class Task:
 
     model: str
     family: str
-    architecture: str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
-    search_L: int | None  # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
+    architecture: (
+        str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
+    )
+    search_L: (
+        int | None
+    )  # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
     config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict
     L: int
     repeat: int
@@ -85,12 +91,31 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str =
     settings = engine(p, device)
     # (family, architecture, search L, configuration, L grid)
     other = [L for L in grid if L in p.other_L]
-    configs = [(inc["family"], "searched", inc["L"], inc["config"], grid if FAMILIES[inc["family"]].table == "mlp" else other) for inc in incumbents]
-    configs += [(f.name, "paper", L, paper_configuration(f.name, L), grid) for f in FAMILIES.values() if f.paper for L in p.paper_architectures]
+    configs = [
+        (
+            inc["family"],
+            "searched",
+            inc["L"],
+            inc["config"],
+            grid if FAMILIES[inc["family"]].table == "mlp" else other,
+        )
+        for inc in incumbents
+    ]
+    configs += [
+        (f.name, "paper", L, paper_configuration(f.name, L), grid)
+        for f in FAMILIES.values()
+        if f.paper
+        for L in p.paper_architectures
+    ]
     for net, modes in p.nets.items():
         search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
         for mode in modes:
-            config = {"net": net if search_L is None else f"mlp{search_L}", "frequencies": mode, "batch_size": p.net_batch_size, "learning_rate": p.net_learning_rate}
+            config = {
+                "net": net if search_L is None else f"mlp{search_L}",
+                "frequencies": mode,
+                "batch_size": p.net_batch_size,
+                "learning_rate": p.net_learning_rate,
+            }
             configs.append((net, "paper", search_L, config, p.net_L))
     return [
         Task(
@@ -125,7 +150,9 @@ def model_input(task: Task) -> tuple[int, type]:
 
 def estimator(task: Task, n_features: int):
     """The unfitted model of one task."""
-    return build_estimator(task.family, dict(task.config), n_features, seed=task.seed, L=task.L, engine=task.engine)
+    return build_estimator(
+        task.family, dict(task.config), n_features, seed=task.seed, L=task.L, engine=task.engine
+    )
 
 
 def fit_task(splits: Splits, task: Task):
@@ -176,7 +203,10 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         "fit_seconds": fit_s,
         "predict_seconds": predict_s,
         "predict_us_per_sample": 1e6 * predict_s / n_test,
-        "curves": {"loss": [float(v) for v in getattr(clf, "loss_curve_", [])], "frequencies": None if frequencies is None else frequencies.tolist()},
+        "curves": {
+            "loss": [float(v) for v in getattr(clf, "loss_curve_", [])],
+            "frequencies": None if frequencies is None else frequencies.tolist(),
+        },
     } | ({"fitted": model} if task.repeat == 0 else {})
 
 
@@ -191,5 +221,7 @@ def load_model(models: Path, model: str, L: int):
 
     path = model_path(models, model, L)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: train keeps repeat 0's model at L = 0 and at each model's chosen and operating L only")
+        raise FileNotFoundError(
+            f"{path}: train keeps repeat 0's model at L = 0 and at each model's chosen and operating L only"
+        )
     return joblib.load(path)

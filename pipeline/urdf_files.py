@@ -30,7 +30,9 @@ def _ros_packages(ros_package_path: str) -> dict[str, Path]:
         for folder, subdirs, files in os.walk(root):
             if "package.xml" in files:
                 subdirs.clear()  # a package does not hold packages (rospack stops here too)
-                match = re.search(r"<name>\s*([^<\s]+)\s*</name>", Path(folder, "package.xml").read_text(errors="replace"))
+                match = re.search(
+                    r"<name>\s*([^<\s]+)\s*</name>", Path(folder, "package.xml").read_text(errors="replace")
+                )
                 for name in (match.group(1) if match else None, Path(folder).name):
                     if name:
                         found.setdefault(name, Path(folder))
@@ -112,10 +114,17 @@ def mesh_filenames(path: Path) -> set[str]:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise RobotError(f"URDF {path}: cannot be parsed ({exc})") from exc
-    return {m.get("filename") for kind in ("visual", "collision") for m in root.findall(f"link/{kind}/geometry/mesh") if m.get("filename")}
+    return {
+        m.get("filename")
+        for kind in ("visual", "collision")
+        for m in root.findall(f"link/{kind}/geometry/mesh")
+        if m.get("filename")
+    }
 
 
-def source_hashes(urdf: str | Path | None = None, packages: Mapping[str, str] | PackageMap | None = None) -> dict[str, str]:
+def source_hashes(
+    urdf: str | Path | None = None, packages: Mapping[str, str] | PackageMap | None = None
+) -> dict[str, str]:
     """sha256 of the URDF ('urdf') and of every mesh file either geometry references (keyed as the URDF
     names it), without loading any mesh: what a labelled dataset depends on besides the code, for the
     bundled robot too (an edited URDF, an upgraded mesh package)."""

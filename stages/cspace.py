@@ -42,7 +42,9 @@ def run(ctx: Context) -> dict:
         raise ConfigError(f"cspace.models: {unknown} were not trained; choose from {sorted(cmp.index)}")
     raw_only = [m for m in p.models if cmp.loc[m].chosen_L == 0]
     if raw_only:
-        raise ConfigError(f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded map; add an L > 0 to encode.L (and train.net_L for networks)")
+        raise ConfigError(
+            f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded map; add an L > 0 to encode.L (and train.net_L for networks)"
+        )
     bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
     axes = cspace.map_joints(bot, p.joints)
     q, xs, ys = cspace.grid(bot, axes, p.resolution)
@@ -50,7 +52,11 @@ def run(ctx: Context) -> dict:
     grid_L = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}
-    chosen = [t for t in train.tasks(ctx.params.train, grid_L, incumbents, ctx.params.execution.device) if t.repeat == 0 and (t.model, t.L) in wanted]
+    chosen = [
+        t
+        for t in train.tasks(ctx.params.train, grid_L, incumbents, ctx.params.execution.device)
+        if t.repeat == 0 and (t.model, t.L) in wanted
+    ]
     jobs = [(t, train.load_model(ctx.input("train", "models"), t.model, t.L)) for t in chosen]
     rows = []
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
@@ -58,9 +64,22 @@ def run(ctx: Context) -> dict:
         maps = {"x": xs, "y": ys, "truth": truth}
         for task, pred in parallel.imap(_predict, jobs, n_jobs, "cspace", q):
             maps[f"{task.model}|{task.L}"] = pred
-            rows.append({"model": task.model, "variant": wanted[task.model, task.L], "L": task.L, **rates(truth, pred)})
-    rows.sort(key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"])))  # the figure's order: raw row, then encoded
+            rows.append(
+                {
+                    "model": task.model,
+                    "variant": wanted[task.model, task.L],
+                    "L": task.L,
+                    **rates(truth, pred),
+                }
+            )
+    rows.sort(
+        key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"]))
+    )  # the figure's order: raw row, then encoded
     pd.DataFrame(rows).to_csv(ctx.output("cspace"), index=False)
     names = [bot.joint_names[a] for a in axes]
     np.savez_compressed(ctx.output("maps"), joints=np.array(names), **maps)
-    return {"joints": names, "collision fraction": round(float(truth.mean()), 3), "agreement": {f"{r['model']} L{r['L']}": round(r["accuracy"], 4) for r in rows}}
+    return {
+        "joints": names,
+        "collision fraction": round(float(truth.mean()), 3),
+        "agreement": {f"{r['model']} L{r['L']}": round(r["accuracy"], 4) for r in rows},
+    }

@@ -30,8 +30,24 @@ from pipeline.runner import Context, package_versions
 NAME = "export"
 PARAMS = ("export", "robot", "train", "generate.chunk_size", "generate.max_draws")
 DEPS = ("generate", "encode", "search", "train")
-PACKAGES = ("numpy", "scikit-learn", "xgboost-cpu", "torch", "onnx", "skl2onnx", "onnxmltools", "onnxruntime", "python-fcl")
-OUTPUTS = {"exports": "exports.csv", "pool": "pool.csv", "checker": "{}.onnx", "card": "{}" + checker.CARD_SUFFIX, "logit": "{}.pt"}  # pool.csv when export.pool.rows > 0
+PACKAGES = (
+    "numpy",
+    "scikit-learn",
+    "xgboost-cpu",
+    "torch",
+    "onnx",
+    "skl2onnx",
+    "onnxmltools",
+    "onnxruntime",
+    "python-fcl",
+)
+OUTPUTS = {
+    "exports": "exports.csv",
+    "pool": "pool.csv",
+    "checker": "{}.onnx",
+    "card": "{}" + checker.CARD_SUFFIX,
+    "logit": "{}.pt",
+}  # pool.csv when export.pool.rows > 0
 
 
 def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> dict:
@@ -47,24 +63,41 @@ def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
         model, _ = train.fit_task(splits, task)
     dof = splits.theta["train"].shape[1]
     clf = model[-1]
-    graph = export.torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else export.sklearn_onnx(model, dof, task.L)
+    graph = (
+        export.torch_onnx(clf.module_, dof)
+        if hasattr(clf, "module_")
+        else export.sklearn_onnx(model, dof, task.L)
+    )
     session = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"])
     input_L, dtype = train.model_input(task)
     ours, theirs = {}, {}
     for split in ("validation", "test"):
-        ours[split] = session.run(None, {"q": splits.theta[split].astype(np.float64)})[0][:, 1].astype(np.float64)
+        ours[split] = session.run(None, {"q": splits.theta[split].astype(np.float64)})[0][:, 1].astype(
+            np.float64
+        )
         theirs[split] = model.predict_proba(splits.encoded(split, input_L, dtype=dtype)[0])[:, 1]
     try:
-        traced = torch.jit.trace(export.logit_module(model, dof, task.L), torch.zeros(2, dof, dtype=torch.float64))
+        traced = torch.jit.trace(
+            export.logit_module(model, dof, task.L), torch.zeros(2, dof, dtype=torch.float64)
+        )
         buffer = io.BytesIO()
         torch.jit.save(traced, buffer)
         logit = buffer.getvalue()
     except ValueError:
         logit = None  # trees, KNN, ...: no gradient
-    frequencies = getattr(clf, "frequencies_", (2.0 ** np.arange(task.L) * np.pi)[:, None].repeat(dof, axis=1))
+    frequencies = getattr(
+        clf, "frequencies_", (2.0 ** np.arange(task.L) * np.pi)[:, None].repeat(dof, axis=1)
+    )
     diff = np.abs(ours["test"] - theirs["test"])
-    return {"task": task, "onnx": graph.SerializeToString(), "logit": logit, "p": ours, "frequencies": np.asarray(frequencies).tolist(),
-            "max_abs_diff": float(diff.max()), "rows_over_1e-4": float(np.mean(diff > 1e-4))}
+    return {
+        "task": task,
+        "onnx": graph.SerializeToString(),
+        "logit": logit,
+        "p": ours,
+        "frequencies": np.asarray(frequencies).tolist(),
+        "max_abs_diff": float(diff.max()),
+        "rows_over_1e-4": float(np.mean(diff > 1e-4)),
+    }
 
 
 def _mlp_weights(task: train.Task, dof: int) -> int:
@@ -91,12 +124,25 @@ def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: in
     safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
     at_half = rates(y["test"], pt >= 0.5)
     card = {
-        "model": task.model, "family": task.family, "architecture": task.architecture, "frequencies_mode": task.frequencies, "config": dict(task.config),
-        "L": task.L, "frequencies": res["frequencies"], "seed": task.seed, "training_rows": rows,
+        "model": task.model,
+        "family": task.family,
+        "architecture": task.architecture,
+        "frequencies_mode": task.frequencies,
+        "config": dict(task.config),
+        "L": task.L,
+        "frequencies": res["frequencies"],
+        "seed": task.seed,
+        "training_rows": rows,
         # urdf: null = the bundled robot (the manifest holds the absolute path of the machine that labelled)
-        "robot": manifest["robot"], "urdf": ctx.params.robot.urdf, "urdf_sha256": manifest["urdf_sha256"], "packages": ctx.params.robot.packages,
-        "joints": manifest["joints"], "ranges": manifest["sampling_ranges"], "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
-        "input": "q: (n, dof) float64 radians in the joint order above", "output": "probabilities: (n, 2) float32 (free, collision)",
+        "robot": manifest["robot"],
+        "urdf": ctx.params.robot.urdf,
+        "urdf_sha256": manifest["urdf_sha256"],
+        "packages": ctx.params.robot.packages,
+        "joints": manifest["joints"],
+        "ranges": manifest["sampling_ranges"],
+        "allowed_collision_matrix": manifest["allowed_collision_matrix"]["precise"],
+        "input": "q: (n, dof) float64 radians in the joint order above",
+        "output": "probabilities: (n, 2) float32 (free, collision)",
         "test_at_0.5": at_half,
         "thresholds": {"safe": safe.value, "default": 0.5, "safe_rule": asdict(safe)},
         "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
@@ -104,10 +150,21 @@ def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: in
         "versions": package_versions(PACKAGES),
     }
     write_json(ctx.output("card", stem), card)
-    return {"model": task.model, "L": task.L, "training rows": rows, "test accuracy (0.5)": at_half["accuracy"], "FNR (0.5)": at_half["false_negative_rate"],
-            "safe threshold": safe.value, "FNR (safe, test)": safe.test_fnr, f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
-            "FPR (safe, test)": safe.test_fpr, "max |ONNX - model|": res["max_abs_diff"], "rows > 1e-4": res["rows_over_1e-4"], "gradient": res["logit"] is not None,
-            "skipped": None}
+    return {
+        "model": task.model,
+        "L": task.L,
+        "training rows": rows,
+        "test accuracy (0.5)": at_half["accuracy"],
+        "FNR (0.5)": at_half["false_negative_rate"],
+        "safe threshold": safe.value,
+        "FNR (safe, test)": safe.test_fnr,
+        f"FNR upper {int(100 * p.confidence)}%": safe.test_fnr_upper,
+        "FPR (safe, test)": safe.test_fpr,
+        "max |ONNX - model|": res["max_abs_diff"],
+        "rows > 1e-4": res["rows_over_1e-4"],
+        "gradient": res["logit"] is not None,
+        "skipped": None,
+    }
 
 
 def run(ctx: Context) -> dict:
@@ -116,7 +173,11 @@ def run(ctx: Context) -> dict:
     grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     manifest = json.loads(ctx.input("generate", "manifest").read_text())
-    chosen = [t for t in train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device) if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
+    chosen = [
+        t
+        for t in train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device)
+        if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L
+    ]
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
     rows = []
@@ -127,7 +188,11 @@ def run(ctx: Context) -> dict:
             if "skipped" in res:
                 rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
                 continue
-            rows.append(_write(ctx, res, train.slug(task.model), manifest, y, len(splits.y["train"][:task.max_samples])))
+            rows.append(
+                _write(
+                    ctx, res, train.slug(task.model), manifest, y, len(splits.y["train"][: task.max_samples])
+                )
+            )
     table = pd.DataFrame(rows).sort_values("model")
     table.to_csv(ctx.output("exports"), index=False)
 
@@ -137,12 +202,35 @@ def run(ctx: Context) -> dict:
         pr, g = ctx.params.robot, ctx.params.generate
         bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
         with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-            q, collision, draws = dataset.labelled_pool(ctx.input("generate", "manifest"), bot, p.pool.rows, p.pool.seed, g.chunk_size, ctx.work / "pool", n_jobs, g.max_draws)
-            big = dataclasses.replace(splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision})
-            jobs = [(dataclasses.replace(t, max_samples=None), None) for t in scaled]  # fitted here, on the pool
+            q, collision, draws = dataset.labelled_pool(
+                ctx.input("generate", "manifest"),
+                bot,
+                p.pool.rows,
+                p.pool.seed,
+                g.chunk_size,
+                ctx.work / "pool",
+                n_jobs,
+                g.max_draws,
+            )
+            big = dataclasses.replace(
+                splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision}
+            )
+            jobs = [
+                (dataclasses.replace(t, max_samples=None), None) for t in scaled
+            ]  # fitted here, on the pool
             for res in parallel.imap(_export, jobs, n_jobs, "export at scale", big):
-                pool_rows.append(_write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q)))
+                pool_rows.append(
+                    _write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q))
+                )
         tables_rows = table.set_index("model")
-        pool_rows = [tables_rows.loc[r["model"]].to_dict() | {"model": r["model"], "draws": None} for r in pool_rows] + [r | {"draws": draws} for r in pool_rows]
-        pd.DataFrame(pool_rows).drop(columns="skipped").sort_values(["model", "training rows"]).to_csv(ctx.output("pool"), index=False)
-    return {"exported": int(table.skipped.isna().sum()), "skipped": table.model[table.skipped.notna()].tolist(), "at scale": [t.model for t in scaled]}
+        pool_rows = [
+            tables_rows.loc[r["model"]].to_dict() | {"model": r["model"], "draws": None} for r in pool_rows
+        ] + [r | {"draws": draws} for r in pool_rows]
+        pd.DataFrame(pool_rows).drop(columns="skipped").sort_values(["model", "training rows"]).to_csv(
+            ctx.output("pool"), index=False
+        )
+    return {
+        "exported": int(table.skipped.isna().sum()),
+        "skipped": table.model[table.skipped.notna()].tolist(),
+        "at scale": [t.model for t in scaled],
+    }

@@ -13,8 +13,18 @@ from pipeline.runner import Context, package_versions
 NAME = "generate"
 PARAMS = ("robot", "generate")
 DEPS: tuple[str, ...] = ()
-PACKAGES = ("numpy", "scipy", "python-fcl", "trimesh", "yourdfpy", "airo-models")  # distributions whose versions its results depend on
-OUTPUTS = {"dataset": "dataset.parquet", "manifest": "manifest.json"}  # what it writes; consumers ask ctx.input("generate", name)
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "python-fcl",
+    "trimesh",
+    "yourdfpy",
+    "airo-models",
+)  # distributions whose versions its results depend on
+OUTPUTS = {
+    "dataset": "dataset.parquet",
+    "manifest": "manifest.json",
+}  # what it writes; consumers ask ctx.input("generate", name)
 
 
 def fingerprint(params: Params) -> dict[str, str]:
@@ -23,18 +33,36 @@ def fingerprint(params: Params) -> dict[str, str]:
 
 
 def run(ctx: Context) -> dict:
-    from pipeline import collision, dataset, metrics, parallel, robot  # here: `status` imports this module for fingerprint() alone
+    from pipeline import (  # here: `status` imports this module for fingerprint() alone
+        collision,
+        dataset,
+        metrics,
+        parallel,
+        robot,
+    )
 
     p, g = ctx.params.robot, ctx.params.generate
     bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
     checkers = {
-        geometry: collision.SelfCollisionChecker(bot, geometry, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
+        geometry: collision.SelfCollisionChecker(
+            bot, geometry, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed
+        )
         for geometry in robot.GEOMETRIES
     }
 
     sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
-    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:  # labelling fans out like every other stage
-        labelled = dataset.label_until_balanced([checkers[g] for g in robot.GEOMETRIES], sizes.per_class, g.seed, g.chunk_size, ctx.work, n_jobs, g.max_draws)
+    with parallel.backend(
+        ctx.params.execution, ctx.n_jobs
+    ) as n_jobs:  # labelling fans out like every other stage
+        labelled = dataset.label_until_balanced(
+            [checkers[g] for g in robot.GEOMETRIES],
+            sizes.per_class,
+            g.seed,
+            g.chunk_size,
+            ctx.work,
+            n_jobs,
+            g.max_draws,
+        )
     df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
     df.to_parquet(ctx.output("dataset"), index=False)
 
@@ -47,18 +75,39 @@ def run(ctx: Context) -> dict:
         "mesh_sha256": sources,
         "versions": package_versions(PACKAGES),
         "joints": list(bot.joint_names),
-        "sampling_ranges": {j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)},
+        "sampling_ranges": {
+            j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)
+        },
         "label_geometry": "precise",
         "simplified_model": bot.simplified_source,
         "triangles": {k: c.n_triangles for k, c in checkers.items()},
         "primitives": {k: c.n_primitives for k, c in checkers.items()},
-        "counts": {s: {"collision": int(((df.split == s) & df.collision).sum()), "free": int(((df.split == s) & ~df.collision).sum())} for s in dataset.SPLITS},
+        "counts": {
+            s: {
+                "collision": int(((df.split == s) & df.collision).sum()),
+                "free": int(((df.split == s) & ~df.collision).sum()),
+            }
+            for s in dataset.SPLITS
+        },
         "n_raw_samples": n_raw,
-        "raw_collision_rate": {"precise": float(labelled.precise.mean()), "simplified": float(labelled.labels["simplified"].mean())},
-        "simplified_vs_precise": {"dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()), "raw": metrics.rates(labelled.precise, labelled.labels["simplified"])},
-        "throughput_cfg_per_s": {k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()},
+        "raw_collision_rate": {
+            "precise": float(labelled.precise.mean()),
+            "simplified": float(labelled.labels["simplified"].mean()),
+        },
+        "simplified_vs_precise": {
+            "dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()),
+            "raw": metrics.rates(labelled.precise, labelled.labels["simplified"]),
+        },
+        "throughput_cfg_per_s": {
+            k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()
+        },
         "n_jobs": ctx.n_jobs,
         "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
     }
     write_json(ctx.output("manifest"), manifest)
-    return {"rows": len(df), "chunks_resumed": labelled.chunks_reused, "raw_collision_rate": manifest["raw_collision_rate"], "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"]}
+    return {
+        "rows": len(df),
+        "chunks_resumed": labelled.chunks_reused,
+        "raw_collision_rate": manifest["raw_collision_rate"],
+        "simplified_accuracy": manifest["simplified_vs_precise"]["dataset"]["accuracy"],
+    }

@@ -29,11 +29,18 @@ def run(ctx: Context) -> dict:
     for geometry in robot.GEOMETRIES:
         meshes = bot.link_meshes(geometry)
         world = bot.fk(q, list(meshes))[0]  # (links, 4, 4)
-        models[geometry] = [(m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)]
-        rows += [{"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()]
+        models[geometry] = [
+            (m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)
+        ]
+        rows += [
+            {"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()
+        ]
     table = pd.DataFrame(rows)
     table.to_csv(ctx.output("geometry"), index=False)
     total = table.groupby("geometry").triangles.sum()
-    titles = {"precise": f"precise (visual meshes): {total['precise']:,} triangles", "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles"}
+    titles = {
+        "precise": f"precise (visual meshes): {total['precise']:,} triangles",
+        "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles",
+    }
     mesh_figure.plot_models(models, titles, ctx.output("models"))
     return {"triangles": {g: int(n) for g, n in total.items()}}

@@ -42,7 +42,14 @@ NAME = "planning"
 PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export", "timing")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
-OUTPUTS = {"plans": "plans.csv", "planning": "planning.csv", "repair": "repair.csv", "trajopt": "trajopt.csv", "repaired": "repair.npz", "queries": "queries.npz"}  # read back by pipeline.planning_report.section
+OUTPUTS = {
+    "plans": "plans.csv",
+    "planning": "planning.csv",
+    "repair": "repair.csv",
+    "trajopt": "trajopt.csv",
+    "repaired": "repair.npz",
+    "queries": "queries.npz",
+}  # read back by pipeline.planning_report.section
 
 
 def _models(ctx: Context) -> tuple[str, str, str]:
@@ -54,12 +61,20 @@ def _models(ctx: Context) -> tuple[str, str, str]:
     timing = pd.read_csv(ctx.input("timing", "timing"))
     mlps = timing[(timing.kind == "model") & (timing.family == "mlp")]
     if mlps.empty:
-        raise PipelineError("planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)")
+        raise PipelineError(
+            "planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)"
+        )
     cmp = selection.read(ctx.input("train", "selection")).loc[exported.model]
     with_gradient = cmp[exported.set_index("model").loc[cmp.index].gradient.astype(bool)]
     if with_gradient.empty:
-        raise PipelineError("planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation")
-    return mlps.sort_values("single_us_mean").checker.iloc[0], cmp.val_operating.idxmax(), with_gradient.val_operating.idxmax()
+        raise PipelineError(
+            "planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation"
+        )
+    return (
+        mlps.sort_values("single_us_mean").checker.iloc[0],
+        cmp.val_operating.idxmax(),
+        with_gradient.val_operating.idxmax(),
+    )
 
 
 def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
@@ -79,10 +94,16 @@ def _validators(ctx: Context, bot, fast: str, best: str, precise) -> list[tuple[
         ("FCL", V.per_state(planning.FCL_STATES, precise)),
         ("FCL", V.per_edge(planning.FCL_EDGES, precise, precise)),
         ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
-        *[("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check)) for m, c in alone.items()],
+        *[
+            ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
+            for m, c in alone.items()
+        ],
         ("learned + FCL", V.per_state(f"{fast} verified, per state", verified.check)),
         # single states by FCL, as in FCL's batched validator: the two differ in their edges alone
-        ("learned + FCL", V.per_edge(f"{fast} first on batched edges, FCL confirms", precise, first.check, precise)),
+        (
+            "learned + FCL",
+            V.per_edge(f"{fast} first on batched edges, FCL confirms", precise, first.check, precise),
+        ),
     ]
 
 
@@ -96,13 +117,29 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFram
             if v.state(np.stack([start, goal])).any():  # OMPL would fail at once: say why
                 rows.append({**row, "solved": False, "reason": planning.ENDPOINTS_REJECTED})
                 continue
-            r = planning.plan(v, start, goal, bot.lower, bot.upper, p.resolution, p.time_limit, p.simplify_limit)
-            row |= {"solved": r.solved, "reason": "" if r.solved else "time limit", "plan_s": r.plan_seconds, "simplify_s": r.simplify_seconds,
-                    "checker_plan_s": r.checker_plan_seconds, "checker_simplify_s": r.checker_simplify_seconds, "calls": r.calls, "configurations": r.configurations}
+            r = planning.plan(
+                v, start, goal, bot.lower, bot.upper, p.resolution, p.time_limit, p.simplify_limit
+            )
+            row |= {
+                "solved": r.solved,
+                "reason": "" if r.solved else "time limit",
+                "plan_s": r.plan_seconds,
+                "simplify_s": r.simplify_seconds,
+                "checker_plan_s": r.checker_plan_seconds,
+                "checker_simplify_s": r.checker_simplify_seconds,
+                "calls": r.calls,
+                "configurations": r.configurations,
+            }
             if r.solved:
                 rc = planning.recheck(r.simplified, precise, p.recheck_step)
-                row |= {"length_raw": planning.path_length(r.raw), "length_simplified": planning.path_length(r.simplified), "waypoints": len(r.simplified),
-                        "collides": rc.collides, "colliding_states": rc.colliding_states, "penetration": rc.penetration}
+                row |= {
+                    "length_raw": planning.path_length(r.raw),
+                    "length_simplified": planning.path_length(r.simplified),
+                    "waypoints": len(r.simplified),
+                    "collides": rc.collides,
+                    "colliding_states": rc.colliding_states,
+                    "penetration": rc.penetration,
+                }
             rows.append(row)
         if v.edge is not None:
             edges.append({"checker": v.name, **v.edge_stats()})
@@ -120,39 +157,92 @@ def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.Data
     results = {}
     for lc in models:
         t = time.perf_counter()
-        q, ok, steps = planning.repair_confirmed(lc.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds)
-        results[f"gradient descent ({lc.card['model']})"] = (q, ok, steps, (time.perf_counter() - t) / len(q0))
+        q, ok, steps = planning.repair_confirmed(
+            lc.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds
+        )
+        results[f"gradient descent ({lc.card['model']})"] = (
+            q,
+            ok,
+            steps,
+            (time.perf_counter() - t) / len(q0),
+        )
     t = time.perf_counter()
-    q, ok = planning.rejection_repair(precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed)
+    q, ok = planning.rejection_repair(
+        precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed
+    )
     results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
-    np.savez_compressed(ctx.output("repaired"), colliding=q0, **{method: r[0] for method, r in results.items()})
+    np.savez_compressed(
+        ctx.output("repaired"), colliding=q0, **{method: r[0] for method, r in results.items()}
+    )
     rows = []
     for method, (q, ok, steps, sec) in results.items():
         for i in range(len(q0)):
-            rows.append({"method": method, "config": i, "success": bool(ok[i]), "displacement": float(np.linalg.norm(q[i] - q0[i])),
-                         "seconds per config": sec, "steps": None if steps is None else int(steps[i])})
+            rows.append(
+                {
+                    "method": method,
+                    "config": i,
+                    "success": bool(ok[i]),
+                    "displacement": float(np.linalg.norm(q[i] - q0[i])),
+                    "seconds per config": sec,
+                    "steps": None if steps is None else int(steps[i]),
+                }
+            )
     return pd.DataFrame(rows)
 
 
-def _trajopt(ctx: Context, bot, logit_checker: LearnedChecker, queries, plans: pd.DataFrame, precise) -> pd.DataFrame:
+def _trajopt(
+    ctx: Context, bot, logit_checker: LearnedChecker, queries, plans: pd.DataFrame, precise
+) -> pd.DataFrame:
     p = ctx.params.planning
     o = p.trajopt
-    target = planning.logit_threshold(logit_checker.threshold) - o.margin  # the model plans alone: its safe threshold
+    target = (
+        planning.logit_threshold(logit_checker.threshold) - o.margin
+    )  # the model plans alone: its safe threshold
     rrt = plans[plans.checker == planning.FCL_EDGES].set_index("query")
     rows = []
     for i, (start, goal) in enumerate(queries[: o.queries]):
         t = time.perf_counter()
-        tr = planning.optimise_path(logit_checker.logit(), start, goal, bot.lower, bot.upper, o.waypoints, o.subdivisions, target,
-                                    o.smoothness, o.learning_rate, o.iterations)
+        tr = planning.optimise_path(
+            logit_checker.logit(),
+            start,
+            goal,
+            bot.lower,
+            bot.upper,
+            o.waypoints,
+            o.subdivisions,
+            target,
+            o.smoothness,
+            o.learning_rate,
+            o.iterations,
+        )
         sec = time.perf_counter() - t
         rc = planning.recheck(tr.path, precise, p.recheck_step)
-        rows.append({"query": i, "method": f"trajectory optimisation ({logit_checker.card['model']} logit)", "success": not rc.collides,
-                     "model free": tr.model_free, "seconds": sec, "iterations": tr.iterations, "length": planning.path_length(tr.path), "penetration": rc.penetration})
+        rows.append(
+            {
+                "query": i,
+                "method": f"trajectory optimisation ({logit_checker.card['model']} logit)",
+                "success": not rc.collides,
+                "model free": tr.model_free,
+                "seconds": sec,
+                "iterations": tr.iterations,
+                "length": planning.path_length(tr.path),
+                "penetration": rc.penetration,
+            }
+        )
         r = rrt.loc[i]
         ok = bool(r.solved) and not bool(r.get("collides", False))
-        rows.append({"query": i, "method": "RRTConnect + simplification (FCL precise, batched edges)", "success": ok, "model free": None,
-                     "seconds": float(np.nansum([r.get("plan_s", np.nan), r.get("simplify_s", np.nan)])), "iterations": None,
-                     "length": r.get("length_simplified", np.nan), "penetration": r.get("penetration", np.nan)})
+        rows.append(
+            {
+                "query": i,
+                "method": "RRTConnect + simplification (FCL precise, batched edges)",
+                "success": ok,
+                "model free": None,
+                "seconds": float(np.nansum([r.get("plan_s", np.nan), r.get("simplify_s", np.nan)])),
+                "iterations": None,
+                "length": r.get("length_simplified", np.nan),
+                "penetration": r.get("penetration", np.nan),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -165,18 +255,29 @@ def run(ctx: Context) -> dict:
     fast, best, differentiable = _models(ctx)
     fcl_p = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
-    queries = planning.draw_queries(precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed)
-    np.savez_compressed(ctx.output("queries"), start=np.array([a for a, _ in queries]), goal=np.array([b for _, b in queries]), joints=np.array(bot.joint_names))
+    queries = planning.draw_queries(
+        precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed
+    )
+    np.savez_compressed(
+        ctx.output("queries"),
+        start=np.array([a for a, _ in queries]),
+        goal=np.array([b for _, b in queries]),
+        joints=np.array(bot.joint_names),
+    )
     planning.seed_ompl(p.seed)
     plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best, precise), precise)
     plans.to_csv(ctx.output("plans"), index=False)
     summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
     mlp = _load(ctx, fast)
-    repair = _repair(ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != fast else []), precise)
+    repair = _repair(
+        ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != fast else []), precise
+    )
     repair.to_csv(ctx.output("repair"), index=False)
     trajopt = _trajopt(ctx, bot, mlp, queries, plans, precise)
     trajopt.to_csv(ctx.output("trajopt"), index=False)
-    return {"models": {"fastest MLP": fast, "best": best, "best with a gradient": differentiable},
-            "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
-            "repair success": repair.groupby("method").success.mean().round(3).to_dict()}
+    return {
+        "models": {"fastest MLP": fast, "best": best, "best with a gradient": differentiable},
+        "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
+        "repair success": repair.groupby("method").success.mean().round(3).to_dict(),
+    }

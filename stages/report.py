@@ -11,18 +11,77 @@ from __future__ import annotations
 
 from pipeline import atomic
 from pipeline.runner import Context
-from pipeline.sections import (Study, architectures, comparison, convergence, cspace, export, frequencies, geometry, header, loss, planning, safety, samplesize,
-                               searches, synthetic, timing)
+from pipeline.sections import (
+    Study,
+    architectures,
+    comparison,
+    convergence,
+    cspace,
+    export,
+    frequencies,
+    geometry,
+    header,
+    loss,
+    planning,
+    safety,
+    samplesize,
+    searches,
+    synthetic,
+    timing,
+)
 
 NAME = "report"
-PARAMS = ("report", "train", "export", "timing.segment_step", "planning", "synthetic", "samplesize", "cspace.resolution")
-DEPS = ("generate", "encode", "search", "train", "export", "timing", "planning", "synthetic", "samplesize", "cspace", "geometry")
+PARAMS = (
+    "report",
+    "train",
+    "export",
+    "timing.segment_step",
+    "planning",
+    "synthetic",
+    "samplesize",
+    "cspace.resolution",
+)
+DEPS = (
+    "generate",
+    "encode",
+    "search",
+    "train",
+    "export",
+    "timing",
+    "planning",
+    "synthetic",
+    "samplesize",
+    "cspace",
+    "geometry",
+)
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
-OUTPUTS = {"report": "report.md", "table_csv": "{}.csv", "table_tex": "{}.tex", "figure": "{}.png"}  # and <results>/report.md, the same text with links into report/
+OUTPUTS = {
+    "report": "report.md",
+    "table_csv": "{}.csv",
+    "table_tex": "{}.tex",
+    "figure": "{}.png",
+}  # and <results>/report.md, the same text with links into report/
 
 # The report, in order: each entry writes its tables and figures and returns its renderer.
-SECTIONS = (header.section, architectures.section, convergence.section, comparison.mlp, comparison.nets, frequencies.section, comparison.other, safety.section,
-            timing.section, export.section, planning.section, synthetic.section, samplesize.section, loss.section, cspace.section, geometry.section, searches.section)
+SECTIONS = (
+    header.section,
+    architectures.section,
+    convergence.section,
+    comparison.mlp,
+    comparison.nets,
+    frequencies.section,
+    comparison.other,
+    safety.section,
+    timing.section,
+    export.section,
+    planning.section,
+    synthetic.section,
+    samplesize.section,
+    loss.section,
+    cspace.section,
+    geometry.section,
+    searches.section,
+)
 
 
 def run(ctx: Context) -> dict:

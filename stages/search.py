@@ -19,8 +19,18 @@ from pipeline.search.spaces import paper_configuration
 NAME = "search"
 PARAMS = ("search",)
 DEPS = ("generate",)
-PACKAGES = ("numpy", "scipy", "scikit-learn", "smac", "ConfigSpace", "xgboost-cpu")  # distributions whose versions its results depend on
-OUTPUTS = {"incumbents": "incumbents.json", "history": "history-{}.csv"}  # every incumbent; the trials of each (family, L) search, history-mlp-L0.csv
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "smac",
+    "ConfigSpace",
+    "xgboost-cpu",
+)  # distributions whose versions its results depend on
+OUTPUTS = {
+    "incumbents": "incumbents.json",
+    "history": "history-{}.csv",
+}  # every incumbent; the trials of each (family, L) search, history-mlp-L0.csv
 
 
 def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
@@ -52,14 +62,23 @@ def run(ctx: Context) -> dict:
     todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for res in parallel.imap(partial(_search, params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search", splits):
+        for res in parallel.imap(
+            partial(_search, params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search", splits
+        ):
             folder = done[(res.family, res.L)]  # the driver persists each finished search, not the worker
             folder.mkdir(parents=True, exist_ok=True)
             res.history.to_csv(folder / "history.csv", index=False)
-            write_json(folder / "incumbent.json", res.to_json())  # written last: its presence marks the search done
+            write_json(
+                folder / "incumbent.json", res.to_json()
+            )  # written last: its presence marks the search done
     incumbents = []
     for t in tasks:
         ctx.output("history", done[t].name).write_bytes((done[t] / "history.csv").read_bytes())
         incumbents.append(json.loads((done[t] / "incumbent.json").read_text()))
     write_json(ctx.output("incumbents"), incumbents)
-    return {"searches": len(tasks), "resumed": len(tasks) - len(todo), "best": {f"{r['family']}-L{r['L']}": r["holdout_accuracy"] for r in incumbents}, "ended_by_walltime": [f"{r['family']}-L{r['L']}" for r in incumbents if r["ended_by"] == "walltime"]}
+    return {
+        "searches": len(tasks),
+        "resumed": len(tasks) - len(todo),
+        "best": {f"{r['family']}-L{r['L']}": r["holdout_accuracy"] for r in incumbents},
+        "ended_by_walltime": [f"{r['family']}-L{r['L']}" for r in incumbents if r["ended_by"] == "walltime"],
+    }

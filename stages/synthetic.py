@@ -30,13 +30,26 @@ MAP_RESOLUTION = 300  # grid cells per side of the figure's maps
 
 def _fit(xy: np.ndarray, y: np.ndarray, parts: dict[str, slice], map_xy: np.ndarray, task: dict) -> dict:
     """In a worker: one training run, its accuracies, loss curve and (repeat 0) map."""
-    clf = NetClassifier(task["net"], task["L"], "fixed", task["epochs"], task["batch_size"], task["learning_rate"], seed=task["repeat"])
+    clf = NetClassifier(
+        task["net"],
+        task["L"],
+        "fixed",
+        task["epochs"],
+        task["batch_size"],
+        task["learning_rate"],
+        seed=task["repeat"],
+    )
     t = time.perf_counter()
     clf.fit(xy[parts["train"]], y[parts["train"]])
     fit_s = time.perf_counter() - t
     acc = {s: float((clf.predict(xy[sl]) == y[sl]).mean()) for s, sl in parts.items()}
-    return {**{k: task[k] for k in ("input", "L", "repeat")}, **{f"{s}_accuracy": a for s, a in acc.items()}, "fit_seconds": fit_s,
-            "loss": [float(v) for v in clf.loss_curve_], "map": clf.predict(map_xy).astype(bool) if task["repeat"] == 0 else None}
+    return {
+        **{k: task[k] for k in ("input", "L", "repeat")},
+        **{f"{s}_accuracy": a for s, a in acc.items()},
+        "fit_seconds": fit_s,
+        "loss": [float(v) for v in clf.loss_curve_],
+        "map": clf.predict(map_xy).astype(bool) if task["repeat"] == 0 else None,
+    }
 
 
 def run(ctx: Context) -> dict:
@@ -46,8 +59,19 @@ def run(ctx: Context) -> dict:
     parts = synthetic.split(p.n_samples, (fr.train, fr.test, fr.validation))
     map_xy = synthetic.grid(MAP_RESOLUTION)
     net = synthetic.network(p.hidden, p.activation)
-    tasks = [{"input": name, "L": L, "repeat": r, "net": net, "epochs": p.epochs, "batch_size": p.batch_size, "learning_rate": p.learning_rate}
-             for name, L in (("raw", 0), ("encoded", p.L)) for r in range(p.repeats)]
+    tasks = [
+        {
+            "input": name,
+            "L": L,
+            "repeat": r,
+            "net": net,
+            "epochs": p.epochs,
+            "batch_size": p.batch_size,
+            "learning_rate": p.learning_rate,
+        }
+        for name, L in (("raw", 0), ("encoded", p.L))
+        for r in range(p.repeats)
+    ]
     rows, maps = [], {"truth": field.label(map_xy)}
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for row in parallel.imap(_fit, tasks, n_jobs, "synthetic", xy, y, parts, map_xy):
@@ -59,8 +83,20 @@ def run(ctx: Context) -> dict:
     write_json(ctx.output("curves"), {f"{r['input']}-r{r['repeat']}": r.pop("loss") for r in rows})
     runs = pd.DataFrame(rows)
     runs.to_csv(ctx.output("runs"), index=False)
-    np.savez_compressed(ctx.output("maps"), resolution=MAP_RESOLUTION, **{k: v.reshape(MAP_RESOLUTION, MAP_RESOLUTION) for k, v in maps.items()})
-    write_json(ctx.output("field"), {**field.to_json(), "collision_fraction": float(y.mean()), "net": net, "inputs": {"raw": 2, "encoded": encoded_width(2, p.L)},
-                                        "rows": {s: sl.stop - sl.start for s, sl in parts.items()}})
+    np.savez_compressed(
+        ctx.output("maps"),
+        resolution=MAP_RESOLUTION,
+        **{k: v.reshape(MAP_RESOLUTION, MAP_RESOLUTION) for k, v in maps.items()},
+    )
+    write_json(
+        ctx.output("field"),
+        {
+            **field.to_json(),
+            "collision_fraction": float(y.mean()),
+            "net": net,
+            "inputs": {"raw": 2, "encoded": encoded_width(2, p.L)},
+            "rows": {s: sl.stop - sl.start for s, sl in parts.items()},
+        },
+    )
     mean = runs.groupby("input").test_accuracy.mean()
     return {"raw": round(float(mean["raw"]), 4), "encoded": round(float(mean["encoded"]), 4)}

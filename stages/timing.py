@@ -40,7 +40,7 @@ def _single(fn, q: np.ndarray, max_seconds: float) -> np.ndarray:
     out, start = [], time.perf_counter()
     for i in range(len(q)):
         t = time.perf_counter()
-        fn(q[i:i + 1])
+        fn(q[i : i + 1])
         out.append(time.perf_counter() - t)
         if t - start > max_seconds and len(out) >= 10:
             break
@@ -52,7 +52,7 @@ def _batched(fn, q: np.ndarray, batch: int, max_seconds: float) -> float:
     fn(q[:batch])
     done, start = 0, time.perf_counter()
     for i in range(0, len(q) - batch + 1, batch):
-        fn(q[i:i + batch])
+        fn(q[i : i + batch])
         done += batch
         if time.perf_counter() - start > max_seconds:
             break
@@ -81,9 +81,21 @@ def _verified(path, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dic
         verified = lc.check(q)  # row by row the same answers as the single calls timed below
         t_ver = _single(lc.check, q, float("inf")).mean()
         t_fcl = _single(lambda x: fcl.check(x, n_jobs=1), q, float("inf")).mean()
-        rows.append({"workload": name, "model": lc.card["model"], "L": lc.card["L"], "configurations": len(q), "collision rate": truth.mean(),
-                     "sent to FCL": float(np.mean(lc.predict_proba(q) < lc.threshold)), "verified [us/config]": 1e6 * t_ver, "FCL alone [us/config]": 1e6 * t_fcl,
-                     "speed-up": t_fcl / t_ver, "false negatives": int((truth & ~verified).sum()), "false positives": int((~truth & verified).sum())})
+        rows.append(
+            {
+                "workload": name,
+                "model": lc.card["model"],
+                "L": lc.card["L"],
+                "configurations": len(q),
+                "collision rate": truth.mean(),
+                "sent to FCL": float(np.mean(lc.predict_proba(q) < lc.threshold)),
+                "verified [us/config]": 1e6 * t_ver,
+                "FCL alone [us/config]": 1e6 * t_fcl,
+                "speed-up": t_fcl / t_ver,
+                "false negatives": int((truth & ~verified).sum()),
+                "false positives": int((~truth & verified).sum()),
+            }
+        )
     return rows
 
 
@@ -97,15 +109,27 @@ def run(ctx: Context) -> dict:
     options.intra_op_num_threads = options.inter_op_num_threads = 1
     rows, exported = [], []
     listed = pd.read_csv(ctx.input("export", "exports"))
-    paths = [ctx.input("export", "checker", train.slug(m)) for m in listed.model[listed.skipped.isna()]]  # the tables' checkers, not the -pool ones
+    paths = [
+        ctx.input("export", "checker", train.slug(m)) for m in listed.model[listed.skipped.isna()]
+    ]  # the tables' checkers, not the -pool ones
     for path in tqdm(paths, desc="timing models", unit="model"):
         card = json.loads(ctx.input("export", "card", path.stem).read_text())
         exported.append(card["model"])
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
         single = _single(fn, q, p.max_seconds)
-        rows.append({"checker": card["model"], "kind": "model", "family": card["family"], "L": card["L"], "single_us_mean": 1e6 * single.mean(),
-                     "single_us_std": 1e6 * single.std(), "single_calls": len(single), "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds)})
+        rows.append(
+            {
+                "checker": card["model"],
+                "kind": "model",
+                "family": card["family"],
+                "L": card["L"],
+                "single_us_mean": 1e6 * single.mean(),
+                "single_us_std": 1e6 * single.std(),
+                "single_calls": len(single),
+                "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds),
+            }
+        )
     p_robot = ctx.params.robot
     bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
     for geometry in robot.GEOMETRIES:
@@ -114,16 +138,38 @@ def run(ctx: Context) -> dict:
         single = _single(fn, q[: p.n_fcl], p.max_seconds)
         t = time.perf_counter()
         fcl.check(q, n_jobs=1)
-        rows.append({"checker": f"FCL {geometry}", "kind": "FCL", "family": "fcl", "L": None, "single_us_mean": 1e6 * single.mean(), "single_us_std": 1e6 * single.std(), "single_calls": len(single),
-                     "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q)})
+        rows.append(
+            {
+                "checker": f"FCL {geometry}",
+                "kind": "FCL",
+                "family": "fcl",
+                "L": None,
+                "single_us_mean": 1e6 * single.mean(),
+                "single_us_std": 1e6 * single.std(),
+                "single_calls": len(single),
+                "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q),
+            }
+        )
         if geometry == "precise":
-            best = ctx.input("export", "checker", train.slug(selection.read(ctx.input("train", "selection")).loc[exported].val_operating.idxmax()))
+            best = ctx.input(
+                "export",
+                "checker",
+                train.slug(
+                    selection.read(ctx.input("train", "selection")).loc[exported].val_operating.idxmax()
+                ),
+            )
             q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
-            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(ctx.output("verified"), index=False)
+            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(
+                ctx.output("verified"), index=False
+            )
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
     table.to_csv(ctx.output("timing"), index=False)
     fastest = table[table.kind == "model"].sort_values("single_us_mean").iloc[0]
     precise = table[table.checker == "FCL precise"].iloc[0]
-    return {"fastest model": fastest.checker, "fastest single [us]": round(float(fastest.single_us_mean), 1), "FCL precise single [us]": round(float(precise.single_us_mean), 1),
-            "speed-up": round(float(precise.single_us_mean / fastest.single_us_mean), 1)}
+    return {
+        "fastest model": fastest.checker,
+        "fastest single [us]": round(float(fastest.single_us_mean), 1),
+        "FCL precise single [us]": round(float(precise.single_us_mean), 1),
+        "speed-up": round(float(precise.single_us_mean / fastest.single_us_mean), 1),
+    }

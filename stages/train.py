@@ -24,8 +24,19 @@ from pipeline.runner import Context
 NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
-PACKAGES = ("numpy", "scipy", "scikit-learn", "xgboost-cpu", "torch")  # distributions whose versions its results depend on
-OUTPUTS = {"runs": "runs.csv", "curves": "curves.json", "selection": "selection.csv", "models": "fitted-models"}  # fitted-models/: repeat 0's models (train.model_path)
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "xgboost-cpu",
+    "torch",
+)  # distributions whose versions its results depend on
+OUTPUTS = {
+    "runs": "runs.csv",
+    "curves": "curves.json",
+    "selection": "selection.csv",
+    "models": "fitted-models",
+}  # fitted-models/: repeat 0's models (train.model_path)
 
 
 def run(ctx: Context) -> dict:
@@ -45,7 +56,9 @@ def run(ctx: Context) -> dict:
             if "fitted" in row:
                 with replacing(ctx.work / f"{key}.joblib") as tmp:
                     joblib.dump(row.pop("fitted"), tmp)
-            write_json(ctx.work / f"{key}.json", row)  # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
+            write_json(
+                ctx.work / f"{key}.json", row
+            )  # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
     rows = [json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks]
     write_json(ctx.output("curves"), {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
@@ -54,5 +67,12 @@ def run(ctx: Context) -> dict:
     chosen.to_csv(ctx.output("selection"), index=False)  # the one choice of L every later stage uses
     ctx.output("models").mkdir()
     for model, L in {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}:
-        shutil.move(ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib", train.model_path(ctx.output("models"), model, L))
-    return {"runs": len(runs), "resumed": len(tasks) - len(todo), "models": sorted(runs.model.unique().tolist())}
+        shutil.move(
+            ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib",
+            train.model_path(ctx.output("models"), model, L),
+        )
+    return {
+        "runs": len(runs),
+        "resumed": len(tasks) - len(todo),
+        "models": sorted(runs.model.unique().tolist()),
+    }

@@ -17,7 +17,9 @@ def box_link(name: str, size: tuple[float, float, float] | None, xyz=(0.0, 0.0, 
     return f'<link name="{name}"><visual>{geom}</visual><collision>{geom}</collision></link>'
 
 
-def joint(name: str, parent: str, child: str, kind: str = "revolute", xyz=(0.0, 0.0, 0.0), axis="0 0 1") -> str:
+def joint(
+    name: str, parent: str, child: str, kind: str = "revolute", xyz=(0.0, 0.0, 0.0), axis="0 0 1"
+) -> str:
     limit = '<limit lower="-3.2" upper="3.2" effort="1" velocity="1"/>' if kind == "revolute" else ""
     ax = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
     return f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>{ax}{limit}</joint>'
@@ -46,7 +48,15 @@ def chain7_urdf(tmp_path: Path) -> Path:
     for i in range(1, 8):
         empty = i == 4
         body.append(box_link(f"l{i}", None if empty else (0.05, 0.05, 0.2), (0, 0, 0.1)))
-        body.append(joint(f"j{i}", f"l{i - 1}", f"l{i}", xyz=(0, 0, 0.0 if empty or i == 5 else 0.2), axis="0 0 1" if i % 2 else "0 1 0"))
+        body.append(
+            joint(
+                f"j{i}",
+                f"l{i - 1}",
+                f"l{i}",
+                xyz=(0, 0, 0.0 if empty or i == 5 else 0.2),
+                axis="0 0 1" if i % 2 else "0 1 0",
+            )
+        )
     path = tmp_path / "chain7.urdf"
     path.write_text(f'<?xml version="1.0"?><robot name="chain7">{"".join(body)}</robot>')
     return path

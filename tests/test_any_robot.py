@@ -22,10 +22,14 @@ def ros_package(tmp_path: Path) -> Path:
     pkg = tmp_path / "ws" / "src" / "erd"
     meshes = pkg / "robots" / "panda_description" / "meshes"
     meshes.mkdir(parents=True)
-    (pkg / "package.xml").write_text('<?xml version="1.0"?><package format="3"><name>example-robot-data</name><version>4.0.0</version></package>')
+    (pkg / "package.xml").write_text(
+        '<?xml version="1.0"?><package format="3"><name>example-robot-data</name><version>4.0.0</version></package>'
+    )
     trimesh.creation.box(extents=(0.1, 0.1, 0.4)).apply_translation((0, 0, 0.2)).export(meshes / "link.stl")
     mesh = '<geometry><mesh filename="package://example-robot-data/robots/panda_description/meshes/link.stl"/></geometry>'
-    links = "".join(f'<link name="l{i}"><visual>{mesh}</visual><collision>{mesh}</collision></link>' for i in range(4))
+    links = "".join(
+        f'<link name="l{i}"><visual>{mesh}</visual><collision>{mesh}</collision></link>' for i in range(4)
+    )
     joints = "".join(joint(f"j{i}", f"l{i - 1}", f"l{i}", xyz=(0, 0, 0.4), axis="0 1 0") for i in range(1, 4))
     urdf = pkg / "robots" / "panda_description" / "urdf" / "panda.urdf"
     urdf.parent.mkdir(parents=True)
@@ -40,14 +44,22 @@ def test_package_paths_resolve_like_ros(tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     with pytest.raises(RobotError) as err:
         load_robot(elsewhere).link_meshes("precise")
-    for place in ("'example-robot-data' not found", "robot.packages (empty)", "ROS_PACKAGE_PATH (not set", "installed Python packages"):
+    for place in (
+        "'example-robot-data' not found",
+        "robot.packages (empty)",
+        "ROS_PACKAGE_PATH (not set",
+        "installed Python packages",
+    ):
         assert place in str(err.value)
     monkeypatch.setenv("ROS_PACKAGE_PATH", f"{tmp_path / 'nothing'}:{tmp_path / 'ws'}")
     via_ros = load_robot(elsewhere).link_meshes("precise")
     assert len(via_ros) == 4 and all(len(m.faces) == 12 for m in via_ros.values())
     monkeypatch.delenv("ROS_PACKAGE_PATH")
     via_map = load_robot(elsewhere, packages={"example-robot-data": str(tmp_path / "ws" / "src" / "erd")})
-    assert len(via_map.link_meshes("precise")) == 4 and "package://example-robot-data/robots/panda_description/meshes/link.stl" in via_map.source_hashes()
+    assert (
+        len(via_map.link_meshes("precise")) == 4
+        and "package://example-robot-data/robots/panda_description/meshes/link.stl" in via_map.source_hashes()
+    )
 
 
 def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
@@ -55,7 +67,9 @@ def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
     package.xml says example_robot_descriptions, and the ament index lists example-robot-data."""
     urdf = ros_package(tmp_path)
     xml = urdf.parents[3] / "package.xml"
-    xml.write_text(xml.read_text().replace("<name>example-robot-data</name>", "<name>example_robot_descriptions</name>"))
+    xml.write_text(
+        xml.read_text().replace("<name>example-robot-data</name>", "<name>example_robot_descriptions</name>")
+    )
     elsewhere = tmp_path / "copy.urdf"
     elsewhere.write_text(urdf.read_text())
     monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
@@ -79,20 +93,30 @@ def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
 
 
 def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
-    body = ('<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
-            '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
-            '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
-            '<joint name="spin" type="continuous"><parent link="c"/><child link="d"/><axis xyz="0 0 1"/></joint>')
+    body = (
+        '<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
+        '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
+        '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
+        '<joint name="spin" type="continuous"><parent link="c"/><child link="d"/><axis xyz="0 0 1"/></joint>'
+    )
     path = tmp_path / "limits.urdf"
     path.write_text(f'<robot name="limits">{body}</robot>')
     robot = load_robot(path)
-    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])  # within a turn: the limits; +-6.3: the turn around 0
+    np.testing.assert_allclose(
+        robot.lower, [-1, -np.pi, -np.pi]
+    )  # within a turn: the limits; +-6.3: the turn around 0
     np.testing.assert_allclose(robot.upper, [2, np.pi, np.pi])
     assert load_robot(path, ranges={"wide": (0.0, 1.0)}).lower.tolist() == [-1, 0.0, -np.pi]
     kinova = tmp_path / "kinova.urdf"  # Kinova Jaco2's joint 2: the whole of [0.820, 5.463], not [0.820, pi]
-    kinova.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="0.820" upper="5.463"').replace('lower="-6.3" upper="6.3"', 'lower="-5" upper="3"'))
+    kinova.write_text(
+        path.read_text()
+        .replace('lower="-1" upper="2"', 'lower="0.820" upper="5.463"')
+        .replace('lower="-6.3" upper="6.3"', 'lower="-5" upper="3"')
+    )
     robot = load_robot(kinova)
-    np.testing.assert_allclose(robot.lower, [0.820, -1 - np.pi, -np.pi])  # -5..3 is wider than a turn: the turn around its midpoint -1
+    np.testing.assert_allclose(
+        robot.lower, [0.820, -1 - np.pi, -np.pi]
+    )  # -5..3 is wider than a turn: the turn around its midpoint -1
     np.testing.assert_allclose(robot.upper, [5.463, -1 + np.pi, np.pi])
     empty = tmp_path / "empty.urdf"
     empty.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="2" upper="2"'))
@@ -103,12 +127,22 @@ def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
 def test_visual_only_urdf_gets_convex_hulls(tmp_path):
     """A visual-only arm whose links are L-shaped (non-convex): the simplified model is each link's
     convex hull, which labels at least every precise collision as a collision on these samples."""
+
     def ell(name):
         a = trimesh.creation.box(extents=(0.3, 0.05, 0.05)).apply_translation((0.15, 0, 0))
         b = trimesh.creation.box(extents=(0.05, 0.3, 0.05)).apply_translation((0.3, 0.15, 0))
         trimesh.util.concatenate([a, b]).export(tmp_path / f"{name}.stl")
-        return f'<link name="{name}"><visual><geometry><mesh filename="{name}.stl"/></geometry></visual></link>'
-    body = ell("l0") + ell("l1") + ell("l2") + joint("j1", "l0", "l1", xyz=(0.35, 0.3, 0.0)) + joint("j2", "l1", "l2", xyz=(0.35, 0.3, 0.0))
+        return (
+            f'<link name="{name}"><visual><geometry><mesh filename="{name}.stl"/></geometry></visual></link>'
+        )
+
+    body = (
+        ell("l0")
+        + ell("l1")
+        + ell("l2")
+        + joint("j1", "l0", "l1", xyz=(0.35, 0.3, 0.0))
+        + joint("j2", "l1", "l2", xyz=(0.35, 0.3, 0.0))
+    )
     path = tmp_path / "visual_only.urdf"
     path.write_text(f'<robot name="visual_only">{body}</robot>')
     robot = load_robot(path)
@@ -123,19 +157,31 @@ def test_visual_only_urdf_gets_convex_hulls(tmp_path):
 
 def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
     """A fixed primitive at the origin and a 1 cm sphere carried on a circle of radius d around the z axis."""
-    body = (f'<link name="base"><collision>{base}</collision></link>'
-            '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>'
-            '<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>'
-            + joint("turn", "base", "arm") + joint("weld", "arm", "tip", "fixed", xyz=(d, 0, 0)))
+    body = (
+        f'<link name="base"><collision>{base}</collision></link>'
+        '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>'
+        '<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>'
+        + joint("turn", "base", "arm")
+        + joint("weld", "arm", "tip", "fixed", xyz=(d, 0, 0))
+    )
     path = tmp_path / f"prim_{d}.urdf"
     path.write_text(f'<robot name="primitives">{body}</robot>')
     return path
 
 
-@pytest.mark.parametrize("shape,reach", [
-    ('<geometry><cylinder radius="0.1" length="0.2"/></geometry>', lambda a: 0.1),  # round: the same reach at every angle
-    ('<geometry><box size="0.2 0.2 0.2"/></geometry>', lambda a: 0.1 / max(abs(np.cos(a)), abs(np.sin(a)))),
-])
+@pytest.mark.parametrize(
+    "shape,reach",
+    [
+        (
+            '<geometry><cylinder radius="0.1" length="0.2"/></geometry>',
+            lambda a: 0.1,
+        ),  # round: the same reach at every angle
+        (
+            '<geometry><box size="0.2 0.2 0.2"/></geometry>',
+            lambda a: 0.1 / max(abs(np.cos(a)), abs(np.sin(a))),
+        ),
+    ],
+)
 def test_primitives_are_exact(tmp_path, shape, reach):
     """Against the analytic answer: the sphere (r = 1 cm) touches the shape iff its centre is within
     reach(angle) + 1 cm (for the box: along the ray, which is exact at the face centres and corners we
@@ -156,26 +202,50 @@ def test_primitives_are_exact(tmp_path, shape, reach):
 
 def test_never_colliding_robots_stop_with_a_clear_error(tmp_path, toy_urdf):
     two = tmp_path / "two.urdf"  # two links, one joint: the only pair is adjacent
-    two.write_text('<robot name="two">' + box_link("base", (0.2, 0.2, 0.2)) + box_link("link1", (0.5, 0.05, 0.05), (0.45, 0, 0)) + joint("j1", "base", "link1") + "</robot>")
+    two.write_text(
+        '<robot name="two">'
+        + box_link("base", (0.2, 0.2, 0.2))
+        + box_link("link1", (0.5, 0.05, 0.05), (0.45, 0, 0))
+        + joint("j1", "base", "link1")
+        + "</robot>"
+    )
     robot = load_robot(two)
     checker = SelfCollisionChecker(robot, "precise", n_samples=50)
-    with pytest.raises(RobotError, match="robot 'two': the allowed-collision matrix leaves no pair of links to check"):
+    with pytest.raises(
+        RobotError, match="robot 'two': the allowed-collision matrix leaves no pair of links to check"
+    ):
         dataset.label_until_balanced([checker], 10, 0, 100, tmp_path, 1)
     # the toy arm with its elbow held straight never folds back into the base
     toy = load_robot(toy_urdf, ranges={"j2": (-0.1, 0.1)})
-    straight = SelfCollisionChecker(toy, "precise", AllowedCollisionMatrix(("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"}))
+    straight = SelfCollisionChecker(
+        toy,
+        "precise",
+        AllowedCollisionMatrix(
+            ("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"}
+        ),
+    )
     (tmp_path / "w").mkdir()
-    with pytest.raises(RobotError, match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)"):
-        dataset.label_until_balanced([straight], 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False)
+    with pytest.raises(
+        RobotError,
+        match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)",
+    ):
+        dataset.label_until_balanced(
+            [straight], 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False
+        )
 
 
 def test_labelling_without_the_simplified_model(tmp_path, toy_urdf):
     """The precise checker alone labels only the precise model: the same draws and labels as with both, no
     simplified labels in memory, in the chunks or in the split; a rerun reuses those chunks."""
     toy = load_robot(toy_urdf)
-    precise, simplified = SelfCollisionChecker(toy, "precise", n_samples=50), SelfCollisionChecker(toy, "simplified", n_samples=50)
+    precise, simplified = (
+        SelfCollisionChecker(toy, "precise", n_samples=50),
+        SelfCollisionChecker(toy, "simplified", n_samples=50),
+    )
     (tmp_path / "both").mkdir(), (tmp_path / "one").mkdir()
-    both = dataset.label_until_balanced([precise, simplified], 30, 0, 100, tmp_path / "both", 1, progress=False)
+    both = dataset.label_until_balanced(
+        [precise, simplified], 30, 0, 100, tmp_path / "both", 1, progress=False
+    )
     one = dataset.label_until_balanced([precise], 30, 0, 100, tmp_path / "one", 1, progress=False)
     assert np.array_equal(one.q, both.q) and np.array_equal(one.precise, both.precise)
     assert np.array_equal(both.labels["simplified"], simplified.check(both.q, n_jobs=1))
@@ -183,7 +253,9 @@ def test_labelling_without_the_simplified_model(tmp_path, toy_urdf):
     with np.load(next((tmp_path / "one").glob("chunk_*.npz"))) as z:
         assert set(z.files) == {"q", "precise"}
     again = dataset.label_until_balanced([precise], 30, 0, 100, tmp_path / "one", 1, progress=False)
-    assert again.chunks_reused == len(list((tmp_path / "one").glob("chunk_*.npz"))) and np.array_equal(again.precise, one.precise)
+    assert again.chunks_reused == len(list((tmp_path / "one").glob("chunk_*.npz"))) and np.array_equal(
+        again.precise, one.precise
+    )
     df = dataset.balance_and_split(one, dataset.SplitSizes(20, 5, 5), toy.joint_names, 0)
     assert "collision_simplified" not in df and len(df) == 60
     with pytest.raises(ValueError, match=r"the precise geometry first.*got \['simplified', 'precise'\]"):
@@ -192,9 +264,24 @@ def test_labelling_without_the_simplified_model(tmp_path, toy_urdf):
 
 def test_cli_errors_for_uncheckable_robots(tmp_path, toy_urdf):
     two = tmp_path / "two.urdf"
-    two.write_text('<robot name="two">' + '<link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>'
-                   '<link name="b"><visual><geometry><box size="1 1 1"/></geometry></visual></link>' + joint("j", "a", "b") + "</robot>")
+    two.write_text(
+        '<robot name="two">'
+        + '<link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>'
+        '<link name="b"><visual><geometry><box size="1 1 1"/></geometry></visual></link>'
+        + joint("j", "a", "b")
+        + "</robot>"
+    )
     path = write_params(tmp_path, "smoke", robot={"urdf": str(two), "acm_samples": 50})
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert proc.returncode == 2 and "leaves no pair of links to check" in proc.stderr and "Traceback" not in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert (
+        proc.returncode == 2
+        and "leaves no pair of links to check" in proc.stderr
+        and "Traceback" not in proc.stderr
+    )
     assert not (tmp_path / "results" / "generate").exists()

@@ -1,4 +1,3 @@
-
 import itertools
 
 import fcl
@@ -45,6 +44,7 @@ def independent_labels(robot, acm, geometry: str, q: np.ndarray) -> np.ndarray:
             geoms[link].append((g, e.origin))
     disabled = {frozenset(d) for d in acm.disabled}
     pairs = [p for p in itertools.combinations(sorted(geoms), 2) if frozenset(p) not in disabled]
+
     def collide(a, b, world) -> bool:
         for ga, Ea in geoms[a]:
             for gb, Eb in geoms[b]:
@@ -105,11 +105,13 @@ def test_toy_arm_scene(toy_urdf):
 
 
 def test_default_robot_clear_poses(precise, simplified):
-    q = np.array([
-        [0, -np.pi / 2, 0, -np.pi / 2, 0, 0],  # arm straight up: free
-        [0, np.pi / 2, 0, 0, 0, 0],  # upper arm driven down through the mobile base
-        [0, -np.pi / 2, 2.8, 0, 0, 0],  # elbow folded: the wrist hits the upper arm
-    ])
+    q = np.array(
+        [
+            [0, -np.pi / 2, 0, -np.pi / 2, 0, 0],  # arm straight up: free
+            [0, np.pi / 2, 0, 0, 0, 0],  # upper arm driven down through the mobile base
+            [0, -np.pi / 2, 2.8, 0, 0, 0],  # elbow folded: the wrist hits the upper arm
+        ]
+    )
     for checker in (precise, simplified):
         np.testing.assert_array_equal(checker.check(q), [False, True, True])
 

@@ -19,13 +19,21 @@ def test_profiles_load(profile):
 def test_profile_overrides_only_what_differs():
     default, _ = load_params(ROOT / "params.yaml")
     paper, _ = load_params(ROOT / "params.yaml", "paper")
-    assert paper.generate.n_train == 1_000_000 and paper.encode.L == list(range(21)) and paper.train.repeats == 10
+    assert (
+        paper.generate.n_train == 1_000_000
+        and paper.encode.L == list(range(21))
+        and paper.train.repeats == 10
+    )
     assert paper.generate.split == default.generate.split and paper.robot == default.robot
 
 
 def test_every_key_is_commented():
     base = (ROOT / "params.yaml").read_text().split("\nprofiles:")[0]
-    keys = [line for line in base.splitlines() if line.startswith("  ") and not line.startswith("   ") and not line.lstrip().startswith("#")]
+    keys = [
+        line
+        for line in base.splitlines()
+        if line.startswith("  ") and not line.startswith("   ") and not line.lstrip().startswith("#")
+    ]
     assert len(keys) >= 25
     for line in keys:
         assert "#" in line, f"uncommented key in params.yaml: {line!r}"
@@ -41,53 +49,132 @@ def bad(tmp_path, section, key, value):
     return str(err.value)
 
 
-@pytest.mark.parametrize("section,key,value,message", [
-    ("generate", "n_train", -5, "generate.n_train: Input should be greater than 1, got -5"),
-    ("generate", "n_trian", 5, "generate.n_trian: unknown key"),
-    ("search", "walltime_s", "abc", "search.walltime_s: Input should be a valid number"),
-    ("search", "walltime_s", 0, "search.walltime_s: Input should be greater than 0"),
-    ("search", "n_trials", -1, "search.n_trials: Input should be greater than 0"),
-    ("search", "families", {"mlp": [0], "deep_forest": [0]}, "search.families.deep_forest"),
-    ("search", "backend", "optuna", "search.backend: Input should be 'smac', 'autosklearn' or 'paper'"),
-    ("encode", "L", [1, 2], "encode.L: must contain 0"),
-    ("encode", "L", [0, -1], "encode.L: values must be in 0..30"),
-    ("search", "families", {"mlp": [0, 7]}, "search.families.mlp: L [7] not in the train grid"),
-    ("robot", "ranges", {"elbow_joint": [1.0, -1.0]}, "robot.ranges: range of 'elbow_joint' needs finite low < high"),
-    ("execution", "backend", "ray", "execution.backend"),
-    ("execution", "n_jobs", 0, "execution.n_jobs: must be -1 (all cores) or > 0"),
-    ("train", "convergence", {"holdout": 0.1, "eval_every": 10, "patience": 50, "max_updates": 50},
-     "train.convergence: patience (50) must be below max_updates (50), or early stopping can never fire"),
-    ("train", "convergence", {"holdout": 0.1, "eval_every": 60, "patience": 50, "max_updates": 500}, "train.convergence: eval_every (60) must not exceed patience (50)"),
-    ("train", "convergence", {"holdout": 0.6, "eval_every": 10, "patience": 50, "max_updates": 500}, "train.convergence.holdout: Input should be less than 0.5"),
-    ("train", "other_L", [1], "train.other_L: must hold 0 and only values of encode.L"),
-    ("execution", "device", "tpu", "execution.device: Input should be 'auto', 'cpu' or 'cuda'"),
-    ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
-    ("train", "paper_architectures", [3, 4], "train.paper_architectures.1: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4"),
-    ("search", "family_trials", {"random_forest": 0}, "search.family_trials.random_forest: Input should be greater than 0, got 0"),
-    ("train", "max_samples", {"random_forest": 1}, "train.max_samples.random_forest: Input should be greater than 1, got 1"),
-    ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
-    ("search", "families", {"mlp": [0], "nerf": [0]}, "search.families.nerf"),  # networks are not searched
-    ("train", "nets", {"nerf": ["fixed", "fixed"]}, "train.nets: nerf: list each frequency mode (fixed, learned) once"),
-    ("train", "nets", {"nerf": ["random"]}, "train.nets.nerf.0: Input should be 'fixed' or 'learned'"),
-    ("train", "nets", {"mlp": ["fixed"]}, "train.nets.mlp"),  # the scikit-learn MLP is not a network of pipeline.nets
-    ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
-    ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
-    ("train", "net_mlp", 4, "train.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4"),
-    ("train", "net_batch_size", 1, "train.net_batch_size: Input should be greater than 1"),
-    ("synthetic", "radius", [0.2, 0.1], "synthetic.radius: must be [smallest, largest] with 0 < smallest <= largest <= 0.5"),
-    ("synthetic", "activation", "gelu", "synthetic.activation: Input should be 'relu' or 'tanh'"),
-    ("synthetic", "hidden", [], "synthetic.hidden"),
-    ("samplesize", "sizes", [100, 50, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
-    ("samplesize", "sizes", [100, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
-    ("samplesize", "net_mlp", 4, "samplesize.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4"),
-    ("report", "loss_L", 3, "report.loss_L: must be one of train.net_L [0, 1], got 3"),
-    ("cspace", "joints", ["elbow_joint"], "cspace.joints"),
-    ("cspace", "resolution", 1, "cspace.resolution: Input should be greater than or equal to 2"),
-    ("planning", "first_threshold", 1.5, "planning.first_threshold: Input should be less than 1"),
-    ("planning", "repair", {"configs": 5}, "planning.repair.margin: missing key"),
-    ("planning", "trajopt", {"queries": 99, "waypoints": 4, "subdivisions": 2, "iterations": 5, "learning_rate": 0.1, "smoothness": 0.1, "margin": 1.0},
-     "planning: trajopt.queries (99) must not exceed queries (4)"),
-])
+@pytest.mark.parametrize(
+    "section,key,value,message",
+    [
+        ("generate", "n_train", -5, "generate.n_train: Input should be greater than 1, got -5"),
+        ("generate", "n_trian", 5, "generate.n_trian: unknown key"),
+        ("search", "walltime_s", "abc", "search.walltime_s: Input should be a valid number"),
+        ("search", "walltime_s", 0, "search.walltime_s: Input should be greater than 0"),
+        ("search", "n_trials", -1, "search.n_trials: Input should be greater than 0"),
+        ("search", "families", {"mlp": [0], "deep_forest": [0]}, "search.families.deep_forest"),
+        ("search", "backend", "optuna", "search.backend: Input should be 'smac', 'autosklearn' or 'paper'"),
+        ("encode", "L", [1, 2], "encode.L: must contain 0"),
+        ("encode", "L", [0, -1], "encode.L: values must be in 0..30"),
+        ("search", "families", {"mlp": [0, 7]}, "search.families.mlp: L [7] not in the train grid"),
+        (
+            "robot",
+            "ranges",
+            {"elbow_joint": [1.0, -1.0]},
+            "robot.ranges: range of 'elbow_joint' needs finite low < high",
+        ),
+        ("execution", "backend", "ray", "execution.backend"),
+        ("execution", "n_jobs", 0, "execution.n_jobs: must be -1 (all cores) or > 0"),
+        (
+            "train",
+            "convergence",
+            {"holdout": 0.1, "eval_every": 10, "patience": 50, "max_updates": 50},
+            "train.convergence: patience (50) must be below max_updates (50), or early stopping can never fire",
+        ),
+        (
+            "train",
+            "convergence",
+            {"holdout": 0.1, "eval_every": 60, "patience": 50, "max_updates": 500},
+            "train.convergence: eval_every (60) must not exceed patience (50)",
+        ),
+        (
+            "train",
+            "convergence",
+            {"holdout": 0.6, "eval_every": 10, "patience": 50, "max_updates": 500},
+            "train.convergence.holdout: Input should be less than 0.5",
+        ),
+        ("train", "other_L", [1], "train.other_L: must hold 0 and only values of encode.L"),
+        ("execution", "device", "tpu", "execution.device: Input should be 'auto', 'cpu' or 'cuda'"),
+        ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
+        (
+            "train",
+            "paper_architectures",
+            [3, 4],
+            "train.paper_architectures.1: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4",
+        ),
+        (
+            "search",
+            "family_trials",
+            {"random_forest": 0},
+            "search.family_trials.random_forest: Input should be greater than 0, got 0",
+        ),
+        (
+            "train",
+            "max_samples",
+            {"random_forest": 1},
+            "train.max_samples.random_forest: Input should be greater than 1, got 1",
+        ),
+        ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
+        (
+            "search",
+            "families",
+            {"mlp": [0], "nerf": [0]},
+            "search.families.nerf",
+        ),  # networks are not searched
+        (
+            "train",
+            "nets",
+            {"nerf": ["fixed", "fixed"]},
+            "train.nets: nerf: list each frequency mode (fixed, learned) once",
+        ),
+        ("train", "nets", {"nerf": ["random"]}, "train.nets.nerf.0: Input should be 'fixed' or 'learned'"),
+        (
+            "train",
+            "nets",
+            {"mlp": ["fixed"]},
+            "train.nets.mlp",
+        ),  # the scikit-learn MLP is not a network of pipeline.nets
+        ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
+        ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
+        (
+            "train",
+            "net_mlp",
+            4,
+            "train.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4",
+        ),
+        ("train", "net_batch_size", 1, "train.net_batch_size: Input should be greater than 1"),
+        (
+            "synthetic",
+            "radius",
+            [0.2, 0.1],
+            "synthetic.radius: must be [smallest, largest] with 0 < smallest <= largest <= 0.5",
+        ),
+        ("synthetic", "activation", "gelu", "synthetic.activation: Input should be 'relu' or 'tanh'"),
+        ("synthetic", "hidden", [], "synthetic.hidden"),
+        ("samplesize", "sizes", [100, 50, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
+        ("samplesize", "sizes", [100, 200], "samplesize.sizes: must be at least 3 increasing sizes"),
+        (
+            "samplesize",
+            "net_mlp",
+            4,
+            "samplesize.net_mlp: the paper's Table 1 has MLPs for L in [0, 1, 3, 6, 9, 12, 16] only, got 4",
+        ),
+        ("report", "loss_L", 3, "report.loss_L: must be one of train.net_L [0, 1], got 3"),
+        ("cspace", "joints", ["elbow_joint"], "cspace.joints"),
+        ("cspace", "resolution", 1, "cspace.resolution: Input should be greater than or equal to 2"),
+        ("planning", "first_threshold", 1.5, "planning.first_threshold: Input should be less than 1"),
+        ("planning", "repair", {"configs": 5}, "planning.repair.margin: missing key"),
+        (
+            "planning",
+            "trajopt",
+            {
+                "queries": 99,
+                "waypoints": 4,
+                "subdivisions": 2,
+                "iterations": 5,
+                "learning_rate": 0.1,
+                "smoothness": 0.1,
+                "margin": 1.0,
+            },
+            "planning: trajopt.queries (99) must not exceed queries (4)",
+        ),
+    ],
+)
 def test_bad_values_name_the_key(tmp_path, section, key, value, message):
     assert message in bad(tmp_path, section, key, value)
 
@@ -117,17 +204,32 @@ def test_profile_errors(tmp_path):
 
 def test_cli_exit_code_2_and_nothing_written(tmp_path):
     path = write_params(tmp_path, "smoke", generate={"n_train": -5})
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline", "run", "--params", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2
     assert "generate.n_train: Input should be greater than 1, got -5" in proc.stderr
     assert not (tmp_path / "results").exists()
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "fit", "--params", str(write_params(tmp_path))], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline", "run", "fit", "--params", str(write_params(tmp_path))],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "unknown stage ['fit']" in proc.stderr
 
 
 def test_cli_missing_urdf_exit_2(tmp_path):
     path = write_params(tmp_path, "smoke", robot={"urdf": "missing.urdf"})
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline", "run", "generate", "--params", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "URDF not found" in proc.stderr and "missing.urdf" in proc.stderr
     assert not (tmp_path / "results" / "generate").exists()
 
@@ -152,7 +254,10 @@ def test_a_stage_reads_only_the_params_it_declares():
     view = DeclaredParams(params, ("timing", "generate.seed"), "timing")
     assert view.timing is params.timing and view.generate.seed == params.generate.seed
     assert view.execution is params.execution  # where work runs: readable by every stage, keyed by none
-    with pytest.raises(PipelineError, match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare"):
-        view.generate.n_train
+    with pytest.raises(
+        PipelineError,
+        match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare",
+    ):
+        view.generate.n_train  # noqa: B018 (the read itself must raise)
     with pytest.raises(PipelineError, match="reads params key 'report'"):
-        view.report.alpha
+        view.report.alpha  # noqa: B018

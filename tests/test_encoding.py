@@ -44,7 +44,14 @@ def test_block_order_and_dtype():
     X = positional_encoding(np.array([[0.25, 0.5]]), 1, dtype=np.float32)
     assert X.dtype == np.float32
     np.testing.assert_allclose(X[0], [0.25, 0.5, np.sin(np.pi / 4), 1.0, np.cos(np.pi / 4), 0.0], atol=1e-7)
-    assert feature_names(["a", "b"], 1) == ["a", "b", "sin(2^0 pi a)", "sin(2^0 pi b)", "cos(2^0 pi a)", "cos(2^0 pi b)"]
+    assert feature_names(["a", "b"], 1) == [
+        "a",
+        "b",
+        "sin(2^0 pi a)",
+        "sin(2^0 pi b)",
+        "cos(2^0 pi a)",
+        "cos(2^0 pi b)",
+    ]
 
 
 def test_batch_shapes_are_kept():

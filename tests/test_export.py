@@ -22,14 +22,18 @@ DOF = 6
 
 
 def _run(model, q):
-    return ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"]).run(None, {"q": q})[0]
+    return ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, {"q": q}
+    )[0]
 
 
 @pytest.mark.parametrize("L", [0, 1, 3, 9, 16])
 def test_encoding_graph_matches_numpy(L):
     q = np.random.default_rng(L).uniform(-np.pi, np.pi, (300, DOF))
     frequencies = (2.0 ** np.arange(L) * np.pi)[:, None].repeat(DOF, axis=1)
-    encoded = ort.InferenceSession(export.encoding_graph(DOF, frequencies).SerializeToString()).run(None, {"q": q})[0]
+    encoded = ort.InferenceSession(export.encoding_graph(DOF, frequencies).SerializeToString()).run(
+        None, {"q": q}
+    )[0]
     np.testing.assert_allclose(encoded, positional_encoding(q, L), rtol=0, atol=1e-6)
 
 
@@ -39,14 +43,26 @@ def _toy(n=600, seed=0):
     return q, (np.sin(2 * q[:, 0]) + np.cos(q[:, 1] * q[:, 2]) > 0.3)
 
 
-@pytest.mark.parametrize("family,rescaling", [("mlp", "standardize"), ("mlp", "none"), ("k_nearest_neighbors", "normalize"), ("random_forest", "minmax"), ("lda", "robust_scaler"), ("gaussian_nb", "standardize")])
+@pytest.mark.parametrize(
+    "family,rescaling",
+    [
+        ("mlp", "standardize"),
+        ("mlp", "none"),
+        ("k_nearest_neighbors", "normalize"),
+        ("random_forest", "minmax"),
+        ("lda", "robust_scaler"),
+        ("gaussian_nb", "standardize"),
+    ],
+)
 def test_sklearn_export_matches_the_model(family, rescaling):
     q, y = _toy()
     L = 2
     config = dict(configspace(family).get_default_configuration()) | {"rescaling:__choice__": rescaling}
     if rescaling == "robust_scaler":
         config |= {"rescaling:robust_scaler:q_min": 0.25, "rescaling:robust_scaler:q_max": 0.75}
-    model = build_estimator(family, config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(positional_encoding(q, L, np.float32), y)
+    model = build_estimator(family, config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(
+        positional_encoding(q, L, np.float32), y
+    )
     onnx_model = export.sklearn_onnx(model, DOF, L)
     ours = _run(onnx_model, q)[:, 1]
     theirs = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
@@ -68,10 +84,15 @@ def test_quantile_rescaling_matches_scikit_learn_at_ties_ends_and_beyond():
     export._register_quantile()
     graph = to_onnx(qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": export.OPSET})
     rows = np.vstack([rng.random((2000, 4)) * 1.4 - 0.2, qt.quantiles_]).astype(np.float32)
-    ours = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"]).run(None, {"X": rows})[0]
+    ours = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, {"X": rows}
+    )[0]
     np.testing.assert_allclose(ours, qt.transform(rows), rtol=0, atol=6e-8)
     with pytest.raises(ValueError, match="output_distribution='uniform'"):
-        to_onnx(QuantileTransformer(n_quantiles=10, output_distribution="normal").fit(X), initial_types=[("X", FloatTensorType([None, 4]))])
+        to_onnx(
+            QuantileTransformer(n_quantiles=10, output_distribution="normal").fit(X),
+            initial_types=[("X", FloatTensorType([None, 4]))],
+        )
 
 
 @pytest.mark.parametrize("family,rows", [("gradient_boosting", 0.01), ("xgboost", 0.05)])
@@ -81,8 +102,13 @@ def test_booster_export_matches_but_at_split_boundaries(family, rows):
     Known gap: most rows agree to 1e-6, a few (stated fraction) do not."""
     q, y = _toy()
     L = 2
-    model = build_estimator(family, dict(configspace(family).get_default_configuration()), DOF * (1 + 2 * L), seed=0).fit(positional_encoding(q, L, np.float32), y)
-    diff = np.abs(_run(export.sklearn_onnx(model, DOF, L), q)[:, 1] - model.predict_proba(positional_encoding(q, L, np.float32))[:, 1])
+    model = build_estimator(
+        family, dict(configspace(family).get_default_configuration()), DOF * (1 + 2 * L), seed=0
+    ).fit(positional_encoding(q, L, np.float32), y)
+    diff = np.abs(
+        _run(export.sklearn_onnx(model, DOF, L), q)[:, 1]
+        - model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
+    )
     assert np.median(diff) <= 1e-6 and np.mean(diff > 1e-4) <= rows
 
 
@@ -90,7 +116,9 @@ def test_booster_export_matches_but_at_split_boundaries(family, rows):
 def test_torch_export_matches_the_model(net, frequencies):
     q, y = _toy(300)
     clf = NetClassifier(net, L=3, frequencies=frequencies, epochs=2, batch_size=64).fit(q, y)
-    assert np.abs(_run(export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max() <= 1e-4
+    assert (
+        np.abs(_run(export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max() <= 1e-4
+    )
 
 
 def _reference_threshold(p, y, target):
@@ -114,7 +142,9 @@ def test_safe_threshold_against_brute_force(target):
 
 
 def test_fnr_upper_bound():
-    assert checker.fnr_upper_bound(0, 1000, 0.95) == pytest.approx(1 - 0.05 ** (1 / 1000))  # the "rule of three" case, exactly
+    assert checker.fnr_upper_bound(0, 1000, 0.95) == pytest.approx(
+        1 - 0.05 ** (1 / 1000)
+    )  # the "rule of three" case, exactly
     assert 3 / 1000 < checker.fnr_upper_bound(3, 1000, 0.95) < 0.01
 
 
@@ -124,7 +154,13 @@ def exported(tmp_path):
     clf = NetClassifier("mlp3", L=1, epochs=2, batch_size=64).fit(q, y)
     export.save(export.torch_onnx(clf.module_, DOF), tmp_path / "m.onnx")
     joints = [f"j{i}" for i in range(DOF)]
-    card = {"model": "m", "L": 1, "joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.3, "default": 0.5}}
+    card = {
+        "model": "m",
+        "L": 1,
+        "joints": joints,
+        "ranges": {j: [-np.pi, np.pi] for j in joints},
+        "thresholds": {"safe": 0.3, "default": 0.5},
+    }
     (tmp_path / "m.card.json").write_text(json.dumps(card))
     return tmp_path / "m.onnx", clf, q
 
@@ -184,10 +220,19 @@ def test_gradient_matches_finite_differences(family, tmp_path):
     engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=40, mlp_batch_size=None)
     if family == "mlp":  # trained by the engine, exported as scikit-learn's MLPClassifier holding its weights
         config = dict(configspace("mlp").get_default_configuration()) | {"classifier:activation": "tanh"}
-        model = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(positional_encoding(q, L, np.float32), y)
+        model = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(
+            positional_encoding(q, L, np.float32), y
+        )
         p = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     else:
-        model = build_estimator(family, {"net": "mlp9", "frequencies": "learned", "batch_size": 64, "learning_rate": 1e-3}, DOF, seed=0, L=L, engine=engine).fit(q, y)
+        model = build_estimator(
+            family,
+            {"net": "mlp9", "frequencies": "learned", "batch_size": 64, "learning_rate": 1e-3},
+            DOF,
+            seed=0,
+            L=L,
+            engine=engine,
+        ).fit(q, y)
         p = model.predict_proba(q)[:, 1]
     module = export.logit_module(model, DOF, L)
     with torch.no_grad():
@@ -195,8 +240,15 @@ def test_gradient_matches_finite_differences(family, tmp_path):
     assert np.abs(1 / (1 + np.exp(-logit)) - p).max() <= 1e-4  # the logit module is the model
     export.save_torchscript(module, DOF, tmp_path / "m.pt")
     joints = [f"j{i}" for i in range(DOF)]
-    export.save(export.torch_onnx(model[-1].module_, DOF) if family != "mlp" else export.sklearn_onnx(model, DOF, L), tmp_path / "m.onnx")
-    (tmp_path / "m.card.json").write_text(json.dumps({"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}))
+    export.save(
+        export.torch_onnx(model[-1].module_, DOF) if family != "mlp" else export.sklearn_onnx(model, DOF, L),
+        tmp_path / "m.onnx",
+    )
+    (tmp_path / "m.card.json").write_text(
+        json.dumps(
+            {"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}
+        )
+    )
     grad = checker.LearnedChecker.load(tmp_path / "m.onnx").gradient(q[:20])
     h = 1e-6
     fd = np.empty_like(grad)
@@ -204,7 +256,10 @@ def test_gradient_matches_finite_differences(family, tmp_path):
         for j in range(DOF):
             step = np.zeros(DOF)
             step[j] = h
-            fd[:, j] = (module(torch.as_tensor(q[:20] + step)).numpy() - module(torch.as_tensor(q[:20] - step)).numpy()) / (2 * h)
+            fd[:, j] = (
+                module(torch.as_tensor(q[:20] + step)).numpy()
+                - module(torch.as_tensor(q[:20] - step)).numpy()
+            ) / (2 * h)
     assert np.abs(grad).max() > 1e-3  # a real gradient, not zeros
     assert np.abs(grad - fd).max() <= 1e-6 * max(1.0, np.abs(fd).max())
 
@@ -213,7 +268,9 @@ def test_no_gradient_for_trees_is_named(exported, tmp_path):
     path, _, q = exported
     with pytest.raises(PipelineError, match="has no gradient"):
         checker.LearnedChecker.load(path).gradient(q[:2])  # the fixture saved no .pt
-    gb = build_estimator("gradient_boosting", dict(configspace("gradient_boosting").get_default_configuration()), DOF, seed=0).fit(q, q[:, 0] > 0)
+    gb = build_estimator(
+        "gradient_boosting", dict(configspace("gradient_boosting").get_default_configuration()), DOF, seed=0
+    ).fit(q, q[:, 0] > 0)
     with pytest.raises(ValueError, match="HistGradientBoostingClassifier has no gradient"):
         export.logit_module(gb, DOF, 0)
 
@@ -231,13 +288,23 @@ def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
     y = fcl.check(q)
     clf = NetClassifier("mlp3", L=0, epochs=1, batch_size=256).fit(q[:500], y[:500])
     export.save(export.torch_onnx(clf.module_, 2), tmp_path / "toy.onnx")
-    card = {"model": "toy", "joints": list(bot.joint_names), "ranges": {j: [-np.pi, np.pi] for j in bot.joint_names}, "thresholds": {"safe": 0.5},
-            "urdf": str(toy_urdf), "urdf_sha256": bot.source_hashes()["urdf"], "packages": {}, "allowed_collision_matrix": fcl.acm.to_json()}
+    card = {
+        "model": "toy",
+        "joints": list(bot.joint_names),
+        "ranges": {j: [-np.pi, np.pi] for j in bot.joint_names},
+        "thresholds": {"safe": 0.5},
+        "urdf": str(toy_urdf),
+        "urdf_sha256": bot.source_hashes()["urdf"],
+        "packages": {},
+        "allowed_collision_matrix": fcl.acm.to_json(),
+    }
     (tmp_path / "toy.card.json").write_text(json.dumps(card))
     alone = checker.LearnedChecker.load(tmp_path / "toy.onnx").check(q)
     verified = checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified").check(q)
     assert (y & ~alone).sum() > 0  # the model alone misses collisions
-    assert not (y & ~verified).any() and np.array_equal(verified, alone | y)  # verified: FCL's answer wherever the model said free
+    assert not (y & ~verified).any() and np.array_equal(
+        verified, alone | y
+    )  # verified: FCL's answer wherever the model said free
     toy_urdf.write_text(toy_urdf.read_text().replace("0.8 0.05 0.05", "0.9 0.05 0.05"))
     with pytest.raises(PipelineError, match="not the URDF the model was trained on"):
         checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified")
@@ -248,7 +315,9 @@ def test_cli_check(exported, tmp_path, capsys):
 
     path, clf, q = exported
     (tmp_path / "q.csv").write_text("\n".join(",".join(f"{v:.6f}" for v in row) for row in q[:3]))
-    assert main(["check", "--model", str(path), "--input", str(tmp_path / "q.csv"), "--threshold", "0.5"]) == 0
+    assert (
+        main(["check", "--model", str(path), "--input", str(tmp_path / "q.csv"), "--threshold", "0.5"]) == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     assert "threshold 0.5" in lines[0] and len(lines) == 4
     expected = clf.predict_proba(np.round(q[:3], 6))[:, 1]
@@ -266,14 +335,15 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
     """export.pool retrains XGBoost's incumbent and the MLP cheapest to query at its L: 1 x 128 at L = 0
     (6 x 128 + 128 = 896 weights) before 3 x 51 at L = 3 (42 x 51 + 2 x 51^2 + 51 = 7,395); GB is never
     retrained at scale (a million-row HistGradientBoosting fit costs ~15 min a core here)."""
-    from stages.export import _mlp_weights, _pool_models
-
     from pipeline.train import Task
+    from stages.export import _mlp_weights, _pool_models
 
     engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
 
     def task(model, family, L, depth=None, width=None):
-        config = {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width} if depth else {}
+        config = (
+            {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width} if depth else {}
+        )
         return Task(model, family, "searched", 3, tuple(sorted(config.items())), L, 0, 0, None, engine)
 
     deep, wide = task("MLP3 (paper)", "mlp", 3, 3, 51), task("MLP0", "mlp", 0, 1, 128)

@@ -13,7 +13,16 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
 from pipeline.encoding import encoded_width, positional_encoding
-from pipeline.nets import SKIP_LAYER, Checker, Encoding, NetClassifier, TorchMLP, build, resolve_device, train_module
+from pipeline.nets import (
+    SKIP_LAYER,
+    Checker,
+    Encoding,
+    NetClassifier,
+    TorchMLP,
+    build,
+    resolve_device,
+    train_module,
+)
 
 GRID = [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]
 DOF = 6
@@ -27,11 +36,17 @@ def _linears(body) -> list[nn.Linear]:
 def test_layer_counts_and_widths_for_every_L(L):
     width = encoded_width(DOF, L)
     nerf = _linears(build("nerf", width))
-    assert [(m.in_features, m.out_features) for m in nerf] == [(width, 256)] + [(256 + (width if i == SKIP_LAYER else 0), 256) for i in range(2, 9)]
+    assert [(m.in_features, m.out_features) for m in nerf] == [(width, 256)] + [
+        (256 + (width if i == SKIP_LAYER else 0), 256) for i in range(2, 9)
+    ]
     for name in ("nerf_mlp", "nerf_mlp_bn"):
         body = build(name, width)
         lin = _linears(body)
-        assert len(lin) == 10 and [m.out_features for m in lin] == [256] * 9 + [128] and lin[SKIP_LAYER - 1].in_features == 256 + width
+        assert (
+            len(lin) == 10
+            and [m.out_features for m in lin] == [256] * 9 + [128]
+            and lin[SKIP_LAYER - 1].in_features == 256 + width
+        )
         acts = [type(block[-1]) for block in body.hidden]
         assert acts == [nn.ReLU] * 7 + [nn.Identity, nn.ReLU, nn.Sigmoid]  # linear 8th, sigmoid 10th
         assert body.output.in_features == 128
@@ -65,7 +80,9 @@ def test_batch_norm_sits_before_each_relu():
         kinds = [type(m) for m in block]
         assert kinds == ([nn.Linear, nn.BatchNorm1d, nn.ReLU] if nn.ReLU in kinds else [nn.Linear, kinds[-1]])
     assert not any(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp", 18).modules())
-    assert sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8  # 10 layers less the linear and the sigmoid one
+    assert (
+        sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8
+    )  # 10 layers less the linear and the sigmoid one
 
 
 @pytest.mark.parametrize("L", [0, 1, 5, 16])
@@ -89,13 +106,20 @@ def test_training_lowers_the_loss():
         assert len(clf.loss_curve_) == 15 == clf.n_iter_
         assert clf.loss_curve_[-1] < 0.8 * clf.loss_curve_[0], (net, clf.loss_curve_)
         proba = clf.predict_proba(q)
-        assert proba.shape == (len(q), 2) and np.allclose(proba.sum(1), 1) and np.array_equal(clf.predict(q), (proba[:, 1] > 0.5).astype(int))
+        assert (
+            proba.shape == (len(q), 2)
+            and np.allclose(proba.sum(1), 1)
+            and np.array_equal(clf.predict(q), (proba[:, 1] > 0.5).astype(int))
+        )
 
 
 def test_same_seed_same_weights():
     q, y = _toy(200)
     fits = [NetClassifier("nerf_mlp_bn", L=1, epochs=2, batch_size=32, seed=s).fit(q, y) for s in (3, 3, 4)]
-    same = [torch.equal(a, b) for a, b in zip(fits[0].module_.state_dict().values(), fits[1].module_.state_dict().values())]
+    same = [
+        torch.equal(a, b)
+        for a, b in zip(fits[0].module_.state_dict().values(), fits[1].module_.state_dict().values())
+    ]
     assert all(same)
     assert not torch.equal(fits[0].module_.body.output.weight, fits[2].module_.body.output.weight)
     assert np.array_equal(fits[0].predict_proba(q), fits[1].predict_proba(q))
@@ -111,12 +135,17 @@ def test_learned_frequencies_receive_gradients_and_move():
     fixed = NetClassifier("mlp3", L=3, frequencies="fixed", epochs=5, batch_size=64).fit(q, y)
     assert learned.frequencies_.shape == (3, 2) and np.abs(learned.frequencies_ - initial).max() > 1e-3
     assert np.array_equal(fixed.frequencies_, initial)
-    assert "encoding.frequencies" not in dict(fixed.module_.named_parameters())  # fixed: a buffer, not trained
+    assert "encoding.frequencies" not in dict(
+        fixed.module_.named_parameters()
+    )  # fixed: a buffer, not trained
 
 
 def test_learned_and_fixed_are_the_same_network_at_L0():
     q, y = _toy(200)
-    a, b = (NetClassifier("mlp3", L=0, frequencies=m, epochs=2, batch_size=32).fit(q, y) for m in ("fixed", "learned"))
+    a, b = (
+        NetClassifier("mlp3", L=0, frequencies=m, epochs=2, batch_size=32).fit(q, y)
+        for m in ("fixed", "learned")
+    )
     assert np.array_equal(a.predict_proba(q), b.predict_proba(q))
 
 
@@ -148,10 +177,28 @@ def test_engine_matches_scikit_learn_on_the_same_configuration():
     epochs, n_fit = 60, 4000 - 4
     ours, theirs = [], []
     for seed in (0, 1):
-        engine = TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, None, max_updates=epochs * -(-n_fit // 200), patience=10**9, eval_every=10**9,
-                          holdout=0.001, seed=seed).fit(X, y)
-        ref = MLPClassifier((51,) * 3, activation="relu", alpha=1e-4, learning_rate_init=1e-3, early_stopping=False, n_iter_no_change=epochs + 1,
-                            max_iter=epochs, random_state=seed)
+        engine = TorchMLP(
+            (51,) * 3,
+            "relu",
+            1e-4,
+            1e-3,
+            None,
+            max_updates=epochs * -(-n_fit // 200),
+            patience=10**9,
+            eval_every=10**9,
+            holdout=0.001,
+            seed=seed,
+        ).fit(X, y)
+        ref = MLPClassifier(
+            (51,) * 3,
+            activation="relu",
+            alpha=1e-4,
+            learning_rate_init=1e-3,
+            early_stopping=False,
+            n_iter_no_change=epochs + 1,
+            max_iter=epochs,
+            random_state=seed,
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol
             ref.fit(X, y)
@@ -170,23 +217,53 @@ def test_patience_counts_updates_and_keeps_the_best_weights():
     y = torch.as_tensor(rng.integers(0, 2, 2000), dtype=torch.float32)
     torch.manual_seed(0)
     body = build("relu64x64", 4)
-    done = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, max_updates=5000, patience=200, eval_every=50, holdout=0.1)
+    done = train_module(
+        body,
+        X,
+        y,
+        batch_size=32,
+        learning_rate=1e-2,
+        seed=5,
+        max_updates=5000,
+        patience=200,
+        eval_every=50,
+        holdout=0.1,
+    )
     assert not done.capped and done.n_updates - done.best_update == 200 and done.n_updates < 5000
     assert len(done.heldout_curve) == done.n_updates // 50
     held = torch.randperm(2000, generator=torch.Generator().manual_seed(5))[:200]
     with torch.no_grad():
         kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
     assert kept == pytest.approx(min(done.heldout_curve), rel=1e-5)
-    capped = train_module(build("relu8", 4), X, y, batch_size=32, learning_rate=1e-3, seed=0, max_updates=30, patience=1000, eval_every=10)
+    capped = train_module(
+        build("relu8", 4),
+        X,
+        y,
+        batch_size=32,
+        learning_rate=1e-3,
+        seed=0,
+        max_updates=30,
+        patience=1000,
+        eval_every=10,
+    )
     assert capped.capped and capped.n_updates == 30
 
 
 def test_engine_mlp_is_deterministic_per_seed():
     X, y = _field(800, 2)
-    fits = [TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, max_updates=200, patience=100, eval_every=20, seed=s).fit(X, y) for s in (7, 7, 8)]
+    fits = [
+        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, max_updates=200, patience=100, eval_every=20, seed=s).fit(
+            X, y
+        )
+        for s in (7, 7, 8)
+    ]
     assert all(np.array_equal(a, b) for a, b in zip(fits[0].mlp_.coefs_, fits[1].mlp_.coefs_))
     assert not np.array_equal(fits[0].mlp_.coefs_[0], fits[2].mlp_.coefs_[0])
-    assert type(fits[0].mlp_).__name__ == "MLPClassifier" and [c.shape for c in fits[0].mlp_.coefs_] == [(3, 16), (16, 16), (16, 1)]
+    assert type(fits[0].mlp_).__name__ == "MLPClassifier" and [c.shape for c in fits[0].mlp_.coefs_] == [
+        (3, 16),
+        (16, 16),
+        (16, 1),
+    ]
 
 
 def test_device_cuda_or_a_clear_error():
@@ -199,8 +276,17 @@ def test_device_cuda_or_a_clear_error():
         pytest.skip("no CUDA device: the CUDA training check needs one")
     X, y = _field(4000, 3)
     Xt, yt = _field(2000, 4)
-    acc = {d: (TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d).fit(X, y).predict(Xt) == yt).mean()
-           for d in ("cpu", "cuda")}
+    acc = {
+        d: (
+            TorchMLP(
+                (51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d
+            )
+            .fit(X, y)
+            .predict(Xt)
+            == yt
+        ).mean()
+        for d in ("cpu", "cuda")
+    }
     assert abs(acc["cpu"] - acc["cuda"]) <= 0.02 and min(acc.values()) > 0.85, acc
 
 

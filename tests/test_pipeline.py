@@ -21,8 +21,14 @@ TINY = {
     "generate": {"n_train": 400, "chunk_size": 300},
     "encode": {"L": [0, 1, 2]},
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {"repeats": 2, "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100}, "max_samples": {}, "paper_architectures": [],
-              "other_L": [0, 1], "nets": {}},
+    "train": {
+        "repeats": 2,
+        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "max_samples": {},
+        "paper_architectures": [],
+        "other_L": [0, 1],
+        "nets": {},
+    },
 }
 
 
@@ -106,7 +112,10 @@ def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
     run(tmp_path, params, resolved, ["generate"])
     assert calls["n"] == full - 4  # the two saved chunks are reused
     assert not list((tmp_path / "results" / ".work").glob("generate-*"))  # work folder removed on success
-    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")), pd.read_parquet(runner.artefact(clean, "generate", "dataset")))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")),
+        pd.read_parquet(runner.artefact(clean, "generate", "dataset")),
+    )
 
 
 def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeypatch):
@@ -136,17 +145,30 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])
     runs = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
-    assert len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
-    assert sorted(runs[runs.family == "lda"].L.unique()) == [0, 1] and sorted(runs[runs.family == "mlp"].L.unique()) == [0, 1, 2]
+    assert (
+        len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3
+    )  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
+    assert sorted(runs[runs.family == "lda"].L.unique()) == [0, 1] and sorted(
+        runs[runs.family == "mlp"].L.unique()
+    ) == [0, 1, 2]
     assert set(runs.seed) == {0, 1} and runs.test_accuracy.between(0, 1).all()
-    assert {"false_negative_rate", "false_positive_rate", "train_accuracy", "fit_seconds", "predict_seconds"} <= set(runs.columns)
+    assert {
+        "false_negative_rate",
+        "false_positive_rate",
+        "train_accuracy",
+        "fit_seconds",
+        "predict_seconds",
+    } <= set(runs.columns)
 
     monkeypatch.setattr(train, "run_task", real)
     dparams, dresolved = tiny(execution={"backend": "dask", "scheduler_address": None, "n_jobs": 2})
     root = tmp_path / "dask"
     runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
     dask_runs = pd.read_csv(runner.artefact(root, "train", "runs"))
-    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")), pd.read_parquet(runner.artefact(root, "generate", "dataset")))  # labelled on Dask
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")),
+        pd.read_parquet(runner.artefact(root, "generate", "dataset")),
+    )  # labelled on Dask
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
 
@@ -156,8 +178,17 @@ def test_unreachable_dask_scheduler_fails_fast(tmp_path):
     with pytest.raises(PipelineError, match="tcp://127.0.0.1:9"):
         check_scheduler("tcp://127.0.0.1:9")
     assert time.time() - start < 15
-    path = write_params(tmp_path, "smoke", execution={"backend": "dask", "scheduler_address": "tcp://127.0.0.1:9", "n_jobs": 2})
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT)
+    path = write_params(
+        tmp_path,
+        "smoke",
+        execution={"backend": "dask", "scheduler_address": "tcp://127.0.0.1:9", "n_jobs": 2},
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline", "run", "--params", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "tcp://127.0.0.1:9" in proc.stderr
     assert not (tmp_path / "results").exists()
 
@@ -166,12 +197,30 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
     params, resolved = tiny()
     path = tmp_path / "params.yaml"  # written by tiny()
     root = tmp_path / "results"
-    holder = subprocess.Popen([sys.executable, "-c", f"import time; from pathlib import Path; from pipeline.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)"],
-                              cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"import time; from pathlib import Path; from pipeline.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
-        proc = subprocess.run([sys.executable, "-m", "pipeline", "run", "--params", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
-        assert proc.returncode == 2 and f"pid {holder.pid}" in proc.stderr and "in use by another run" in proc.stderr
+        proc = subprocess.run(
+            [sys.executable, "-m", "pipeline", "run", "--params", str(path)],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=120,
+        )
+        assert (
+            proc.returncode == 2
+            and f"pid {holder.pid}" in proc.stderr
+            and "in use by another run" in proc.stderr
+        )
         assert "Traceback" not in proc.stderr and not (root / "generate").exists()
     finally:
         holder.kill()
@@ -179,7 +228,9 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
     # the killed holder left its record in the lock file, but the kernel released its flock
     assert f'"pid": {holder.pid}' in (root / runner.LOCK_FILE).read_text()
     did, logs = run(tmp_path, params, resolved, ["generate"])
-    assert did == {"generate": True} and any("taking over the stale lock" in line and str(holder.pid) in line for line in logs)
+    assert did == {"generate": True} and any(
+        "taking over the stale lock" in line and str(holder.pid) in line for line in logs
+    )
     assert (root / runner.LOCK_FILE).read_text() == ""  # released cleanly
 
 
@@ -192,7 +243,11 @@ def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
     params, resolved = load_params(write_params(tmp_path, "smoke"))
     before = runner.stage_parts(resolved, params)
     meshes = set(before["generate"]["inputs"]) - {"urdf"}
-    assert "urdf" in before["generate"]["inputs"] and len(meshes) > 10 and all(m.startswith("package://airo_models/") for m in meshes)
+    assert (
+        "urdf" in before["generate"]["inputs"]
+        and len(meshes) > 10
+        and all(m.startswith("package://airo_models/") for m in meshes)
+    )
     record = {"key": before["generate"]["key"], **before["generate"], "finished": "now"}
     (tmp_path / "results" / "generate").mkdir(parents=True)
     (tmp_path / "results" / "generate" / runner.STAGE_FILE).write_text(json.dumps(record))
@@ -213,11 +268,13 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
         shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "params.yaml", project / "params.yaml")
     env = {**os.environ, "PYTHONPATH": str(project)}
-    script = (f"from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
-              f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"
-              f"for name, part in runner.stage_parts(r, p).items():\n"
-              f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"
-              f" (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))")
+    script = (
+        f"from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
+        f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"
+        f"for name, part in runner.stage_parts(r, p).items():\n"
+        f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"
+        f" (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))"
+    )
     subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
     return project, env
 
@@ -225,7 +282,9 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
 def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     """A copy of the project: editing pipeline/errors.py (which no stage imports directly) makes every
     stage stale, and `status` names the file; a package upgrade would be named the same way."""
-    assert "errors" not in (ROOT / "stages" / "encode.py").read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
+    assert "errors" not in (
+        ROOT / "stages" / "encode.py"
+    ).read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
     project, env = built_copy(tmp_path)
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
@@ -233,16 +292,27 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     errors = project / "pipeline" / "errors.py"
     errors.write_text(errors.read_text() + "\n# an edit\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
-    assert len(stale) == len(runner.STAGE_ORDER) and all(" stale " in line and "code changed: pipeline/errors.py" in line for line in stale), stale
+    assert len(stale) == len(runner.STAGE_ORDER) and all(
+        " stale " in line and "code changed: pipeline/errors.py" in line for line in stale
+    ), stale
 
 
-@pytest.mark.parametrize("edited,untouched", [("pipeline/nets.py", ("generate", "encode")), ("pipeline/paper_results.py", ("generate", "encode"))])
+@pytest.mark.parametrize(
+    "edited,untouched",
+    [("pipeline/nets.py", ("generate", "encode")), ("pipeline/paper_results.py", ("generate", "encode"))],
+)
 def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, untouched):
     """A copy of the project: editing a network layer or a transcribed paper number reruns the stages
     that use it, never the FCL labelling (the params schema names the families in plain lists)."""
     project, env = built_copy(tmp_path)
     (project / edited).write_text((project / edited).read_text() + "\n# an edit\n")
-    out = subprocess.run([sys.executable, "-m", "pipeline", "status", "--profile", "smoke"], cwd=project, env=env, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+    ).stdout
     state = {line.split()[0]: line.split()[1] for line in out.splitlines()}
     assert all(state[s] == "fresh" for s in untouched), out
     assert state["train"] == "stale" and f"code changed: {edited}" in out, out
@@ -252,11 +322,26 @@ def test_status_and_a_no_op_run_import_no_heavy_package(tmp_path):
     """Stage declarations are read from source and a fresh stage is never imported, so `status` and a
     `run` with nothing to do import neither torch nor ONNX, scikit-learn, xgboost, trimesh or OMPL."""
     project, env = built_copy(tmp_path)
-    heavy = ("torch", "onnx", "onnxruntime", "sklearn", "xgboost", "trimesh", "yourdfpy", "ompl", "smac", "matplotlib")
+    heavy = (
+        "torch",
+        "onnx",
+        "onnxruntime",
+        "sklearn",
+        "xgboost",
+        "trimesh",
+        "yourdfpy",
+        "ompl",
+        "smac",
+        "matplotlib",
+    )
     for command in ("status", "run"):
-        probe = (f"import sys; from pipeline import cli; code = cli.main(['{command}', '--profile', 'smoke']); "
-                 f"print('HEAVY', sorted(m for m in {heavy!r} if m in sys.modules)); sys.exit(code)")
-        out = subprocess.run([sys.executable, "-c", probe], cwd=project, env=env, capture_output=True, text=True)
+        probe = (
+            f"import sys; from pipeline import cli; code = cli.main(['{command}', '--profile', 'smoke']); "
+            f"print('HEAVY', sorted(m for m in {heavy!r} if m in sys.modules)); sys.exit(code)"
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", probe], cwd=project, env=env, capture_output=True, text=True
+        )
         assert out.returncode == 0 and "HEAVY []" in out.stdout, out.stdout + out.stderr
     assert "everything is fresh: no work done" in out.stdout
 
@@ -266,13 +351,43 @@ def test_status_of_a_results_folder_judges_it_against_the_params_it_was_built_wi
     params, and stale, naming the section, against params.yaml."""
     tweak = "r['generate']['n_train'] = 1234; p = p.model_validate({k: v for k, v in r.items() if k != 'profile'})"
     project, env = built_copy(tmp_path, "elsewhere", tweak)
-    own = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "elsewhere"], cwd=project, env=env, capture_output=True, text=True)
-    assert own.returncode == 0 and "judged against the params elsewhere was built with" in own.stdout, own.stdout + own.stderr
+    own = subprocess.run(
+        [sys.executable, "-m", "pipeline", "status", "--root", "elsewhere"],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert own.returncode == 0 and "judged against the params elsewhere was built with" in own.stdout, (
+        own.stdout + own.stderr
+    )
     assert own.stdout.count(" fresh ") == len(runner.STAGE_ORDER)
-    against = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "elsewhere", "--params", "params.yaml", "--profile", "smoke"],
-                             cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
+    against = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "status",
+            "--root",
+            "elsewhere",
+            "--params",
+            "params.yaml",
+            "--profile",
+            "smoke",
+        ],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+    ).stdout.splitlines()
     assert against[0].startswith("generate  stale") and "params changed: generate" in against[0]
-    empty = subprocess.run([sys.executable, "-m", "pipeline", "status", "--root", "nothing"], cwd=project, env=env, capture_output=True, text=True)
+    empty = subprocess.run(
+        [sys.executable, "-m", "pipeline", "status", "--root", "nothing"],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert empty.returncode == 2 and "no finished stage" in empty.stderr
 
 
@@ -290,13 +405,30 @@ def test_a_stage_that_writes_an_undeclared_file_fails_and_leaves_nothing(tmp_pat
         return summary
 
     monkeypatch.setattr(encode, "run", sloppy)
-    with pytest.raises(PipelineError, match=r"stage 'encode' wrote \['scratch.txt'\], which its OUTPUTS \['encoding'\] do not declare"):
+    with pytest.raises(
+        PipelineError,
+        match=r"stage 'encode' wrote \['scratch.txt'\], which its OUTPUTS \['encoding'\] do not declare",
+    ):
         run(tmp_path, params, resolved, ["encode"])
     assert not (tmp_path / "results" / "encode").exists() and (tmp_path / "results" / "generate").exists()
-    with pytest.raises(PipelineError, match=r"stage 'generate' declares no output 'labels'; its OUTPUTS: \['dataset', 'manifest'\]"):
+    with pytest.raises(
+        PipelineError,
+        match=r"stage 'generate' declares no output 'labels'; its OUTPUTS: \['dataset', 'manifest'\]",
+    ):
         runner.artefact(tmp_path / "results", "generate", "labels")
     with pytest.raises(PipelineError, match=r"'\{\}.onnx': give the part"):
         runner.artefact(tmp_path / "results", "export", "checker")
-    ctx = runner.Context(params, resolved, tmp_path / "out", {"generate": tmp_path / "results" / "generate"}, tmp_path / "work", 1, "encode")
-    with pytest.raises(PipelineError, match=r"stage 'encode' reads output 'runs' of 'train', but its DEPS \['generate'\] do not list 'train'"):
+    ctx = runner.Context(
+        params,
+        resolved,
+        tmp_path / "out",
+        {"generate": tmp_path / "results" / "generate"},
+        tmp_path / "work",
+        1,
+        "encode",
+    )
+    with pytest.raises(
+        PipelineError,
+        match=r"stage 'encode' reads output 'runs' of 'train', but its DEPS \['generate'\] do not list 'train'",
+    ):
         ctx.input("train", "runs")

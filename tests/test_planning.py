@@ -38,7 +38,9 @@ def test_fine_recheck_finds_the_collisions_a_coarse_validator_misses():
 def test_planning_on_a_urdf_with_fcl(toy_urdf):
     """The toy arm folds link2 back through the base near q2 = +-pi; the planner goes around with FCL."""
     toy = load_robot(toy_urdf, ranges={"j1": (-0.5, 0.5), "j2": (-3.1, 3.1)})
-    acm = AllowedCollisionMatrix(("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"})
+    acm = AllowedCollisionMatrix(
+        ("base", "link1", "link2"), {("base", "link1"): "adjacent", ("link1", "link2"): "adjacent"}
+    )
     fcl = SelfCollisionChecker(toy, "precise", acm)
     check = lambda q: fcl.check(q)  # noqa: E731
     grid = np.stack(np.meshgrid(np.linspace(-0.5, 0.5, 5), np.linspace(-3.1, 3.1, 63)), -1).reshape(-1, 2)
@@ -46,7 +48,9 @@ def test_planning_on_a_urdf_with_fcl(toy_urdf):
     start, goal = np.array([0.0, -2.0]), np.array([0.0, 2.0])
     assert not check(np.stack([start, goal])).any()
     planning.seed_ompl(1)
-    r = planning.plan(planning.Validator.per_edge("fcl", check, check), start, goal, toy.lower, toy.upper, 0.02, 5.0, 0.5)
+    r = planning.plan(
+        planning.Validator.per_edge("fcl", check, check), start, goal, toy.lower, toy.upper, 0.02, 5.0, 0.5
+    )
     assert r.solved and not planning.recheck(r.simplified, check, 0.005).collides
 
 
@@ -72,14 +76,18 @@ def test_draw_queries_gives_free_endpoints_and_colliding_edges():
     for a, b in queries:
         assert not wall(np.stack([a, b])).any() and wall(planning.edge_states(a, b, 0.05)).any()
         assert np.abs(b - a).max() <= 1.0
-    assert all(np.array_equal(x, y) for q1, q2 in zip(queries, planning.draw_queries(wall, LO, HI, 5, 1.0, 0.05, seed=3)) for x, y in zip(q1, q2))
+    assert all(
+        np.array_equal(x, y)
+        for q1, q2 in zip(queries, planning.draw_queries(wall, LO, HI, 5, 1.0, 0.05, seed=3))
+        for x, y in zip(q1, q2)
+    )
     with pytest.raises(Exception, match="only 0 of 1 queries"):
         planning.draw_queries(lambda q: np.ones(len(q), bool), LO, HI, 1, 1.0, 0.05, seed=0, max_draws=1000)
 
 
 def bump(q: torch.Tensor) -> torch.Tensor:
     """An analytic logit: colliding (logit > 0) inside the ball of radius 0.5 around the origin."""
-    return 4.0 * (0.25 - (q ** 2).sum(dim=1))
+    return 4.0 * (0.25 - (q**2).sum(dim=1))
 
 
 def test_repair_lowers_the_logit_and_fails_cleanly_when_nothing_is_free_near():
@@ -92,9 +100,13 @@ def test_repair_lowers_the_logit_and_fails_cleanly_when_nothing_is_free_near():
     stuck = planning.repair(everywhere, q0, LO, HI, target=0.0, step=0.02, max_steps=50)
     assert not stuck.model_free.any() and (stuck.steps == 50).all()
     # with FCL always disagreeing, the rounds end and nothing is reported repaired
-    q, ok, steps = planning.repair_confirmed(bump, lambda q: np.ones(len(q), bool), q0, LO, HI, 0.0, 0.5, 0.02, 100, 3)
+    q, ok, steps = planning.repair_confirmed(
+        bump, lambda q: np.ones(len(q), bool), q0, LO, HI, 0.0, 0.5, 0.02, 100, 3
+    )
     assert not ok.any() and (steps > 0).all()
-    q, ok, _ = planning.repair_confirmed(bump, lambda q: bump(torch.as_tensor(q)).numpy() > 0, q0, LO, HI, 0.0, 0.5, 0.02, 100, 3)
+    q, ok, _ = planning.repair_confirmed(
+        bump, lambda q: bump(torch.as_tensor(q)).numpy() > 0, q0, LO, HI, 0.0, 0.5, 0.02, 100, 3
+    )
     assert ok.all()
 
 
@@ -103,7 +115,9 @@ def test_rejection_repair_finds_the_nearest_free_draw_or_gives_up():
     q0 = np.array([[0.1, 0.0], [0.0, 0.0]])
     q, found = planning.rejection_repair(check, q0, LO, HI, 0.02, 2.0, 1.28, 32, seed=0)
     assert found.all() and not check(q).any() and (np.linalg.norm(q - q0, axis=1) < 1.0).all()
-    q, found = planning.rejection_repair(lambda q: np.ones(len(q), bool), q0, LO, HI, 0.02, 2.0, 0.5, 8, seed=0)
+    q, found = planning.rejection_repair(
+        lambda q: np.ones(len(q), bool), q0, LO, HI, 0.02, 2.0, 0.5, 8, seed=0
+    )
     assert not found.any() and np.array_equal(q, q0)
 
 
@@ -111,7 +125,19 @@ def test_trajectory_optimisation_bends_the_path_around_the_obstacle():
     start, goal = np.array([-1.0, 0.05]), np.array([1.0, 0.0])
     straight = planning.densify(np.stack([start, goal]), 0.01)
     assert (bump(torch.as_tensor(straight)) > -1.0).any()
-    tr = planning.optimise_path(bump, start, goal, LO, HI, waypoints=12, subdivisions=4, target=-1.0, smoothness=0.1, learning_rate=0.05, iterations=500)
+    tr = planning.optimise_path(
+        bump,
+        start,
+        goal,
+        LO,
+        HI,
+        waypoints=12,
+        subdivisions=4,
+        target=-1.0,
+        smoothness=0.1,
+        learning_rate=0.05,
+        iterations=500,
+    )
     assert tr.model_free and tr.iterations < 500
     dense = planning.densify(tr.path, 0.01)
     assert (bump(torch.as_tensor(dense)) < 0).all()  # the fine re-check agrees
@@ -123,6 +149,22 @@ def test_summary_of_a_robot_where_nothing_was_solved():
     """Every query failed before planning (no plan columns at all): a row per checker, NaN times."""
     import pandas as pd
 
-    plans = pd.DataFrame([{"checker": "m", "kind": "learned alone", "query": q, "solved": False, "reason": planning.ENDPOINTS_REJECTED} for q in range(3)])
+    plans = pd.DataFrame(
+        [
+            {
+                "checker": "m",
+                "kind": "learned alone",
+                "query": q,
+                "solved": False,
+                "reason": planning.ENDPOINTS_REJECTED,
+            }
+            for q in range(3)
+        ]
+    )
     s = planning.summarise_plans(plans).iloc[0]
-    assert s.success == 0 and s["endpoints rejected"] == 3 and np.isnan(s["plan median [s]"]) and np.isnan(s["colliding paths"])
+    assert (
+        s.success == 0
+        and s["endpoints rejected"] == 3
+        and np.isnan(s["plan median [s]"])
+        and np.isnan(s["colliding paths"])
+    )

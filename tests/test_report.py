@@ -28,10 +28,29 @@ def runs():
         for L, v, t in zip([0, 1, 2], val, test):
             for r in range(4):
                 acc = t + rng.normal(0, 0.003)
-                rows.append({"model": model, "family": family, "architecture": arch, "frequencies": "fixed", "search_L": sL, "L": L, "repeat": r, "seed": r,
-                             "validation_accuracy": v + rng.normal(0, 0.001), "test_accuracy": acc,
-                             "false_negative_rate": 1 - acc, "false_positive_rate": 0.5 * (1 - acc), "train_accuracy": acc + 0.01, "n_iter": 10,
-                             "fit_seconds": 1.0, "predict_seconds": 0.01, "predict_us_per_sample": 2.0, "width": 6 * (1 + 2 * L), "n_train_rows": 100})
+                rows.append(
+                    {
+                        "model": model,
+                        "family": family,
+                        "architecture": arch,
+                        "frequencies": "fixed",
+                        "search_L": sL,
+                        "L": L,
+                        "repeat": r,
+                        "seed": r,
+                        "validation_accuracy": v + rng.normal(0, 0.001),
+                        "test_accuracy": acc,
+                        "false_negative_rate": 1 - acc,
+                        "false_positive_rate": 0.5 * (1 - acc),
+                        "train_accuracy": acc + 0.01,
+                        "n_iter": 10,
+                        "fit_seconds": 1.0,
+                        "predict_seconds": 0.01,
+                        "predict_us_per_sample": 2.0,
+                        "width": 6 * (1 + 2 * L),
+                        "n_train_rows": 100,
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -44,11 +63,17 @@ def test_L_is_chosen_on_validation_and_reported_on_test(runs):
     assert mlp.acc_chosen == pytest.approx(at2.mean()) and mlp.acc_test_best == pytest.approx(at1.mean())
     assert mlp.acc_L0 == pytest.approx(base.mean())
     assert mlp.improvement_pct == pytest.approx(100 * (at2.mean() - base.mean()) / base.mean())
-    assert mlp.p_value == pytest.approx(stats.ttest_ind(at2, base, equal_var=False).pvalue)  # the chosen L's test repeats
+    assert mlp.p_value == pytest.approx(
+        stats.ttest_ind(at2, base, equal_var=False).pvalue
+    )  # the chosen L's test repeats
     assert mlp.significant and mlp.p_text.endswith(" *")
     gb = cmp.loc["GB3"]
-    assert gb.chosen_L == 2 and gb.improvement_pct < 0  # encoding hurts GB in this fixture: reported as negative
-    assert gb.operating_L == 0 and gb.acc_operating == pytest.approx(runs[(runs.model == "GB3") & (runs.L == 0)].test_accuracy.mean())
+    assert (
+        gb.chosen_L == 2 and gb.improvement_pct < 0
+    )  # encoding hurts GB in this fixture: reported as negative
+    assert gb.operating_L == 0 and gb.acc_operating == pytest.approx(
+        runs[(runs.model == "GB3") & (runs.L == 0)].test_accuracy.mean()
+    )
     assert list(cmp.index) == ["GB3", "MLP3", "MLP3 (paper)"]
 
 
@@ -69,7 +94,11 @@ def test_alpha_marks_and_counts(runs):
     loose = statistics.compare(runs, alpha=0.05)
     text = comparison.significance_sentence(loose, 0.05)
     gains = int((loose.significant & (loose.improvement_pct > 0)).sum())
-    assert gains >= 1 and f"of {len(loose)} models significantly" in text and f"raises the test accuracy of {gains} " in text
+    assert (
+        gains >= 1
+        and f"of {len(loose)} models significantly" in text
+        and f"raises the test accuracy of {gains} " in text
+    )
 
 
 def test_tables_carry_paper_rows(runs, tmp_path):
@@ -78,17 +107,32 @@ def test_tables_carry_paper_rows(runs, tmp_path):
     assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
     assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
     assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
-    other = comparison.comparison_table(cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER)
+    other = comparison.comparison_table(
+        cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER
+    )
     assert other.loc["without (paper)", "GB3"] == 0.9763
     md = sections.write_table(table, tmp_path, "comparison-mlp", "caption")
     assert "with (paper)" in md and (tmp_path / "comparison-mlp.csv").exists()
     assert "\\caption{caption}" in (tmp_path / "comparison-mlp.tex").read_text()
-    safety = safety_section.safety_table(cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13})
+    safety = safety_section.safety_table(
+        cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13}
+    )
     assert safety.index[0] == "GB3" and safety.loc["GB3", "L (validation)"] == 0  # ranked on validation
 
 
 def test_architecture_table_and_figures(runs, tmp_path):
-    incumbents = [{"family": "mlp", "L": 3, "holdout_accuracy": 0.9, "config": {"classifier:hidden_layer_depth": 2, "classifier:num_nodes_per_layer": 64, "classifier:activation": "tanh"}}]
+    incumbents = [
+        {
+            "family": "mlp",
+            "L": 3,
+            "holdout_accuracy": 0.9,
+            "config": {
+                "classifier:hidden_layer_depth": 2,
+                "classifier:num_nodes_per_layer": 64,
+                "classifier:activation": "tanh",
+            },
+        }
+    ]
     arch = architectures.architecture_table(incumbents)
     assert arch["MLP3"].tolist()[:5] == [3, 64, 64, "-", "tanh"]
     assert arch.loc["N1 (paper)", "MLP3"] == 51 and arch.loc["f_a (paper)", "MLP3"] == "relu"
@@ -96,7 +140,9 @@ def test_architecture_table_and_figures(runs, tmp_path):
     cmp = statistics.compare(runs, 0.05)
     comparison.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
     safety_section.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
-    assert (tmp_path / "acc.png").stat().st_size > 10_000 and (tmp_path / "safety.png").stat().st_size > 10_000
+    assert (tmp_path / "acc.png").stat().st_size > 10_000 and (
+        tmp_path / "safety.png"
+    ).stat().st_size > 10_000
 
 
 def test_learned_against_fixed_frequencies():
@@ -105,35 +151,78 @@ def test_learned_against_fixed_frequencies():
     rng = np.random.default_rng(1)
 
     def rows(model, freq, val, test):
-        return [{"model": model, "family": "mlp_torch", "architecture": "paper", "frequencies": freq, "search_L": 3, "L": L, "repeat": r, "seed": r,
-                 "validation_accuracy": v, "test_accuracy": t + rng.normal(0, 0.002), "false_negative_rate": 0.1, "false_positive_rate": 0.1,
-                 "train_accuracy": 0.9, "n_iter": 5, "fit_seconds": 1.0, "predict_seconds": 0.01, "predict_us_per_sample": 2.0, "width": 6 * (1 + 2 * L), "n_train_rows": 100}
-                for L, v, t in zip([0, 1, 2], val, test) for r in range(4)]
+        return [
+            {
+                "model": model,
+                "family": "mlp_torch",
+                "architecture": "paper",
+                "frequencies": freq,
+                "search_L": 3,
+                "L": L,
+                "repeat": r,
+                "seed": r,
+                "validation_accuracy": v,
+                "test_accuracy": t + rng.normal(0, 0.002),
+                "false_negative_rate": 0.1,
+                "false_positive_rate": 0.1,
+                "train_accuracy": 0.9,
+                "n_iter": 5,
+                "fit_seconds": 1.0,
+                "predict_seconds": 0.01,
+                "predict_us_per_sample": 2.0,
+                "width": 6 * (1 + 2 * L),
+                "n_train_rows": 100,
+            }
+            for L, v, t in zip([0, 1, 2], val, test)
+            for r in range(4)
+        ]
 
     for learned_test, helps in (([0.90, 0.91, 0.96], True), ([0.90, 0.94, 0.92], False)):
-        runs = pd.DataFrame(rows("PT-MLP3", "fixed", [0.9, 0.95, 0.93], [0.90, 0.94, 0.92]) + rows("PT-MLP3 (learned freq.)", "learned", [0.9, 0.91, 0.96], learned_test))
+        runs = pd.DataFrame(
+            rows("PT-MLP3", "fixed", [0.9, 0.95, 0.93], [0.90, 0.94, 0.92])
+            + rows("PT-MLP3 (learned freq.)", "learned", [0.9, 0.91, 0.96], learned_test)
+        )
         cmp = statistics.compare(runs, 0.05)
         table = frequencies.frequency_table(cmp, runs, 0.05)
         col = table["PT-MLP3"]
         assert col["fixed: best L (validation)"] == 1 and col["learned: best L (validation)"] == 2
-        a, b = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 2)].test_accuracy, runs[(runs.model == "PT-MLP3") & (runs.L == 1)].test_accuracy
-        assert col["gain of learned over fixed [%]"] == pytest.approx(round(100 * (a.mean() - b.mean()) / b.mean(), 3))
-        assert col["p-value (Welch, learned vs fixed)"].startswith(f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}")
+        a, b = (
+            runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 2)].test_accuracy,
+            runs[(runs.model == "PT-MLP3") & (runs.L == 1)].test_accuracy,
+        )
+        assert col["gain of learned over fixed [%]"] == pytest.approx(
+            round(100 * (a.mean() - b.mean()) / b.mean(), 3)
+        )
+        assert col["p-value (Welch, learned vs fixed)"].startswith(
+            f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}"
+        )
         sentence = frequencies.frequency_sentence(table, 0.05)
-        assert sentence.startswith("Learned frequencies help" if helps else "Learned frequencies do not help here")
+        assert sentence.startswith(
+            "Learned frequencies help" if helps else "Learned frequencies do not help here"
+        )
 
 
 def test_synthetic_sentence_and_table_match_scipy_and_the_paper():
     rng = np.random.default_rng(1)
     raw, enc = 0.90 + rng.normal(0, 0.004, 5), 0.99 + rng.normal(0, 0.001, 5)
-    runs = pd.DataFrame({"input": ["raw"] * 5 + ["encoded"] * 5, "L": [0] * 5 + [5] * 5, "repeat": list(range(5)) * 2,
-                         "test_accuracy": np.r_[raw, enc], "train_accuracy": np.r_[raw, enc] + 0.01})
+    runs = pd.DataFrame(
+        {
+            "input": ["raw"] * 5 + ["encoded"] * 5,
+            "L": [0] * 5 + [5] * 5,
+            "repeat": list(range(5)) * 2,
+            "test_accuracy": np.r_[raw, enc],
+            "train_accuracy": np.r_[raw, enc] + 0.01,
+        }
+    )
     p = stats.ttest_ind(enc, raw, equal_var=False).pvalue
     text = synthetic.synthetic_sentence(runs, alpha=0.05)
     assert f"{raw.mean():.4f}" in text and f"{enc.mean():.4f}" in text and f"p = {p:.2g}, significant" in text
     assert f"{100 * (enc.mean() - raw.mean()):+.2f} points" in text and "0.8899 against 0.9919" in text
     table = synthetic.synthetic_table(runs, {"raw": 2, "encoded": 22})
-    assert table.loc["encoded", "inputs"] == 22 and table.loc["raw", "paper"] == paper_results.SYNTHETIC_ACCURACY[0]
+    assert (
+        table.loc["encoded", "inputs"] == 22
+        and table.loc["raw", "paper"] == paper_results.SYNTHETIC_ACCURACY[0]
+    )
     assert table.loc["raw", "std"] == round(raw.std(ddof=1), 4)
 
 
@@ -143,22 +232,53 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
     for L, gains in ((0, (0, 0)), (2, (gain_small, gain_large))):
         for n, g, gap in zip((1000, 10000), gains, (0.05, 0.01)):
             rows.append({"L": L, "n_train": n, "test_mean": 0.9 + g, "gap_mean": gap})
-    fit = {"best_L": 2, "reference_model": "MLP1 (paper)", "target": 1_000_000,
-           "fits": {"0": None, "2": {"a": 0.95, "b": 1.0, "c": 0.5, "rmse": 0.001, "at_target": 0.949}}}
+    fit = {
+        "best_L": 2,
+        "reference_model": "MLP1 (paper)",
+        "target": 1_000_000,
+        "fits": {"0": None, "2": {"a": 0.95, "b": 1.0, "c": 0.5, "rmse": 0.001, "at_target": 0.949}},
+    }
     lines = samplesize.sample_size_sentences(pd.DataFrame(rows), fit)
-    assert "5.00 % at L = 0" not in lines[0] and "1.00 % at L = 0" in lines[0] and "1.41 % at 100,000" in lines[0]
-    assert f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}" in lines[1]
+    assert (
+        "5.00 % at L = 0" not in lines[0]
+        and "1.00 % at L = 0" in lines[0]
+        and "1.41 % at 100,000" in lines[0]
+    )
+    assert (
+        f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}"
+        in lines[1]
+    )
     assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]
 
 
 @pytest.mark.parametrize("simplified_us,word", [(300.0, "25% faster"), (500.0, "25% slower")])
 def test_timing_sentences_say_faster_or_slower(simplified_us, word):
-    rows = [("MLP3", "model", "mlp", 10.0, 0.5), ("FCL precise", "FCL", "fcl", 400.0, 100.0), ("FCL simplified", "FCL", "fcl", simplified_us, 100.0)]
-    timing = pd.DataFrame([{"checker": c, "kind": k, "family": f, "L": 1, "single_us_mean": t, "single_us_std": 1.0, "single_calls": 10, "batch_us_per_config": b,
-                            "batch_speedup": t / b} for c, k, f, t, b in rows])
+    rows = [
+        ("MLP3", "model", "mlp", 10.0, 0.5),
+        ("FCL precise", "FCL", "fcl", 400.0, 100.0),
+        ("FCL simplified", "FCL", "fcl", simplified_us, 100.0),
+    ]
+    timing = pd.DataFrame(
+        [
+            {
+                "checker": c,
+                "kind": k,
+                "family": f,
+                "L": 1,
+                "single_us_mean": t,
+                "single_us_std": 1.0,
+                "single_calls": 10,
+                "batch_us_per_config": b,
+                "batch_speedup": t / b,
+            }
+            for c, k, f, t, b in rows
+        ]
+    )
     lines = timing_section.timing_sentences(timing)
     assert "MLP3, answers one configuration in 10.0 us, 40.0x faster" in lines[0]
-    assert f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
+    assert (
+        f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
+    )
 
 
 def test_one_selection_chosen_on_validation_never_on_test(runs):
@@ -170,24 +290,34 @@ def test_one_selection_chosen_on_validation_never_on_test(runs):
     for model, g in runs.groupby("model"):
         val = {L: g[g.L == L].validation_accuracy.mean() for L in sorted(g.L.unique())}
         encoded = max((L for L in val if L > 0), key=lambda L: (val[L], -L))
-        assert sel.loc[model, "chosen_L"] == encoded and sel.loc[model, "operating_L"] == max(val, key=lambda L: (val[L], -L))
+        assert sel.loc[model, "chosen_L"] == encoded and sel.loc[model, "operating_L"] == max(
+            val, key=lambda L: (val[L], -L)
+        )
         assert sel.loc[model, "val_operating"] == pytest.approx(max(val.values()))
     scrambled = runs.assign(test_accuracy=np.random.default_rng(1).permutation(runs.test_accuracy.to_numpy()))
     pd.testing.assert_frame_equal(selection.select(scrambled), selection.select(runs))
     cmp = statistics.compare(runs, alpha=0.05).set_index("model")
-    assert (cmp.chosen_L == sel.chosen_L.loc[cmp.index]).all() and (cmp.operating_L == sel.operating_L.loc[cmp.index]).all()
+    assert (cmp.chosen_L == sel.chosen_L.loc[cmp.index]).all() and (
+        cmp.operating_L == sel.operating_L.loc[cmp.index]
+    ).all()
     assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
 
 
 def test_convergence_table_counts_updates_and_the_capped_share(runs):
     """Median and largest updates per engine family and the share capped, by hand; GB (no updates) is left out."""
-    runs = runs.assign(n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
-                       capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None))
+    runs = runs.assign(
+        n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
+        capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None),
+    )
     table = convergence.convergence_table(runs)
     mlp = runs[runs.family == "mlp"]
     assert list(table.index) == ["mlp"]
     row = table.loc["mlp"]
-    assert row.runs == len(mlp) == 24 and row.median_updates == int(np.median(mlp.n_updates)) and row.max_updates == mlp.n_updates.max()
+    assert (
+        row.runs == len(mlp) == 24
+        and row.median_updates == int(np.median(mlp.n_updates))
+        and row.max_updates == mlp.n_updates.max()
+    )
     assert row.capped_share == pytest.approx(np.mean(np.arange(len(runs))[runs.family == "mlp"] % 4 == 0))
 
 

@@ -16,7 +16,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # path components that mark an environment, a cache or a build folder
-FORBIDDEN_PARTS = ("__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", "smac3_output", "node_modules", "build")
+FORBIDDEN_PARTS = (
+    "__pycache__",
+    ".pytest_cache",
+    ".mypy_cache",
+    ".ruff_cache",
+    "smac3_output",
+    "node_modules",
+    "build",
+)
 COMMITTED_RESULTS = ("results/report.md", "results/report/")  # the default profile's report
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
@@ -29,7 +37,12 @@ def _forbidden(path: str) -> str | None:
     """Why a tracked path should not be in the repository, or None."""
     parts = PurePosixPath(path).parts
     for part in parts[:-1] if len(parts) > 1 else ():
-        if part.startswith(".venv") or part == "venv" or part.endswith(".egg-info") or part in FORBIDDEN_PARTS:
+        if (
+            part.startswith(".venv")
+            or part == "venv"
+            or part.endswith(".egg-info")
+            or part in FORBIDDEN_PARTS
+        ):
             return f"{path}: inside an environment, cache or build folder ({part}/)"
     if parts[0].startswith(".venv") or parts[-1] == "pyvenv.cfg":
         return f"{path}: a virtual environment"
@@ -80,15 +93,28 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
     (repo / ".venv").symlink_to(tmp_path / "gone")  # the committed .venv of commit 3232c2d
     (repo / "outside").symlink_to(tmp_path)
     (repo / "broken").symlink_to("pipeline/missing.py")
-    for path in ("env2/.venv-x/bin/python", "pipeline/__pycache__/a.pyc", "results/train/runs.csv",
-                 "results/report/stage.json", "results/report/table.csv", "results/report.md"):
+    for path in (
+        "env2/.venv-x/bin/python",
+        "pipeline/__pycache__/a.pyc",
+        "results/train/runs.csv",
+        "results/report/stage.json",
+        "results/report/table.csv",
+        "results/report.md",
+    ):
         (repo / path).parent.mkdir(parents=True, exist_ok=True)
         (repo / path).write_text("")
     _git(repo, "add", "-f", "-A")
     problems = repository_problems(repo)
     flagged = {line.split(":", 1)[0] for line in problems}
-    assert flagged == {".venv", "outside", "broken", "env2/.venv-x/bin/python", "pipeline/__pycache__/a.pyc",
-                       "results/train/runs.csv", "results/report/stage.json"}, problems
+    assert flagged == {
+        ".venv",
+        "outside",
+        "broken",
+        "env2/.venv-x/bin/python",
+        "pipeline/__pycache__/a.pyc",
+        "results/train/runs.csv",
+        "results/report/stage.json",
+    }, problems
     assert "broken: symbolic link to pipeline/missing.py, which does not exist" in problems
     assert f".venv: symbolic link to {tmp_path / 'gone'}, outside the repository" in problems
 
@@ -113,7 +139,9 @@ def test_the_readme_stage_table_lists_what_each_stage_declares():
         dec = runner.declaration(stage)
         deps = ["all above"] if stage == "report" else list(dec.deps)
         assert reads == ", ".join([f"`{k}`" for k in dec.params] + deps), stage
-        for name, pattern in runner.stage_module(stage).OUTPUTS.items():  # every declared output, its fixed parts at least
+        for name, pattern in runner.stage_module(
+            stage
+        ).OUTPUTS.items():  # every declared output, its fixed parts at least
             assert all(piece in writes[stage] for piece in pattern.split("{}")), (stage, name, pattern)
 
 
@@ -124,12 +152,24 @@ def test_every_artefact_file_name_is_spelt_once():
 
     from pipeline import runner
 
-    declared = {pattern: stage for stage in runner.STAGE_ORDER for pattern in runner.stage_module(stage).OUTPUTS.values() if "{}" not in pattern}
+    declared = {
+        pattern: stage
+        for stage in runner.STAGE_ORDER
+        for pattern in runner.stage_module(stage).OUTPUTS.values()
+        if "{}" not in pattern
+    }
     spelt = []
     for path in sorted([*(ROOT / "pipeline").rglob("*.py"), *(ROOT / "stages").glob("*.py")]):
         tree = ast.parse(path.read_text())
-        outputs = [n.value for n in tree.body if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "OUTPUTS" for t in n.targets)]
+        outputs = [
+            n.value
+            for n in tree.body
+            if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "OUTPUTS" for t in n.targets)
+        ]
         inside = {id(c) for o in outputs for c in ast.walk(o)}
-        spelt += [(path.relative_to(ROOT).as_posix(), node.lineno, node.value) for node in ast.walk(tree)
-                  if isinstance(node, ast.Constant) and node.value in declared and id(node) not in inside]
+        spelt += [
+            (path.relative_to(ROOT).as_posix(), node.lineno, node.value)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and node.value in declared and id(node) not in inside
+        ]
     assert not spelt, spelt

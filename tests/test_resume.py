@@ -14,16 +14,28 @@ import pandas as pd
 import pytest
 
 from pipeline import runner
-
 from tests.conftest import ROOT, write_params
 
 SECTIONS = {
     "robot": {"acm_samples": 200},
     "generate": {"n_train": 4000, "chunk_size": 500},
     "encode": {"L": [0, 1]},
-    "search": {"backend": "smac", "families": {"lda": [0, 1], "gaussian_nb": [0, 1], "mlp": [1]}, "n_trials": 4, "family_trials": {}, "walltime_s": None, "max_samples": 600},
-    "train": {"repeats": 2, "paper_architectures": [3], "max_samples": {}, "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
-              "other_L": [0, 1], "nets": {}},
+    "search": {
+        "backend": "smac",
+        "families": {"lda": [0, 1], "gaussian_nb": [0, 1], "mlp": [1]},
+        "n_trials": 4,
+        "family_trials": {},
+        "walltime_s": None,
+        "max_samples": 600,
+    },
+    "train": {
+        "repeats": 2,
+        "paper_architectures": [3],
+        "max_samples": {},
+        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "other_L": [0, 1],
+        "nets": {},
+    },
     "cspace": {"models": ["MLP1", "LDA1"]},  # models this search trains
 }
 
@@ -36,10 +48,14 @@ def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> N
     """Start a run and SIGKILL its whole process group once `count` files match `pattern` under the
     results folder; fail if the run ends first (then nothing was interrupted)."""
     root = params.parent / "results"
-    proc = subprocess.Popen(cli(params), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        cli(params), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
     deadline = time.time() + timeout
     while len(list(root.glob(pattern))) < count:
-        assert proc.poll() is None, f"the run ended before it could be killed:\n{proc.stderr.read().decode()[-2000:]}"
+        assert proc.poll() is None, (
+            f"the run ended before it could be killed:\n{proc.stderr.read().decode()[-2000:]}"
+        )
         assert time.time() < deadline, "the run made no progress"
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
@@ -55,7 +71,10 @@ def summary(root: Path, stage: str) -> dict:
 def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
     clean_dir.mkdir(), killed_dir.mkdir()
-    clean, killed = write_params(clean_dir, "smoke", **SECTIONS), write_params(killed_dir, "smoke", **SECTIONS)
+    clean, killed = (
+        write_params(clean_dir, "smoke", **SECTIONS),
+        write_params(killed_dir, "smoke", **SECTIONS),
+    )
     done = subprocess.run(cli(clean), cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
 
@@ -70,8 +89,26 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert summary(killed_dir / "results", "train")["resumed"] >= 3
 
     a, b = clean_dir / "results", killed_dir / "results"
-    pd.testing.assert_frame_equal(pd.read_parquet(runner.artefact(a, "generate", "dataset")), pd.read_parquet(runner.artefact(b, "generate", "dataset")))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(runner.artefact(a, "generate", "dataset")),
+        pd.read_parquet(runner.artefact(b, "generate", "dataset")),
+    )
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads(runner.artefact(a, "search", "incumbents").read_text())) == strip(json.loads(runner.artefact(b, "search", "incumbents").read_text()))
-    cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy", "false_negative_rate", "false_positive_rate", "train_accuracy", "n_iter"]
-    pd.testing.assert_frame_equal(pd.read_csv(runner.artefact(a, "train", "runs"))[cols], pd.read_csv(runner.artefact(b, "train", "runs"))[cols])
+    assert strip(json.loads(runner.artefact(a, "search", "incumbents").read_text())) == strip(
+        json.loads(runner.artefact(b, "search", "incumbents").read_text())
+    )
+    cols = [
+        "model",
+        "L",
+        "repeat",
+        "validation_accuracy",
+        "test_accuracy",
+        "false_negative_rate",
+        "false_positive_rate",
+        "train_accuracy",
+        "n_iter",
+    ]
+    pd.testing.assert_frame_equal(
+        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+    )

@@ -17,10 +17,20 @@ def test_default_robot(robot):
     np.testing.assert_array_equal(robot.lower, -np.pi)
     np.testing.assert_array_equal(robot.upper, np.pi)
     precise, simplified = robot.link_meshes("precise"), robot.link_meshes("simplified")
-    arm = ["base_link_inertia", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"]
+    arm = [
+        "base_link_inertia",
+        "shoulder_link",
+        "upper_arm_link",
+        "forearm_link",
+        "wrist_1_link",
+        "wrist_2_link",
+        "wrist_3_link",
+    ]
     assert 120_000 < sum(len(precise[l].faces) for l in arm) < 130_000  # UR5e visual meshes, ~126k triangles
     assert sum(len(m.faces) for m in simplified.values()) < sum(len(m.faces) for m in precise.values()) / 10
-    assert all("airo_models" in p for p in robot.source_hashes() if p != "urdf")  # meshes come from the installed package
+    assert all(
+        "airo_models" in p for p in robot.source_hashes() if p != "urdf"
+    )  # meshes come from the installed package
 
 
 def test_batch_fk_matches_yourdfpy(robot):
@@ -51,8 +61,10 @@ def test_missing_urdf(tmp_path):
 
 def test_missing_mesh(tmp_path):
     path = tmp_path / "r.urdf"
-    path.write_text('<robot name="r"><link name="a"><visual><geometry><mesh filename="gone.stl"/></geometry></visual></link>'
-                    '<link name="b"/>' + joint("j", "a", "b") + "</robot>")
+    path.write_text(
+        '<robot name="r"><link name="a"><visual><geometry><mesh filename="gone.stl"/></geometry></visual></link>'
+        '<link name="b"/>' + joint("j", "a", "b") + "</robot>"
+    )
     robot = load_robot(path)
     with pytest.raises(RobotError, match="gone.stl"):
         robot.link_meshes("precise")
@@ -62,11 +74,23 @@ def test_bad_joints_and_ranges(toy_urdf, tmp_path):
     with pytest.raises(RobotError, match="'elbow' is not in toy.urdf"):
         load_robot(toy_urdf, joints=["j1", "elbow"])
     fixed = tmp_path / "fixed.urdf"
-    fixed.write_text('<robot name="f">' + box_link("a", (1, 1, 1)) + box_link("b", (1, 1, 1)) + joint("weld", "a", "b", "fixed") + "</robot>")
+    fixed.write_text(
+        '<robot name="f">'
+        + box_link("a", (1, 1, 1))
+        + box_link("b", (1, 1, 1))
+        + joint("weld", "a", "b", "fixed")
+        + "</robot>"
+    )
     with pytest.raises(RobotError, match="'weld' is fixed"):
         load_robot(fixed, joints=["weld"])
     slider = tmp_path / "slider.urdf"
-    slider.write_text('<robot name="s">' + box_link("a", (1, 1, 1)) + box_link("b", (1, 1, 1)) + joint("slide", "a", "b", "prismatic") + "</robot>")
+    slider.write_text(
+        '<robot name="s">'
+        + box_link("a", (1, 1, 1))
+        + box_link("b", (1, 1, 1))
+        + joint("slide", "a", "b", "prismatic")
+        + "</robot>"
+    )
     with pytest.raises(RobotError, match="'slide' is prismatic"):
         load_robot(slider, joints=["slide"])
     with pytest.raises(RobotError, match="joint 'j2': need finite low < high, got \\[1.0, 1.0\\]"):

@@ -63,13 +63,33 @@ REFERENCE = {
 }
 CONDITIONS = {
     "lda": {"classifier:shrinkage_factor": ("classifier:shrinkage", ["manual"])},
-    "libsvm_svc": {"classifier:degree": ("classifier:kernel", ["poly"]), "classifier:coef0": ("classifier:kernel", ["poly", "sigmoid"])},
-    "gradient_boosting": {"classifier:n_iter_no_change": ("classifier:early_stop", ["valid", "train"]), "classifier:validation_fraction": ("classifier:early_stop", ["valid"])},
+    "libsvm_svc": {
+        "classifier:degree": ("classifier:kernel", ["poly"]),
+        "classifier:coef0": ("classifier:kernel", ["poly", "sigmoid"]),
+    },
+    "gradient_boosting": {
+        "classifier:n_iter_no_change": ("classifier:early_stop", ["valid", "train"]),
+        "classifier:validation_fraction": ("classifier:early_stop", ["valid"]),
+    },
 }
 PIPELINE = [
     ("balancing:strategy", "cat", ["none", "weighting"], None, "none"),
     ("imputation:strategy", "cat", ["mean", "median", "most_frequent"], None, "mean"),
-    ("rescaling:__choice__", "cat", ["minmax", "none", "normalize", "power_transformer", "quantile_transformer", "robust_scaler", "standardize"], None, "standardize"),
+    (
+        "rescaling:__choice__",
+        "cat",
+        [
+            "minmax",
+            "none",
+            "normalize",
+            "power_transformer",
+            "quantile_transformer",
+            "robust_scaler",
+            "standardize",
+        ],
+        None,
+        "standardize",
+    ),
     ("rescaling:quantile_transformer:n_quantiles", "int", (10, 2000), False, 1000),
     ("rescaling:quantile_transformer:output_distribution", "cat", ["normal", "uniform"], None, "normal"),
     ("rescaling:robust_scaler:q_min", "float", (0.001, 0.3), False, 0.25),
@@ -89,15 +109,25 @@ def _check_hp(hp, kind, rng, log, default):
 @pytest.mark.parametrize("family", list(REFERENCE))
 def test_space_matches_reference(family):
     cs = configspace(family)
-    expected = {f"classifier:{n}": rest for n, *rest in REFERENCE[family]} | {n: rest for n, *rest in PIPELINE}
+    expected = {f"classifier:{n}": rest for n, *rest in REFERENCE[family]} | {
+        n: rest for n, *rest in PIPELINE
+    }
     assert set(cs.keys()) == set(expected)
     for name, (kind, rng, log, default) in expected.items():
         _check_hp(cs[name], kind, rng, log, default)
-    conds = {c.child.name: (c.parent.name, [c.value] if isinstance(c, EqualsCondition) else list(c.values)) for c in cs.conditions if c.parent.name.startswith("classifier:")}
+    conds = {
+        c.child.name: (c.parent.name, [c.value] if isinstance(c, EqualsCondition) else list(c.values))
+        for c in cs.conditions
+        if c.parent.name.startswith("classifier:")
+    }
     assert conds == CONDITIONS.get(family, {})
     rescaling = {c.child.name: c.value for c in cs.conditions if c.parent.name == "rescaling:__choice__"}
-    assert rescaling == {"rescaling:quantile_transformer:n_quantiles": "quantile_transformer", "rescaling:quantile_transformer:output_distribution": "quantile_transformer",
-                         "rescaling:robust_scaler:q_min": "robust_scaler", "rescaling:robust_scaler:q_max": "robust_scaler"}
+    assert rescaling == {
+        "rescaling:quantile_transformer:n_quantiles": "quantile_transformer",
+        "rescaling:quantile_transformer:output_distribution": "quantile_transformer",
+        "rescaling:robust_scaler:q_min": "robust_scaler",
+        "rescaling:robust_scaler:q_max": "robust_scaler",
+    }
 
 
 def _extremes(family):
@@ -125,16 +155,28 @@ def test_builder_fits_default_and_extremes(family):
 
 
 def test_builder_modern_sklearn_mapping():
-    svc = build_estimator("libsvm_svc", dict(configspace("libsvm_svc").get_default_configuration()), 6)["classifier"]
+    svc = build_estimator("libsvm_svc", dict(configspace("libsvm_svc").get_default_configuration()), 6)[
+        "classifier"
+    ]
     assert svc.max_iter == -1 and isinstance(svc.max_iter, int)
     gb = dict(configspace("gradient_boosting").get_default_configuration())
     hgb = build_estimator("gradient_boosting", gb, 6)["classifier"]
     assert hgb.loss == "log_loss" and hgb.early_stopping is False and hgb.max_iter == 512
-    hgb = build_estimator("gradient_boosting", gb | {"classifier:early_stop": "train", "classifier:n_iter_no_change": 5}, 6)["classifier"]
+    hgb = build_estimator(
+        "gradient_boosting", gb | {"classifier:early_stop": "train", "classifier:n_iter_no_change": 5}, 6
+    )["classifier"]
     assert hgb.early_stopping is True and hgb.validation_fraction is None
-    mlp = dict(configspace("mlp").get_default_configuration()) | {"classifier:hidden_layer_depth": 3, "classifier:num_nodes_per_layer": 51}
+    mlp = dict(configspace("mlp").get_default_configuration()) | {
+        "classifier:hidden_layer_depth": 3,
+        "classifier:num_nodes_per_layer": 51,
+    }
     net = build_estimator("mlp", mlp, 6, max_epochs=200)["classifier"]
-    assert net.hidden_layer_sizes == (51, 51, 51) and net.max_iter == 200 and net.n_iter_no_change == 32 and net.early_stopping
+    assert (
+        net.hidden_layer_sizes == (51, 51, 51)
+        and net.max_iter == 200
+        and net.n_iter_no_change == 32
+        and net.early_stopping
+    )
     rf = dict(configspace("random_forest").get_default_configuration())
     assert build_estimator("random_forest", rf, 42)["classifier"].max_features == int(42**0.5)
 
@@ -152,9 +194,16 @@ MLP = backends.MLPSchedule(5, 2)
 def test_two_trial_smac_search_is_deterministic(tmp_path, tiny_data):
     X, y = tiny_data
     res = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, MLP, tmp_path)
-    assert res.n_trials == 2 and len(res.history) == 2 and 0.5 < res.holdout_accuracy <= 1 and res.ended_by == "trials"
+    assert (
+        res.n_trials == 2
+        and len(res.history) == 2
+        and 0.5 < res.holdout_accuracy <= 1
+        and res.ended_by == "trials"
+    )
     assert res.history.accuracy.max() == pytest.approx(res.holdout_accuracy)
-    assert json.loads(res.history.config[0]) == dict(configspace("lda").get_default_configuration())  # default first, as auto-sklearn
+    assert json.loads(res.history.config[0]) == dict(
+        configspace("lda").get_default_configuration()
+    )  # default first, as auto-sklearn
     again = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, MLP, tmp_path / "other")
     assert again.config == res.config and again.holdout_accuracy == res.holdout_accuracy
 
@@ -190,8 +239,14 @@ def test_paper_backend(tiny_data):
     X, y = tiny_data
     res = backends.paper_search("mlp", 3, X, y, 0, MLP)
     c = res.config
-    assert (c["classifier:hidden_layer_depth"], c["classifier:num_nodes_per_layer"], c["classifier:activation"]) == (3, 51, "relu")
-    assert paper_configuration("gradient_boosting", 3) == dict(configspace("gradient_boosting").get_default_configuration())
+    assert (
+        c["classifier:hidden_layer_depth"],
+        c["classifier:num_nodes_per_layer"],
+        c["classifier:activation"],
+    ) == (3, 51, "relu")
+    assert paper_configuration("gradient_boosting", 3) == dict(
+        configspace("gradient_boosting").get_default_configuration()
+    )
     with pytest.raises(PipelineError, match="Table 1 has MLPs for L in"):
         paper_configuration("mlp", 2)
 
@@ -216,7 +271,11 @@ def test_same_seed_same_model_even_when_rescaling_subsamples():
     rng = np.random.default_rng(2)
     X = rng.normal(size=(12_000, 3))  # above QuantileTransformer's 10k-row subsample
     y = X[:, 0] > 0
-    cfg = dict(configspace("lda").get_default_configuration()) | {"rescaling:__choice__": "quantile_transformer", "rescaling:quantile_transformer:n_quantiles": 1000, "rescaling:quantile_transformer:output_distribution": "normal"}
+    cfg = dict(configspace("lda").get_default_configuration()) | {
+        "rescaling:__choice__": "quantile_transformer",
+        "rescaling:quantile_transformer:n_quantiles": 1000,
+        "rescaling:quantile_transformer:output_distribution": "normal",
+    }
     a, b = (build_estimator("lda", cfg, 3, seed=7).fit(X, y)["rescaling"].quantiles_ for _ in range(2))
     np.testing.assert_array_equal(a, b)
 
@@ -228,12 +287,23 @@ def test_registry_is_the_one_list_of_families(tmp_path):
     from pipeline.train import model_name
 
     assert get_args(Family) == tuple(FAMILIES)  # params accept exactly the registry's families
-    assert set(get_args(Searched)) | set(get_args(Net)) == set(FAMILIES) and not set(get_args(Searched)) & set(get_args(Net))
+    assert set(get_args(Searched)) | set(get_args(Net)) == set(FAMILIES) and not set(
+        get_args(Searched)
+    ) & set(get_args(Net))
     shorts = [f.short for f in FAMILIES.values()]
-    assert len(set(shorts)) == len(shorts) and model_name("gradient_boosting", 3) == "GB3" and model_name("mlp", 3, "paper") == "MLP3 (paper)"
-    assert model_name("nerf_mlp_bn", None, "paper", "learned") == "NeRF_MLP+BN (learned freq.)" and model_name("mlp_torch", 3, "paper") == "PT-MLP3"
+    assert (
+        len(set(shorts)) == len(shorts)
+        and model_name("gradient_boosting", 3) == "GB3"
+        and model_name("mlp", 3, "paper") == "MLP3 (paper)"
+    )
+    assert (
+        model_name("nerf_mlp_bn", None, "paper", "learned") == "NeRF_MLP+BN (learned freq.)"
+        and model_name("mlp_torch", 3, "paper") == "PT-MLP3"
+    )
     assert [f.name for f in FAMILIES.values() if f.autosklearn is None and searchable(f.name)] == ["xgboost"]
     with pytest.raises(ValueError, match="not searched"):
         configspace("nerf")
     with pytest.raises(PipelineError, match="not an auto-sklearn 0.15 classifier"):
-        backends.autosklearn_search("xgboost", 0, np.zeros((4, 2)), np.zeros(4, bool), backends.Budget(10, None), 0, tmp_path)
+        backends.autosklearn_search(
+            "xgboost", 0, np.zeros((4, 2)), np.zeros(4, bool), backends.Budget(10, None), 0, tmp_path
+        )

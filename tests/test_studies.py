@@ -23,16 +23,25 @@ def test_circle_field_is_seeded_and_labels_like_a_loop():
     xy, y = synthetic.sample(a, 3000, 3)
     xy2, y2 = synthetic.sample(a, 3000, 3)
     assert np.array_equal(xy, xy2) and np.array_equal(y, y2)
-    slow = [any((px - cx) ** 2 + (py - cy) ** 2 <= r * r for (cx, cy), r in zip(a.centres, a.radii)) for px, py in xy]
+    slow = [
+        any((px - cx) ** 2 + (py - cy) ** 2 <= r * r for (cx, cy), r in zip(a.centres, a.radii))
+        for px, py in xy
+    ]
     assert np.array_equal(y, np.array(slow)) and 0.2 < y.mean() < 0.8  # some of both classes
 
 
 def test_split_partitions_and_grid_is_row_major_in_y():
     parts = synthetic.split(1000, (0.7, 0.2, 0.1))
     idx = np.concatenate([np.arange(1000)[s] for s in parts.values()])
-    assert [s.stop - s.start for s in parts.values()] == [700, 200, 100] and np.array_equal(idx, np.arange(1000))
+    assert [s.stop - s.start for s in parts.values()] == [700, 200, 100] and np.array_equal(
+        idx, np.arange(1000)
+    )
     g = synthetic.grid(4)
-    assert g.shape == (16, 2) and np.allclose(g[:4, 1], 0.125) and np.allclose(g[:4, 0], [0.125, 0.375, 0.625, 0.875])
+    assert (
+        g.shape == (16, 2)
+        and np.allclose(g[:4, 1], 0.125)
+        and np.allclose(g[:4, 0], [0.125, 0.375, 0.625, 0.875])
+    )
     assert synthetic.network([32, 32], "relu") == "relu32x32"
 
 
@@ -45,7 +54,9 @@ def test_cspace_grid_moves_two_joints_over_their_ranges(chain7_urdf):
     others = [k for k in range(bot.dof) if k not in axes]
     assert np.allclose(q[:, others], bot.default_configuration()[others])
     for row, value in enumerate(ys):  # image rows: y fixed along a row, x sweeping
-        assert np.allclose(q[row * 5:(row + 1) * 5, 2], value) and np.allclose(q[row * 5:(row + 1) * 5, 1], xs)
+        assert np.allclose(q[row * 5 : (row + 1) * 5, 2], value) and np.allclose(
+            q[row * 5 : (row + 1) * 5, 1], xs
+        )
     names = list(bot.joint_names)
     assert cspace.map_joints(bot, [names[3], names[0]]) == (3, 0)
     with pytest.raises(ConfigError, match="cspace.joints.*nope"):
@@ -72,26 +83,53 @@ def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
     """A stage context whose train stage trained only KNN1 (at L 0 and 1 unless told)."""
     params, resolved = load_params(write_params(tmp_path, "smoke", **sections))
     (tmp_path / "train").mkdir()
-    rows = [{"model": "KNN1", "family": "k_nearest_neighbors", "architecture": "searched", "frequencies": "fixed", "search_L": 1, "L": L, "repeat": r,
-             "validation_accuracy": 0.9, "test_accuracy": 0.9, "false_negative_rate": 0.1, "false_positive_rate": 0.1, "train_accuracy": 0.9,
-             "fit_seconds": 1.0, "predict_us_per_sample": 1.0} for L in Ls for r in (0, 1)]
+    rows = [
+        {
+            "model": "KNN1",
+            "family": "k_nearest_neighbors",
+            "architecture": "searched",
+            "frequencies": "fixed",
+            "search_L": 1,
+            "L": L,
+            "repeat": r,
+            "validation_accuracy": 0.9,
+            "test_accuracy": 0.9,
+            "false_negative_rate": 0.1,
+            "false_positive_rate": 0.1,
+            "train_accuracy": 0.9,
+            "fit_seconds": 1.0,
+            "predict_us_per_sample": 1.0,
+        }
+        for L in Ls
+        for r in (0, 1)
+    ]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
-    selection.select(pd.DataFrame(rows)).to_csv(tmp_path / "train" / "selection.csv", index=False)  # what train writes beside it
+    selection.select(pd.DataFrame(rows)).to_csv(
+        tmp_path / "train" / "selection.csv", index=False
+    )  # what train writes beside it
     return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
 
 
 def test_cspace_and_samplesize_name_an_untrained_model_before_any_work(tmp_path):
     ctx = _ctx_with_knn1_runs(tmp_path, cspace={"models": ["KNN1", "KNN9"]})
-    with pytest.raises(ConfigError, match=r"cspace.models: \['KNN9'\] were not trained; choose from \['KNN1'\]"):
+    with pytest.raises(
+        ConfigError, match=r"cspace.models: \['KNN9'\] were not trained; choose from \['KNN1'\]"
+    ):
         cspace_stage.run(ctx)
-    with pytest.raises(ConfigError, match=r"samplesize.net_mlp: .* MLP3 \(paper\), which was not trained; add 3 to train.paper_architectures \[3\]"):
+    with pytest.raises(
+        ConfigError,
+        match=r"samplesize.net_mlp: .* MLP3 \(paper\), which was not trained; add 3 to train.paper_architectures \[3\]",
+    ):
         samplesize_stage.run(ctx)
     assert not (tmp_path / "out").exists()
 
 
 def test_cspace_needs_an_encoded_model(tmp_path):
     ctx = _ctx_with_knn1_runs(tmp_path, Ls=(0,), cspace={"models": ["KNN1"]})
-    with pytest.raises(ConfigError, match=r"cspace.models: \['KNN1'\] were trained at L = 0 only, so they have no encoded map"):
+    with pytest.raises(
+        ConfigError,
+        match=r"cspace.models: \['KNN1'\] were trained at L = 0 only, so they have no encoded map",
+    ):
         cspace_stage.run(ctx)
     assert not (tmp_path / "out").exists()

@@ -37,15 +37,35 @@ def main(data, family, walltime, seed, out, tmp):
     automl.fit(X, y)
     res = automl.cv_results_
     history, best, best_score = [], None, -1.0
-    for i, (params, score, status, fit_time) in enumerate(zip(res["params"], res["mean_test_score"], res["status"], res["mean_fit_time"])):
+    for i, (params, score, status, fit_time) in enumerate(
+        zip(res["params"], res["mean_test_score"], res["status"], res["mean_fit_time"])
+    ):
         params = {k: (v.item() if hasattr(v, "item") else v) for k, v in params.items()}
-        history.append({"config_id": i + 1, "accuracy": float(score), "seconds": float(fit_time), "status": str(status), "config": json.dumps(params, default=str)})
+        history.append(
+            {
+                "config_id": i + 1,
+                "accuracy": float(score),
+                "seconds": float(fit_time),
+                "status": str(status),
+                "config": json.dumps(params, default=str),
+            }
+        )
         if status == "Success" and score > best_score:
             best, best_score = params, float(score)
     if best is None:
         raise SystemExit(f"auto-sklearn finished no successful trial for {family}")
     with open(out, "w") as f:
-        json.dump({"config": best, "val_accuracy": best_score, "n_trials": len(history), "seconds": time.time() - start, "history": history}, f, default=str)
+        json.dump(
+            {
+                "config": best,
+                "val_accuracy": best_score,
+                "n_trials": len(history),
+                "seconds": time.time() - start,
+                "history": history,
+            },
+            f,
+            default=str,
+        )
 
 
 if __name__ == "__main__":

@@ -66,7 +66,19 @@ class SearchResult:
     history: pd.DataFrame = field(repr=False)
 
     def to_json(self) -> dict:
-        return {k: getattr(self, k) for k in ("family", "L", "backend", "config", "holdout_accuracy", "n_trials", "seconds", "ended_by")}
+        return {
+            k: getattr(self, k)
+            for k in (
+                "family",
+                "L",
+                "backend",
+                "config",
+                "holdout_accuracy",
+                "n_trials",
+                "seconds",
+                "ended_by",
+            )
+        }
 
 
 def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -75,11 +87,15 @@ def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return X[tr], y[tr], X[va], y[va]
 
 
-def holdout_accuracy(family: str, config: dict, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, seed: int) -> float:
+def holdout_accuracy(
+    family: str, config: dict, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, seed: int
+) -> float:
     X_tr, y_tr, X_va, y_va = holdout(X, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # convergence warnings are expected inside a budgeted search
-        model = build_estimator(family, config, X.shape[1], mlp.max_epochs, mlp.patience, seed).fit(X_tr, y_tr)
+        model = build_estimator(family, config, X.shape[1], mlp.max_epochs, mlp.patience, seed).fit(
+            X_tr, y_tr
+        )
     return float((model.predict(X_va) == y_va).mean())
 
 
@@ -131,7 +147,16 @@ def trial_cap(family: str, budget: Budget) -> float | None:
     return max(5.0, budget.walltime_s / 3)
 
 
-def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, mlp: MLPSchedule, output_dir: Path) -> SearchResult:
+def smac_search(
+    family: str,
+    L: int,
+    X: np.ndarray,
+    y: np.ndarray,
+    budget: Budget,
+    seed: int,
+    mlp: MLPSchedule,
+    output_dir: Path,
+) -> SearchResult:
     from smac import HyperparameterOptimizationFacade, Scenario
     from smac.initial_design import DefaultInitialDesign
 
@@ -158,38 +183,76 @@ def smac_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budge
         warnings.simplefilter("ignore", RuntimeWarning)  # SMAC's surrogate warns on its first few points
         # overwrite: SMAC's own resume would re-seed its generator and propose other configurations than
         # an uninterrupted run; replaying from the start over the kept trials does not
-        smac = HyperparameterOptimizationFacade(scenario, target.train, initial_design=initial, overwrite=True, logging_level=40)
+        smac = HyperparameterOptimizationFacade(
+            scenario, target.train, initial_design=initial, overwrite=True, logging_level=40
+        )
         incumbent = smac.optimize()
     kept = _finished_trials(trials_file)
     rows = []
     for key, value in smac.runhistory.items():
         cfg = dict(smac.runhistory.get_config(key.config_id))
         trial = kept.get(_trial_key(cfg, key.seed), {})  # our own fit time: a replayed trial takes none
-        rows.append({"config_id": key.config_id, "accuracy": 1.0 - value.cost, "seconds": trial.get("seconds", value.time), "status": value.status.name, "config": json.dumps(plain(cfg), default=str)})
+        rows.append(
+            {
+                "config_id": key.config_id,
+                "accuracy": 1.0 - value.cost,
+                "seconds": trial.get("seconds", value.time),
+                "status": value.status.name,
+                "config": json.dumps(plain(cfg), default=str),
+            }
+        )
     history = pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
     best = 1.0 - smac.runhistory.get_cost(incumbent)
-    return SearchResult(family, L, "smac", plain(dict(incumbent)), best, len(rows), time.perf_counter() - start, budget.ended_by(len(rows)), history)
+    return SearchResult(
+        family,
+        L,
+        "smac",
+        plain(dict(incumbent)),
+        best,
+        len(rows),
+        time.perf_counter() - start,
+        budget.ended_by(len(rows)),
+        history,
+    )
 
 
-def paper_search(family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, mlp: MLPSchedule) -> SearchResult:
+def paper_search(
+    family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, mlp: MLPSchedule
+) -> SearchResult:
     start = time.perf_counter()
     config = paper_configuration(family, L)
     acc = holdout_accuracy(family, config, X, y, mlp, seed)
-    history = pd.DataFrame([{"config_id": 1, "accuracy": acc, "seconds": time.perf_counter() - start, "status": "SUCCESS", "config": json.dumps(config)}])
+    history = pd.DataFrame(
+        [
+            {
+                "config_id": 1,
+                "accuracy": acc,
+                "seconds": time.perf_counter() - start,
+                "status": "SUCCESS",
+                "config": json.dumps(config),
+            }
+        ]
+    )
     return SearchResult(family, L, "paper", config, acc, 1, time.perf_counter() - start, "fixed", history)
 
 
 def autosklearn_python(env: Path = AUTOSKLEARN_ENV) -> Path:
     python = env / "bin" / "python"
     if not python.exists():
-        raise PipelineError(f"search.backend autosklearn needs auto-sklearn 0.15 in {env}; create it with `make autosklearn-env`")
+        raise PipelineError(
+            f"search.backend autosklearn needs auto-sklearn 0.15 in {env}; create it with `make autosklearn-env`"
+        )
     return python
 
 
-def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, work: Path) -> SearchResult:
+def autosklearn_search(
+    family: str, L: int, X: np.ndarray, y: np.ndarray, budget: Budget, seed: int, work: Path
+) -> SearchResult:
     """Run auto-sklearn 0.15 (one classifier, no_preprocessing, no ensemble, holdout) in its own env."""
     if family_of(family).autosklearn is None:
-        raise PipelineError(f"search.families.{family}: not an auto-sklearn 0.15 classifier (use backend smac)")
+        raise PipelineError(
+            f"search.families.{family}: not an auto-sklearn 0.15 classifier (use backend smac)"
+        )
     if budget.walltime_s is None:
         raise PipelineError("search.walltime_s: the autosklearn backend budgets in wall seconds; set it")
     python = autosklearn_python()
@@ -197,7 +260,16 @@ def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget
     data, out = work / f"{family}-L{L}.npz", work / f"{family}-L{L}.json"
     if not out.exists():  # resume: a finished search is not rerun
         np.savez(data, X=X, y=y)
-        args = [str(python), autosklearn_worker.__file__, str(data), family_of(family).autosklearn, str(int(budget.walltime_s)), str(seed), str(out), str(work / f"{family}-L{L}-tmp")]
+        args = [
+            str(python),
+            autosklearn_worker.__file__,
+            str(data),
+            family_of(family).autosklearn,
+            str(int(budget.walltime_s)),
+            str(seed),
+            str(out),
+            str(work / f"{family}-L{L}-tmp"),
+        ]
         proc = subprocess.run(args, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
         if proc.returncode != 0:
             raise RuntimeError(f"auto-sklearn search {family} L={L} failed:\n{proc.stderr[-3000:]}")
@@ -205,7 +277,17 @@ def autosklearn_search(family: str, L: int, X: np.ndarray, y: np.ndarray, budget
     res = json.loads(out.read_text())
     names = set(configspace(family).keys())
     config = {_our_name(k): v for k, v in res["config"].items() if _our_name(k) in names}
-    return SearchResult(family, L, "autosklearn", config, res["val_accuracy"], res["n_trials"], res["seconds"], "walltime", pd.DataFrame(res["history"]))
+    return SearchResult(
+        family,
+        L,
+        "autosklearn",
+        config,
+        res["val_accuracy"],
+        res["n_trials"],
+        res["seconds"],
+        "walltime",
+        pd.DataFrame(res["history"]),
+    )
 
 
 def _our_name(autosklearn_name: str) -> str:

@@ -11,7 +11,14 @@ from typing import Any, Mapping
 from sklearn.feature_selection import VarianceThreshold
 from sklearn.impute import SimpleImputer
 from sklearn.pipeline import Pipeline
-from sklearn.preprocessing import MinMaxScaler, Normalizer, PowerTransformer, QuantileTransformer, RobustScaler, StandardScaler
+from sklearn.preprocessing import (
+    MinMaxScaler,
+    Normalizer,
+    PowerTransformer,
+    QuantileTransformer,
+    RobustScaler,
+    StandardScaler,
+)
 
 from pipeline.families import Engine, Fit
 from pipeline.families import family as family_of
@@ -30,24 +37,56 @@ def _rescaler(cfg: Mapping[str, Any], seed: int):
         # are, which scikit-learn takes for the 0.25th..0.75th percentiles (a deliberate deviation)
         q = (100 * cfg["rescaling:robust_scaler:q_min"], 100 * cfg["rescaling:robust_scaler:q_max"])
         return RobustScaler(quantile_range=q)
-    simple = {"minmax": MinMaxScaler, "normalize": Normalizer, "power_transformer": PowerTransformer, "standardize": StandardScaler}
+    simple = {
+        "minmax": MinMaxScaler,
+        "normalize": Normalizer,
+        "power_transformer": PowerTransformer,
+        "standardize": StandardScaler,
+    }
     return "passthrough" if choice == "none" else simple[choice]()
 
 
-def build_estimator(family: str, config: Mapping[str, Any], n_features: int, max_epochs: int = 512, patience: int = 32, seed: int = 0, L: int = 0,
-                    engine: Engine | None = None) -> Pipeline:
+def build_estimator(
+    family: str,
+    config: Mapping[str, Any],
+    n_features: int,
+    max_epochs: int = 512,
+    patience: int = 32,
+    seed: int = 0,
+    L: int = 0,
+    engine: Engine | None = None,
+) -> Pipeline:
     """Unfitted Pipeline(imputation, VarianceThreshold, rescaling, classifier) for one configuration; a
     network that encodes raw angles itself (its config: net, frequencies, batch_size, learning_rate) is the
     classifier alone. With `engine`, MLPs and networks train in PyTorch (the train stage); without, an MLP
     is scikit-learn's with `max_epochs` and `patience` in epochs (the search)."""
     fam = family_of(family)
     if fam.encodes:
-        return Pipeline([("classifier", fam.build(config, Fit(n_features, max_epochs, patience, seed, weighted=False, L=L, engine=engine)))])
+        return Pipeline(
+            [
+                (
+                    "classifier",
+                    fam.build(
+                        config,
+                        Fit(n_features, max_epochs, patience, seed, weighted=False, L=L, engine=engine),
+                    ),
+                )
+            ]
+        )
     clf_params = {k.split(":", 1)[1]: v for k, v in config.items() if k.startswith("classifier:")}
-    fit = Fit(n_features, max_epochs, patience, seed, weighted=config["balancing:strategy"] == "weighting", engine=engine)
-    return Pipeline([
-        ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
-        ("variance", VarianceThreshold(0.0)),
-        ("rescaling", _rescaler(config, seed)),
-        ("classifier", fam.build(clf_params, fit)),
-    ])
+    fit = Fit(
+        n_features,
+        max_epochs,
+        patience,
+        seed,
+        weighted=config["balancing:strategy"] == "weighting",
+        engine=engine,
+    )
+    return Pipeline(
+        [
+            ("imputation", SimpleImputer(strategy=config["imputation:strategy"])),
+            ("variance", VarianceThreshold(0.0)),
+            ("rescaling", _rescaler(config, seed)),
+            ("classifier", fam.build(clf_params, fit)),
+        ]
+    )

@@ -8,37 +8,61 @@ cut: 'classifier:<hp>', 'balancing:strategy', 'imputation:strategy', 'rescaling:
 
 from __future__ import annotations
 
-from ConfigSpace import CategoricalHyperparameter, ConfigurationSpace, EqualsCondition, UniformFloatHyperparameter, UniformIntegerHyperparameter
+from ConfigSpace import (
+    CategoricalHyperparameter,
+    ConfigurationSpace,
+    EqualsCondition,
+    UniformFloatHyperparameter,
+    UniformIntegerHyperparameter,
+)
 
 from pipeline.errors import PipelineError
 from pipeline.families import family as family_of
 from pipeline.families import space_of
 
-RESCALERS = ("minmax", "none", "normalize", "power_transformer", "quantile_transformer", "robust_scaler", "standardize")
+RESCALERS = (
+    "minmax",
+    "none",
+    "normalize",
+    "power_transformer",
+    "quantile_transformer",
+    "robust_scaler",
+    "standardize",
+)
 
 
 def configspace(family: str, seed: int | None = None) -> ConfigurationSpace:
     """The full search space of one family: classifier plus balancing, imputation and rescaling."""
     cs = ConfigurationSpace(name=family, seed=seed)
     space_of(family, cs)
-    rescaling = CategoricalHyperparameter("rescaling:__choice__", list(RESCALERS), default_value="standardize")
-    n_quantiles = UniformIntegerHyperparameter("rescaling:quantile_transformer:n_quantiles", 10, 2000, default_value=1000)
-    output = CategoricalHyperparameter("rescaling:quantile_transformer:output_distribution", ["normal", "uniform"], default_value="normal")
+    rescaling = CategoricalHyperparameter(
+        "rescaling:__choice__", list(RESCALERS), default_value="standardize"
+    )
+    n_quantiles = UniformIntegerHyperparameter(
+        "rescaling:quantile_transformer:n_quantiles", 10, 2000, default_value=1000
+    )
+    output = CategoricalHyperparameter(
+        "rescaling:quantile_transformer:output_distribution", ["normal", "uniform"], default_value="normal"
+    )
     q_min = UniformFloatHyperparameter("rescaling:robust_scaler:q_min", 0.001, 0.3, default_value=0.25)
     q_max = UniformFloatHyperparameter("rescaling:robust_scaler:q_max", 0.7, 0.999, default_value=0.75)
-    cs.add([
-        CategoricalHyperparameter("balancing:strategy", ["none", "weighting"], default_value="none"),
-        CategoricalHyperparameter("imputation:strategy", ["mean", "median", "most_frequent"], default_value="mean"),
-        rescaling,
-        n_quantiles,
-        output,
-        q_min,
-        q_max,
-        EqualsCondition(n_quantiles, rescaling, "quantile_transformer"),
-        EqualsCondition(output, rescaling, "quantile_transformer"),
-        EqualsCondition(q_min, rescaling, "robust_scaler"),
-        EqualsCondition(q_max, rescaling, "robust_scaler"),
-    ])
+    cs.add(
+        [
+            CategoricalHyperparameter("balancing:strategy", ["none", "weighting"], default_value="none"),
+            CategoricalHyperparameter(
+                "imputation:strategy", ["mean", "median", "most_frequent"], default_value="mean"
+            ),
+            rescaling,
+            n_quantiles,
+            output,
+            q_min,
+            q_max,
+            EqualsCondition(n_quantiles, rescaling, "quantile_transformer"),
+            EqualsCondition(output, rescaling, "quantile_transformer"),
+            EqualsCondition(q_min, rescaling, "robust_scaler"),
+            EqualsCondition(q_max, rescaling, "robust_scaler"),
+        ]
+    )
     return cs
 
 

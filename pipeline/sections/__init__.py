@@ -22,7 +22,11 @@ from pipeline import statistics  # noqa: E402
 from pipeline.runner import STAGE_FILE, Context  # noqa: E402
 
 Render = Callable[[str], list[str]]
-COLOURS = {"searched": "tab:blue", "paper": "tab:purple", "learned": "tab:green"}  # per architecture / frequency mode, in every figure
+COLOURS = {
+    "searched": "tab:blue",
+    "paper": "tab:purple",
+    "learned": "tab:green",
+}  # per architecture / frequency mode, in every figure
 # The paper's colours for a map's cells: blue TP, green TN, orange FP, red FN (the 2D and configuration-space maps)
 OUTCOMES = (("TP", "tab:blue"), ("TN", "tab:green"), ("FP", "tab:orange"), ("FN", "tab:red"))
 OUTCOME_CMAP = ListedColormap([c for _, c in OUTCOMES])
@@ -35,7 +39,9 @@ def outcome(truth: np.ndarray, pred: np.ndarray) -> np.ndarray:
 
 
 def outcome_legend(fig) -> None:
-    fig.legend(handles=[Patch(color=c, label=n) for n, c in OUTCOMES], loc="lower center", ncol=4, frameon=False)
+    fig.legend(
+        handles=[Patch(color=c, label=n) for n, c in OUTCOMES], loc="lower center", ncol=4, frameon=False
+    )
 
 
 def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
@@ -48,8 +54,10 @@ def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
 def engine_rule(train: dict) -> str:
     """The PyTorch engine's stopping rule in words, from the resolved train section."""
     c = train["convergence"]
-    return (f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:,} updates "
-            f"(checked every {c['eval_every']:,}; the best weights kept), at most {c['max_updates']:,} updates")
+    return (
+        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:,} updates "
+        f"(checked every {c['eval_every']:,}; the best weights kept), at most {c['max_updates']:,} updates"
+    )
 
 
 @dataclass(frozen=True)
@@ -70,9 +78,16 @@ class Study:
     @classmethod
     def load(cls, ctx: Context, deps: tuple[str, ...]) -> "Study":
         runs = pd.read_csv(ctx.input("train", "runs"))
-        return cls(ctx, json.loads(ctx.input("generate", "manifest").read_text()), json.loads(ctx.input("search", "incumbents").read_text()), runs,
-                   json.loads(ctx.input("train", "curves").read_text()), statistics.summarise(runs), statistics.compare(runs, ctx.params.report.alpha),
-                   {s: json.loads((ctx.inputs[s] / STAGE_FILE).read_text()) for s in deps})
+        return cls(
+            ctx,
+            json.loads(ctx.input("generate", "manifest").read_text()),
+            json.loads(ctx.input("search", "incumbents").read_text()),
+            runs,
+            json.loads(ctx.input("train", "curves").read_text()),
+            statistics.summarise(runs),
+            statistics.compare(runs, ctx.params.report.alpha),
+            {s: json.loads((ctx.inputs[s] / STAGE_FILE).read_text()) for s in deps},
+        )
 
     @property
     def alpha(self) -> float:

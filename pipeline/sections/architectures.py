@@ -21,7 +21,9 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
             "L": inc["L"],
             **{f"N{k}": (nodes if k <= depth else "-") for k in (1, 2, 3)},
             "f_a": c["classifier:activation"],
-            "search holdout accuracy": round(inc["holdout_accuracy"], 4) if inc["holdout_accuracy"] is not None else None,
+            "search holdout accuracy": round(inc["holdout_accuracy"], 4)
+            if inc["holdout_accuracy"] is not None
+            else None,
             **{f"N{k} (paper)": (ref["N"] if ref else "") for k in (1, 2, 3)},
             "f_a (paper)": ref["activation"] if ref else "",
         }
@@ -29,7 +31,17 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
 
 
 def section(study: Study) -> Render:
-    md = study.table(architecture_table(study.incumbents), "architectures", "MLP found per search L (ours), beside the paper's Table 1")
-    return lambda prefix: ["", "## MLP architectures per search L (paper Table 1)", "",
-                           "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L "
-                           "(its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.", "", md]
+    md = study.table(
+        architecture_table(study.incumbents),
+        "architectures",
+        "MLP found per search L (ours), beside the paper's Table 1",
+    )
+    return lambda prefix: [
+        "",
+        "## MLP architectures per search L (paper Table 1)",
+        "",
+        "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L "
+        "(its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.",
+        "",
+        md,
+    ]

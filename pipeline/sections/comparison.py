@@ -18,7 +18,9 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     loss = cmp[cmp.significant & (cmp.improvement_pct < 0)]
     untestable = int(cmp.p_value.isna().sum())
     text = f"At the L chosen on validation, positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly (Welch p < {alpha}, marked *)"
-    text += f" and lowers it significantly for {len(loss)}" + (f": {', '.join(loss.model)}" if len(loss) else "")
+    text += f" and lowers it significantly for {len(loss)}" + (
+        f": {', '.join(loss.model)}" if len(loss) else ""
+    )
     if untestable:
         text += f"; {untestable} cannot be tested (repeats identical: the model does not depend on the seed)"
     return text + "."
@@ -30,7 +32,9 @@ def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
     by family for the classical ones)."""
     cols = {}
     for r in sel.itertuples():
-        ref = paper_rows.get(statistics.base_name(r)) or (paper_rows.get(r.family) if FAMILIES[r.family].table == "other" else None)
+        ref = paper_rows.get(statistics.base_name(r)) or (
+            paper_rows.get(r.family) if FAMILIES[r.family].table == "other" else None
+        )
         cols[r.model] = {
             "without pos. enc.": round(r.acc_L0, 4),
             "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
@@ -56,7 +60,11 @@ def _variant(record) -> tuple[int, str, str]:
         return 2, "learned", "learned frequencies"
     if FAMILIES[record.family].encodes:
         return 0, "paper", "fixed frequencies 2^k pi"
-    return (1, "paper", "paper's architecture") if record.architecture == "paper" else (0, "searched", "searched")
+    return (
+        (1, "paper", "paper's architecture")
+        if record.architecture == "paper"
+        else (0, "searched", "searched")
+    )
 
 
 def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], path, title: str) -> None:
@@ -75,7 +83,16 @@ def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], p
             s = summary[summary.model == r.model].sort_values("L")
             _, key, label = _variant(r)
             colour = COLOURS[key]
-            ax.errorbar(s.L, s.accuracy_mean, yerr=s.accuracy_std.fillna(0), fmt="o-", ms=3, capsize=2, color=colour, label=label)
+            ax.errorbar(
+                s.L,
+                s.accuracy_mean,
+                yerr=s.accuracy_std.fillna(0),
+                fmt="o-",
+                ms=3,
+                capsize=2,
+                color=colour,
+                label=label,
+            )
             ax.axhline(s[s.L == 0].accuracy_mean.iloc[0], color=colour, lw=0.8, ls="--")
             at = s[s.L == r.chosen_L]
             ax.plot(at.L, at.accuracy_mean, "*", ms=12, color=colour, markeredgecolor="black")
@@ -83,9 +100,11 @@ def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], p
         ax.set_xlabel("L")
         ax.set_ylabel("test accuracy")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
-    axes.flat[0].plot([], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation")
+    axes.flat[0].plot(
+        [], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation"
+    )
     axes.flat[0].plot([], [], "--", color="gray", label="L = 0 level")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(title)
@@ -94,7 +113,18 @@ def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], p
     plt.close(fig)
 
 
-def _section(study: Study, table: str, name: str, heading: list[str], paper_rows: dict, caption: str, figure: str, alt: str, title: str, rows=None) -> Render:
+def _section(
+    study: Study,
+    table: str,
+    name: str,
+    heading: list[str],
+    paper_rows: dict,
+    caption: str,
+    figure: str,
+    alt: str,
+    title: str,
+    rows=None,
+) -> Render:
     """One comparison section: the table of `rows` (default: the table's models), the figure of every model of the table."""
     cmp = study.cmp
     in_table = statistics.in_table(cmp, table)
@@ -104,25 +134,61 @@ def _section(study: Study, table: str, name: str, heading: list[str], paper_rows
     if models:
         plot_accuracy(study.summary, cmp, models, study.figure(figure), title)
     sentence = significance_sentence(shown, study.alpha)
-    return lambda prefix: [*heading, sentence, "", md] + (["", f"![{alt}]({prefix}{figure}.png)"] if models else [])
+    return lambda prefix: (
+        [*heading, sentence, "", md] + (["", f"![{alt}]({prefix}{figure}.png)"] if models else [])
+    )
 
 
 def mlp(study: Study) -> Render:
-    return _section(study, "mlp", "comparison-mlp", ["", "## MLPs with and without positional encoding (paper Table 2)", ""], paper.COMPARISON_MLP,
-                    "Mean test accuracy without and with positional encoding, MLPs", "accuracy-mlp", "MLP accuracy vs L", "MLP architectures: mean test accuracy vs L")
+    return _section(
+        study,
+        "mlp",
+        "comparison-mlp",
+        ["", "## MLPs with and without positional encoding (paper Table 2)", ""],
+        paper.COMPARISON_MLP,
+        "Mean test accuracy without and with positional encoding, MLPs",
+        "accuracy-mlp",
+        "MLP accuracy vs L",
+        "MLP architectures: mean test accuracy vs L",
+    )
 
 
 def nets(study: Study) -> Render:
     cmp = study.cmp
-    fixed = statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()  # the paper's Table 3 networks
-    heading = ["", "## NeRF-like networks with and without positional encoding (paper Table 3)", "",
-               "The paper's three networks (its Fig. architectures b-d) in PyTorch, not searched: NeRF (8 x 256, ReLU, the input concatenated to the 6th layer's input), "
-               "NeRF_MLP (9 x 256 + 128, linear 8th layer, sigmoid 10th) and NeRF_MLP+BN (batch norm before each ReLU). The encoding is the network's first layer.", ""]
-    return _section(study, "nets", "comparison-nets", heading, paper.COMPARISON_NETS, "Mean test accuracy without and with positional encoding, NeRF-like networks",
-                    "accuracy-nets", "Network accuracy vs L", "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies", rows=fixed)
+    fixed = (
+        statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
+    )  # the paper's Table 3 networks
+    heading = [
+        "",
+        "## NeRF-like networks with and without positional encoding (paper Table 3)",
+        "",
+        "The paper's three networks (its Fig. architectures b-d) in PyTorch, not searched: NeRF (8 x 256, ReLU, the input concatenated to the 6th layer's input), "
+        "NeRF_MLP (9 x 256 + 128, linear 8th layer, sigmoid 10th) and NeRF_MLP+BN (batch norm before each ReLU). The encoding is the network's first layer.",
+        "",
+    ]
+    return _section(
+        study,
+        "nets",
+        "comparison-nets",
+        heading,
+        paper.COMPARISON_NETS,
+        "Mean test accuracy without and with positional encoding, NeRF-like networks",
+        "accuracy-nets",
+        "Network accuracy vs L",
+        "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies",
+        rows=fixed,
+    )
 
 
 def other(study: Study) -> Render:
-    return _section(study, "other", "comparison-other", ["", "## Classical classifiers with and without positional encoding (paper Table 4)", ""], paper.COMPARISON_OTHER,
-                    "Mean test accuracy without and with positional encoding, classical classifiers", "accuracy-other", "Classical accuracy vs L",
-                    "Classical classifiers: mean test accuracy vs L")
+    return _section(
+        study,
+        "other",
+        "comparison-other",
+        ["", "## Classical classifiers with and without positional encoding (paper Table 4)", ""],
+        paper.COMPARISON_OTHER,
+        "Mean test accuracy without and with positional encoding, classical classifiers",
+        "accuracy-other",
+        "Classical accuracy vs L",
+        "Classical classifiers: mean test accuracy vs L",
+    )

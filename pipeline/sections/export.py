@@ -12,29 +12,63 @@ def section(study: Study) -> Render:
     ctx = study.ctx
     exports = pd.read_csv(ctx.input("export", "exports"))
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
-    md = study.table(exported.round(4), "export", "Exported models: safe threshold chosen on validation, its test error rates")
+    md = study.table(
+        exported.round(4),
+        "export",
+        "Exported models: safe threshold chosen on validation, its test error rates",
+    )
     pool_file = ctx.input("export", "pool")
     pool = pd.read_csv(pool_file).astype({"training rows": int}) if pool_file.exists() else None
     if pool is not None:
-        cols = ["model", "L", "training rows", "test accuracy (0.5)", "safe threshold", "FNR (safe, test)", "FPR (safe, test)"]
-        shown = pool[cols].assign(**{"training rows": pool["training rows"].map("{:,}".format)})  # tabulate prints 1e+06 for a float column
-        md_pool = study.table(shown.set_index("model").round(4), "pool", "Checkers at the paper's scale against the same models at the tables' row count")
+        cols = [
+            "model",
+            "L",
+            "training rows",
+            "test accuracy (0.5)",
+            "safe threshold",
+            "FNR (safe, test)",
+            "FPR (safe, test)",
+        ]
+        shown = pool[cols].assign(
+            **{"training rows": pool["training rows"].map("{:,}".format)}
+        )  # tabulate prints 1e+06 for a float column
+        md_pool = study.table(
+            shown.set_index("model").round(4),
+            "pool",
+            "Checkers at the paper's scale against the same models at the tables' row count",
+        )
     skipped = exports[exports.skipped.notna()]
     dof, p = len(study.manifest["joints"]), ctx.params.export
 
     def render(prefix: str) -> list[str]:
-        lines = ["", "## Exported checkers", "",
-                 f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{dof}`). "
-                 f"Its safe threshold is the largest whose validation false-negative rate is at most {p.target_fnr:g}; the table gives what it costs on the test split, "
-                 f"with a one-sided {int(100 * p.confidence)}% upper bound on the test false-negative rate."
-                 + (f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}." if len(skipped) else ""), "", md]
+        lines = [
+            "",
+            "## Exported checkers",
+            "",
+            f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{dof}`). "
+            f"Its safe threshold is the largest whose validation false-negative rate is at most {p.target_fnr:g}; the table gives what it costs on the test split, "
+            f"with a one-sided {int(100 * p.confidence)}% upper bound on the test false-negative rate."
+            + (
+                f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}."
+                if len(skipped)
+                else ""
+            ),
+            "",
+            md,
+        ]
         if pool is not None:
             best = pool.loc[pool["test accuracy (0.5)"].idxmax()]
-            lines += ["", "### Checkers at the paper's scale", "",
-                      f"XGBoost's incumbent and the MLP with the fewest weights, retrained at the same L and seed on a fresh pool of {int(pool['training rows'].max()):,} FCL-labelled rows "
-                      f"({int(pool.draws.max()):,} draws; `results/export/<model>-pool.onnx`), scored on the same test split. The best reaches test accuracy {best['test accuracy (0.5)']:.4f} "
-                      f"({best.model}, {int(best['training rows']):,} rows) and, at its safe threshold, a test FN rate of {best['FNR (safe, test)']:.4f} for an FP rate of {best['FPR (safe, test)']:.4f} "
-                      f"(target: accuracy >= 0.97 and FP <= 0.15 at FN <= 0.005).", "", md_pool]
+            lines += [
+                "",
+                "### Checkers at the paper's scale",
+                "",
+                f"XGBoost's incumbent and the MLP with the fewest weights, retrained at the same L and seed on a fresh pool of {int(pool['training rows'].max()):,} FCL-labelled rows "
+                f"({int(pool.draws.max()):,} draws; `results/export/<model>-pool.onnx`), scored on the same test split. The best reaches test accuracy {best['test accuracy (0.5)']:.4f} "
+                f"({best.model}, {int(best['training rows']):,} rows) and, at its safe threshold, a test FN rate of {best['FNR (safe, test)']:.4f} for an FP rate of {best['FPR (safe, test)']:.4f} "
+                f"(target: accuracy >= 0.97 and FP <= 0.15 at FN <= 0.005).",
+                "",
+                md_pool,
+            ]
         return lines
 
     return render

@@ -18,8 +18,19 @@ def section(study: Study) -> Render:
     totals = geo.groupby("geometry").agg(links=("link", "count"), **{"triangles drawn": ("triangles", "sum")})
     totals["FCL mesh triangles"] = [manifest["triangles"][g] for g in totals.index]
     totals["FCL primitives"] = [manifest["primitives"][g] for g in totals.index]
-    totals["paper's robot: triangles"] = [paper_results.PRECISE_TRIANGLES if g == "precise" else paper_results.SIMPLIFIED_TRIANGLES for g in totals.index]
+    totals["paper's robot: triangles"] = [
+        paper_results.PRECISE_TRIANGLES if g == "precise" else paper_results.SIMPLIFIED_TRIANGLES
+        for g in totals.index
+    ]
     md = study.table(totals, "geometry", "Triangles of the robot's two collision models")
-    return lambda prefix: ["", "## The robot's two collision models (paper Fig. fcl_models)", "",
-                           "Drawn from the meshes the checker loads, posed at the default configuration: the precise model labels the data; the simplified one is what FCL-simplified is timed on. "
-                           "Primitives (boxes, cylinders) are drawn tessellated; FCL checks them as primitives.", "", md, "", f"![precise and simplified models]({prefix}models.png)"]
+    return lambda prefix: [
+        "",
+        "## The robot's two collision models (paper Fig. fcl_models)",
+        "",
+        "Drawn from the meshes the checker loads, posed at the default configuration: the precise model labels the data; the simplified one is what FCL-simplified is timed on. "
+        "Primitives (boxes, cylinders) are drawn tessellated; FCL checks them as primitives.",
+        "",
+        md,
+        "",
+        f"![precise and simplified models]({prefix}models.png)",
+    ]

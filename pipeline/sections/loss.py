@@ -14,7 +14,10 @@ from pipeline.sections import Render, Study
 
 def loss_sentence(curves: dict[str, np.ndarray]) -> str:
     """Final-epoch loss and its spread over repeats per input of one loss-curve panel."""
-    return "; ".join(f"{k}: final loss {c[:, -1].mean():.4f} (std over {c.shape[0]} runs {c[:, -1].std():.4f})" for k, c in curves.items())
+    return "; ".join(
+        f"{k}: final loss {c[:, -1].mean():.4f} (std over {c.shape[0]} runs {c[:, -1].std():.4f})"
+        for k, c in curves.items()
+    )
 
 
 def plot_loss_curves(panels: list[tuple[str, dict[str, np.ndarray]]], path) -> None:
@@ -44,9 +47,16 @@ def _robot_panel(study: Study) -> tuple[str, dict[str, np.ndarray]] | None:
     if "fixed" not in t.nets.get("mlp_torch", []):
         return None
     model = train.model_name("mlp_torch", t.net_mlp)
-    runs = {label: [study.curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)] for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))}
-    epochs = min(len(c) for rs in runs.values() for c in rs)  # each run stops when it converges: the epochs every one ran
-    return f"Robot (6D): {model}, raw against L = {L}, first {epochs} epochs", {label: np.array([c[:epochs] for c in rs]) for label, rs in runs.items()}
+    runs = {
+        label: [study.curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]
+        for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))
+    }
+    epochs = min(
+        len(c) for rs in runs.values() for c in rs
+    )  # each run stops when it converges: the epochs every one ran
+    return f"Robot (6D): {model}, raw against L = {L}, first {epochs} epochs", {
+        label: np.array([c[:epochs] for c in rs]) for label, rs in runs.items()
+    }
 
 
 def section(study: Study) -> Render:
@@ -54,17 +64,32 @@ def section(study: Study) -> Render:
     syn = ctx.params.synthetic
     field = json.loads(ctx.input("synthetic", "field").read_text())
     curves = json.loads(ctx.input("synthetic", "curves").read_text())
-    panels = [(f"2D synthetic: {field['net']}, raw against L = {syn.L}",
-               {label: np.array([curves[f"{k}-r{r}"] for r in range(syn.repeats)]) for label, k in (("raw (L = 0)", "raw"), (f"encoded (L = {syn.L})", "encoded"))})]
+    panels = [
+        (
+            f"2D synthetic: {field['net']}, raw against L = {syn.L}",
+            {
+                label: np.array([curves[f"{k}-r{r}"] for r in range(syn.repeats)])
+                for label, k in (("raw (L = 0)", "raw"), (f"encoded (L = {syn.L})", "encoded"))
+            },
+        )
+    ]
     robot = _robot_panel(study)
     panels += [robot] if robot else []
     plot_loss_curves(panels, study.figure("loss"))
 
     def render(prefix: str) -> list[str]:
-        lines = ["", "## Loss curves (paper: Training performance, Fig. loss_curves)", "", "Mean training cross-entropy per epoch over the repeats, the band one standard deviation.", ""]
+        lines = [
+            "",
+            "## Loss curves (paper: Training performance, Fig. loss_curves)",
+            "",
+            "Mean training cross-entropy per epoch over the repeats, the band one standard deviation.",
+            "",
+        ]
         lines += [f"- {title}: {loss_sentence(c)}." for title, c in panels]
         if robot is None:
-            lines += ["- The robot panel needs PT-MLP with fixed frequencies in `train.nets`; this profile has none."]
+            lines += [
+                "- The robot panel needs PT-MLP with fixed frequencies in `train.nets`; this profile has none."
+            ]
         return lines + ["", f"![loss curves]({prefix}loss.png)"]
 
     return render

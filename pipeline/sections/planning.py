@@ -27,22 +27,42 @@ def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
     t = summary.set_index("checker").drop(columns="kind")
     for col in ("plan median [s]", "plan p90 [s]", "simplify median [s]"):
         t[col.replace("[s]", "[ms]")] = (1000 * t.pop(col)).round(1)
-    return t.round({"success": 3, "checker share": 3, "length raw": 2, "length simplified": 2, "colliding paths": 3, "worst penetration [rad]": 3,
-                    "edges flagged": 3, "flagged time share": 3})
+    return t.round(
+        {
+            "success": 3,
+            "checker share": 3,
+            "length raw": 2,
+            "length simplified": 2,
+            "colliding paths": 3,
+            "worst penetration [rad]": 3,
+            "edges flagged": 3,
+            "flagged time share": 3,
+        }
+    )
 
 
 def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
     g = repair.groupby("method", sort=False)
-    return pd.DataFrame({"configurations": g.size(), "success": g.success.mean().round(3),
-                         "median displacement [rad]": g.apply(lambda d: d[d.success].displacement.median()).round(3),
-                         "ms per configuration": (1000 * g["seconds per config"].first()).round(2)})
+    return pd.DataFrame(
+        {
+            "configurations": g.size(),
+            "success": g.success.mean().round(3),
+            "median displacement [rad]": g.apply(lambda d: d[d.success].displacement.median()).round(3),
+            "ms per configuration": (1000 * g["seconds per config"].first()).round(2),
+        }
+    )
 
 
 def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
     g = trajopt.groupby("method", sort=False)
-    return pd.DataFrame({"queries": g.size(), "success (FCL re-check)": g.success.mean().round(3),
-                         "median time [ms]": (1000 * g.seconds.median()).round(1),
-                         "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2)})
+    return pd.DataFrame(
+        {
+            "queries": g.size(),
+            "success (FCL re-check)": g.success.mean().round(3),
+            "median time [ms]": (1000 * g.seconds.median()).round(1),
+            "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2),
+        }
+    )
 
 
 def plot_planning(summary: pd.DataFrame, path) -> None:
@@ -55,7 +75,14 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
         ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
         if r["colliding paths"] > 0:  # NaN (nothing solved) compares False
             ax.scatter(t, r["success"], s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
-            ax.annotate(f"{r['colliding paths']:.0%} colliding", (t, r["success"]), textcoords="offset points", xytext=(8, -12), color="red", fontsize=8)
+            ax.annotate(
+                f"{r['colliding paths']:.0%} colliding",
+                (t, r["success"]),
+                textcoords="offset points",
+                xytext=(8, -12),
+                color="red",
+                fontsize=8,
+            )
     ax.set_xscale("log")
     ax.xaxis.set_major_locator(LogLocator(subs=(1, 2, 5)))
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
@@ -65,8 +92,13 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)  # outside: points sit in every corner
-    ax.set_title("OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)", fontsize=10)
+    ax.legend(
+        fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0
+    )  # outside: points sit in every corner
+    ax.set_title(
+        "OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -75,11 +107,25 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
 def section(study: Study) -> Render:
     ctx = study.ctx
     p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
-    plans, summary, repair, trajopt = (pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt"))
+    plans, summary, repair, trajopt = (
+        pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt")
+    )
     md = {
-        "planning": study.table(planning_table(summary), "planning", "RRTConnect with each checker: success, time, calls, path length, fine re-check"),
-        "repair": study.table(repair_table(repair), "repair", "Repairing colliding configurations: gradient descent on the logit against rejection sampling"),
-        "trajopt": study.table(trajopt_table(trajopt), "trajopt", "CHOMP-style trajectory optimisation against RRTConnect with simplification"),
+        "planning": study.table(
+            planning_table(summary),
+            "planning",
+            "RRTConnect with each checker: success, time, calls, path length, fine re-check",
+        ),
+        "repair": study.table(
+            repair_table(repair),
+            "repair",
+            "Repairing colliding configurations: gradient descent on the logit against rejection sampling",
+        ),
+        "trajopt": study.table(
+            trajopt_table(trajopt),
+            "trajopt",
+            "CHOMP-style trajectory optimisation against RRTConnect with simplification",
+        ),
     }
     plot_planning(summary, study.figure("planning"))
     s = summary.set_index("checker")
@@ -98,41 +144,66 @@ def section(study: Study) -> Render:
     bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
 
     def render(prefix: str) -> list[str]:
-        lines = ["", "## Motion planning with the checkers (beyond the paper)", "",
-                 f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
-                 f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
-                 f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
-                 f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
-                 f"Learned models: the fastest exported MLP ({models['fastest MLP']}) and the exported model of best validation accuracy ({models['best']}), alone at their "
-                 f"safe thresholds; {models['fastest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
-                 f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
-                 f"length of its longest stretch inside collision. One process, one thread, one run: compare ratios, not absolute times.", "",
-                 f"- Learned first on batched edges ({first_name}) plans {_times(over_edges)} than FCL's batched edges (median planning time over the {n_edges} queries "
-                 f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
-                 f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
-                 f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
-                 f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
-                 f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
-                 f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['fastest MLP']} rejected "
-                 f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
-                 *[f"- {name}: success {r.success:.0%}; " + (f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
-                                                             if r.success > 0 else "no path to re-check; ")
-                   + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
-                   for name, r in alone.iterrows()],
-                 "", md["planning"], "", f"![planning time against success]({prefix}planning.png)",
-                 "", "### Gradients at work: repair and trajectory optimisation", "",
-                 f"With the TorchScript logit of {models['fastest MLP']} (the fastest exported MLP) and of {models['best with a gradient']} (the exported model of best "
-                 f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
-                 f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
-                 f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
-                 f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['fastest MLP']}'s logit succeeds on {grad_ok:.0%} "
-                 f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
-                 + "".join(f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}" for m, r in rep.iterrows() if m.startswith("gradient") and m != mlp_repair)
-                 + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}.", "", md["repair"], "",
-                 f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
-                 f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['fastest MLP']}'s logit above "
-                 f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
-                 f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.", "", md["trajopt"]]
+        lines = [
+            "",
+            "## Motion planning with the checkers (beyond the paper)",
+            "",
+            f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
+            f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
+            f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
+            f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
+            f"Learned models: the fastest exported MLP ({models['fastest MLP']}) and the exported model of best validation accuracy ({models['best']}), alone at their "
+            f"safe thresholds; {models['fastest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
+            f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
+            f"length of its longest stretch inside collision. One process, one thread, one run: compare ratios, not absolute times.",
+            "",
+            f"- Learned first on batched edges ({first_name}) plans {_times(over_edges)} than FCL's batched edges (median planning time over the {n_edges} queries "
+            f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
+            f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
+            f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
+            f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
+            f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
+            f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['fastest MLP']} rejected "
+            f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
+            *[
+                f"- {name}: success {r.success:.0%}; "
+                + (
+                    f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
+                    if r.success > 0
+                    else "no path to re-check; "
+                )
+                + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
+                for name, r in alone.iterrows()
+            ],
+            "",
+            md["planning"],
+            "",
+            f"![planning time against success]({prefix}planning.png)",
+            "",
+            "### Gradients at work: repair and trajectory optimisation",
+            "",
+            f"With the TorchScript logit of {models['fastest MLP']} (the fastest exported MLP) and of {models['best with a gradient']} (the exported model of best "
+            f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
+            f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
+            f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
+            f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['fastest MLP']}'s logit succeeds on {grad_ok:.0%} "
+            f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
+            + "".join(
+                f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}"
+                for m, r in rep.iterrows()
+                if m.startswith("gradient") and m != mlp_repair
+            )
+            + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}.",
+            "",
+            md["repair"],
+            "",
+            f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
+            f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['fastest MLP']}'s logit above "
+            f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
+            f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.",
+            "",
+            md["trajopt"],
+        ]
         return lines
 
     return render

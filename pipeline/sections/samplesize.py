@@ -25,14 +25,18 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
     if Lb in s and Lb != L0:
         g_small, g_large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
         trend = "grows" if g_large > g_small else "shrinks"
-        out.append(f"The encoding's test-accuracy gain (L = {Lb}, chosen on validation for {fit['reference_model']}, against L = 0) is {g_small:+.2f} points at {n_min:,} rows "
-                   f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run.")
+        out.append(
+            f"The encoding's test-accuracy gain (L = {Lb}, chosen on validation for {fit['reference_model']}, against L = 0) is {g_small:+.2f} points at {n_min:,} rows "
+            f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run."
+        )
     for L, f in fit["fits"].items():
         if f is None:
             out.append(f"L = {L}: the power law did not converge; no extrapolation.")
         else:
-            out.append(f"L = {L}: test accuracy fitted as {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} (RMSE {f['rmse']:.4f}), extrapolated to {f['at_target']:.4f} at {fit['target']:,} rows "
-                       f"({fit['target'] / n_max:.0f}x beyond the data: an estimate, not a measurement).")
+            out.append(
+                f"L = {L}: test accuracy fitted as {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} (RMSE {f['rmse']:.4f}), extrapolated to {f['at_target']:.4f} at {fit['target']:,} rows "
+                f"({fit['target'] / n_max:.0f}x beyond the data: an estimate, not a measurement)."
+            )
     return out
 
 
@@ -48,12 +52,17 @@ def consistency_sentence(cmp: pd.DataFrame, ss_summary: pd.DataFrame, ss_fit: di
         return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
     study_gain = 100 * (s[Lb][n] - s[0][n])
     verdict = "agree" if np.sign(table_gain) == np.sign(study_gain) else "disagree"
-    text = (f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
-            f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
-            f"at L = {Lb} with {n:,} rows. They {verdict}.")
+    text = (
+        f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
+        f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
+        f"at L = {Lb} with {n:,} rows. They {verdict}."
+    )
     if verdict == "disagree":
-        text += (" Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats."
-                 if abs(table_gain) < 1 and abs(study_gain) < 1 else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look.")
+        text += (
+            " Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats."
+            if abs(table_gain) < 1 and abs(study_gain) < 1
+            else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look."
+        )
     return text
 
 
@@ -63,12 +72,36 @@ def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float],
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     for (L, g), colour in zip(table.groupby("L"), ("tab:red", "tab:green", "tab:blue")):
         for split, style in (("train", "--"), ("test", "-")):
-            left.errorbar(g.n_train, g[f"{split}_mean"], yerr=g[f"{split}_std"], fmt=style + "o", ms=3, color=colour, capsize=2, label=f"L = {L} {split}")
+            left.errorbar(
+                g.n_train,
+                g[f"{split}_mean"],
+                yerr=g[f"{split}_std"],
+                fmt=style + "o",
+                ms=3,
+                color=colour,
+                capsize=2,
+                label=f"L = {L} {split}",
+            )
         f = fit.get(str(L))
         if f:
             n = np.geomspace(g.n_train.min(), target, 100)
-            left.plot(n, f["a"] - f["b"] * n ** -f["c"], ":", color=colour, label=f"L = {L} test fit -> {f['at_target']:.4f} at {target:,}")
-        right.errorbar(g.n_train, 100 * g.gap_mean, yerr=100 * g.gap_std, fmt="-o", ms=3, color=colour, capsize=2, label=f"L = {L} (ours)")
+            left.plot(
+                n,
+                f["a"] - f["b"] * n ** -f["c"],
+                ":",
+                color=colour,
+                label=f"L = {L} test fit -> {f['at_target']:.4f} at {target:,}",
+            )
+        right.errorbar(
+            g.n_train,
+            100 * g.gap_mean,
+            yerr=100 * g.gap_std,
+            fmt="-o",
+            ms=3,
+            color=colour,
+            capsize=2,
+            label=f"L = {L} (ours)",
+        )
     right.plot(list(paper_gap), list(paper_gap.values()), "ks", label="paper (its MLP, L not stated)")
     for ax in (left, right):
         ax.set_xscale("log")
@@ -88,8 +121,12 @@ def section(study: Study) -> Render:
     ctx = study.ctx
     summary = pd.read_csv(ctx.input("samplesize", "summary"))
     fit = json.loads(ctx.input("samplesize", "fit").read_text())
-    plot_sample_size(summary, fit["fits"], fit["target"], paper.SAMPLE_SIZE_GAP_PCT, study.figure("samplesize"))
-    wide = summary.assign(gap_pct=100 * summary.gap_mean).pivot(index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"])
+    plot_sample_size(
+        summary, fit["fits"], fit["target"], paper.SAMPLE_SIZE_GAP_PCT, study.figure("samplesize")
+    )
+    wide = summary.assign(gap_pct=100 * summary.gap_mean).pivot(
+        index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"]
+    )
     wide.columns = [f"{v.removesuffix('_mean').replace('_pct', ' %')} (L = {L})" for v, L in wide.columns]
     md = study.table(wide.round(4), "samplesize", "Train and test accuracy against training rows")
     sentences = sample_size_sentences(summary, fit)
@@ -97,11 +134,16 @@ def section(study: Study) -> Render:
     rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
 
     def render(prefix: str) -> list[str]:
-        lines = ["", "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)", "",
-                 f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
-                 f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
-                 f"Each training stops by the train stage's rule ({rule}); the median run took {summary.updates.median():,.0f} updates. "
-                 f"The sizes stop at {summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.", ""]
+        lines = [
+            "",
+            "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)",
+            "",
+            f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
+            f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
+            f"Each training stops by the train stage's rule ({rule}); the median run took {summary.updates.median():,.0f} updates. "
+            f"The sizes stop at {summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.",
+            "",
+        ]
         lines += [f"- {t}" for t in sentences]
         lines += [f"- **One answer.** {one_answer}"]
         return lines + ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]

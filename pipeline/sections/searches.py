@@ -9,10 +9,29 @@ from pipeline.sections import Render, Study
 
 def search_table(incumbents: list[dict]) -> pd.DataFrame:
     """One row per search: its backend, the accuracy on its own holdout, trials, time, which budget ended it."""
-    return pd.DataFrame([{"search": f"{i['family']} at L = {i['L']}", "backend": i["backend"], "search holdout accuracy": round(i["holdout_accuracy"], 4),
-                          "trials": i["n_trials"], "seconds": round(i["seconds"], 1), "ended by": i["ended_by"]} for i in incumbents]).set_index("search")
+    return pd.DataFrame(
+        [
+            {
+                "search": f"{i['family']} at L = {i['L']}",
+                "backend": i["backend"],
+                "search holdout accuracy": round(i["holdout_accuracy"], 4),
+                "trials": i["n_trials"],
+                "seconds": round(i["seconds"], 1),
+                "ended by": i["ended_by"],
+            }
+            for i in incumbents
+        ]
+    ).set_index("search")
 
 
 def section(study: Study) -> Render:
     md = study.table(search_table(study.incumbents), "search", "Hyperparameter searches")
-    return lambda prefix: ["", "## Searches", "", "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.", "", md, ""]
+    return lambda prefix: [
+        "",
+        "## Searches",
+        "",
+        "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.",
+        "",
+        md,
+        "",
+    ]

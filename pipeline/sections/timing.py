@@ -16,12 +16,18 @@ def timing_table(timing: pd.DataFrame) -> pd.DataFrame:
     speed-up, and the single-call speed-up over FCL on the precise model."""
     precise = timing[timing.checker == "FCL precise"].single_us_mean.iloc[0]
     t = timing.sort_values(["kind", "single_us_mean"], ascending=[False, True])
-    return pd.DataFrame({
-        "checker": t.checker, "L": t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
-        "single call [us]": t.single_us_mean.round(1), "std [us]": t.single_us_std.round(1), "calls timed": t.single_calls,
-        "batched [us/config]": t.batch_us_per_config.round(2), "batch speed-up": t.batch_speedup.round(1),
-        "single-call speed-up over FCL precise": (precise / t.single_us_mean).round(2),
-    }).set_index("checker")
+    return pd.DataFrame(
+        {
+            "checker": t.checker,
+            "L": t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
+            "single call [us]": t.single_us_mean.round(1),
+            "std [us]": t.single_us_std.round(1),
+            "calls timed": t.single_calls,
+            "batched [us/config]": t.batch_us_per_config.round(2),
+            "batch speed-up": t.batch_speedup.round(1),
+            "single-call speed-up over FCL precise": (precise / t.single_us_mean).round(2),
+        }
+    ).set_index("checker")
 
 
 def timing_sentences(timing: pd.DataFrame) -> list[str]:
@@ -58,9 +64,18 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
     fig, ax = plt.subplots(figsize=(7, 0.28 * len(t) + 1.2))
     y = np.arange(len(t))
     colours = ["tab:gray" if k == "FCL" else "tab:blue" for k in t.kind]
-    ax.barh(y, t.single_us_mean, xerr=t.single_us_std, color=colours, alpha=0.8, label="one configuration per call (mean, std)")
+    ax.barh(
+        y,
+        t.single_us_mean,
+        xerr=t.single_us_std,
+        color=colours,
+        alpha=0.8,
+        label="one configuration per call (mean, std)",
+    )
     ax.scatter(t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration")
-    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(t.checker, t.L)], fontsize=7)
+    ax.set_yticks(
+        y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(t.checker, t.L)], fontsize=7
+    )
     ax.set_xscale("log")
     ax.set_xlabel("time per configuration [us] (one thread)")
     ax.grid(alpha=0.3, axis="x", which="both")
@@ -74,24 +89,44 @@ def section(study: Study) -> Render:
     ctx = study.ctx
     timing = pd.read_csv(ctx.input("timing", "timing"))
     verified = pd.read_csv(ctx.input("timing", "verified")).set_index("workload")
-    md = study.table(timing_table(timing), "timing", "Time per configuration: exported models (ONNX Runtime) and FCL, one thread")
-    md_verified = study.table(verified.round(4), "verified", "Verified mode (FCL confirms every free answer) against FCL alone")
+    md = study.table(
+        timing_table(timing),
+        "timing",
+        "Time per configuration: exported models (ONNX Runtime) and FCL, one thread",
+    )
+    md_verified = study.table(
+        verified.round(4), "verified", "Verified mode (FCL confirms every free answer) against FCL alone"
+    )
     plot_timing(timing, study.figure("timing"))
     sentences = timing_sentences(timing)
     step = ctx.params.timing.segment_step
 
     def render(prefix: str) -> list[str]:
-        lines = ["", "## Inference time against FCL (paper Fig. times)", "",
-                 "One process, one thread, the same test configurations for every checker, in one run: each exported ONNX model (encoding inside, raw radians in) "
-                 "and FCL on both models of the robot (forward kinematics included). Each model is timed at its L chosen on validation (the paper averaged over its L grid).", ""]
+        lines = [
+            "",
+            "## Inference time against FCL (paper Fig. times)",
+            "",
+            "One process, one thread, the same test configurations for every checker, in one run: each exported ONNX model (encoding inside, raw radians in) "
+            "and FCL on both models of the robot (forward kinematics included). Each model is timed at its L chosen on validation (the paper averaged over its L grid).",
+            "",
+        ]
         lines += [f"- {t}" for t in sentences]
         lines += ["", md, "", f"![time per configuration]({prefix}timing.png)"]
         v = verified.iloc[0]
-        lines += ["", "### Verified mode (beyond the paper)", "",
-                  f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
-                  "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
-                  + "; ".join(f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
-                              for w, r in verified.iterrows()) + f". The joint-space segments are straight edges between random configurations, checked every {step:g} rad, as a planner checks an edge.", "", md_verified]
+        lines += [
+            "",
+            "### Verified mode (beyond the paper)",
+            "",
+            f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
+            "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
+            + "; ".join(
+                f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
+                for w, r in verified.iterrows()
+            )
+            + f". The joint-space segments are straight edges between random configurations, checked every {step:g} rad, as a planner checks an edge.",
+            "",
+            md_verified,
+        ]
         return lines
 
     return render
