@@ -118,15 +118,17 @@ def test_the_readme_stage_table_lists_what_each_stage_declares():
 
 
 def test_every_artefact_file_name_is_spelt_once():
-    """A file name a stage declares in OUTPUTS appears as a string nowhere else in pipeline/ or stages/:
-    consumers reach it through ctx.input(stage, name) (or a library reader given the path)."""
+    """A file name a stage declares in OUTPUTS appears as a string nowhere else in the stages' code (every
+    module a stage imports): consumers reach it through ctx.input(stage, name) (or a library reader given
+    the path). Drivers outside the stages (the robots study) name their own files."""
     import ast
 
     from pipeline import runner
 
     declared = {pattern: stage for stage in runner.STAGE_ORDER for pattern in runner.stage_module(stage).OUTPUTS.values() if "{}" not in pattern}
     spelt = []
-    for path in sorted([*(ROOT / "pipeline").rglob("*.py"), *(ROOT / "stages").glob("*.py")]):
+    closure = sorted({f for stage in runner.STAGE_ORDER for f in runner.code_closure(f"stages.{stage}")})
+    for path in (ROOT / f for f in closure):
         tree = ast.parse(path.read_text())
         outputs = [n.value for n in tree.body if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "OUTPUTS" for t in n.targets)]
         inside = {id(c) for o in outputs for c in ast.walk(o)}
