@@ -6,11 +6,12 @@
 robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
   packages: {}            # {NAME: folder} for package://NAME/... mesh paths, looked up before ROS_PACKAGE_PATH and installed Python packages
-  joints: null            # configuration joints = classifier inputs, in this order; null = the URDF's revolute joints (the 6 arm joints)
+  joints: null            # configuration joints = classifier inputs, in this order; null = the URDF's revolute joints less the idle ones (idle_samples; the bundled robot: its 6 arm joints)
   ranges: null            # {joint: [low, high]} sampling range in rad; null or a missing joint = its URDF limits, or the 2 pi window around their midpoint where wider (the UR5e: the paper's [-pi, pi])
   acm_samples: 2000       # random samples MoveIt-style ACM building uses to find always-colliding pairs (MoveIt's default density order)
   acm_always_fraction: 0.95  # a pair colliding in at least this fraction of those samples is disabled (MoveIt Setup Assistant's rule)
   acm_seed: 0             # seed of those ACM samples, separate from the dataset's so the ACM stays fixed when the dataset changes
+  idle_samples: 2000      # with joints: null, leave out a joint that moves no link of a checked pair, or whose re-drawing changes none of this many random labels (a wheel); 0 = keep every joint
 
 generate:
   n_train: 56000          # balanced training rows (paper: 1,000,000); test/validation follow from split. 56k: 50,400 after the engine's 10% held-out cut
@@ -107,7 +108,7 @@ samplesize:               # the paper's Fig. "acc_vs_datano": train and test acc
   extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M)
 
 cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
-  joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3)
+  joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3), or the first pair whose grid holds collisions where theirs holds none
   resolution: 150         # grid points per joint over its sampling range (22,500 FCL checks)
   models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each refitted raw (L = 0) and encoded (its L chosen on validation), repeat 0's seed
 

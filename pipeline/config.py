@@ -65,6 +65,7 @@ class RobotParams(_Section):
     acm_samples: int = Field(gt=0)
     acm_always_fraction: float = Field(gt=0, le=1)
     acm_seed: int = Field(ge=0)
+    idle_samples: int = Field(ge=0)
 
     @field_validator("ranges")
     @classmethod

@@ -9,15 +9,22 @@ from pipeline.errors import ConfigError
 from pipeline.robot import Robot
 
 
-def map_joints(bot: Robot, joints: list[str] | None) -> tuple[int, int]:
-    """Indices of the map's two joints; None = the 2nd and 3rd configuration joints (theta2 x theta3)."""
+def map_joints(bot: Robot, joints: list[str] | None, collides=None, probe: int = 24) -> tuple[int, int]:
+    """Indices of the map's two joints. None = the 2nd and 3rd configuration joints (theta2 x theta3, the
+    paper's), or where `collides` (q -> bool labels) finds no collision on a probe x probe grid of them, the
+    first pair in joint order whose grid holds collisions (a map of an idle pair shows nothing)."""
     names = list(bot.joint_names)
     if joints is None:
         if len(names) < 3:
             raise ConfigError(
                 f"cspace.joints: robot {bot.name!r} has {len(names)} configuration joints {names}; name the map's two joints"
             )
-        return 1, 2
+        pairs = [(1, 2)] + [
+            (i, j) for i in range(len(names)) for j in range(i + 1, len(names)) if (i, j) != (1, 2)
+        ]
+        if collides is None:
+            return pairs[0]
+        return next((pair for pair in pairs if collides(grid(bot, pair, probe)[0]).any()), pairs[0])
     bad = [j for j in joints if j not in names]
     if bad or joints[0] == joints[1]:
         raise ConfigError(

@@ -17,7 +17,7 @@ from pipeline.atomic import replacing
 from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker
 from pipeline.encoding import positional_encoding
 from pipeline.errors import RobotError
-from pipeline.robot import Robot
+from pipeline.robot import Robot, load_robot
 
 SPLITS = ("train", "test", "validation")
 LABEL_COLUMNS = ("collision", "collision_simplified", "split")
@@ -200,6 +200,13 @@ def labelled_pool(
     )
     pool = balance_and_split(labelled, SplitSizes(per_class, 0, 0), robot.joint_names, seed)
     return pool[list(robot.joint_names)].to_numpy(), pool.collision.to_numpy(), len(labelled.precise)
+
+
+def labelled_robot(manifest: Path, urdf: str | None, packages) -> Robot:
+    """The robot as generate labelled it: the URDF of the params, with the configuration joints and
+    sampling ranges of `manifest` (a generate manifest; idle joints left out)."""
+    m = json.loads(manifest.read_text())
+    return load_robot(urdf, m["joints"], {j: tuple(r) for j, r in m["sampling_ranges"].items()}, packages)
 
 
 def labels_checker(manifest: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:

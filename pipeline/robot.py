@@ -202,6 +202,14 @@ class Robot:
         index = range(len(self.link_names)) if links is None else [self.link_names.index(l) for l in links]
         return np.ascontiguousarray(world[list(index)].transpose(1, 0, 2, 3))
 
+    def moving_joints(self) -> dict[str, frozenset[str]]:
+        """Per link: the configuration joints whose motion moves it (every one on its path from the root)."""
+        moved: list[frozenset[str]] = []
+        for k in self._kin:
+            above = moved[k.parent] if k.parent >= 0 else frozenset()
+            moved.append(above | {self.joint_names[k.q_index]} if k.q_index is not None else above)
+        return dict(zip(self.link_names, moved))
+
     @property
     def has_collision_geometry(self) -> bool:
         return any(link.collisions for link in self._urdf.robot.links)

@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from pipeline import cspace, dataset, parallel, robot, selection, train
+from pipeline import cspace, dataset, parallel, selection, train
 from pipeline.encoding import positional_encoding
 from pipeline.errors import ConfigError
 from pipeline.metrics import rates
@@ -45,10 +45,10 @@ def run(ctx: Context) -> dict:
         raise ConfigError(
             f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded map; add an L > 0 to encode.L (and train.net_L for networks)"
         )
-    bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
-    axes = cspace.map_joints(bot, p.joints)
-    q, xs, ys = cspace.grid(bot, axes, p.resolution)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
+    axes = cspace.map_joints(bot, p.joints, fcl.check)
+    q, xs, ys = cspace.grid(bot, axes, p.resolution)
     grid_L = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}

@@ -22,7 +22,7 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from pipeline import checker, dataset, export, parallel, robot, selection, train
+from pipeline import checker, dataset, export, parallel, selection, train
 from pipeline.atomic import write_json
 from pipeline.metrics import rates
 from pipeline.runner import Context, package_versions
@@ -200,7 +200,7 @@ def run(ctx: Context) -> dict:
     pool_rows = []
     if scaled:
         pr, g = ctx.params.robot, ctx.params.generate
-        bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+        bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
         with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
             q, collision, draws = dataset.labelled_pool(
                 ctx.input("generate", "manifest"),

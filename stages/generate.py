@@ -36,18 +36,30 @@ def run(ctx: Context) -> dict:
     from pipeline import (  # here: `status` imports this module for fingerprint() alone
         collision,
         dataset,
+        idle_joints,
         metrics,
         parallel,
         robot,
     )
+    from pipeline.errors import RobotError
 
     p, g = ctx.params.robot, ctx.params.generate
     bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
-    checkers = {
-        geometry: collision.SelfCollisionChecker(
-            bot, geometry, n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed
+    acm = dict(n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
+    idle = {}
+    if p.joints is None and p.idle_samples:  # named joints stay, idle or not
+        idle = idle_joints.idle_joints(
+            collision.SelfCollisionChecker(bot, "precise", **acm), p.idle_samples, p.acm_seed
         )
-        for geometry in robot.GEOMETRIES
+        if len(idle) == bot.dof:
+            raise RobotError(
+                f"robot {bot.name!r}: no configuration joint changes a label ({idle}); name the joints in robot.joints"
+            )
+        if idle:
+            ranges = {j: r for j, r in (p.ranges or {}).items() if j not in idle}
+            bot = robot.load_robot(p.urdf, [j for j in bot.joint_names if j not in idle], ranges, p.packages)
+    checkers = {
+        geometry: collision.SelfCollisionChecker(bot, geometry, **acm) for geometry in robot.GEOMETRIES
     }
 
     sizes = dataset.SplitSizes.from_fractions(g.n_train, g.split.train, g.split.test, g.split.validation)
@@ -75,6 +87,7 @@ def run(ctx: Context) -> dict:
         "mesh_sha256": sources,
         "versions": package_versions(PACKAGES),
         "joints": list(bot.joint_names),
+        "idle_joints": idle,  # left out of the inputs (robot.joints: null), each with why
         "sampling_ranges": {
             j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)
         },

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline import mesh_figure, robot
+from pipeline import dataset, mesh_figure, robot
 from pipeline.runner import Context
 
 NAME = "geometry"
@@ -23,7 +23,7 @@ OUTPUTS = {"geometry": "geometry.csv", "models": "models.png"}
 
 def run(ctx: Context) -> dict:
     p = ctx.params.robot
-    bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), p.urdf, p.packages)
     q = bot.default_configuration()[None]
     models, rows = {}, []
     for geometry in robot.GEOMETRIES:

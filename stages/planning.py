@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, planning, robot, selection, train
+from pipeline import dataset, planning, selection, train
 from pipeline.checker import LearnedChecker
 from pipeline.errors import PipelineError
 from pipeline.runner import Context
@@ -251,7 +251,7 @@ def run(ctx: Context) -> dict:
 
     torch.set_num_threads(1)  # one thread, as the ONNX models and FCL
     p, pr = ctx.params.planning, ctx.params.robot
-    bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     fast, best, differentiable = _models(ctx)
     fcl_p = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from pipeline import dataset, parallel, robot, sample_size, selection, train
+from pipeline import dataset, parallel, sample_size, selection, train
 from pipeline.atomic import write_json
 from pipeline.errors import ConfigError
 from pipeline.nets import NetClassifier
@@ -77,7 +77,7 @@ def run(ctx: Context) -> dict:
             f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}"
         )
     best_L = int(cmp.loc[reference].chosen_L)
-    bot = robot.load_robot(pr.urdf, pr.joints, pr.ranges, pr.packages)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         pool_q, pool_y, draws = dataset.labelled_pool(
             ctx.input("generate", "manifest"),

@@ -131,7 +131,7 @@ def run(ctx: Context) -> dict:
             }
         )
     p_robot = ctx.params.robot
-    bot = robot.load_robot(p_robot.urdf, p_robot.joints, p_robot.ranges, p_robot.packages)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), p_robot.urdf, p_robot.packages)
     for geometry in robot.GEOMETRIES:
         fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, geometry)
         fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731

@@ -107,3 +107,79 @@ def test_bad_geometry_and_q(toy_urdf):
         toy.fk(np.zeros((3, 3)))
     with pytest.raises(RobotError, match="NaN"):
         toy.fk(np.array([[0.0, np.nan]]))
+
+
+def _wheeled_arm(tmp_path):
+    """The toy arm on a base that also carries a wheel (a cylinder turning about its own axis, beside the
+    arm's reach) and a sensor joint driving a link without geometry."""
+    wheel = (
+        '<link name="wheel"><visual><geometry><cylinder radius="0.1" length="0.05"/></geometry></visual>'
+        '<collision><geometry><cylinder radius="0.1" length="0.05"/></geometry></collision></link>'
+    )
+    body = [
+        box_link("base", (0.2, 0.2, 0.2)),
+        box_link("link1", (0.5, 0.05, 0.05), (0.45, 0, 0)),
+        box_link("link2", (0.8, 0.05, 0.05), (0.4, 0, 0)),
+        wheel,
+        box_link("sensor", None),
+        joint("j1", "base", "link1"),
+        joint("j2", "link1", "link2", xyz=(0.7, 0, 0)),
+        joint("wheel_joint", "base", "wheel", kind="continuous", xyz=(0, 0, -0.4)),
+        joint("sensor_joint", "base", "sensor"),
+    ]
+    path = tmp_path / "wheeled.urdf"
+    path.write_text(f'<?xml version="1.0"?><robot name="wheeled">{"".join(body)}</robot>')
+    return path
+
+
+def test_idle_joints_are_found_by_kinematics_and_by_labels(tmp_path):
+    """The sensor joint moves no link with geometry; the wheel turns a cylinder about its axis, which changes
+    no label; the arm joints both change labels. Checked against a brute-force relabelling."""
+    from pipeline import idle_joints
+    from pipeline.collision import SelfCollisionChecker
+
+    bot = load_robot(_wheeled_arm(tmp_path))
+    assert bot.joint_names == ("j1", "j2", "wheel_joint", "sensor_joint")
+    checker = SelfCollisionChecker(bot, "precise", n_samples=200, seed=0)
+    idle = idle_joints.idle_joints(checker, 400, 0)
+    assert idle == {
+        "wheel_joint": "re-drawing it changed none of 400 random configurations' labels",
+        "sensor_joint": "moves no link of a checked pair relative to the other",
+    }
+    rng = np.random.default_rng(1)
+    q = bot.sample(300, rng)
+    base = checker.check(q)
+    for i, name in enumerate(bot.joint_names):  # the slow way: every joint swept over 8 values for every row
+        changed = any(
+            (checker.check(np.where(np.arange(4) == i, v, q)) != base).any()
+            for v in np.linspace(bot.lower[i], bot.upper[i], 8)
+        )
+        assert changed == (name not in idle), name
+
+
+def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
+    """joints: null labels the wheeled arm on its two arm joints and says why the others are out; named
+    joints stay as named, idle or not."""
+    import json
+
+    from pipeline import runner
+    from pipeline.config import load_params
+    from tests.conftest import write_params
+
+    urdf = _wheeled_arm(tmp_path)
+    tiny = {
+        "generate": {"n_train": 200, "chunk_size": 300},
+        "robot": {"urdf": str(urdf), "acm_samples": 100, "idle_samples": 300},
+    }
+    for joints, expected in (
+        (None, ["j1", "j2"]),
+        (["j1", "j2", "wheel_joint"], ["j1", "j2", "wheel_joint"]),
+    ):
+        root = tmp_path / f"results-{len(expected)}"
+        params, resolved = load_params(
+            write_params(tmp_path, "smoke", **tiny | {"robot": tiny["robot"] | {"joints": joints}})
+        )
+        runner.run(root, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
+        manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+        assert manifest["joints"] == expected
+        assert sorted(manifest["idle_joints"]) == (["sensor_joint", "wheel_joint"] if joints is None else [])
