@@ -75,6 +75,8 @@ def section(study: Study) -> Render:
         "sampling ranges [rad]": ", ".join(
             f"{j} [{lo:.3f}, {hi:.3f}]" for j, (lo, hi) in manifest["sampling_ranges"].items()
         ),
+        "joints left out": "; ".join(f"{j} ({why})" for j, why in manifest.get("idle_joints", {}).items())
+        or "none (every joint changes labels)",
         "profile": resolved["profile"],
         "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items())
         + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
