@@ -8,6 +8,7 @@ import functools
 import pandas as pd
 
 from pipeline import paper_results, statistics
+from pipeline.families import RF_TREES
 from pipeline.sections import Render, Study, engine_rule
 
 
@@ -16,7 +17,7 @@ def _scaled(resolved: dict) -> list[str]:
     ours = {k: functools.reduce(lambda d, part: d[part], k.split("."), resolved) for k in paper_results.PROTOCOL}
     out = [f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})" for k, v in ours.items() if v != paper_results.PROTOCOL[k]]
     out += [f"`train.max_samples.{f}` = {n} training rows (paper: all)" for f, n in resolved["train"]["max_samples"].items()]
-    return out
+    return out + [f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"]
 
 
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
