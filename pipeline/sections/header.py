@@ -8,6 +8,7 @@ import functools
 import pandas as pd
 
 from pipeline import paper_results, statistics
+from pipeline.families import RF_TREES
 from pipeline.sections import Render, Study, engine_rule
 
 
@@ -25,7 +26,9 @@ def _scaled(resolved: dict) -> list[str]:
         f"`train.max_samples.{f}` = {n} training rows (paper: all)"
         for f, n in resolved["train"]["max_samples"].items()
     ]
-    return out
+    return out + [
+        f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
+    ]
 
 
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
