@@ -44,11 +44,6 @@ def slug(model: str) -> str:
     return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
 
 
-def base_model(name: str) -> str:
-    """The model a variant belongs to: 'MLP3 (paper)' -> 'MLP3', 'PT-MLP3 (learned freq.)' -> 'PT-MLP3'."""
-    return name.removesuffix(LEARNED_SUFFIX).removesuffix(PAPER_SUFFIX)
-
-
 @dataclass(frozen=True)
 class Task:
     """One training run: a configuration trained at L with one seed."""
