@@ -3,12 +3,14 @@
 # below (overrides of params.yaml's default profile) into results/robots/<robot>/.
 robots:                    # name -> its `robot` section (package:// URDFs resolve like the meshes: robot.packages, ROS_PACKAGE_PATH, ament index, installed packages)
   ur5e-mobile: {urdf: null}  # the bundled mobile UR5e + Robotiq 2F-85 on a KELO base (the paper's kind of robot)
-  panda: {urdf: "package://example-robot-data/robots/panda_description/urdf/panda.urdf"}     # Franka Panda, 7 arm joints + 2 fingers
+  panda: {urdf: "package://example-robot-data/robots/panda_description/urdf/panda.urdf"}     # Franka Panda, its 7 arm joints (the prismatic fingers stay at their default)
   xarm7: {urdf: "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"}       # UFACTORY xArm 7, 7 joints
-  kinova: {urdf: "package://example-robot-data/robots/kinova_description/robots/kinova.urdf"}  # Kinova Jaco 2, joint limits wider than pi
-  tiago: {urdf: "package://example-robot-data/robots/tiago_description/robots/tiago.urdf"}    # PAL TIAGo, a mobile manipulator (torso, arm, head)
+  kinova: {urdf: "package://example-robot-data/robots/kinova_description/robots/kinova.urdf"}  # Kinova Jaco 2 (j2s6s200, 6 joints), joint limits wider than pi
+  tiago:                   # PAL TIAGo, a mobile manipulator: its 7 arm joints (its default 47 include the wheels and the hand's, 85 % colliding)
+    urdf: "package://example-robot-data/robots/tiago_description/robots/tiago_no_hand.urdf"
+    joints: [arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, arm_7_joint]
 params:                    # shared by every robot: the same rows, grid, repeats and models
-  generate: {n_train: 20000}  # training rows per robot (validation and test in the usual 70:20:10)
+  generate: {n_train: 10000}  # training rows per robot (validation and test in the usual 70:20:10): the five robots fit in ~30 minutes
   encode: {L: [0, 1, 2, 3, 5]}  # dense where the best L lie on the bundled robot
   search:
     families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
@@ -18,6 +20,6 @@ params:                    # shared by every robot: the same rows, grid, repeats
     paper_architectures: [3]  # the paper's MLP3 (3 x 51, ReLU) in the PyTorch engine
     other_L: [0, 1, 2, 3, 5]
     nets: {nerf_mlp: [fixed]}  # the paper's NeRF_MLP
-    net_L: [0, 1, 2]
+    net_L: [0, 1]          # NeRF_MLP is most of the cost (~90 s a fit): raw against its best L on the bundled robot
 models: [XGB0, MLP3 (paper), NeRF_MLP]  # compared per robot: L = 0 against the L chosen on validation
 alpha: 0.05                # Welch's significance level
