@@ -10,7 +10,7 @@ robots:                    # name -> its `robot` section (package:// URDFs resol
     urdf: "package://example-robot-data/robots/tiago_description/robots/tiago_no_hand.urdf"
     joints: [arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, arm_7_joint]
 params:                    # shared by every robot: the same rows, grid, repeats and models
-  generate: {n_train: 10000}  # training rows per robot (validation and test in the usual 70:20:10): the five robots fit in ~30 minutes
+  generate: {n_train: 10000}  # training rows per robot (70:20:10 as usual): 12.6 minutes for all five; the bundled robot's gain appears near 50,000 (samplesize)
   encode: {L: [0, 1, 2, 3, 5]}  # dense where the best L lie on the bundled robot
   search:
     families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
@@ -21,5 +21,6 @@ params:                    # shared by every robot: the same rows, grid, repeats
     other_L: [0, 1, 2, 3, 5]
     nets: {nerf_mlp: [fixed]}  # the paper's NeRF_MLP
     net_L: [0, 1]          # NeRF_MLP is most of the cost (~90 s a fit): raw against its best L on the bundled robot
+  report: {loss_L: 1}      # must be one of train.net_L (the robots study uses none of the report)
 models: [XGB0, MLP3 (paper), NeRF_MLP]  # compared per robot: L = 0 against the L chosen on validation
 alpha: 0.05                # Welch's significance level

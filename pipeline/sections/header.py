@@ -72,6 +72,9 @@ def section(study: Study) -> Render:
                   "beside ours so our rows compare with the paper's, but a choice made on the test split overstates what a user would get."]
         if walltime_hit:
             lines += ["", f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed."]
+        robots = "robots/report.md" if prefix else "../robots/report.md"  # from <results>/ or from <results>/report/
+        lines += ["", f"**Beyond one robot.** Whether the encoding's gain holds on other robots is a report of its own, [the study across robots]({robots}) "
+                  "(`make robots`, robots.yaml), from its own runs."]
         return lines
 
     return render
