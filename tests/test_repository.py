@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # path components that mark an environment, a cache or a build folder
 FORBIDDEN_PARTS = ("__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", "smac3_output", "node_modules", "build")
-COMMITTED_RESULTS = ("results/report.md", "results/report/")  # the default profile's report
+COMMITTED_RESULTS = ("results/report.md", "results/report/", "results/robots/report.md", "results/robots/gains.csv", "results/robots/gains.png")  # the default profile's report; the study across robots' report, table and figure
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
 
