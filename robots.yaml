@@ -10,7 +10,7 @@ robots:                    # name -> its `robot` section (package:// URDFs resol
     urdf: "package://example-robot-data/robots/tiago_description/robots/tiago_no_hand.urdf"
     joints: [arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, arm_7_joint]
 params:                    # shared by every robot: the same rows, grid, repeats and models
-  generate: {n_train: 10000}  # training rows per robot (70:20:10 as usual): 12.6 minutes for all five; the bundled robot's gain appears near 50,000 (samplesize)
+  generate: {n_train: 56000}  # training rows per robot (70:20:10 as usual), the tables' count: the bundled robot's gain appears near 50,000 (samplesize)
   encode: {L: [0, 1, 2, 3, 5]}  # dense where the best L lie on the bundled robot
   search:
     families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
