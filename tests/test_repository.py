@@ -25,7 +25,13 @@ FORBIDDEN_PARTS = (
     "node_modules",
     "build",
 )
-COMMITTED_RESULTS = ("results/report.md", "results/report/")  # the default profile's report
+COMMITTED_RESULTS = (
+    "results/report.md",
+    "results/report/",
+    "results/robots/report.md",
+    "results/robots/gains.csv",
+    "results/robots/gains.png",
+)  # the default profile's report; the study across robots' report, table and figure
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
 
