@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline import mesh_figure, robot
+from pipeline import dataset, mesh_figure, robot
 from pipeline.runner import Context
 
 NAME = "geometry"
@@ -23,17 +23,24 @@ OUTPUTS = {"geometry": "geometry.csv", "models": "models.png"}
 
 def run(ctx: Context) -> dict:
     p = ctx.params.robot
-    bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), p.urdf, p.packages)
     q = bot.default_configuration()[None]
     models, rows = {}, []
     for geometry in robot.GEOMETRIES:
         meshes = bot.link_meshes(geometry)
         world = bot.fk(q, list(meshes))[0]  # (links, 4, 4)
-        models[geometry] = [(m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)]
-        rows += [{"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()]
+        models[geometry] = [
+            (m.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(m.faces)) for m, T in zip(meshes.values(), world)
+        ]
+        rows += [
+            {"geometry": geometry, "link": link, "triangles": len(m.faces)} for link, m in meshes.items()
+        ]
     table = pd.DataFrame(rows)
     table.to_csv(ctx.output("geometry"), index=False)
     total = table.groupby("geometry").triangles.sum()
-    titles = {"precise": f"precise (visual meshes): {total['precise']:,} triangles", "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles"}
+    titles = {
+        "precise": f"precise (visual meshes): {total['precise']:,} triangles",
+        "simplified": f"simplified ({bot.simplified_source}): {total['simplified']:,} triangles",
+    }
     mesh_figure.plot_models(models, titles, ctx.output("models"))
     return {"triangles": {g: int(n) for g, n in total.items()}}
