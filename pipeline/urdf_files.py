@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import json
 import os
 import re
+import tempfile
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Mapping
@@ -130,4 +133,44 @@ def source_hashes(
     bundled robot too (an edited URDF, an upgraded mesh package)."""
     path, pkgs = urdf_path(urdf), package_map(packages)
     files = {"urdf": path, **{n: resolve_mesh_path(n, path, pkgs) for n in sorted(mesh_filenames(path))}}
-    return {n: hashlib.sha256(f.read_bytes()).hexdigest() for n, f in files.items()}
+    return file_hashes(files)
+
+
+def hash_state_path() -> Path:
+    """Where file_hashes keeps its memo: $PE_SELFCOLLISION_HASH_STATE, else the user's cache folder."""
+    default = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pe-selfcollision"
+    return Path(os.environ.get("PE_SELFCOLLISION_HASH_STATE") or default / "file-hashes.json")
+
+
+RACY_S = 2.0  # a file modified this recently may change again within one timestamp tick: never memoised
+
+
+def file_hashes(files: Mapping[str, Path]) -> dict[str, str]:
+    """name -> sha256 of each file's content, memoised as DVC's state does: by resolved path, size and
+    modification time, so an unchanged stat reads nothing and any change rehashes. The content hash is
+    still what callers key on; the memo only saves reading the bytes. A memo that cannot be read or
+    written is ignored."""
+    state_path = hash_state_path()
+    try:
+        state = json.loads(state_path.read_text())
+    except (OSError, ValueError):
+        state = {}
+    hashes, now, changed = {}, time.time(), False
+    for name, file in files.items():
+        st, key = file.stat(), str(file.resolve())
+        stamp = [st.st_size, st.st_mtime_ns]
+        if isinstance(state.get(key), list) and state[key][:2] == stamp:
+            hashes[name] = state[key][2]
+            continue
+        hashes[name] = hashlib.sha256(file.read_bytes()).hexdigest()
+        if now - st.st_mtime > RACY_S:
+            state[key], changed = [*stamp, hashes[name]], True
+    if changed:
+        try:  # atomic: a concurrent writer loses entries at worst, never corrupts the file
+            state_path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile("w", dir=state_path.parent, delete=False, suffix=".tmp") as tmp:
+                json.dump(state, tmp)
+            os.replace(tmp.name, state_path)
+        except OSError:
+            pass
+    return hashes

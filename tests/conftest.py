@@ -74,3 +74,11 @@ def write_params(tmp_path: Path, profile: str = "smoke", **overrides: dict) -> P
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
+
+
+@pytest.fixture(autouse=True)
+def hash_state(tmp_path_factory, monkeypatch) -> Path:
+    """Each test's own file-hash memo (inherited by the subprocesses it starts), not the user's."""
+    path = tmp_path_factory.mktemp("state") / "file-hashes.json"
+    monkeypatch.setenv("PE_SELFCOLLISION_HASH_STATE", str(path))
+    return path

@@ -183,3 +183,32 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
         manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
         assert manifest["joints"] == expected
         assert sorted(manifest["idle_joints"]) == (["sensor_joint", "wheel_joint"] if joints is None else [])
+
+
+def test_mesh_hashes_are_memoised_by_path_size_and_mtime(tmp_path, hash_state):
+    import hashlib
+    import os
+
+    from pipeline import urdf_files
+
+    mesh = tmp_path / "part.stl"
+    mesh.write_bytes(b"solid a")
+    old = mesh.stat().st_mtime_ns - 10**10  # older than RACY_S, so memoised
+    os.utime(mesh, ns=(old, old))
+    truth = hashlib.sha256(b"solid a").hexdigest()
+    assert urdf_files.file_hashes({"m": mesh}) == {"m": truth} and str(mesh) in hash_state.read_text()
+    # same size and mtime: the memo answers without reading (DVC's trade-off, shown by forging the stat)
+    mesh.write_bytes(b"solid b")
+    os.utime(mesh, ns=(old, old))
+    assert urdf_files.file_hashes({"m": mesh}) == {"m": truth}
+    # any stat change rehashes the content
+    os.utime(mesh, ns=(old + 1, old + 1))
+    assert urdf_files.file_hashes({"m": mesh}) == {"m": hashlib.sha256(b"solid b").hexdigest()}
+    # a file modified just now is hashed every time (it may change again within one timestamp tick)
+    mesh.write_bytes(b"solid c")
+    fresh = urdf_files.file_hashes({"m": mesh})
+    mesh.write_bytes(b"solid d")
+    assert urdf_files.file_hashes({"m": mesh}) != fresh
+    # an unreadable memo is ignored
+    hash_state.write_text("{not json")
+    assert urdf_files.file_hashes({"m": mesh}) == {"m": hashlib.sha256(b"solid d").hexdigest()}
