@@ -12,6 +12,8 @@ from pipeline.collision import SelfCollisionChecker
 def idle_joints(checker: SelfCollisionChecker, n: int, seed: int) -> dict[str, str]:
     """Joint -> why it changes nothing, for the checker's robot and its checked pairs; `n` random
     configurations (drawn with `seed`) are relabelled once per joint with that joint re-drawn."""
+    if not checker.acm.enabled:  # nothing to judge by: the labelling raises, naming the matrix
+        return {}
     robot = checker.robot
     moving = robot.moving_joints()
     rng = np.random.default_rng(seed)

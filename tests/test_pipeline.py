@@ -86,7 +86,8 @@ def test_cache_hit_miss_and_status(tmp_path, tiny):
 
 
 def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
-    params, resolved = tiny(generate={"n_train": 1200, "chunk_size": 300})
+    # idle_samples 0: only the labelling's check calls are counted (the idle-joint test labels too)
+    params, resolved = tiny(generate={"n_train": 1200, "chunk_size": 300}, robot={"idle_samples": 0})
     real = SelfCollisionChecker.check
     calls = {"n": 0, "die_at": None}
 
