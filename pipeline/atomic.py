@@ -22,9 +22,11 @@ def replacing(path: Path) -> Iterator[Path]:
 
 
 def write_text(path: Path, text: str) -> None:
+    """Write `text` to `path` atomically (see `replacing`)."""
     with replacing(path) as tmp:
         tmp.write_text(text)
 
 
 def write_json(path: Path, data: Any) -> None:
+    """Write `data` to `path` atomically as indented JSON (other values as str), newline-ended."""
     write_text(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")

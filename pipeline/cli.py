@@ -23,6 +23,8 @@ def results_root(params_file: Path, profile: str) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, or 2
+    after printing a PipelineError to stderr."""
     ap = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     for name, help_ in (

@@ -44,6 +44,7 @@ class AllowedCollisionMatrix:
         return sorted(pairs, key=lambda p: -self.fractions.get(p, 0.0))
 
     def to_json(self) -> dict:
+        """JSON form: links, n_samples, disabled pairs (reason, fraction), enabled pairs (fraction)."""
         return {
             "links": list(self.links),
             "n_samples": self.n_samples,
@@ -56,6 +57,7 @@ class AllowedCollisionMatrix:
 
     @classmethod
     def from_json(cls, data: dict) -> "AllowedCollisionMatrix":
+        """The matrix back from its `to_json` form."""
         fractions = {
             tuple(d["pair"]): d["fraction"]
             for d in data["disabled"] + data["enabled"]

@@ -58,6 +58,9 @@ class _Section(BaseModel):
 
 
 class RobotParams(_Section):
+    """params.yaml `robot`: the URDF and its mesh packages, the configuration joints and their
+    sampling ranges (rad), and the samples of the ACM and of the idle-joint test."""
+
     urdf: str | None
     packages: dict[str, str]
     joints: list[str] | None
@@ -77,6 +80,8 @@ class RobotParams(_Section):
 
 
 class Split(_Section):
+    """`generate.split`: the train / test / validation fractions, which must sum to 1."""
+
     train: float = Field(gt=0, lt=1)
     test: float = Field(gt=0, lt=1)
     validation: float = Field(ge=0, lt=1)
@@ -90,6 +95,8 @@ class Split(_Section):
 
 
 class GenerateParams(_Section):
+    """`generate`: size, split, seed, chunking and draw cap of the FCL-labelled balanced dataset."""
+
     n_train: int = Field(gt=1)
     split: Split
     seed: int = Field(ge=0)
@@ -98,6 +105,8 @@ class GenerateParams(_Section):
 
 
 class EncodeParams(_Section):
+    """`encode`: the grid of encoding levels L (distinct, in 0..MAX_L, holding 0; kept sorted)."""
+
     L: list[int]
 
     @field_validator("L")
@@ -116,6 +125,9 @@ class EncodeParams(_Section):
 
 
 class SearchParams(_Section):
+    """`search`: the backend, the families and the L each is searched at, the trial and wall-time
+    budgets, the search's row cap and its MLP trials' epoch cap and patience."""
+
     backend: Literal["smac", "autosklearn", "paper"]
     families: dict[Searched, list[int]]
     walltime_s: float | None = Field(gt=0)
@@ -161,6 +173,9 @@ TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Ta
 
 
 class ConvergenceParams(_Section):
+    """`train.convergence`: held-out share, evaluation interval, patience and update cap that stop
+    every PyTorch MLP and network training."""
+
     holdout: float = Field(
         gt=0, lt=0.5
     )  # share of a training's rows held out to watch its loss on (not the validation split)
@@ -180,6 +195,9 @@ class ConvergenceParams(_Section):
 
 
 class TrainParams(_Section):
+    """`train`: repeats, which models train at which L (searched incumbents, the paper's MLPs,
+    classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
+
     repeats: int = Field(gt=0)
     paper_architectures: list[
         TableOneL
@@ -206,6 +224,8 @@ class TrainParams(_Section):
 
 
 class ExecutionParams(_Section):
+    """`execution`: local joblib or Dask backend, worker processes (-1 = all cores) and the PyTorch device."""
+
     backend: Literal["local", "dask"]
     scheduler_address: str | None
     n_jobs: int
@@ -220,6 +240,8 @@ class ExecutionParams(_Section):
 
 
 class PoolParams(_Section):
+    """`export.pool`: rows and seed of the fresh labelled pool the paper-scale checkers are retrained on."""
+
     rows: int = Field(
         ge=0
     )  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
@@ -227,12 +249,18 @@ class PoolParams(_Section):
 
 
 class ExportParams(_Section):
+    """`export`: the target validation false-negative rate that picks the safe threshold, the
+    confidence of the test bound on it, and the paper-scale pool."""
+
     target_fnr: float = Field(ge=0, lt=1)
     confidence: float = Field(gt=0, lt=1)
     pool: PoolParams  # the checkers at the paper's scale
 
 
 class TimingParams(_Section):
+    """`timing`: configurations timed per checker (and per FCL), batch size, time cap per measurement
+    and the step (rad) along a joint-space segment."""
+
     n_configs: int = Field(gt=0)
     n_fcl: int = Field(gt=0)
     batch: int = Field(gt=1)
@@ -249,11 +277,15 @@ class TimingParams(_Section):
 
 
 class ReportParams(_Section):
+    """`report`: significance level of Welch's t-tests and the L of the loss-curve panel."""
+
     alpha: float = Field(gt=0, lt=1)
     loss_L: int = Field(gt=0)  # L of the robot's loss-curve panel (PT-MLP, raw against encoded)
 
 
 class SyntheticParams(_Section):
+    """`synthetic`: the 2D circle field, its points, and the MLP trained on them raw against encoded."""
+
     n_samples: int = Field(gt=9)
     n_circles: int = Field(gt=0)
     radius: tuple[float, float]  # [smallest, largest] circle radius
@@ -277,6 +309,9 @@ class SyntheticParams(_Section):
 
 
 class SampleSizeParams(_Section):
+    """`samplesize`: training sizes (increasing, at least 3), trials, architecture, optimiser, pool
+    seed and extrapolation target of the accuracy-against-rows study."""
+
     sizes: list[Annotated[int, Field(gt=1)]]
     trials: int = Field(gt=0)
     net_mlp: TableOneL  # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in train.paper_architectures)
@@ -296,12 +331,17 @@ class SampleSizeParams(_Section):
 
 
 class CspaceParams(_Section):
+    """`cspace`: the two joints, grid resolution and models of the configuration-space slice."""
+
     joints: Annotated[list[str], Field(min_length=2, max_length=2)] | None
     resolution: int = Field(ge=2)
     models: list[str] = Field(min_length=1)
 
 
 class RepairParams(_Section):
+    """`planning.repair`: colliding configurations moved to free ones by logit descent, against the
+    rejection-sampling baseline."""
+
     configs: int = Field(gt=0)  # colliding test configurations to repair
     margin: float = Field(
         gt=0
@@ -315,6 +355,8 @@ class RepairParams(_Section):
 
 
 class TrajoptParams(_Section):
+    """`planning.trajopt`: the CHOMP-style path optimisation on a learned logit as collision cost."""
+
     queries: int = Field(gt=0)  # the first planning queries optimised
     waypoints: int = Field(gt=0)  # interior waypoints
     subdivisions: int = Field(gt=0)  # model states per segment in the collision cost
@@ -325,6 +367,9 @@ class TrajoptParams(_Section):
 
 
 class PlanningParams(_Section):
+    """`planning`: the RRTConnect queries, time limits, edge resolution and validator threshold of
+    the checkers inside OMPL, plus the repair and trajopt subsections."""
+
     queries: int = Field(gt=0)
     query_radius: float = Field(gt=0)  # rad per joint between a start and its goal
     seed: int = Field(ge=0)
@@ -352,6 +397,9 @@ class PlanningParams(_Section):
 
 
 class Params(_Section):
+    """The whole of params.yaml with a profile applied, one model per section; checks that every
+    search, train and report L lies in encode.L."""
+
     robot: RobotParams
     generate: GenerateParams
     encode: EncodeParams

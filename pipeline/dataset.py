@@ -38,16 +38,22 @@ class SplitSizes:
 
     @classmethod
     def from_fractions(cls, n_train: int, train: float, test: float, validation: float) -> "SplitSizes":
+        """Per-class sizes for `n_train` balanced training rows (n_train // 2 per class); test and
+        validation scaled from it by their fractions."""
         per_class = n_train // 2
         return cls(per_class, round(per_class * test / train), round(per_class * validation / train))
 
     @property
     def per_class(self) -> int:
+        """Rows per class over the three splits."""
         return self.train + self.test + self.validation
 
 
 @dataclass(frozen=True)
 class Labelled:
+    """What `label_until_balanced` drew: every sample, its labels per geometry, labelling time and
+    chunks reused."""
+
     q: np.ndarray  # (n_raw, dof) every sample drawn, in draw order
     labels: dict[str, np.ndarray]  # geometry -> (n_raw,) its labels; "precise" is the ground truth
     seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
@@ -55,6 +61,7 @@ class Labelled:
 
     @property
     def precise(self) -> np.ndarray:
+        """(n_raw,) bool ground-truth labels (the precise geometry's)."""
         return self.labels["precise"]
 
 

@@ -294,6 +294,7 @@ def _rename_output(model: onnx.ModelProto, name: str) -> onnx.ModelProto:
 
 
 def save(model: onnx.ModelProto, path: Path) -> None:
+    """Write the ONNX `model` to `path` atomically."""
     with replacing(path) as tmp:
         onnx.save(model, str(tmp))
 
@@ -373,6 +374,7 @@ def logit_module(pipeline, dof: int, L: int):
 
 
 def save_torchscript(module, dof: int, path: Path) -> None:
+    """Trace `module` on a (2, dof) float64 input and save the TorchScript to `path` atomically."""
     import torch
 
     traced = torch.jit.trace(module, torch.zeros(2, dof, dtype=torch.float64))

@@ -74,6 +74,9 @@ class Fit:
 
 @dataclass(frozen=True)
 class Family:
+    """One registry entry: names, search space, estimator builder, auto-sklearn name, the paper's
+    configuration, and how the train stage and the report treat the family."""
+
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
     space: (
@@ -420,6 +423,7 @@ FAMILIES: dict[str, Family] = {
 
 
 def family(name: str) -> Family:
+    """The registry entry of family `name`; ValueError naming the choices for an unknown one."""
     try:
         return FAMILIES[name]
     except KeyError:
@@ -427,6 +431,7 @@ def family(name: str) -> Family:
 
 
 def searchable(name: str) -> bool:
+    """Whether family `name` has a search space (not one of the PyTorch networks the paper fixes)."""
     return FAMILIES[name].space is not None
 
 

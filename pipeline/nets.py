@@ -38,6 +38,8 @@ FREQUENCY_MODES = ("fixed", "learned")
 
 @dataclass(frozen=True)
 class Layer:
+    """One hidden layer of a Body: width, activation, and whether BatchNorm1d precedes the activation."""
+
     width: int
     activation: str  # 'relu' | 'tanh' | 'sigmoid' | 'linear'
     batch_norm: bool = False  # BatchNorm1d between the Linear and the activation
@@ -91,6 +93,7 @@ class Body(nn.Module):
         self.output = nn.Linear(width, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (n, in_features) -> (n,)
+        """Hidden layers (the network input joined to the skip layer's input), then the output neuron."""
         h = x
         for i, block in enumerate(self.hidden, start=1):
             if i == self.skip:
@@ -123,9 +126,11 @@ class Encoding(nn.Module):
         self.register_buffer("out_type", torch.zeros(0), persistent=False)
 
     def get_out_dim(self) -> int:
+        """Width of the encoded output: dof (1 + 2L)."""
         return encoded_width(self.dof, self.L)
 
     def forward(self, theta: torch.Tensor) -> torch.Tensor:  # (n, dof) -> (n, dof (1 + 2L))
+        """gamma(theta) computed in float64 at the current frequencies, cast to the module's dtype."""
         t = theta.to(torch.float64)
         angles = t[:, None, :] * self.frequencies  # (n, L, dof)
         pairs = torch.stack([torch.sin(angles), torch.cos(angles)], dim=2)  # (n, L, 2, dof)
@@ -141,6 +146,7 @@ class Checker(nn.Module):
         self.body = build(net, self.encoding.get_out_dim())
 
     def forward(self, theta: torch.Tensor) -> torch.Tensor:
+        """(n, dof) radians -> (n,) collision logits."""
         return self.body(self.encoding(theta))
 
 
@@ -363,10 +369,13 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
             return self.module_(torch.from_numpy(np.array(X, dtype=np.float64))).numpy().astype(np.float64)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        """(n, dof) raw joint angles -> (n, 2) class probabilities; the second (collision) is the
+        logit's sigmoid."""
         p = 1.0 / (1.0 + np.exp(-self.decision_function(X)))
         return np.stack([1 - p, p], axis=1)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
+        """(n, dof) raw joint angles -> (n,) labels: the second class (collision) where the logit > 0."""
         collides = self.decision_function(X) > 0
         return self.classes_[collides.astype(int)]
 
@@ -416,6 +425,8 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         self.seed, self.threads, self.device = seed, threads, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
+        """X (n, n_features) rows as the Pipeline's earlier steps give them, y (n,) 0/1 labels
+        (1 = collision); trains the network and stores it as `mlp_`. Returns self."""
         from sklearn.neural_network import MLPClassifier
         from sklearn.preprocessing import LabelBinarizer
 
@@ -477,7 +488,9 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         return self
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        """(n, n_features) rows -> (n, 2) class probabilities, from `mlp_`."""
         return self.mlp_.predict_proba(X)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
+        """(n, n_features) rows -> (n,) class labels, from `mlp_`."""
         return self.mlp_.predict(X)

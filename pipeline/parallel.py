@@ -19,6 +19,7 @@ CONNECT_TIMEOUT_S = 5
 
 
 def n_workers(n_jobs: int) -> int:
+    """Worker processes for `n_jobs`: the machine's cores for -1, else n_jobs itself."""
     return (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
 
 

@@ -36,6 +36,7 @@ class Meter:
         self.hit_calls, self.hit_seconds = 0, 0.0
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
+        """The wrapped check's answer for q, (n, dof) radians -> (n,) bool, its call and time counted."""
         t = time.perf_counter()
         out = np.asarray(self.check(q), bool)
         dt = time.perf_counter() - t
@@ -48,6 +49,7 @@ class Meter:
         return out
 
     def snapshot(self) -> tuple[int, int, float]:
+        """(calls, configurations, seconds) so far."""
         return self.calls, self.configs, self.seconds
 
 
@@ -65,6 +67,8 @@ class Validator:
 
     @classmethod
     def per_state(cls, name: str, check: Check) -> "Validator":
+        """A Validator answering every state, interpolated edge states included, one at a time by
+        `check` (OMPL's default motion validation)."""
         m = Meter(check)
         return cls(name, m, None, [m])
 
@@ -133,6 +137,9 @@ def path_length(path: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class Recheck:
+    """recheck()'s verdict on one path: whether the fine re-check found any collision, how many
+    densified states collide and the worst penetration (rad, joint space)."""
+
     collides: bool
     colliding_states: int  # of the densified path
     penetration: float  # joint-space length of the longest stretch of the path inside collision
@@ -189,6 +196,9 @@ def draw_queries(
 
 @dataclass
 class PlanResult:
+    """One plan() query: whether it was solved, planning and simplification seconds and the checker's
+    seconds within each, the validity calls and configurations asked, and the raw and simplified paths."""
+
     solved: bool  # an exact solution within the time limit
     plan_seconds: float
     simplify_seconds: float
@@ -243,7 +253,12 @@ def plan(
     if validator.edge is not None:
 
         class EdgeValidator(ob.MotionValidator):
+            """OMPL's motion validator for batched edges: the validator's `edge` check answers a whole
+            edge in one call."""
+
             def checkMotion(self, s1, s2, *last_valid):
+                """Called by OMPL for each edge s1 -> s2 it wants validated; True when the edge is free.
+                Raises PipelineError when OMPL asks for the edge's last valid state."""
                 if last_valid:
                     raise PipelineError(
                         "planning: the planner asked for the last valid state of an edge, which batched validators do not give"
@@ -339,6 +354,9 @@ def logit_threshold(p: float) -> float:
 
 @dataclass(frozen=True)
 class Repair:
+    """repair()'s outcome per configuration: where the descent ended, whether the model calls it free
+    (below the target logit) and how many gradient steps it took."""
+
     q: np.ndarray  # (n, dof) repaired configurations
     model_free: np.ndarray  # (n,) bool: the model calls it free with the margin
     steps: np.ndarray  # (n,) gradient steps taken
@@ -437,6 +455,9 @@ def rejection_repair(
 
 @dataclass(frozen=True)
 class Trajectory:
+    """optimise_path()'s outcome: the path with its endpoints, whether the model calls every densified
+    interior state free, and the Adam iterations taken."""
+
     path: np.ndarray  # (waypoints + 2, dof), start and goal included
     model_free: bool  # every densified state below the target logit
     iterations: int

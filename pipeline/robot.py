@@ -154,6 +154,7 @@ class Robot:
 
     @property
     def dof(self) -> int:
+        """Number of configuration joints."""
         return len(self.joint_names)
 
     @property
@@ -178,6 +179,7 @@ class Robot:
         return rng.uniform(self.lower, self.upper, size=(n, self.dof))
 
     def validate_q(self, q: np.ndarray) -> np.ndarray:
+        """`q` as an (n, dof) float array of radians; RobotError for another shape or non-finite values."""
         q = np.asarray(q, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.dof:
             raise RobotError(
@@ -212,6 +214,7 @@ class Robot:
 
     @property
     def has_collision_geometry(self) -> bool:
+        """Whether any link of the URDF has collision elements."""
         return any(link.collisions for link in self._urdf.robot.links)
 
     @property
@@ -251,6 +254,7 @@ class Robot:
 
     @property
     def urdf(self) -> yourdfpy.URDF:
+        """The parsed yourdfpy URDF (its meshes not loaded)."""
         return self._urdf
 
 

@@ -46,6 +46,7 @@ class StudyConfig(BaseModel):
 
 
 def load_study(path: Path) -> StudyConfig:
+    """robots.yaml at `path`, validated; an unreadable file or invalid field raises ConfigError naming it."""
     try:
         return StudyConfig.model_validate(yaml.safe_load(path.read_text()))
     except (OSError, yaml.YAMLError) as exc:
@@ -178,6 +179,8 @@ def plot_gains(table: pd.DataFrame, path: Path) -> None:
 
 
 def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
+    """gains() `table` written to <root>/gains.csv, its plot to gains.png, and report.md: the answer
+    sentence, each robot's facts and the table (p starred where significant)."""
     table.to_csv(root / "gains.csv", index=False)
     plot_gains(table, root / "gains.png")
     shown = table.assign(

@@ -112,6 +112,7 @@ class Context:
 
 
 def stage_module(name: str) -> ModuleType:
+    """The stage's module, stages.<name> (imported: only to run it or read OUTPUTS and fingerprint)."""
     return importlib.import_module(f"stages.{name}")
 
 
@@ -157,6 +158,7 @@ class Declaration:
 
 @lru_cache(maxsize=None)
 def declaration(name: str) -> Declaration:
+    """The Declaration of stage `name`, from stages/<name>.py's literal NAME, PARAMS, DEPS and PACKAGES."""
     path = PROJECT_ROOT / "stages" / f"{name}.py"
     values, fingerprints = {}, False
     for node in ast.parse(path.read_text(), str(path)).body:
@@ -187,18 +189,32 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
-def _imports(name: str, path: Path) -> set[str]:
-    """Project modules that a module's source imports, at any depth of its code (static, via ast)."""
+def _source(name: str, path: Path) -> tuple[frozenset[str], str]:
+    """(project modules the module's source imports, sha256 of its code), memoised per file version."""
     stat = path.stat()
-    return _parsed_imports(name, path, stat.st_mtime_ns, stat.st_size)
+    return _parsed(name, path, stat.st_mtime_ns, stat.st_size)
+
+
+def _without_docstrings(tree: ast.Module) -> ast.Module:
+    """The tree with every module, class and function docstring removed (in place)."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                if isinstance(first.value.value, str):
+                    node.body = node.body[1:] or [ast.Pass()]
+    return tree
 
 
 @lru_cache(maxsize=None)
-def _parsed_imports(name: str, path: Path, mtime_ns: int, size: int) -> frozenset[str]:
-    """_imports, memoised per file version (status walks the same modules for every stage)."""
+def _parsed(name: str, path: Path, mtime_ns: int, size: int) -> tuple[frozenset[str], str]:
+    """_source: the imports at any depth of the code (static, via ast), and the hash of the syntax tree
+    without docstrings or line numbers, so that editing a comment, a docstring or the layout reruns
+    nothing while any change to what the code does reruns its stages."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(path.read_text(), str(path))
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -212,21 +228,23 @@ def _parsed_imports(name: str, path: Path, mtime_ns: int, size: int) -> frozense
     for mod in found:
         parts = mod.split(".")
         out |= {".".join(parts[:i]) for i in range(1, len(parts) + 1) if _module_file(".".join(parts[:i]))}
-    return frozenset(out)
+    code = hashlib.sha256(ast.dump(_without_docstrings(tree)).encode()).hexdigest()
+    return frozenset(out), code
 
 
 def code_closure(name: str) -> dict[str, str]:
-    """sha256 of the source of `name` and of every project module it imports, directly or not, keyed by
-    the file's path relative to the project root."""
-    seen, stack = set(), [name]
+    """Code hash (see _parsed) of `name` and of every project module it imports, directly or not, keyed
+    by the file's path relative to the project root."""
+    seen, stack, files = set(), [name], {}
     while stack:
         mod = stack.pop()
         if mod in seen:
             continue
         seen.add(mod)
-        stack.extend(_imports(mod, _module_file(mod)) - seen)
-    files = sorted({_module_file(m) for m in seen})
-    return {str(f.relative_to(PROJECT_ROOT)): hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
+        path = _module_file(mod)
+        imports, files[str(path.relative_to(PROJECT_ROOT))] = _source(mod, path)
+        stack.extend(imports - seen)
+    return dict(sorted(files.items()))
 
 
 def package_versions(distributions: tuple[str, ...]) -> dict[str, str]:
@@ -275,6 +293,7 @@ def built_with(root: Path) -> tuple[Params, dict, Path]:
 
 
 def read_stage(root: Path, name: str) -> dict | None:
+    """The stage.json of stage `name` under `root` as a dict, or None where it is missing or unreadable."""
     f = root / name / STAGE_FILE
     try:
         return json.loads(f.read_text())

@@ -25,6 +25,7 @@ class CircleField:
         return (d2 <= self.radii[None] ** 2).any(axis=1)
 
     def to_json(self) -> dict:
+        """JSON form: the centres as [x, y] lists and the radii."""
         return {"centres": self.centres.tolist(), "radii": self.radii.tolist()}
 
 

@@ -66,6 +66,7 @@ class Task:
 
     @property
     def key(self) -> str:
+        """File-name key of this run (see `key_of`)."""
         return self.key_of(self.model, self.L, self.repeat)
 
     @staticmethod

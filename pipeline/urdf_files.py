@@ -100,6 +100,8 @@ def resolve_mesh_path(filename: str, urdf_path: Path, packages: PackageMap = ())
 
 
 def package_map(packages: Mapping[str, str] | PackageMap | None) -> PackageMap:
+    """robot.packages as a hashable PackageMap: (name, resolved folder) pairs sorted by name;
+    None -> ()."""
     items = packages.items() if isinstance(packages, Mapping) else (packages or ())
     return tuple(sorted((name, str(Path(folder).resolve())) for name, folder in items))
 

@@ -35,6 +35,8 @@ def _predict(q: np.ndarray, job: tuple[train.Task, object]) -> tuple[train.Task,
 
 
 def run(ctx: Context) -> dict:
+    """Label the grid by FCL and by each model of `cspace.models`, raw and encoded, into maps.npz and
+    cspace.csv; returns the stage summary (per model, agreement with FCL) for stage.json."""
     p, pr = ctx.params.cspace, ctx.params.robot
     cmp = selection.read(ctx.input("train", "selection"))
     unknown = [m for m in p.models if m not in cmp.index]

@@ -24,6 +24,8 @@ OUTPUTS = {"encoding": "encoding.json"}  # the L grid and the encoding spec
 
 
 def run(ctx: Context) -> dict:
+    """Check every L's encoding spec on the real splits and write encoding.json; returns the grid and
+    its widest input for stage.json."""
     df = pd.read_parquet(ctx.input("generate", "dataset"))
     joints = dataset.joint_columns(df)
     theta = df[joints].to_numpy()

@@ -168,6 +168,8 @@ def _write(ctx: Context, res: dict, stem: str, manifest: dict, y: dict, rows: in
 
 
 def run(ctx: Context) -> dict:
+    """Export every model with probabilities at its validation-chosen L (ONNX, card, TorchScript), and
+    the paper-scale pool models; returns the stage summary for stage.json."""
     p = ctx.params.export
     cmp = selection.read(ctx.input("train", "selection"))
     grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]

@@ -33,6 +33,8 @@ def fingerprint(params: Params) -> dict[str, str]:
 
 
 def run(ctx: Context) -> dict:
+    """Label balanced uniform samples by FCL into dataset.parquet and manifest.json (idle joints left
+    out unless robot.joints names them); returns the stage summary for stage.json."""
     from pipeline import (  # here: `status` imports this module for fingerprint() alone
         collision,
         dataset,

@@ -22,6 +22,8 @@ OUTPUTS = {"geometry": "geometry.csv", "models": "models.png"}
 
 
 def run(ctx: Context) -> dict:
+    """Draw the robot's precise and simplified models into models.png and count their triangles per
+    link into geometry.csv; returns the triangle totals for stage.json."""
     p = ctx.params.robot
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), p.urdf, p.packages)
     q = bot.default_configuration()[None]

@@ -247,6 +247,8 @@ def _trajopt(
 
 
 def run(ctx: Context) -> dict:
+    """Plan the same queries with FCL and with the learned checkers in OMPL, then repair and optimise
+    with their gradients; writes the stage's tables and returns its summary for stage.json."""
     import torch
 
     torch.set_num_threads(1)  # one thread, as the ONNX models and FCL

@@ -85,6 +85,8 @@ SECTIONS = (
 
 
 def run(ctx: Context) -> dict:
+    """Write report.md and every section's tables and figures from the upstream artefacts; returns the
+    model count and the best model by validation for stage.json."""
     study = Study.load(ctx, DEPS)
     study.summary.to_csv(ctx.output("table_csv", "summary"), index=False)
     renderers = [section(study) for section in SECTIONS]

@@ -68,6 +68,8 @@ def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: d
 
 
 def run(ctx: Context) -> dict:
+    """Train the paper's MLP on the first n rows of a fresh labelled pool for each size, raw and at
+    its chosen L, and fit the learning curve; returns the stage summary for stage.json."""
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
     cmp = selection.read(ctx.input("train", "selection"))
     reference = train.model_name("mlp", p.net_mlp, "paper")

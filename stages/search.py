@@ -51,6 +51,8 @@ def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -
 
 
 def run(ctx: Context) -> dict:
+    """Search every (family, L) of `search.families` with the configured backend into incumbents.json and
+    one history CSV per search; returns the incumbents' summary for stage.json."""
     p = ctx.params.search
     if p.backend == "autosklearn":
         backends.autosklearn_python()  # fail before any work when the environment is missing

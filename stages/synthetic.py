@@ -53,6 +53,8 @@ def _fit(xy: np.ndarray, y: np.ndarray, parts: dict[str, slice], map_xy: np.ndar
 
 
 def run(ctx: Context) -> dict:
+    """Run the 2D circles study, raw against encoded, and write its runs and loss curves; returns the
+    mean test accuracies for stage.json."""
     p, fr = ctx.params.synthetic, ctx.params.generate.split
     field = synthetic.circle_field(p.n_circles, p.radius, p.seed)
     xy, y = synthetic.sample(field, p.n_samples, p.seed)

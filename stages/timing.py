@@ -100,6 +100,8 @@ def _verified(path, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dic
 
 
 def run(ctx: Context) -> dict:
+    """Time every exported model (ONNX Runtime, one thread) and FCL on both geometries, per call and in
+    batches, into timing.csv; returns the stage summary for stage.json."""
     import onnxruntime as ort
 
     p = ctx.params.timing

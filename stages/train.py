@@ -40,6 +40,8 @@ OUTPUTS = {
 
 
 def run(ctx: Context) -> dict:
+    """Train every run (model, L, repeat), resumable, into runs.csv, the selection and the kept fitted
+    models; returns the stage summary for stage.json."""
     p = ctx.params.train
     grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())

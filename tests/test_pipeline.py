@@ -281,8 +281,8 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
 
 
 def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
-    """A copy of the project: editing pipeline/errors.py (which no stage imports directly) makes every
-    stage stale, and `status` names the file; a package upgrade would be named the same way."""
+    """A copy of the project: editing pipeline/errors.py's code (no stage imports it directly) makes every
+    stage stale, and `status` names the file; editing its docstring or a comment leaves all fresh."""
     assert "errors" not in (
         ROOT / "stages" / "encode.py"
     ).read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
@@ -291,7 +291,13 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
     assert fresh.stdout.count("fresh") == len(runner.STAGE_ORDER), fresh.stdout + fresh.stderr
     errors = project / "pipeline" / "errors.py"
-    errors.write_text(errors.read_text() + "\n# an edit\n")
+    source = errors.read_text()
+    docstring = source.split('"""')[1]
+    # a comment, a docstring and the layout are not code: still fresh
+    errors.write_text(source.replace(docstring, docstring + " (edited)") + "\n\n# an edit\n")
+    again = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
+    assert again.stdout.count("fresh") == len(runner.STAGE_ORDER), again.stdout
+    errors.write_text(source + "\nEDITED = 1\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
     assert len(stale) == len(runner.STAGE_ORDER) and all(
         " stale " in line and "code changed: pipeline/errors.py" in line for line in stale
@@ -306,7 +312,7 @@ def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, unto
     """A copy of the project: editing a network layer or a transcribed paper number reruns the stages
     that use it, never the FCL labelling (the params schema names the families in plain lists)."""
     project, env = built_copy(tmp_path)
-    (project / edited).write_text((project / edited).read_text() + "\n# an edit\n")
+    (project / edited).write_text((project / edited).read_text() + "\nEDITED = 1\n")
     out = subprocess.run(
         [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"],
         cwd=project,

@@ -14,6 +14,8 @@ import numpy as np
 
 
 def main(data, family, walltime, seed, out, tmp):
+    """Search `family` on DATA.npz (X, y) for `walltime` s; write the best successful trial's configuration,
+    its holdout accuracy, the trial count, seconds and every trial's history as JSON to `out`."""
     import autosklearn.classification
     import autosklearn.metrics
 

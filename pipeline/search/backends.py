@@ -36,6 +36,8 @@ AUTOSKLEARN_ENV = Path(__file__).resolve().parents[2] / ".venv-autosklearn"
 
 @dataclass(frozen=True)
 class Budget:
+    """A search's budget: wall-clock seconds and/or a trial count (None: no limit of that kind)."""
+
     walltime_s: float | None
     n_trials: int | None
 
@@ -55,6 +57,9 @@ class MLPSchedule:
 
 @dataclass
 class SearchResult:
+    """One search's outcome for (family, L): the incumbent configuration, its holdout accuracy, the trials
+    run, seconds taken, what ended it, and the per-trial history."""
+
     family: str
     L: int
     backend: str
@@ -66,6 +71,7 @@ class SearchResult:
     history: pd.DataFrame = field(repr=False)
 
     def to_json(self) -> dict:
+        """Every field but `history`, as a JSON-ready dict."""
         return {
             k: getattr(self, k)
             for k in (
@@ -90,6 +96,7 @@ def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
 def holdout_accuracy(
     family: str, config: dict, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, seed: int
 ) -> float:
+    """Accuracy on holdout()'s 33% of (X, y) of `family` with `config`, fitted on the other 67%."""
     X_tr, y_tr, X_va, y_va = holdout(X, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # convergence warnings are expected inside a budgeted search
@@ -157,6 +164,8 @@ def smac_search(
     mlp: MLPSchedule,
     output_dir: Path,
 ) -> SearchResult:
+    """SMAC3 over auto-sklearn's space for `family` on (X, y) within `budget`, from the default
+    configuration, trials kept in `output_dir` so a rerun replays them instead of fitting again."""
     from smac import HyperparameterOptimizationFacade, Scenario
     from smac.initial_design import DefaultInitialDesign
 
@@ -219,6 +228,7 @@ def smac_search(
 def paper_search(
     family: str, L: int, X: np.ndarray, y: np.ndarray, seed: int, mlp: MLPSchedule
 ) -> SearchResult:
+    """No search: the paper's configuration for (family, L), scored once on the holdout (ended_by 'fixed')."""
     start = time.perf_counter()
     config = paper_configuration(family, L)
     acc = holdout_accuracy(family, config, X, y, mlp, seed)
@@ -237,6 +247,7 @@ def paper_search(
 
 
 def autosklearn_python(env: Path = AUTOSKLEARN_ENV) -> Path:
+    """The Python of the auto-sklearn env; raises PipelineError saying how to create it when absent."""
     python = env / "bin" / "python"
     if not python.exists():
         raise PipelineError(

@@ -39,6 +39,7 @@ def outcome(truth: np.ndarray, pred: np.ndarray) -> np.ndarray:
 
 
 def outcome_legend(fig) -> None:
+    """Add the TP/TN/FP/FN colour legend below the figure `fig`."""
     fig.legend(
         handles=[Patch(color=c, label=n) for n, c in OUTCOMES], loc="lower center", ncol=4, frameon=False
     )
@@ -77,6 +78,8 @@ class Study:
 
     @classmethod
     def load(cls, ctx: Context, deps: tuple[str, ...]) -> "Study":
+        """Read generate's manifest, search's incumbents, train's runs and curves and each of `deps`'
+        stage.json through the report stage's `ctx`, and derive the summary and comparison."""
         runs = pd.read_csv(ctx.input("train", "runs"))
         return cls(
             ctx,
@@ -91,6 +94,7 @@ class Study:
 
     @property
     def alpha(self) -> float:
+        """The report's significance level (report.alpha)."""
         return self.ctx.params.report.alpha
 
     def table(self, df: pd.DataFrame, name: str, caption: str) -> str:
@@ -98,6 +102,7 @@ class Study:
         return write_table(df, self.ctx.out, name, caption)
 
     def figure(self, name: str) -> Path:
+        """Where the report's figure `name` goes: <report folder>/<name>.png."""
         return self.ctx.output("figure", name)
 
     def train_rows(self) -> int:

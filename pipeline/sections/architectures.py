@@ -31,6 +31,8 @@ def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
 
 
 def section(study: Study) -> Render:
+    """From the searches' incumbents: table architectures (MLP per search L beside paper Table 1) and its
+    Markdown section."""
     md = study.table(
         architecture_table(study.incumbents),
         "architectures",

@@ -140,6 +140,7 @@ def _section(
 
 
 def mlp(study: Study) -> Render:
+    """From train's runs: table comparison-mlp (paper Table 2), figure accuracy-mlp and their section."""
     return _section(
         study,
         "mlp",
@@ -154,6 +155,8 @@ def mlp(study: Study) -> Render:
 
 
 def nets(study: Study) -> Render:
+    """From train's runs: table comparison-nets (the paper's Table 3 networks, fixed frequencies), figure
+    accuracy-nets (with the learned-frequency variants) and their section."""
     cmp = study.cmp
     fixed = (
         statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
@@ -181,6 +184,8 @@ def nets(study: Study) -> Render:
 
 
 def other(study: Study) -> Render:
+    """From train's runs: table comparison-other (paper Table 4, classical classifiers), figure
+    accuracy-other and their section."""
     return _section(
         study,
         "other",

@@ -23,6 +23,8 @@ def convergence_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def section(study: Study) -> Render:
+    """From train's runs: table convergence (updates per PyTorch-trained family, share capped) and the
+    section stating the engine's stopping rule."""
     md = study.table(
         convergence_table(study.runs).round(3),
         "convergence",

@@ -65,6 +65,8 @@ def plot_cspace(
 
 
 def section(study: Study) -> Render:
+    """From the cspace stage's cspace.csv and maps.npz: table cspace (each model's agreement with FCL on
+    the grid), figure cspace (truth and raw/encoded outcome maps) and their section."""
     ctx = study.ctx
     cs = pd.read_csv(ctx.input("cspace", "cspace"))
     with np.load(ctx.input("cspace", "maps")) as z:

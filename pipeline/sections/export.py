@@ -9,6 +9,8 @@ from pipeline.sections import Render, Study
 
 
 def section(study: Study) -> Render:
+    """From the export stage's exports (and pool, when present): table export (safe thresholds, test
+    error rates), table pool (checkers at the paper's scale) and their section."""
     ctx = study.ctx
     exports = pd.read_csv(ctx.input("export", "exports"))
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")

@@ -100,6 +100,8 @@ def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints
 
 
 def section(study: Study) -> Render:
+    """From train's runs and curves: table frequencies (learned against fixed frequencies), figure
+    frequencies (learned over initial values, when any network learned them) and their section."""
     table = frequency_table(study.cmp, study.runs, study.alpha)
     md = study.table(table, "frequencies", "Fixed against learned encoding frequencies")
     if not table.empty:

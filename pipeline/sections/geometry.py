@@ -12,6 +12,8 @@ from pipeline.sections import Render, Study
 
 
 def section(study: Study) -> Render:
+    """From the geometry stage's geometry.csv and the manifest: table geometry (triangles per model beside
+    the paper's robot), the geometry stage's drawing copied as figure models, and their section."""
     ctx, manifest = study.ctx, study.manifest
     geo = pd.read_csv(ctx.input("geometry", "geometry"))
     shutil.copy(ctx.input("geometry", "models"), study.figure("models"))

@@ -66,6 +66,8 @@ def _net_protocol(resolved: dict, torch_version: str) -> str:
 
 
 def section(study: Study) -> Render:
+    """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
+    the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
     manifest, resolved = study.manifest, study.ctx.resolved
     counts = manifest["counts"]
     s = resolved["search"]

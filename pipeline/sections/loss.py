@@ -60,6 +60,8 @@ def _robot_panel(study: Study) -> tuple[str, dict[str, np.ndarray]] | None:
 
 
 def section(study: Study) -> Render:
+    """From the synthetic stage's field and curves and train's curves: figure loss (2D and robot panels,
+    raw against encoded) and the section with each panel's final losses."""
     ctx = study.ctx
     syn = ctx.params.synthetic
     field = json.loads(ctx.input("synthetic", "field").read_text())

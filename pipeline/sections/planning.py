@@ -42,6 +42,8 @@ def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
+    """Per repair method (repair.csv, one row per configuration): configurations, success rate, median
+    displacement of the successes [rad] and ms per configuration."""
     g = repair.groupby("method", sort=False)
     return pd.DataFrame(
         {
@@ -54,6 +56,8 @@ def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
 
 
 def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
+    """Per method (trajopt.csv, one row per query): queries, success under FCL's re-check, median time [ms]
+    and median path length of the successes [rad]."""
     g = trajopt.groupby("method", sort=False)
     return pd.DataFrame(
         {
@@ -105,6 +109,8 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
 
 
 def section(study: Study) -> Render:
+    """From the planning stage's plans, planning, repair and trajopt CSVs and its stage.json: tables planning,
+    repair and trajopt, figure planning (time against success) and the section with the speed-ups."""
     ctx = study.ctx
     p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
     plans, summary, repair, trajopt = (

@@ -83,6 +83,8 @@ def plot_safety(cmp: pd.DataFrame, simplified: dict, path) -> None:
 
 
 def section(study: Study) -> Render:
+    """From the comparison and the manifest's simplified-model scores: table safety (best models' test
+    error rates), figure safety (accuracy against false-negative rate) and their section."""
     sim = study.manifest["simplified_vs_precise"]["dataset"]
     md = study.table(
         safety_table(study.cmp, sim),

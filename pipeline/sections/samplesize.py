@@ -118,6 +118,9 @@ def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float],
 
 
 def section(study: Study) -> Render:
+    """From the samplesize stage's summary.csv and fit.json: table samplesize (train/test accuracy and gap
+    per training rows and L), figure samplesize and the section with the gain's trend, the extrapolation
+    and its consistency with Table 2."""
     ctx = study.ctx
     summary = pd.read_csv(ctx.input("samplesize", "summary"))
     fit = json.loads(ctx.input("samplesize", "fit").read_text())

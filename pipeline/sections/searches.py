@@ -25,6 +25,8 @@ def search_table(incumbents: list[dict]) -> pd.DataFrame:
 
 
 def section(study: Study) -> Render:
+    """From the searches' incumbents: table search (backend, holdout accuracy, trials, time, what ended
+    each) and its section."""
     md = study.table(search_table(study.incumbents), "search", "Hyperparameter searches")
     return lambda prefix: [
         "",

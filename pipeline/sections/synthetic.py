@@ -34,6 +34,8 @@ def synthetic_table(runs: pd.DataFrame, widths: dict[str, int]) -> pd.DataFrame:
 
 
 def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
+    """Raw against encoded mean test accuracy of the 2D study, the gain in points with Welch's p, and
+    the paper's figures."""
     raw, enc = (runs[runs.input == k].test_accuracy for k in ("raw", "encoded"))
     p, p_text = statistics.welch(enc, raw)
     pr, pe = paper.SYNTHETIC_ACCURACY
@@ -73,6 +75,8 @@ def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) ->
 
 
 def section(study: Study) -> Render:
+    """From the synthetic stage's field, runs and maps: table synthetic (raw against encoded), figure
+    synthetic (truth and outcome maps) and their section."""
     ctx = study.ctx
     syn = ctx.params.synthetic
     field = json.loads(ctx.input("synthetic", "field").read_text())

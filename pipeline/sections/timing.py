@@ -86,6 +86,8 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
 
 
 def section(study: Study) -> Render:
+    """From the timing stage's timing and verified CSVs: tables timing (time per configuration per checker)
+    and verified (verified mode against FCL), figure timing and their section."""
     ctx = study.ctx
     timing = pd.read_csv(ctx.input("timing", "timing"))
     verified = pd.read_csv(ctx.input("timing", "verified")).set_index("workload")
