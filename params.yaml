@@ -110,7 +110,7 @@ samplesize:               # the paper's Fig. "acc_vs_datano": train and test acc
 cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
   joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3), or the first pair whose grid holds collisions where theirs holds none
   resolution: 150         # grid points per joint over its sampling range (22,500 FCL checks)
-  models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each refitted raw (L = 0) and encoded (its L chosen on validation), repeat 0's seed
+  models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each raw (L = 0) and encoded (its L chosen on validation): repeat 0's fitted model, as train kept it
 
 planning:                 # beyond the paper: the checkers inside OMPL's RRTConnect, and the learned logit's gradient at work
   queries: 30             # start/goal pairs, the same for every checker: both free (FCL, precise model), the straight edge between them colliding

@@ -49,7 +49,7 @@ OUTPUTS = {
     "trajopt": "trajopt.csv",
     "repaired": "repair.npz",
     "queries": "queries.npz",
-}  # read back by pipeline.planning_report.section
+}  # read back by pipeline.sections.planning
 
 
 def _models(ctx: Context) -> tuple[str, str, str]:
