@@ -102,7 +102,8 @@ def run(study: StudyConfig, params_file: Path, root: Path, n_jobs: int | None = 
 
 def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
     """One row per robot and model: accuracy at L = 0 and at the L chosen on validation, the gain in
-    points, Welch's p; with the robot's joints, raw collision rate and precise-model triangles."""
+    points, Welch's p; with the robot's joints, raw collision rate, precise-model triangles and the minutes
+    its stages took."""
     rows = []
     for name in study.robots:
         runs = pd.read_csv(runner.artefact(root / name, "train", "runs"))
@@ -122,6 +123,7 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
                     "raw collision rate": manifest["raw_collision_rate"]["precise"],
                     "triangles": manifest["triangles"]["precise"],
                     "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
+                    "compute [min]": sum(runner.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
                     "model": model,
                     "accuracy L = 0": r.acc_L0,
                     "L (validation)": r.chosen_L,
@@ -189,9 +191,10 @@ def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
                 lambda p: "n/a" if np.isnan(p) else f"{p:.2g}" + (" *" if p < study.alpha else "")
             )
         }
-    ).drop(columns="significant")
+    ).drop(columns=["significant", "compute [min]"])
     facts = "; ".join(
-        f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles"
+        f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles, "
+        f"{g['compute [min]'].iloc[0]:.1f} min to build (generate to train, as recorded when each stage ran)"
         for r, g in table.groupby("robot", sort=False)
     )
     text = [
@@ -205,7 +208,7 @@ def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
         "",
         f"Robots: {facts}.",
         "",
-        shown.set_index(["robot", "model"]).round(4).to_markdown(),
+        shown[["robot", "model", *shown.columns.drop(["robot", "model"])]].round(4).to_markdown(index=False),
         "",
         "![gain per robot and model](gains.png)",
         "",
