@@ -15,7 +15,7 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 from scipy import stats
@@ -72,6 +72,13 @@ def safe_threshold(
         float(np.mean(np.asarray(p_test)[~y_test] >= value)),
         confidence,
     )
+
+
+def mlp_weights(config: Mapping[str, Any], L: int, dof: int) -> int:
+    """Weights of an MLP configuration (a run's or a card's, keys prefixed 'classifier:') at encoding
+    level L for `dof` joints, biases left out: what one query of it costs, without timing noise."""
+    depth, width = int(config["classifier:hidden_layer_depth"]), int(config["classifier:num_nodes_per_layer"])
+    return dof * (1 + 2 * L) * width + (depth - 1) * width * width + width
 
 
 class LearnedChecker:

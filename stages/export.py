@@ -100,17 +100,12 @@ def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
     }
 
 
-def _mlp_weights(task: train.Task, dof: int) -> int:
-    """Weights of an MLP configuration at its L: what one query costs."""
-    c = dict(task.config)
-    depth, width = int(c["classifier:hidden_layer_depth"]), int(c["classifier:num_nodes_per_layer"])
-    return dof * (1 + 2 * task.L) * width + (depth - 1) * width * width + width
-
-
 def _pool_models(chosen: list[train.Task], dof: int) -> list[train.Task]:
     """The checkers retrained at scale: XGBoost's incumbent, and the MLP with the fewest weights."""
     boosters = [t for t in chosen if t.family == "xgboost"]
-    mlps = sorted((t for t in chosen if t.family == "mlp"), key=lambda t: _mlp_weights(t, dof))
+    mlps = sorted(
+        (t for t in chosen if t.family == "mlp"), key=lambda t: checker.mlp_weights(dict(t.config), t.L, dof)
+    )
     return boosters[:1] + mlps[:1]
 
 

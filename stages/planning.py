@@ -6,16 +6,16 @@ start, the straight edge between them colliding), OMPL's RRTConnect and then its
 each timed apart, with seven validators:
 - FCL precise one state at a time (OMPL's default), FCL precise with each edge's states in one batched
   call, FCL simplified one state at a time;
-- learned alone at its safe threshold, edges batched: the fastest exported MLP and the exported model
+- learned alone at its safe threshold, edges batched: the lightest exported MLP (fewest weights) and the exported model
   of best validation accuracy;
-- the fastest MLP verified per state (FCL confirms every state it calls free), and learned first on
+- the lightest MLP verified per state (FCL confirms every state it calls free), and learned first on
   whole edges (the MLP rejects an edge, or FCL confirms all its states in one batched call; single
   states by FCL).
 Every returned path is re-checked by FCL on the precise model every `recheck_step` rad per joint.
 
-Gradients at work: colliding test configurations repaired by descent on the logit of the fastest MLP
+Gradients at work: colliding test configurations repaired by descent on the logit of the lightest MLP
 and of the exported model of best validation accuracy that has a gradient (FCL confirming), against
-rejection sampling in a growing box; and CHOMP-style optimisation, on the fastest MLP's logit at its
+rejection sampling in a growing box; and CHOMP-style optimisation, on the lightest MLP's logit at its
 safe threshold, of the straight path of each query, against RRTConnect with FCL's batched edges plus
 simplification.
 
@@ -27,6 +27,7 @@ colliding configurations and every method's results) and trajopt.csv (per query,
 from __future__ import annotations
 
 import gc
+import json
 import time
 
 import numpy as np
@@ -34,13 +35,13 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from pipeline import dataset, planning, selection, train
-from pipeline.checker import LearnedChecker
+from pipeline.checker import LearnedChecker, mlp_weights
 from pipeline.errors import PipelineError
 from pipeline.runner import Context
 
 NAME = "planning"
 PARAMS = ("planning", "robot")
-DEPS = ("generate", "train", "export", "timing")
+DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
 OUTPUTS = {
     "plans": "plans.csv",
@@ -53,14 +54,20 @@ OUTPUTS = {
 
 
 def _models(ctx: Context) -> tuple[str, str, str]:
-    """(fastest exported MLP by single-call time, exported model of best validation accuracy at its
-    operating L, the same among models with a gradient): chosen on timing and validation, never test.
-    The MLP also has a gradient: repair and trajectory optimisation use it, and repair also the third."""
+    """(lightest exported MLP: fewest weights at its L, exported model of best validation accuracy at its
+    operating L, the same among models with a gradient): chosen on the cards and validation, never test.
+    Not the fastest by timing: the MLPs' single-call times lie within one standard deviation of each
+    other, so that choice changed from run to run. The MLP also has a gradient: repair and trajectory
+    optimisation use it, and repair also the third."""
     exported = pd.read_csv(ctx.input("export", "exports"))
     exported = exported[exported.skipped.isna()]
-    timing = pd.read_csv(ctx.input("timing", "timing"))
-    mlps = timing[(timing.kind == "model") & (timing.family == "mlp")]
-    if mlps.empty:
+    cards = {m: json.loads(ctx.input("export", "card", train.slug(m)).read_text()) for m in exported.model}
+    mlps = {
+        m: mlp_weights(c["config"], c["L"], len(c["joints"]))
+        for m, c in cards.items()
+        if c["family"] == "mlp"
+    }
+    if not mlps:
         raise PipelineError(
             "planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)"
         )
@@ -71,7 +78,7 @@ def _models(ctx: Context) -> tuple[str, str, str]:
             "planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation"
         )
     return (
-        mlps.sort_values("single_us_mean").checker.iloc[0],
+        min(sorted(mlps), key=mlps.get),
         cmp.val_operating.idxmax(),
         with_gradient.val_operating.idxmax(),
     )
@@ -81,14 +88,14 @@ def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
     return LearnedChecker.load(ctx.input("export", "checker", train.slug(model)), **kw)
 
 
-def _validators(ctx: Context, bot, fast: str, best: str, precise) -> list[tuple[str, planning.Validator]]:
+def _validators(ctx: Context, bot, light: str, best: str, precise) -> list[tuple[str, planning.Validator]]:
     """(kind, validator) in the report's order; `precise` is FCL on the labels' precise model."""
     p = ctx.params.planning
     fcl_s = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "simplified")
     simplified = lambda q: fcl_s.check(q, n_jobs=1)  # noqa: E731
-    alone = {m: _load(ctx, m) for m in dict.fromkeys((fast, best))}  # at the card's safe threshold
-    first = _load(ctx, fast, threshold=p.first_threshold)
-    verified = _load(ctx, fast, threshold=p.first_threshold, mode="verified")
+    alone = {m: _load(ctx, m) for m in dict.fromkeys((light, best))}  # at the card's safe threshold
+    first = _load(ctx, light, threshold=p.first_threshold)
+    verified = _load(ctx, light, threshold=p.first_threshold, mode="verified")
     V = planning.Validator
     return [
         ("FCL", V.per_state(planning.FCL_STATES, precise)),
@@ -98,11 +105,11 @@ def _validators(ctx: Context, bot, fast: str, best: str, precise) -> list[tuple[
             ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
             for m, c in alone.items()
         ],
-        ("learned + FCL", V.per_state(f"{fast} verified, per state", verified.check)),
+        ("learned + FCL", V.per_state(f"{light} verified, per state", verified.check)),
         # single states by FCL, as in FCL's batched validator: the two differ in their edges alone
         (
             "learned + FCL",
-            V.per_edge(f"{fast} first on batched edges, FCL confirms", precise, first.check, precise),
+            V.per_edge(f"{light} first on batched edges, FCL confirms", precise, first.check, precise),
         ),
     ]
 
@@ -254,7 +261,7 @@ def run(ctx: Context) -> dict:
     torch.set_num_threads(1)  # one thread, as the ONNX models and FCL
     p, pr = ctx.params.planning, ctx.params.robot
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
-    fast, best, differentiable = _models(ctx)
+    light, best, differentiable = _models(ctx)
     fcl_p = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
     queries = planning.draw_queries(
@@ -267,19 +274,19 @@ def run(ctx: Context) -> dict:
         joints=np.array(bot.joint_names),
     )
     planning.seed_ompl(p.seed)
-    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, fast, best, precise), precise)
+    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, light, best, precise), precise)
     plans.to_csv(ctx.output("plans"), index=False)
     summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
-    mlp = _load(ctx, fast)
+    mlp = _load(ctx, light)
     repair = _repair(
-        ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != fast else []), precise
+        ctx, bot, [mlp] + ([_load(ctx, differentiable)] if differentiable != light else []), precise
     )
     repair.to_csv(ctx.output("repair"), index=False)
     trajopt = _trajopt(ctx, bot, mlp, queries, plans, precise)
     trajopt.to_csv(ctx.output("trajopt"), index=False)
     return {
-        "models": {"fastest MLP": fast, "best": best, "best with a gradient": differentiable},
+        "models": {"lightest MLP": light, "best": best, "best with a gradient": differentiable},
         "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
         "repair success": repair.groupby("method").success.mean().round(3).to_dict(),
     }

@@ -335,8 +335,11 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
     """export.pool retrains XGBoost's incumbent and the MLP cheapest to query at its L: 1 x 128 at L = 0
     (6 x 128 + 128 = 896 weights) before 3 x 51 at L = 3 (42 x 51 + 2 x 51^2 + 51 = 7,395); GB is never
     retrained at scale (a million-row HistGradientBoosting fit costs ~15 min a core here)."""
+    from sklearn.neural_network import MLPClassifier
+
+    from pipeline.checker import mlp_weights
     from pipeline.train import Task
-    from stages.export import _mlp_weights, _pool_models
+    from stages.export import _pool_models
 
     engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
 
@@ -347,7 +350,13 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
         return Task(model, family, "searched", 3, tuple(sorted(config.items())), L, 0, 0, None, engine)
 
     deep, wide = task("MLP3 (paper)", "mlp", 3, 3, 51), task("MLP0", "mlp", 0, 1, 128)
-    assert _mlp_weights(deep, 6) == 42 * 51 + 2 * 51 * 51 + 51 and _mlp_weights(wide, 6) == 6 * 128 + 128
+    assert mlp_weights(dict(deep.config), 3, 6) == 42 * 51 + 2 * 51 * 51 + 51
+    assert mlp_weights(dict(wide.config), 0, 6) == 6 * 128 + 128
+    for depth, width, L in ((1, 16, 0), (2, 40, 1), (3, 25, 2)):  # scikit-learn's own weight matrices
+        rows = np.random.default_rng(0).normal(size=(8, 6 * (1 + 2 * L)))
+        net = MLPClassifier((width,) * depth, max_iter=1).fit(rows, [0, 1] * 4)
+        config = {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width}
+        assert mlp_weights(config, L, 6) == sum(w.size for w in net.coefs_)
     chosen = [task("GB3", "gradient_boosting", 2), deep, task("XGB3", "xgboost", 1), wide]
     assert [t.model for t in _pool_models(chosen, 6)] == ["XGB3", "MLP0"]
     assert _pool_models([task("GB3", "gradient_boosting", 2)], 6) == []

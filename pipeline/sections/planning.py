@@ -143,7 +143,7 @@ def section(study: Study) -> Render:
     reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
     alone = s[s.kind == "learned alone"]
     rep = repair_table(repair)
-    mlp_repair = f"gradient descent ({models['fastest MLP']})"
+    mlp_repair = f"gradient descent ({models['lightest MLP']})"
     grad_ok = float(rep.loc[mlp_repair, "success"])
     # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
     # model rejects those for nothing and passes every free edge on to FCL)
@@ -158,8 +158,8 @@ def section(study: Study) -> Render:
             f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
             f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
             f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
-            f"Learned models: the fastest exported MLP ({models['fastest MLP']}) and the exported model of best validation accuracy ({models['best']}), alone at their "
-            f"safe thresholds; {models['fastest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
+            f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
+            f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
             f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
             f"length of its longest stretch inside collision. One process, one thread, one run: compare ratios, not absolute times.",
             "",
@@ -169,7 +169,7 @@ def section(study: Study) -> Render:
             f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
             f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
             f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
-            f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['fastest MLP']} rejected "
+            f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['lightest MLP']} rejected "
             f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
             *[
                 f"- {name}: success {r.success:.0%}; "
@@ -188,11 +188,11 @@ def section(study: Study) -> Render:
             "",
             "### Gradients at work: repair and trajectory optimisation",
             "",
-            f"With the TorchScript logit of {models['fastest MLP']} (the fastest exported MLP) and of {models['best with a gradient']} (the exported model of best "
+            f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
             f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
             f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
             f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
-            f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['fastest MLP']}'s logit succeeds on {grad_ok:.0%} "
+            f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
             f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
             + "".join(
                 f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}"
@@ -204,7 +204,7 @@ def section(study: Study) -> Render:
             md["repair"],
             "",
             f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
-            f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['fastest MLP']}'s logit above "
+            f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['lightest MLP']}'s logit above "
             f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
             f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.",
             "",
