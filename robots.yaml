@@ -4,7 +4,7 @@
 robots:                    # name -> its `robot` section (package:// URDFs resolve like the meshes: robot.packages, ROS_PACKAGE_PATH, ament index, installed packages)
   ur5e-mobile: {urdf: null}  # the bundled mobile UR5e + Robotiq 2F-85 on a KELO base (the paper's kind of robot)
   panda: {urdf: "package://example-robot-data/robots/panda_description/urdf/panda.urdf"}     # Franka Panda, its 7 arm joints (the prismatic fingers stay at their default)
-  xarm7: {urdf: "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"}       # UFACTORY xArm 7, 7 joints
+  xarm7: {urdf: "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"}       # UFACTORY xArm 7: 6 of its 7 joints (joint1, the base turn, is idle: re-drawing it changed no label)
   kinova: {urdf: "package://example-robot-data/robots/kinova_description/robots/kinova.urdf"}  # Kinova Jaco 2 (j2s6s200, 6 joints), joint limits wider than pi
   tiago:                   # PAL TIAGo, a mobile manipulator: its 7 arm joints (its default 47 include the wheels and the hand's, 85 % colliding)
     urdf: "package://example-robot-data/robots/tiago_description/robots/tiago_no_hand.urdf"
