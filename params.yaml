@@ -42,7 +42,7 @@ search:
     random_forest: 6      # ~17 s a trial (512 trees)
     libsvm_svc: 12
     gradient_boosting: 15
-  walltime_s: 400         # wall-clock safety net per search (and a third of it per trial); the report names any search it ended, as that one is not deterministic; null = none
+  walltime_s: null        # wall-clock safety net per search in s (and a third of it per trial); the report names any search it ended, as that one is not deterministic; null = none: trial budgets alone, so a loaded machine gives the same incumbents (400 s ended the MLP searches under load)
   max_samples: 8000       # training rows a search fits on, holdout 67/33 like auto-sklearn (paper: a 200k subset)
   mlp_max_epochs: 30      # epoch cap of MLP trials (auto-sklearn: 512); short trials buy more of them
   mlp_patience: 8         # MLP trials stop after this many epochs without improvement (auto-sklearn: 32 of 512); must be below the cap
@@ -72,8 +72,8 @@ train:
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
 export:
-  target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate is at most this (0.5% of collisions predicted free)
-  confidence: 0.95        # one-sided Clopper-Pearson upper bound on the test false-negative rate at that threshold
+  target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate has a one-sided upper confidence bound (Clopper-Pearson) at most this (0.5% of collisions predicted free)
+  confidence: 0.95        # confidence of that bound (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
     rows: 1000000         # balanced training rows (the paper's dataset; labelling takes ~1.7M draws, ~3 min here); 0 = none
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
@@ -161,7 +161,7 @@ profiles:
       families: {mlp: [0, 1], lda: [1], gaussian_nb: [1], k_nearest_neighbors: [1]}
       n_trials: 3
       family_trials: {}
-      walltime_s: 60
+      walltime_s: null    # trial budgets only: the tests compare two runs
       max_samples: 1000
       mlp_max_epochs: 5
       mlp_patience: 2

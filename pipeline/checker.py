@@ -11,7 +11,6 @@ model, test metrics, thresholds {safe, default, ...}, versions. Beside `<name>.o
 from __future__ import annotations
 
 import json
-import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,16 +27,23 @@ MODES = ("model", "verified")
 
 @dataclass(frozen=True)
 class Threshold:
-    """A decision threshold (collision iff p >= value) chosen on validation for a target FN rate, with
-    what it costs on the test split."""
+    """A decision threshold (collision iff p >= value) chosen on validation so that the one-sided
+    Clopper-Pearson upper bound of the validation FN rate is at most the target, with what it costs on
+    the test split."""
 
     value: float
     target_fnr: float
-    validation_fnr: float
-    test_fnr: float
-    test_fnr_upper: float  # one-sided Clopper-Pearson upper bound at `confidence`
-    test_fpr: float
     confidence: float
+    validation_collisions: int
+    validation_misses: int  # collisions with p < value
+    validation_fnr: float
+    validation_fnr_upper: float  # one-sided Clopper-Pearson upper bound at `confidence`
+    bound_met: (
+        bool  # validation_fnr_upper <= target_fnr (False: too few validation collisions even at 0 misses)
+    )
+    test_fnr: float
+    test_fnr_upper: float
+    test_fpr: float
 
 
 def fnr_upper_bound(misses: int, collisions: int, confidence: float) -> float:
@@ -55,22 +61,38 @@ def safe_threshold(
     target_fnr: float,
     confidence: float = 0.95,
 ) -> Threshold:
-    """The largest threshold whose validation false-negative rate is at most `target_fnr` (the most
-    free configurations it still lets through), scored on the test split."""
+    """The largest threshold whose validation misses k keep the Clopper-Pearson upper bound of the FN rate
+    within `target_fnr` (a point estimate within the target is not enough: it exceeds it on test about
+    half the time). Where no k does, even 0, the threshold admits no validation miss and `bound_met` is
+    False; with no validation collision at all it is 0 (every configuration collides). Scored on the test
+    split."""
     p_coll = np.sort(np.asarray(p_val)[np.asarray(y_val, bool)])
-    allowed = math.floor(target_fnr * len(p_coll))  # collisions that may fall below the threshold
-    value = float(p_coll[allowed]) if allowed < len(p_coll) else 1.0
-    val_fnr = float(np.mean(p_coll < value))
+    n = len(p_coll)
+    allowed = 0  # the bound grows with k: the largest k within the target, by bisection
+    hi = n - 1
+    while allowed < hi:
+        mid = (allowed + hi + 1) // 2
+        if fnr_upper_bound(mid, n, confidence) <= target_fnr:
+            allowed = mid
+        else:
+            hi = mid - 1
+    value = float(p_coll[allowed]) if n else 0.0  # no validation collision, no information: all collide
+    misses = int(np.sum(p_coll < value))  # <= allowed: ties at the threshold count as caught
+    upper = fnr_upper_bound(misses, n, confidence)
     y_test = np.asarray(y_test, bool)
-    miss = int(np.sum(np.asarray(p_test)[y_test] < value))
+    test_miss = int(np.sum(np.asarray(p_test)[y_test] < value))
     return Threshold(
-        value,
-        target_fnr,
-        val_fnr,
-        miss / y_test.sum(),
-        fnr_upper_bound(miss, int(y_test.sum()), confidence),
-        float(np.mean(np.asarray(p_test)[~y_test] >= value)),
-        confidence,
+        value=value,
+        target_fnr=target_fnr,
+        confidence=confidence,
+        validation_collisions=n,
+        validation_misses=misses,
+        validation_fnr=misses / n if n else float("nan"),
+        validation_fnr_upper=upper,
+        bound_met=upper <= target_fnr,
+        test_fnr=test_miss / y_test.sum(),
+        test_fnr_upper=fnr_upper_bound(test_miss, int(y_test.sum()), confidence),
+        test_fpr=float(np.mean(np.asarray(p_test)[~y_test] >= value)),
     )
 
 

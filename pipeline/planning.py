@@ -342,7 +342,9 @@ def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
 
 def speedup(plans: pd.DataFrame, fast: str, slow: str) -> tuple[float, int]:
     """(median planning time of `slow` over that of `fast` on the queries both solved, their count)."""
-    t = plans[plans.solved].pivot(index="query", columns="checker", values="plan_s")[[fast, slow]].dropna()
+    solved = plans[plans.solved.astype(bool)]
+    # reindex: a checker that solved no query has no column (the Unitree Z1's learned-first validator)
+    t = solved.pivot(index="query", columns="checker", values="plan_s").reindex(columns=[fast, slow]).dropna()
     return (float(t[slow].median() / t[fast].median()) if len(t) else float("nan")), len(t)
 
 

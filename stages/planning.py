@@ -19,7 +19,7 @@ rejection sampling in a growing box; and CHOMP-style optimisation, on the lighte
 safe threshold, of the straight path of each query, against RRTConnect with FCL's batched edges plus
 simplification.
 
-Writes queries.npz, plans.csv (per checker and query), planning.csv (per checker, with the edge
+Writes queries.npz, plans.csv (per checker and query), paths.npz (each returned path), planning.csv (per checker, with the edge
 statistics of the batched validators), repair.csv (per configuration and method), repair.npz (the
 colliding configurations and every method's results) and trajopt.csv (per query, both methods).
 """
@@ -50,6 +50,7 @@ OUTPUTS = {
     "trajopt": "trajopt.csv",
     "repaired": "repair.npz",
     "queries": "queries.npz",
+    "paths": "paths.npz",
 }  # read back by pipeline.sections.planning
 
 
@@ -114,10 +115,16 @@ def _validators(ctx: Context, bot, light: str, best: str, precise) -> list[tuple
     ]
 
 
+def path_key(checker: str, query: int) -> str:
+    """paths.npz's key of one returned (simplified) path."""
+    return f"{checker}|{query}"
+
+
 def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(plans: per checker and query; edges: per checker with batched edges, its edge statistics)."""
+    """(plans: per checker and query; edges: per checker with batched edges, its edge statistics);
+    writes paths.npz (every simplified path, so that its re-check can be repeated)."""
     p = ctx.params.planning
-    rows, edges = [], []
+    rows, edges, paths = [], [], {}
     for kind, v in tqdm(validators, desc="planning", unit="checker"):
         for i, (start, goal) in enumerate(queries):
             row = {"checker": v.name, "kind": kind, "query": i}
@@ -138,6 +145,7 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFram
                 "configurations": r.configurations,
             }
             if r.solved:
+                paths[path_key(v.name, i)] = r.simplified
                 rc = planning.recheck(r.simplified, precise, p.recheck_step)
                 row |= {
                     "length_raw": planning.path_length(r.raw),
@@ -150,6 +158,7 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFram
             rows.append(row)
         if v.edge is not None:
             edges.append({"checker": v.name, **v.edge_stats()})
+    np.savez_compressed(ctx.output("paths"), **paths)
     gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
     return pd.DataFrame(rows), pd.DataFrame(edges)
 

@@ -7,30 +7,60 @@ Beyond the paper, the verified mode (pipeline.checker: FCL confirms every config
 free, so no collision is reported free) against FCL alone, one configuration per call, on the test split
 and on a planner-like workload: configurations along straight joint-space segments.
 
+Every checker is also scored on the whole test split at its operating point (a learned checker at its
+card's safe threshold; the exact and sphere checkers against the labels, FCL on the precise model), so
+that timing.csv is the decision table: one row per checker, its accuracy, FN and FP rates, times, whether
+it has a gradient and whether it needs training data. The checkers: each exported model at its deployed L,
+the checkers retrained at the paper's scale, FCL on both models as the labels' own Python path, the same
+meshes and matrix through Pinocchio's FK and coal, an FCL fork (compiled broad and narrow phase,
+early exit: pipeline.fast_exact), and conservative sphere
+covers of the precise model (pipeline.spheres) at each of SPHERES_PER_LINK spheres per link.
+
 Writes verified.csv (per workload: configurations, collision rate, share sent to FCL, microseconds per
-configuration verified and FCL alone, speed-up, false negatives) and timing.csv: checker, kind (model / FCL), L, mean and std microseconds per single call, microseconds
-per configuration in batches of `batch`, the batch speed-up over single calls, and how many single calls
-were timed (each checker gets at most `max_seconds` per measurement).
+configuration verified and FCL alone, speed-up, false negatives) and timing.csv: checker, kind (model /
+model at scale / exact / spheres), L, training rows, test accuracy, FN and FP rates at the operating
+point, mean and std microseconds per single call, microseconds per configuration in batches of `batch`,
+the batch speed-up over single calls, how many single calls were timed (each checker gets at most
+`max_seconds` per measurement), gradient and training data.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, robot, selection, train
+from pipeline import dataset, fast_exact, robot, selection, spheres, train
 from pipeline.checker import LearnedChecker
-from pipeline.runner import Context
+from pipeline.metrics import rates
+from pipeline.runner import Context, package_versions
 
 NAME = "timing"
 PARAMS = ("timing", "robot", "generate.seed")
 DEPS = ("generate", "train", "export")
-PACKAGES = ("numpy", "onnxruntime", "python-fcl")
+PACKAGES = ("numpy", "onnxruntime", "python-fcl", "pin", "coal", "scikit-learn", "xgboost-cpu", "torch")
 OUTPUTS = {"timing": "timing.csv", "verified": "verified.csv"}
+# spheres per link of the sphere covers timed (cuRobo and VAMP fit a handful to tens per link); a module
+# constant rather than a params key for now: a new key changes pipeline/config.py, every stage's code
+SPHERES_PER_LINK = (4, 8, 16)
+
+
+def machine() -> dict:
+    """The CPU, the threads the timings use and the versions of every library timed (OMPL: planning's)."""
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    versions = package_versions((*PACKAGES, "ompl", "onnx", "skl2onnx", "onnxmltools"))
+    return {"cpu": cpu, "cores": os.cpu_count(), "threads": 1, "versions": versions}
 
 
 def _single(fn, q: np.ndarray, max_seconds: float) -> np.ndarray:
@@ -99,79 +129,129 @@ def _verified(path, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> list[dic
     return rows
 
 
-def run(ctx: Context) -> dict:
-    """Time every exported model (ONNX Runtime, one thread) and FCL on both geometries, per call and in
-    batches, into timing.csv; returns the stage summary for stage.json."""
+def _speed(fn, q: np.ndarray, p, singles: int | None = None) -> dict:
+    """One checker's times: per single call (mean, std, calls timed) on the first `singles` of q (all by
+    default) and per configuration in batches."""
+    single = _single(fn, q[:singles], p.max_seconds)
+    return {
+        "single_us_mean": 1e6 * single.mean(),
+        "single_us_std": 1e6 * single.std(),
+        "single_calls": len(single),
+        "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds),
+    }
+
+
+def _scored(check, q: np.ndarray, truth: np.ndarray) -> dict:
+    """Test accuracy and FN / FP rates of a checker's decisions against the precise labels."""
+    r = rates(truth, check(q))
+    return {"test_accuracy": r["accuracy"], "fnr": r["false_negative_rate"], "fpr": r["false_positive_rate"]}
+
+
+def _model_rows(ctx: Context, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray) -> list[dict]:
+    """Every exported model (ONNX Runtime, one thread, the bare session timed), the tables' and the pool's,
+    scored at its card's safe threshold."""
     import onnxruntime as ort
 
     p = ctx.params.timing
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
-    q = splits.theta["test"][: p.n_configs].astype(np.float64)
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
-    rows, exported = [], []
     listed = pd.read_csv(ctx.input("export", "exports"))
-    paths = [
-        ctx.input("export", "checker", train.slug(m)) for m in listed.model[listed.skipped.isna()]
-    ]  # the tables' checkers, not the -pool ones
-    for path in tqdm(paths, desc="timing models", unit="model"):
-        card = json.loads(ctx.input("export", "card", path.stem).read_text())
-        exported.append(card["model"])
+    stems = [train.slug(m) for m in listed.model[listed.skipped.isna()]]
+    pool = ctx.input("export", "pool")
+    if pool.exists():
+        stems += [f"{train.slug(m)}-pool" for m in pd.read_csv(pool).model.unique()]
+    rows = []
+    for stem in tqdm(stems, desc="timing models", unit="model"):
+        path = ctx.input("export", "checker", stem)
+        card = json.loads(ctx.input("export", "card", stem).read_text())
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
-        single = _single(fn, q, p.max_seconds)
+        at_scale = stem.endswith("-pool")
         rows.append(
             {
-                "checker": card["model"],
-                "kind": "model",
+                "checker": card["model"] + (" (pool)" if at_scale else ""),
+                "kind": "model at scale" if at_scale else "model",
                 "family": card["family"],
                 "L": card["L"],
-                "single_us_mean": 1e6 * single.mean(),
-                "single_us_std": 1e6 * single.std(),
-                "single_calls": len(single),
-                "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds),
+                "training_rows": card["training_rows"],
+                **_scored(LearnedChecker.load(path).check, q_test, y_test),
+                **_speed(fn, q, p),
+                "gradient": card["gradient"],
             }
         )
-    p_robot = ctx.params.robot
-    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), p_robot.urdf, p_robot.packages)
+    return rows
+
+
+def _exact_rows(ctx: Context, bot, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray) -> list[dict]:
+    """FCL on both models (the labels' Python path, and Pinocchio + coal compiled) and the sphere covers,
+    scored against the precise labels; writes verified.csv on the way (it needs the precise FCL)."""
+    p, manifest = ctx.params.timing, ctx.input("generate", "manifest")
+    rows = []
     for geometry in robot.GEOMETRIES:
-        fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, geometry)
-        fn = lambda x, c=fcl: c.check(x, n_jobs=1)  # noqa: E731
-        single = _single(fn, q[: p.n_fcl], p.max_seconds)
-        t = time.perf_counter()
-        fcl.check(q, n_jobs=1)
-        rows.append(
-            {
-                "checker": f"FCL {geometry}",
-                "kind": "FCL",
-                "family": "fcl",
-                "L": None,
-                "single_us_mean": 1e6 * single.mean(),
-                "single_us_std": 1e6 * single.std(),
-                "single_calls": len(single),
-                "batch_us_per_config": 1e6 * (time.perf_counter() - t) / len(q),
-            }
-        )
+        fcl = dataset.labels_checker(manifest, bot, geometry)
+        fast = fast_exact.FastChecker(bot, geometry, fcl.acm)
+        for name, check in (
+            (f"FCL {geometry}", lambda x, c=fcl: c.check(x, n_jobs=1)),
+            (f"coal {geometry} (compiled)", fast.check),
+        ):
+            rows.append(
+                {"checker": name, "kind": "exact", "family": "fcl", "L": None, "training_rows": 0}
+                | _scored(check, q_test, y_test)
+                | _speed(check, q, p, p.n_fcl)
+                | {"gradient": False}
+            )
         if geometry == "precise":
-            best = ctx.input(
-                "export",
-                "checker",
-                train.slug(
-                    selection.read(ctx.input("train", "selection")).loc[exported].val_operating.idxmax()
-                ),
-            )
-            q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
-            pd.DataFrame(_verified(best, q[: p.n_fcl], q_segments, fcl)).to_csv(
-                ctx.output("verified"), index=False
-            )
+            _write_verified(ctx, bot, q[: p.n_fcl], fcl)
+            for k in SPHERES_PER_LINK:
+                cover = spheres.SphereChecker(bot, fcl.acm, k, exact=fcl)
+                rows.append(
+                    {
+                        "checker": f"spheres, {k} per link",
+                        "kind": "spheres",
+                        "family": "spheres",
+                        "L": None,
+                        "training_rows": 0,
+                    }
+                    | _scored(cover.check, q_test, y_test)
+                    | _speed(cover.check, q, p)
+                    | {"gradient": False}
+                )
+    return rows
+
+
+def _write_verified(ctx: Context, bot, q: np.ndarray, fcl) -> None:
+    """verified.csv: the exported model of best validation accuracy in verified mode against FCL alone."""
+    p = ctx.params.timing
+    listed = pd.read_csv(ctx.input("export", "exports"))
+    exported = listed.model[listed.skipped.isna()]
+    if exported.empty:  # the section says so in words
+        pd.DataFrame(columns=["workload", "model"]).to_csv(ctx.output("verified"), index=False)
+        return
+    chosen = selection.read(ctx.input("train", "selection")).loc[exported].val_operating.idxmax()
+    q_segments = segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
+    rows = _verified(ctx.input("export", "checker", train.slug(chosen)), q, q_segments, fcl)
+    pd.DataFrame(rows).to_csv(ctx.output("verified"), index=False)
+
+
+def run(ctx: Context) -> dict:
+    """Time and score every checker (exported models, FCL's two paths on both models, sphere covers) into
+    timing.csv, one process and one thread; returns the stage summary (with the machine) for stage.json."""
+    p = ctx.params.timing
+    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    q_test, y_test = splits.theta["test"].astype(np.float64), splits.y["test"].astype(bool)
+    q = q_test[: p.n_configs]
+    pr = ctx.params.robot
+    bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
+    rows = _model_rows(ctx, q, q_test, y_test) + _exact_rows(ctx, bot, q, q_test, y_test)
     table = pd.DataFrame(rows)
     table["batch_speedup"] = table.single_us_mean / table.batch_us_per_config
+    table["needs training data"] = table.training_rows > 0
     table.to_csv(ctx.output("timing"), index=False)
-    fastest = table[table.kind == "model"].sort_values("single_us_mean").iloc[0]
+    models = table[table.kind == "model"]
+    fastest = models.sort_values("single_us_mean").iloc[0] if len(models) else None
     precise = table[table.checker == "FCL precise"].iloc[0]
     return {
-        "fastest model": fastest.checker,
-        "fastest single [us]": round(float(fastest.single_us_mean), 1),
+        "fastest model": None if fastest is None else fastest.checker,
         "FCL precise single [us]": round(float(precise.single_us_mean), 1),
-        "speed-up": round(float(precise.single_us_mean / fastest.single_us_mean), 1),
+        "machine": machine(),
     }

@@ -41,7 +41,9 @@ def test_package_paths_resolve_like_ros(tmp_path, monkeypatch):
     urdf = ros_package(tmp_path)
     elsewhere = tmp_path / "copy.urdf"  # outside the package: only package:// can find the mesh
     elsewhere.write_text(urdf.read_text())
+    # neither ROS path from the machine: a ROS 2 install or example-robot-data's cmeel prefix would resolve it
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
     with pytest.raises(RobotError) as err:
         load_robot(elsewhere).link_meshes("precise")
     for place in (

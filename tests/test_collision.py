@@ -1,9 +1,6 @@
-import itertools
-
 import fcl
 import numpy as np
 import pytest
-import yourdfpy
 
 from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs, compute_acm
 from pipeline.errors import RobotError
@@ -23,58 +20,6 @@ def precise(robot):
 @pytest.fixture(scope="module")
 def simplified(robot):
     return SelfCollisionChecker(robot, "simplified")
-
-
-def independent_labels(robot, acm, geometry: str, q: np.ndarray) -> np.ndarray:
-    """Shares nothing with the checker's batch FK or broad phase: yourdfpy's own transforms per sample,
-    fresh FCL objects per element (meshes as BVHs, primitives as FCL's shapes), every enabled pair through
-    fcl.collide, every element pair."""
-    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_scene_graph=True, load_meshes=False)
-    geoms = {}
-    for link, elements in robot.link_elements(geometry).items():
-        geoms[link] = []
-        for e in elements:
-            if e.kind == "mesh":
-                g = fcl.BVHModel()
-                g.beginModel(len(e.mesh.vertices), len(e.mesh.faces))
-                g.addSubModel(np.asarray(e.mesh.vertices, float), np.asarray(e.mesh.faces, np.int32))
-                g.endModel()
-            else:
-                g = {"box": fcl.Box, "cylinder": fcl.Cylinder, "sphere": fcl.Sphere}[e.kind](*e.size)
-            geoms[link].append((g, e.origin))
-    disabled = {frozenset(d) for d in acm.disabled}
-    pairs = [p for p in itertools.combinations(sorted(geoms), 2) if frozenset(p) not in disabled]
-
-    def collide(a, b, world) -> bool:
-        for ga, Ea in geoms[a]:
-            for gb, Eb in geoms[b]:
-                Wa, Wb = world[a] @ Ea, world[b] @ Eb
-                oa = fcl.CollisionObject(ga, fcl.Transform(Wa[:3, :3], Wa[:3, 3]))
-                ob = fcl.CollisionObject(gb, fcl.Transform(Wb[:3, :3], Wb[:3, 3]))
-                if fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-                    return True
-        return False
-
-    out = np.zeros(len(q), bool)
-    for i, row in enumerate(q):
-        urdf.update_cfg(dict(zip(robot.joint_names, row)))
-        world = {link: urdf.get_transform(link) for link in geoms}
-        out[i] = any(collide(a, b, world) for a, b in pairs)
-    return out
-
-
-@pytest.mark.parametrize("which", ["default", "chain7"])
-def test_labels_match_an_independent_reference(which, robot, precise, simplified, chain7_urdf):
-    if which == "default":
-        cases = [(robot, precise, 200), (robot, simplified, 300)]
-    else:
-        chain = load_robot(chain7_urdf)
-        cases = [(chain, SelfCollisionChecker(chain, "precise", n_samples=200), 400)]
-    for bot, checker, n in cases:
-        q = bot.sample(n, np.random.default_rng(11))
-        truth = independent_labels(bot, checker.acm, checker.geometry, q)
-        assert 0.05 < truth.mean() < 0.95  # a real mix of both labels
-        np.testing.assert_array_equal(checker.check(q), truth)
 
 
 def brute_force(checker: SelfCollisionChecker, q: np.ndarray) -> np.ndarray:

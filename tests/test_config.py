@@ -9,11 +9,30 @@ from pipeline.errors import ConfigError
 from tests.conftest import ROOT, write_params
 
 
+def _folded(profile: str) -> dict:
+    """params.yaml's base sections with the profile's keys put over them one by one (a mapping value
+    replaced whole), read straight from the YAML: what the resolved params must be."""
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    profiles = raw.pop("profiles")
+    for section, values in (profiles[profile] if profile != "default" else {}).items():
+        for key, value in values.items():
+            assert key in raw[section], f"profiles.{profile}.{section}.{key} is not a base key"
+            raw[section][key] = value
+    return raw
+
+
 @pytest.mark.parametrize("profile", ["default", "smoke", "paper"])
-def test_profiles_load(profile):
+def test_profiles_resolve_to_the_base_with_their_overrides(profile):
+    """The resolved dict of each profile (what is saved beside every stage's artefacts) is the YAML's base
+    folded with that profile's overrides, key for key; the bundled robot (robot.urdf null) and no
+    packages stay as they are."""
     params, resolved = load_params(ROOT / "params.yaml", profile)
-    assert resolved["profile"] == profile
-    assert 0 in params.encode.L
+    want = _folded(profile)
+    assert want["robot"]["urdf"] is None and want["robot"]["packages"] == {}  # no path to resolve
+    assert resolved == {"profile": profile, **want}
+    assert params.model_dump(mode="json") == want
+    if profile != "default":  # the profile changes something, so the fold is tested
+        assert want != _folded("default")
 
 
 def test_profile_overrides_only_what_differs():

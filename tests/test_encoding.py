@@ -17,21 +17,19 @@ def slow_gamma(theta: list[float], L: int) -> list[float]:
 
 @pytest.mark.parametrize("dof", [1, 2, 6, 7])
 def test_matches_loop_for_every_L(dof):
+    """Every L of 0..20 against the loop, and the width and feature names that go with it."""
     theta = np.random.default_rng(dof).uniform(-np.pi, np.pi, (5, dof))
+    joints = [f"j{i}" for i in range(dof)]
     for L in range(21):
         fast = positional_encoding(theta, L)
         slow = np.array([slow_gamma(list(row), L) for row in theta])
         # both in float64; sin of 2^19 pi theta differs only by the argument's rounding
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9)
-
-
-@pytest.mark.parametrize("dof", [1, 2, 6, 7])
-@pytest.mark.parametrize("L", range(21))
-def test_width_and_names(dof, L):
-    theta = np.zeros((3, dof))
-    X = positional_encoding(theta, L)
-    assert X.shape == (3, encoded_width(dof, L)) == (3, dof * (1 + 2 * L))
-    assert len(feature_names([f"j{i}" for i in range(dof)], L)) == X.shape[1]
+        assert fast.shape == (5, encoded_width(dof, L)) == (5, dof * (1 + 2 * L))
+        names = feature_names(joints, L)
+        assert names[:dof] == joints and len(names) == len(set(names)) == fast.shape[1]
+        if L:  # the last block: cos of the highest frequency, joint by joint
+            assert names[-dof:] == [f"cos(2^{L - 1} pi {j})" for j in joints]
 
 
 def test_paper_width_and_L0_identity():

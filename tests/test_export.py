@@ -3,12 +3,14 @@ and LearnedChecker's handling of bad input and files."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 
 import numpy as np
 import onnxruntime as ort
 import pytest
+from scipy import stats
 
 from pipeline import checker, export
 from pipeline.encoding import positional_encoding
@@ -121,31 +123,141 @@ def test_torch_export_matches_the_model(net, frequencies):
     )
 
 
-def _reference_threshold(p, y, target):
-    """Brute force: every candidate threshold, the largest whose FN rate on (p, y) is within target."""
-    p_coll = p[y]
-    best = 0.0
-    for t in np.unique(np.concatenate([p, [0.0, 1.0]])):
-        if np.mean(p_coll < t) <= target:
-            best = max(best, t)
-    return best
+def _binomtest_upper(misses, collisions, confidence):
+    """One-sided Clopper-Pearson upper bound from scipy's exact binomial interval: the upper end of the
+    two-sided (1 - 2a) interval is the one-sided (1 - a) bound."""
+    level = 1 - 2 * (1 - confidence)
+    return float(
+        stats.binomtest(misses, collisions).proportion_ci(confidence_level=level, method="exact").high
+    )
 
 
-@pytest.mark.parametrize("target", [0.0, 0.005, 0.05, 0.2])
-def test_safe_threshold_against_brute_force(target):
-    rng = np.random.default_rng(7)
-    y = rng.random(2000) < 0.5
-    p = np.clip(np.where(y, rng.beta(5, 2, 2000), rng.beta(2, 5, 2000)), 0, 1)
-    t = checker.safe_threshold(p, y, p, y, target)
-    assert t.value == pytest.approx(_reference_threshold(p, y, target))
-    assert t.validation_fnr <= target and t.test_fnr == t.validation_fnr
+def _f_upper(collisions, confidence):
+    """The same bound for every miss count 0..collisions at once, in its F-distribution form
+    (k + 1) F / (n - k + (k + 1) F), F the `confidence` quantile of F(2(k + 1), 2(n - k)); 1 at k = n.
+    No collisions: no information, [1.0]."""
+    k = np.arange(collisions)
+    f = stats.f.ppf(confidence, 2 * (k + 1), 2 * (collisions - k))
+    return np.append((k + 1) * f / (collisions - k + (k + 1) * f), 1.0)
 
 
-def test_fnr_upper_bound():
-    assert checker.fnr_upper_bound(0, 1000, 0.95) == pytest.approx(
-        1 - 0.05 ** (1 / 1000)
-    )  # the "rule of three" case, exactly
-    assert 3 / 1000 < checker.fnr_upper_bound(3, 1000, 0.95) < 0.01
+def _reference_threshold(p_val, y_val, p_test, y_test, target, confidence):
+    """Brute force over the candidate thresholds (each distinct validation p, 0 and 1), largest first:
+    count the validation misses (collisions with p < t) and take the scipy bound; the first t whose bound
+    is within target wins; where none is, the largest t with no validation miss. Then score it on the test
+    split, every count by hand. Returns the Threshold's fields."""
+    coll = np.asarray(p_val)[np.asarray(y_val, bool)]
+    n = len(coll)
+    upper = _f_upper(n, confidence)
+    value, bound_met = None, False
+    for t in sorted({float(p) for p in p_val} | {0.0, 1.0}, reverse=True):
+        misses = int(np.count_nonzero(coll < t))
+        if upper[misses] <= target:
+            value, bound_met = t, True
+            break
+        if misses == 0 and value is None:
+            value = t  # the largest t with no miss: the fallback, unless a t below meets the bound
+    if n == 0:
+        value = 0.0  # no information: every configuration is called colliding
+    misses = sum(float(p) < value for p in coll)
+    test_coll = [float(p) for p, y in zip(p_test, y_test) if y]
+    test_free = [float(p) for p, y in zip(p_test, y_test) if not y]
+    test_miss = sum(p < value for p in test_coll)
+    return {
+        "value": value,
+        "target_fnr": target,
+        "confidence": confidence,
+        "validation_collisions": n,
+        "validation_misses": misses,
+        "validation_fnr": misses / n if n else float("nan"),
+        "validation_fnr_upper": float(upper[misses]),
+        "bound_met": bound_met,
+        "test_fnr": test_miss / len(test_coll),
+        "test_fnr_upper": float(_f_upper(len(test_coll), confidence)[test_miss]),
+        "test_fpr": sum(p >= value for p in test_free) / len(test_free),
+    }
+
+
+def _scores(rng, n, collision_share, shift=0.0, step=None):
+    """Labels and probabilities of a fair classifier (collisions skewed high); `step` rounds p onto a grid
+    so that many collisions tie."""
+    y = rng.permutation(n) < round(n * collision_share)
+    p = np.where(y, rng.beta(5, 2, n), rng.beta(2, 5, n)) + shift
+    if step:
+        p = np.round(p / step) * step
+    return np.clip(p, 0, 1), y
+
+
+# (target, confidence, validation rows, collision share, validation grid step), 300 validation collisions
+# but where said: the bound met with 8 misses allowed (43 at 99 %); at 0 misses only (1 - 0.05^(1/300) =
+# 0.0099 <= 0.012 < 0.0157 at 1 miss); never (target 0, or 50 collisions: 1 - 0.05^(1/50) = 0.058 > 0.05);
+# 26 collisions tied at the threshold on a grid of 0.1 (19 below it, 21 allowed); no validation collision at all
+CASES = {
+    "some misses": (0.05, 0.95, 600, 0.5, None),
+    "loose": (0.2, 0.99, 600, 0.5, None),
+    "zero misses": (0.012, 0.95, 600, 0.5, None),
+    "target 0": (0.0, 0.95, 600, 0.5, None),
+    "few collisions": (0.05, 0.95, 400, 0.125, None),
+    "ties": (0.1, 0.95, 600, 0.5, 0.1),
+    "no collisions": (0.05, 0.95, 300, 0.0, None),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_safe_threshold_against_brute_force(case):
+    """Every field of the Threshold against the brute force, with test scores drawn apart from the
+    validation ones (other rows, other sizes, shifted), so a test field computed on validation differs."""
+    target, confidence, n_val, share, step = CASES[case]
+    rng = np.random.default_rng(sorted(CASES).index(case))
+    p_val, y_val = _scores(rng, n_val, share, step=step)
+    p_test, y_test = _scores(rng, 3000, 0.5, shift=-0.05, step=step)  # ties: on the same grid
+    got = dataclasses.asdict(checker.safe_threshold(p_val, y_val, p_test, y_test, target, confidence))
+    want = _reference_threshold(p_val, y_val, p_test, y_test, target, confidence)
+    assert set(got) == set(want)
+    for field, value in want.items():
+        if isinstance(value, (bool, int)):
+            assert got[field] == value and type(got[field]) is type(value), field
+        elif np.isnan(value):
+            assert np.isnan(got[field]), field
+        else:
+            assert got[field] == pytest.approx(value, rel=1e-9, abs=1e-12), field
+    expected_met = {"target 0": False, "few collisions": False, "no collisions": False}.get(case, True)
+    assert want["bound_met"] is expected_met
+    if case == "zero misses":
+        assert want["validation_misses"] == 0
+    if case == "some misses":
+        assert want["validation_misses"] >= 3
+    if case == "ties":  # the threshold sits on tied collisions, which count as caught
+        assert (p_val[y_val] == want["value"]).sum() >= 2
+        assert _f_upper(300, confidence)[21] <= target < _f_upper(300, confidence)[22]
+        assert want["validation_misses"] < 21  # 21 misses allowed, fewer lie strictly below
+        assert (p_test == want["value"]).sum() >= 2  # and test scores at the threshold too
+    if case == "few collisions":
+        assert want["validation_collisions"] == 50
+    if case == "no collisions":
+        assert want["value"] == 0.0
+    else:  # the splits differ where it shows
+        assert got["test_fnr"] != got["validation_fnr"] or want["validation_misses"] == 0
+
+
+@pytest.mark.parametrize("confidence", [0.9, 0.95, 0.99])
+def test_fnr_upper_bound(confidence):
+    """Against scipy's exact binomial interval over misses 0..collisions, as is the brute force's F form."""
+    for collisions in (1, 7, 50, 1000):
+        f_form = _f_upper(collisions, confidence)
+        for misses in sorted(
+            {0, 1, 2, 3, collisions // 2, collisions - 1, collisions} & set(range(collisions + 1))
+        ):
+            exact = _binomtest_upper(misses, collisions, confidence)
+            assert checker.fnr_upper_bound(misses, collisions, confidence) == pytest.approx(
+                exact, rel=1e-9, abs=0
+            ), (misses, collisions)
+            assert f_form[misses] == pytest.approx(exact, rel=1e-9, abs=0), (misses, collisions)
+    # the "rule of three" case in closed form, and one value written out (scipy 1.17: 0.0077352447)
+    assert checker.fnr_upper_bound(0, 1000, confidence) == pytest.approx(
+        1 - (1 - confidence) ** (1 / 1000), rel=1e-12
+    )
+    assert checker.fnr_upper_bound(3, 1000, 0.95) == pytest.approx(0.0077352447, abs=1e-10)
 
 
 @pytest.fixture

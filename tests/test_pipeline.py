@@ -1,6 +1,7 @@
 """Stages through the runner on a 2-joint toy robot: cache hits and misses, status, resume after a kill,
 the Dask backend, and bad execution settings."""
 
+import hashlib
 import json
 import os
 import subprocess
@@ -9,6 +10,7 @@ import time
 
 import pandas as pd
 import pytest
+import yaml
 
 from pipeline import runner, train
 from pipeline.collision import SelfCollisionChecker
@@ -52,7 +54,7 @@ def run(tmp_path, params, resolved, stages=None, n_jobs=1):
     return did, logs
 
 
-def test_generate_balance_split_and_determinism(tmp_path, tiny):
+def test_generate_balance_split_and_determinism(tmp_path, tiny, toy_urdf):
     params, resolved = tiny()
     run(tmp_path, params, resolved, ["generate"])
     df = pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset"))
@@ -61,9 +63,11 @@ def test_generate_balance_split_and_determinism(tmp_path, tiny):
     assert (counts.loc["train"] == 200).all() and (counts.loc["test"] == round(200 * 0.2 / 0.7)).all()
     assert (counts.loc["validation"] == round(200 * 0.1 / 0.7)).all()  # 70:20:10, each split 1:1
     manifest = json.loads(runner.artefact(tmp_path / "results", "generate", "manifest").read_text())
-    assert 0 < manifest["raw_collision_rate"]["precise"] < 1 and manifest["urdf_sha256"]
+    assert 0 < manifest["raw_collision_rate"]["precise"] < 1
+    assert manifest["urdf_sha256"] == hashlib.sha256(toy_urdf.read_bytes()).hexdigest()
     assert {"disabled", "enabled"} <= set(manifest["allowed_collision_matrix"]["precise"])
-    assert (tmp_path / "results" / "generate" / runner.RESOLVED_PARAMS).exists()
+    saved = yaml.safe_load((tmp_path / "results" / "generate" / runner.RESOLVED_PARAMS).read_text())
+    assert saved == resolved and saved["robot"]["urdf"] == str(toy_urdf)
     # same params, fresh folder: the same dataset
     other = tmp_path / "again"
     runner.run(other, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)

@@ -1,6 +1,7 @@
 """The report built from a small fixture of metrics (no training), checked against scipy and by hand:
 choices on the validation split, accuracies from the test split, the p-value guard."""
 
+import matplotlib.colors
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,6 +11,7 @@ from pipeline import paper_results, sections, statistics
 from pipeline.sections import architectures, comparison, convergence, frequencies, samplesize, synthetic
 from pipeline.sections import safety as safety_section
 from pipeline.sections import timing as timing_section
+from tests.figures import closed_figures, colour_pixels, png_pixels
 
 # per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.
 # Validation and test disagree on MLP3's best L on purpose: validation picks 2, test would pick 1.
@@ -120,7 +122,7 @@ def test_tables_carry_paper_rows(runs, tmp_path):
     assert safety.index[0] == "GB3" and safety.loc["GB3", "L (validation)"] == 0  # ranked on validation
 
 
-def test_architecture_table_and_figures(runs, tmp_path):
+def test_architecture_table():
     incumbents = [
         {
             "family": "mlp",
@@ -136,13 +138,94 @@ def test_architecture_table_and_figures(runs, tmp_path):
     arch = architectures.architecture_table(incumbents)
     assert arch["MLP3"].tolist()[:5] == [3, 64, 64, "-", "tanh"]
     assert arch.loc["N1 (paper)", "MLP3"] == 51 and arch.loc["f_a (paper)", "MLP3"] == "relu"
-    summary = statistics.summarise(runs)
+
+
+def _by_hand(runs):
+    """Per (model, L) from the runs alone: mean and std (ddof 1) of test accuracy, mean validation accuracy
+    and FN rate; per model the L > 0 and the L of the whole grid of best mean validation accuracy."""
+    g = runs.groupby(["model", "L"])
+    stats_ = pd.DataFrame(
+        {
+            "acc": g.test_accuracy.mean(),
+            "std": g.test_accuracy.std(ddof=1),
+            "val": g.validation_accuracy.mean(),
+            "fnr": g.false_negative_rate.mean(),
+        }
+    )
+    chosen, operating = {}, {}
+    for model, m in stats_.groupby(level="model"):
+        val = m.droplevel("model").val
+        chosen[model] = int(val[val.index > 0].idxmax())
+        operating[model] = int(val.idxmax())
+    return stats_, chosen, operating
+
+
+def test_accuracy_figure_plots_the_runs(runs, tmp_path, monkeypatch):
+    """One panel per searched architecture (GB3; MLP3 with the paper's MLP3 beside it): each curve's points
+    and error bars are the runs' mean and std of test accuracy per L, its dashed line the L = 0 mean, its
+    star the L chosen on validation; the PNG is the figure's size and shows both MLP colours."""
+    from pipeline.sections import COLOURS
+
     cmp = statistics.compare(runs, 0.05)
-    comparison.plot_accuracy(summary, cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t")
+    figures = closed_figures(monkeypatch)
+    comparison.plot_accuracy(
+        statistics.summarise(runs), cmp, ["MLP3", "MLP3 (paper)", "GB3"], tmp_path / "acc.png", "t"
+    )
+    (fig,) = figures
+    stats_, chosen, _ = _by_hand(runs)
+    assert chosen == {"GB3": 2, "MLP3": 2, "MLP3 (paper)": 1}  # the fixture's validation truth
+    panels = {"GB3": [("GB3", "searched")], "MLP3": [("MLP3", "searched"), ("MLP3 (paper)", "paper")]}
+    assert [ax.get_title() for ax in fig.axes] == list(panels) and fig._suptitle.get_text() == "t"
+    for ax, curves in zip(fig.axes, panels.values()):
+        assert len(ax.containers) == len(curves)
+        for container, (model, colour) in zip(ax.containers, curves):
+            m = stats_.loc[model]
+            line, _, (bars,) = container.lines
+            assert line.get_color() == COLOURS[colour]
+            np.testing.assert_array_equal(line.get_xdata(), m.index)
+            np.testing.assert_allclose(np.asarray(line.get_ydata(), float), m.acc, rtol=0, atol=1e-12)
+            ends = np.array(bars.get_segments())[:, :, 1]  # each bar: (mean - std, mean + std)
+            np.testing.assert_allclose(ends, np.c_[m.acc - m["std"], m.acc + m["std"]], rtol=0, atol=1e-12)
+            drawn = [ln for ln in ax.lines if ln.get_color() == COLOURS[colour] and len(ln.get_xdata())]
+            (level,) = [ln for ln in drawn if ln.get_linestyle() == "--"]
+            np.testing.assert_allclose(level.get_ydata(), [m.acc[0]] * 2, rtol=0, atol=1e-12)
+            (star,) = [ln for ln in drawn if ln.get_marker() == "*"]
+            assert list(star.get_xdata()) == [chosen[model]]
+            np.testing.assert_allclose(star.get_ydata(), [m.acc[chosen[model]]], rtol=0, atol=1e-12)
+    rgb = png_pixels(tmp_path / "acc.png", (8.4, 3.2))  # 2 panels in a row of 4.2 x 3.2 in
+    assert colour_pixels(rgb, COLOURS["searched"]) >= 100 and colour_pixels(rgb, COLOURS["paper"]) >= 100
+
+
+def test_safety_figure_plots_each_model_at_its_operating_L(runs, tmp_path, monkeypatch):
+    """One point per model at (mean FN rate, mean test accuracy) of its operating L (the whole grid's best
+    validation mean), coloured by table and architecture, named beside it; FCL's simplified model apart."""
+    from pipeline.sections import COLOURS
+
+    cmp = statistics.compare(runs, 0.05)
+    figures = closed_figures(monkeypatch)
     safety_section.plot_safety(cmp, {"accuracy": 0.9, "false_negative_rate": 0.05}, tmp_path / "safety.png")
-    assert (tmp_path / "acc.png").stat().st_size > 10_000 and (
-        tmp_path / "safety.png"
-    ).stat().st_size > 10_000
+    (fig,) = figures
+    (ax,) = fig.axes
+    stats_, _, operating = _by_hand(runs)
+    assert operating == {"GB3": 0, "MLP3": 2, "MLP3 (paper)": 1}
+    colours = {"GB3": "tab:orange", "MLP3": COLOURS["searched"], "MLP3 (paper)": COLOURS["paper"]}
+    points = {t.get_text(): t.xy for t in ax.texts}
+    assert sorted(points) == sorted([*colours, "FCL simplified"])
+    assert len(ax.collections) == len(points)
+    for collection in ax.collections:
+        (xy,) = collection.get_offsets()
+        (name,) = [n for n, at in points.items() if np.allclose(at, xy, rtol=0, atol=1e-12)]
+        if name == "FCL simplified":
+            assert tuple(xy) == (0.05, 0.9)
+            want_colour = "tab:gray"
+        else:
+            m = stats_.loc[(name, operating[name])]
+            np.testing.assert_allclose(xy, [m.fnr, m.acc], rtol=0, atol=1e-12)
+            want_colour = colours[name]
+        np.testing.assert_allclose(collection.get_facecolor()[0, :3], matplotlib.colors.to_rgb(want_colour))
+    rgb = png_pixels(tmp_path / "safety.png", (6, 4))
+    for colour in colours.values():
+        assert colour_pixels(rgb, colour) >= 20, colour
 
 
 def test_learned_against_fixed_frequencies():
@@ -251,34 +334,82 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
     assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]
 
 
-@pytest.mark.parametrize("simplified_us,word", [(300.0, "25% faster"), (500.0, "25% slower")])
-def test_timing_sentences_say_faster_or_slower(simplified_us, word):
-    rows = [
-        ("MLP3", "model", "mlp", 10.0, 0.5),
-        ("FCL precise", "FCL", "fcl", 400.0, 100.0),
-        ("FCL simplified", "FCL", "fcl", simplified_us, 100.0),
-    ]
-    timing = pd.DataFrame(
+def _timing(rows) -> pd.DataFrame:
+    """timing.csv rows: (checker, kind, family, single µs, batched µs, FN, FP, training rows)."""
+    return pd.DataFrame(
         [
             {
                 "checker": c,
                 "kind": k,
                 "family": f,
-                "L": 1,
+                "L": 1 if k == "model" else None,
+                "training_rows": rows,
+                "test_accuracy": 1 - (fn + fp) / 2,
+                "fnr": fn,
+                "fpr": fp,
                 "single_us_mean": t,
                 "single_us_std": 1.0,
                 "single_calls": 10,
                 "batch_us_per_config": b,
+                "gradient": k == "model",
                 "batch_speedup": t / b,
+                "needs training data": rows > 0,
             }
-            for c, k, f, t, b in rows
+            for c, k, f, t, b, fn, fp, rows in rows
+        ]
+    )
+
+
+@pytest.mark.parametrize("simplified_us,word", [(300.0, "25% faster"), (500.0, "25% slower")])
+def test_timing_sentences_name_which_fcl(simplified_us, word):
+    timing = _timing(
+        [
+            ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
+            ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+            ("FCL simplified", "exact", "fcl", simplified_us, 100.0, 0.0, 0.1, 0),
+            ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+            ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
         ]
     )
     lines = timing_section.timing_sentences(timing)
-    assert "MLP3, answers one configuration in 10.0 us, 40.0x faster" in lines[0]
     assert (
-        f"simplified model is {word} than on the precise one per single call, 0% faster amortised" in lines[3]
+        "MLP3, answers one configuration in 10.0 µs: 40.0x faster than FCL precise through the labels' Python path"
+        in lines[0]
     )
+    assert (
+        "and 4.0x faster than the same meshes and matrix through Pinocchio's FK and coal, compiled (40 µs)"
+        in lines[0]
+    )
+    assert (
+        f"simplified model is {word} than on the precise one per single call through the Python path"
+        in lines[2]
+    )
+    assert "and 88% faster through Pinocchio and coal" in lines[2]
+    table = timing_section.decision_table(timing)
+    assert list(table.index) == [
+        "coal simplified (compiled)",
+        "MLP3",
+        "coal precise (compiled)",
+        "FCL simplified" if simplified_us < 400 else "FCL precise",
+        "FCL precise" if simplified_us < 400 else "FCL simplified",
+    ]  # sorted by single-call time
+    assert (
+        table.loc["MLP3", "speed-up over coal precise"] == 4.0 and table.loc["MLP3", "training data"] == "yes"
+    )
+
+
+def test_recommendation_is_the_fastest_within_both_bars():
+    rows = [
+        ("fast but unsafe", "model", "mlp", 1.0, 0.1, 0.02, 0.05, 1000),
+        ("fast but wasteful", "model", "mlp", 2.0, 0.1, 0.001, 0.5, 1000),
+        ("slow and good", "exact", "fcl", 50.0, 10.0, 0.0, 0.1, 0),
+        ("slower and good", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+    ]
+    text = timing_section.recommendation(_timing(rows))
+    assert "is **slow and good** (50.0 µs a call" in text and "next: slower and good, 400.0 µs" in text
+    assert "needs no training data" in text
+    none = timing_section.recommendation(_timing(rows[:2]))
+    assert none == "No checker reaches FN <= 0.5% and FP <= 15% on the test split."
 
 
 def test_one_selection_chosen_on_validation_never_on_test(runs):

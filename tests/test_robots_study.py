@@ -12,6 +12,7 @@ import yaml
 from pipeline import robots_study, runner
 from pipeline.errors import ConfigError
 from tests.conftest import write_params
+from tests.figures import closed_figures, colour_pixels, png_pixels
 
 SHARED = {
     "generate": {"n_train": 400, "chunk_size": 300},
@@ -37,7 +38,49 @@ def _direct_gain(runs: pd.DataFrame, model: str) -> float:
     return 100 * (m.test_accuracy[chosen] - m.test_accuracy[0])
 
 
-def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7_urdf):
+def _check_gains_figure(fig, table: pd.DataFrame) -> None:
+    """The bars of plot_gains' figure against its table: one group per robot (in table order), one bar per
+    model (a BarContainer labelled by it) whose height is the gain in points, a star at every significant
+    bar (above a gain, below a loss) and nowhere else."""
+    (ax,) = fig.axes
+    robots, models = list(dict.fromkeys(table.robot)), list(dict.fromkeys(table.model))
+    assert [t.get_text() for t in ax.get_xticklabels()] == robots
+    assert [c.get_label() for c in ax.containers] == models
+    stars = sorted((round(t.xy[0], 9), t.get_va()) for t in ax.texts if t.get_text() == "*")
+    want_stars = []
+    for container, model in zip(ax.containers, models):
+        rows = table[table.model == model].set_index("robot").loc[robots]
+        heights = [bar.get_height() for bar in container.patches]
+        np.testing.assert_allclose(heights, rows["gain [points]"], rtol=0, atol=1e-12)
+        centres = [bar.get_x() + bar.get_width() / 2 for bar in container.patches]
+        assert np.all(np.abs(np.array(centres) - np.arange(len(robots))) < 0.4)  # in its robot's group
+        for x, gain, significant in zip(centres, rows["gain [points]"], rows.significant):
+            if significant:
+                want_stars.append((round(x, 9), "bottom" if gain >= 0 else "top"))
+    assert stars == sorted(want_stars)
+
+
+def test_gains_figure_plots_the_table(tmp_path, monkeypatch):
+    """plot_gains on a table made by hand (3 robots, 2 models, gains and losses, some significant): bars,
+    stars and the PNG's size (1.6 + 1.5 in per robot by 4 in, at 110 dpi) and colours."""
+    figures = closed_figures(monkeypatch)
+    table = pd.DataFrame(
+        {
+            "robot": ["a", "a", "b", "b", "c", "c"],
+            "model": ["MLP0", "LDA1"] * 3,
+            "gain [points]": [1.5, -0.4, 0.2, 2.5, -1.2, 0.0],
+            "significant": [True, False, False, True, True, False],
+        }
+    )
+    robots_study.plot_gains(table, tmp_path / "gains.png")
+    (fig,) = figures
+    _check_gains_figure(fig, table)
+    assert sum(t.get_text() == "*" for t in fig.axes[0].texts) == 3
+    rgb = png_pixels(tmp_path / "gains.png", (1.6 + 1.5 * 3, 4))
+    assert colour_pixels(rgb, "tab:blue") >= 500 and colour_pixels(rgb, "tab:orange") >= 500  # both models
+
+
+def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7_urdf, monkeypatch):
     params_file = write_params(tmp_path, "smoke")
     study = robots_study.StudyConfig(
         robots={
@@ -49,6 +92,7 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
     )
     root = tmp_path / "robots"
     logs: list[str] = []
+    figures = closed_figures(monkeypatch)
     robots_study.run(study, params_file, root, n_jobs=1, log=logs.append)
     table = pd.read_csv(root / "gains.csv")
     assert (
@@ -68,11 +112,10 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
         and built["profiles"]["robots"]["generate"]["n_train"] == 400
     )
     text = (root / "report.md").read_text()
-    assert (
-        "**Answer.** Across 2 robots and 2 models" in text
-        and "(gains.png)" in text
-        and (root / "gains.png").stat().st_size > 0
-    )
+    assert "**Answer.** Across 2 robots and 2 models" in text and "(gains.png)" in text
+    (fig,) = [f for f in figures if f.axes and f.axes[0].get_ylabel().startswith("test accuracy gain")]
+    _check_gains_figure(fig, table)
+    png_pixels(root / "gains.png", (1.6 + 1.5 * 2, 4))
 
     again: list[str] = []
     robots_study.run(study, params_file, root, n_jobs=1, log=again.append)

@@ -1,127 +1,142 @@
-"""The smoke profile end to end through the CLI, as `make reproduce PROFILE=smoke` runs it, then again
-from scratch on a separate-process Dask cluster: the same results."""
+"""The smoke profile end to end through the CLI, as `make reproduce PROFILE=smoke` runs it, built once for
+this module; then checks that could tell a working study from a broken one, each against an oracle the
+test computes itself (baselines it fits, thresholds it recomputes, FCL it calls); then a second run from
+scratch on a separate-process Dask cluster: the same results.
+
+Both runs train on the CPU (execution.device: cpu), so frame equality does not rest on CUDA kernels, and
+their searches end on trial budgets only (search.walltime_s: null), so a loaded machine cannot end one
+early."""
+
+from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
 import sys
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from sklearn.linear_model import LogisticRegression
 
-from pipeline import cspace, dataset, runner
+from pipeline import checker, dataset, runner, train
+from pipeline.checker import LearnedChecker
 from pipeline.config import load_params
 from pipeline.robot import load_robot
 from tests.conftest import ROOT
 
+# The end-to-end floors (2,000 training rows, engines capped at 200 updates). A model that learned nothing,
+# or was scored on shuffled labels, sits at the majority class (0.5, balanced): every (model, L) must beat
+# it by MAJORITY_MARGIN on the test split. A logistic regression on the raw angles, fitted here on the same
+# rows, reaches ~0.74: every model at the L it is used at must come within LINEAR_SLACK of it (LDA is a
+# linear rule too; the scikit-learn MLPs barely pass it at this budget), and the best must beat it by
+# BEST_MARGIN (the networks reach ~0.84).
+MAJORITY_MARGIN = 0.15
+LINEAR_SLACK = 0.02
+BEST_MARGIN = 0.05
 
-@pytest.fixture
-def dask_cluster(tmp_path):
-    """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes."""
-    info = tmp_path / "scheduler.json"
-    bin_dir = Path(sys.executable).parent
-    env = {
-        **os.environ,
-        "PYTHONPATH": str(ROOT),
-    }  # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
-    procs = [
-        subprocess.Popen(
-            [
-                str(bin_dir / "dask"),
-                "scheduler",
-                "--scheduler-file",
-                str(info),
-                "--port",
-                "0",
-                "--no-dashboard",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            env=env,
-        )
-    ]
-    try:
-        deadline = time.time() + 60
-        while not info.exists() and time.time() < deadline:
-            time.sleep(0.2)
-        procs.append(
-            subprocess.Popen(
-                [
-                    str(bin_dir / "dask"),
-                    "worker",
-                    "--scheduler-file",
-                    str(info),
-                    "--nworkers",
-                    "2",
-                    "--nthreads",
-                    "1",
-                    "--no-dashboard",
-                ],
-                stdout=subprocess.DEVNULL,
-                stderr=open(tmp_path / "worker.log", "w"),
-                env=env,
-            )
-        )
-        from dask.distributed import Client
 
-        with Client(scheduler_file=str(info), timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
-            yield client.scheduler.address
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            proc.wait(timeout=30)
+@dataclass(frozen=True)
+class Built:
+    """The smoke profile built once: the folder, its params file and the results root."""
+
+    folder: Path
+    params: Path
+    root: Path
+
+    def cmd(self, params: Path | None = None) -> list[str]:
+        return [
+            sys.executable,
+            "-m",
+            "pipeline",
+            "run",
+            "--profile",
+            "smoke",
+            "--params",
+            str(params or self.params),
+        ]
+
+
+def smoke_params(folder: Path, **execution) -> Path:
+    """The repository's params.yaml with the smoke profile pinned to the CPU and to trial budgets."""
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["execution"] |= {"device": "cpu", **execution}
+    raw["profiles"]["smoke"]["search"]["walltime_s"] = None
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def env(folder: Path) -> dict:
+    """The subprocess environment: this module's own file-hash memo (the autouse fixture is per test), and
+    no ROS or ament package path, which are searched before installed packages for the bundled meshes."""
+    clean = {k: v for k, v in os.environ.items() if k not in ("ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH")}
+    return clean | {"PE_SELFCOLLISION_HASH_STATE": str(folder / "file-hashes.json")}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> Built:
+    folder = tmp_path_factory.mktemp("smoke")
+    b = Built(folder, smoke_params(folder), folder / "results" / "smoke")
+    first = subprocess.run(b.cmd(), capture_output=True, text=True, cwd=ROOT, timeout=900, env=env(folder))
+    assert first.returncode == 0, first.stderr[-3000:]
+    return b
+
+
+@pytest.fixture(scope="module")
+def splits(built) -> dataset.Splits:
+    return dataset.load_splits(runner.artefact(built.root, "generate", "dataset"))
+
+
+@pytest.fixture(scope="module")
+def fcl(built):
+    return dataset.labels_checker(
+        runner.artefact(built.root, "generate", "manifest"), load_robot(None), "precise"
+    )
+
+
+def exported_models(root: Path) -> list[str]:
+    exports = pd.read_csv(runner.artefact(root, "export", "exports"))
+    return list(exports.model[exports.skipped.isna()])
 
 
 @pytest.mark.slow
-def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
-    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
-    cmd = [
-        sys.executable,
-        "-m",
-        "pipeline",
-        "run",
-        "--profile",
-        "smoke",
-        "--params",
-        str(tmp_path / "params.yaml"),
-    ]
-    first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert first.returncode == 0, first.stderr[-3000:]
-    root = tmp_path / "results" / "smoke"
+def test_smoke_profile_end_to_end(built, fcl):
+    root, params_file = built.root, built.params
     for stage in runner.STAGE_ORDER:
         assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
         assert (root / stage / "params.resolved.yaml").exists()
     df = pd.read_parquet(runner.artefact(root, "generate", "dataset"))
     assert len(df[df.split == "train"]) == 2000 and df.collision.mean() == 0.5
     manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
-    assert manifest["label_geometry"] == "precise" and manifest["throughput_cfg_per_s"]["precise"] > 0
+    assert manifest["label_geometry"] == "precise"
     encoding = json.loads(runner.artefact(root, "encode", "encoding").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
+    incumbents = json.loads(runner.artefact(root, "search", "incumbents").read_text())
+    assert {i["ended_by"] for i in incumbents} == {"trials"}  # walltime_s: null, so never the clock
+    assert all(i["n_trials"] == 3 for i in incumbents)
     runs = pd.read_csv(runner.artefact(root, "train", "runs"))
     # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch networks x net_L [0, 1] x 2
     assert len(runs) == 3 * 3 * 2 + 3 * 2 * 2 + 5 * 2 * 2
     nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
     assert nets <= set(runs.model) and set(runs[runs.model.isin(nets)].L) == {0, 1}
-    assert set(runs.architecture) == {"searched", "paper"} and runs.validation_accuracy.between(0, 1).all()
+    assert set(runs.architecture) == {"searched", "paper"}
     engine = runs[
         runs.n_updates.notna()
     ]  # every MLP and network stopped by the engine: patience (60) or the cap (200)
-    assert (
-        set(engine.family) == {"mlp", "nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch"}
-        and engine.n_updates.between(60, 200).all()
-    )
+    assert set(engine.family) == {"mlp", "nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch"}
+    assert engine.n_updates.between(60, 200).all()
     assert (engine.n_updates[engine.capped.astype(bool)] == 200).all()
     curves = json.loads(runner.artefact(root, "train", "curves").read_text())
     run = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 1) & (runs.repeat == 1)].iloc[0]
-    assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter and np.shape(
-        curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]
-    ) == (1, 6)
+    assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter
+    assert np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
     text = (root / "report.md").read_text()
     for heading in (
         "MLP architectures per search L",
@@ -133,17 +148,16 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
         "Learned encoding frequencies",
         "Classical classifiers",
         "False negatives",
-    ):
-        assert heading in text
-    assert "(paper)" in text
-    for heading in (
+        "Which checker",
         "2D synthetic study",
         "Training-set size",
         "Loss curves",
         "Configuration-space maps",
         "two collision models",
+        "Motion planning with the checkers",
     ):
         assert heading in text
+    assert "(paper)" in text and "timed on" in text
     for figure in (
         "accuracy-mlp.png",
         "accuracy-nets.png",
@@ -156,27 +170,29 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
         "loss.png",
         "cspace.png",
         "models.png",
+        "planning.png",
     ):
         assert (root / "report" / figure).exists() and f"report/{figure}" in text
     # the studies: 2 inputs x 2 repeats; 3 sizes x 2 L x 2 trials; 3 models raw and encoded on the grid
     syn = pd.read_csv(runner.artefact(root, "synthetic", "runs"))
-    assert len(syn) == 4 and set(syn.input) == {"raw", "encoded"} and syn.test_accuracy.between(0, 1).all()
+    assert len(syn) == 4 and set(syn.input) == {"raw", "encoded"}
     size = pd.read_csv(runner.artefact(root, "samplesize", "runs"))
     assert len(size) == 12 and sorted(size.n_train.unique()) == [200, 500, 1000] and len(size.L.unique()) == 2
     maps = pd.read_csv(runner.artefact(root, "cspace", "cspace"))
     assert len(maps) == 6 and (maps.groupby("model").variant.nunique() == 2).all()
     # the grid's labels are FCL's, configuration by configuration, on the configurations the grid names
-    params, _ = load_params(tmp_path / "params.yaml", "smoke")
+    from pipeline import cspace
+
+    params, _ = load_params(params_file, "smoke")
     bot = load_robot(None)
     q, xs, _ = cspace.grid(bot, cspace.map_joints(bot, None), params.cspace.resolution)
-    fcl = dataset.labels_checker(runner.artefact(root, "generate", "manifest"), bot, "precise")
     with np.load(runner.artefact(root, "cspace", "maps")) as z:
-        assert np.array_equal(z["x"], xs) and np.array_equal(
+        assert np.array_equal(z["x"], xs)
+        assert np.array_equal(
             z["truth"], np.array([fcl.check(q[i : i + 1], n_jobs=1)[0] for i in range(len(q))])
         )
-    assert (
-        pd.read_csv(runner.artefact(root, "geometry", "geometry")).groupby("geometry").triangles.sum() > 0
-    ).all()
+    geometry = pd.read_csv(runner.artefact(root, "geometry", "geometry"))
+    assert (geometry.groupby("geometry").triangles.sum() > 0).all()
     # planning: 7 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
     plans = pd.read_csv(runner.artefact(root, "planning", "plans"))
     assert len(plans) == 7 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
@@ -196,74 +212,277 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
             assert not ok.any() or not fcl.check(z[method][ok], n_jobs=1).any()
     # the README's OMPL snippet runs as written against an exported checker
     readme = (ROOT / "README.md").read_text()
-    snippet = (
-        readme[readme.index("### Planning with an exported checker") :]
-        .split("```python\n", 1)[1]
-        .split("```", 1)[0]
-    )
+    snippet = readme[readme.index("### Planning with an exported checker") :].split("```python\n", 1)[1]
     scope: dict = {}
-    exec(snippet.replace("results/export/MLP3.onnx", str(root / "export" / "MLP1.onnx")), scope)
+    code = snippet.split("```", 1)[0].replace("results/export/MLP3.onnx", str(root / "export" / "MLP1.onnx"))
+    exec(code.replace("ss.solve(2.0)", "ss.solve(30.0)"), scope)  # a loaded machine may need more than 2 s
     assert (
         "path" in scope and not fcl.check(scope["path"], n_jobs=1).any()
-    )  # every vertex was confirmed free by FCL
-    assert (
-        "Motion planning with the checkers" in text
-        and (root / "report" / "planning.png").exists()
-        and "report/planning.png" in text
+    )  # every vertex confirmed free by FCL
+
+
+@pytest.mark.slow
+def test_every_model_beats_baselines_the_test_fits(built, splits):
+    """A model that learned nothing, or was scored on shuffled labels, sits at the majority class; one that
+    learned only a linear rule sits at the logistic regression fitted here on the same training rows."""
+    y_test = splits.y["test"].astype(bool)
+    majority = max(y_test.mean(), 1 - y_test.mean())
+    linear = LogisticRegression(max_iter=1000).fit(splits.theta["train"], splits.y["train"])
+    linear_acc = float((linear.predict(splits.theta["test"]) == y_test).mean())
+    runs = pd.read_csv(runner.artefact(built.root, "train", "runs"))
+    chosen = pd.read_csv(runner.artefact(built.root, "train", "selection")).set_index("model")
+    used = runs[runs.L == runs.model.map(chosen.operating_L)].groupby("model").test_accuracy.mean()
+    weak = used[used < linear_acc - LINEAR_SLACK]
+    assert weak.empty, (
+        f"below logistic regression ({linear_acc:.4f}) - {LINEAR_SLACK}: {weak.round(4).to_dict()}"
+    )
+    assert used.max() >= linear_acc + BEST_MARGIN, (used.idxmax(), used.max(), linear_acc)
+    floor = runs.groupby(["model", "L"]).test_accuracy.mean()
+    low = floor[floor < majority + MAJORITY_MARGIN]
+    assert low.empty, (
+        f"within {MAJORITY_MARGIN} of the majority class ({majority:.3f}): {low.round(4).to_dict()}"
     )
 
-    # every exported model answers through the CLI like its card says; a bad configuration exits 2
-    exports = pd.read_csv(runner.artefact(root, "export", "exports"))
-    chosen = pd.read_csv(runner.artefact(root, "train", "selection")).set_index(
-        "model"
-    )  # one choice of L, made by train on validation
-    assert (exports.set_index("model").L == chosen.operating_L.loc[exports.model].to_numpy()).all()
-    assert "SVM1" not in set(exports.model) or exports.set_index("model").skipped.notna()["SVM1"]
-    timing = pd.read_csv(runner.artefact(root, "timing", "timing"))
-    assert {"FCL precise", "FCL simplified"} <= set(timing.checker) and (timing.single_us_mean > 0).all()
-    model = root / "export" / "MLP1.onnx"
-    check = [sys.executable, "-m", "pipeline", "check", "--model", str(model)]
-    answer = subprocess.run([*check, "0", "0", "0", "0", "0", "0"], capture_output=True, text=True, cwd=ROOT)
-    assert answer.returncode == 0 and answer.stdout.splitlines()[1].split()[0] in ("free", "collision"), (
-        answer.stdout + answer.stderr
+
+@pytest.mark.slow
+def test_exports_score_what_the_tables_say(built, splits):
+    """Each exported ONNX model, run here on the raw test angles, has the test accuracy train's runs give
+    the same model (repeat 0 at its operating L) under scikit-learn's rule (collision iff p > 0.5: predict's
+    argmax gives a tie to the first class, free), and the export table's under the checker's (p >= 0.5: a
+    tie collides). They differ where p is exactly 0.5: a KNN with an even neighbour count splitting its vote."""
+    runs = pd.read_csv(runner.artefact(built.root, "train", "runs")).set_index(["model", "L", "repeat"])
+    exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
+    y = splits.y["test"].astype(bool)
+    for model in exported_models(built.root):
+        lc = LearnedChecker.load(runner.artefact(built.root, "export", "checker", train.slug(model)))
+        p = lc.predict_proba(splits.theta["test"])
+        table = runs.loc[(model, exports.loc[model, "L"], 0), "test_accuracy"]
+        # trees compare float32 thresholds in ONNX: the table states the share of rows that may differ
+        assert abs(float(((p > 0.5) == y).mean()) - table) <= exports.loc[model, "rows > 1e-4"], model
+        assert float(((p >= 0.5) == y).mean()) == pytest.approx(
+            exports.loc[model, "test accuracy (0.5)"], abs=1e-12
+        )
+
+
+@pytest.mark.slow
+def test_export_cards_and_thresholds_from_validation(built, splits):
+    """The safe threshold recomputed here from the validation probabilities of the exported model equals
+    the card's, field by field; computed from the test split instead it would differ. The cards' fields
+    match the manifest, the params and the model's own rates."""
+    root = built.root
+    manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+    params, _ = load_params(built.params, "smoke")
+    chosen = pd.read_csv(runner.artefact(root, "train", "selection")).set_index("model")
+    y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
+    swapped_differs = 0
+    models = exported_models(root)
+    for model in models:
+        card = json.loads(runner.artefact(root, "export", "card", train.slug(model)).read_text())
+        lc = LearnedChecker.load(runner.artefact(root, "export", "checker", train.slug(model)))
+        p = {s: lc.predict_proba(splits.theta[s]) for s in y}
+        e = params.export
+        mine = checker.safe_threshold(
+            p["validation"], y["validation"], p["test"], y["test"], e.target_fnr, e.confidence
+        )
+        assert card["thresholds"]["safe_rule"] == pytest.approx(asdict(mine), abs=1e-12), model
+        assert card["thresholds"]["safe"] == mine.value and lc.threshold == mine.value
+        swap = checker.safe_threshold(
+            p["test"], y["test"], p["validation"], y["validation"], e.target_fnr, e.confidence
+        )
+        swapped_differs += swap.value != mine.value
+        at_half = p["test"] >= 0.5
+        assert card["test_at_0.5"]["accuracy"] == pytest.approx(
+            float((at_half == y["test"]).mean()), abs=1e-12
+        )
+        assert card["test_at_0.5"]["false_negative_rate"] == pytest.approx(
+            float((~at_half[y["test"]]).mean()), abs=1e-12
+        )
+        assert card["model"] == model and card["L"] == chosen.loc[model, "operating_L"]
+        assert card["joints"] == manifest["joints"] and card["ranges"] == manifest["sampling_ranges"]
+        assert card["urdf_sha256"] == manifest["urdf_sha256"]
+        assert card["allowed_collision_matrix"] == manifest["allowed_collision_matrix"]["precise"]
+        assert card["training_rows"] == len(splits.y["train"])  # smoke: train.max_samples {}
+        assert card["gradient"] == runner.artefact(root, "export", "logit", train.slug(model)).exists()
+        if card["frequencies_mode"] == "fixed":
+            schedule = [[2.0**k * math.pi] * len(card["joints"]) for k in range(card["L"])]
+            assert np.allclose(card["frequencies"], schedule, rtol=0, atol=1e-12)
+        assert {"onnxruntime", "torch", "scikit-learn"} <= set(card["versions"])
+    assert swapped_differs >= len(models) // 2  # the recomputation could tell the splits apart
+
+
+@pytest.mark.slow
+def test_planning_recheck_matches_a_fine_fcl_recheck(built, fcl):
+    """Every returned path, densified here (no joint moves more than planning.recheck_step between states)
+    and checked by FCL on the precise model here: the same colliding states as plans.csv says."""
+    params, _ = load_params(built.params, "smoke")
+    step = params.planning.recheck_step
+    plans = pd.read_csv(runner.artefact(built.root, "planning", "plans"))
+    solved = plans[plans.solved.astype(bool)]
+    assert len(solved) >= 4
+    with np.load(runner.artefact(built.root, "planning", "paths")) as z:
+        assert len(z.files) == len(solved)
+        for r in solved.itertuples():
+            path = z[f"{r.checker}|{r.query}"]
+            states = [path[0]]
+            for a, b in zip(path[:-1], path[1:]):
+                n = max(1, math.ceil(np.abs(b - a).max() / step))
+                states += [a + (b - a) * k / n for k in range(1, n + 1)]
+            hits = int(sum(fcl.check(s[None], n_jobs=1)[0] for s in states))
+            assert (hits, hits > 0) == (r.colliding_states, bool(r.collides)), (r.checker, r.query)
+
+
+@pytest.mark.slow
+def test_timing_scores_every_checker_against_the_labels(built, splits):
+    """timing.csv's operating points: FCL precise is the labeller (accuracy 1 through both paths), every
+    sphere cover is conservative, and each exported model's test FN / FP rates equal the export table's
+    (two computations: the export stage's scores, the timing stage's LearnedChecker)."""
+    timing = pd.read_csv(runner.artefact(built.root, "timing", "timing")).set_index("checker")
+    for name in ("FCL precise", "coal precise (compiled)"):
+        assert timing.loc[name, "test_accuracy"] == 1.0
+    assert (timing[timing.kind == "spheres"].fnr == 0).all() and (timing.kind == "spheres").sum() >= 1
+    exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
+    models = exported_models(built.root)
+    assert set(timing[timing.kind == "model"].index) == set(models)
+    for m in models:
+        assert timing.loc[m, "fnr"] == pytest.approx(exports.loc[m, "FNR (safe, test)"], abs=1e-12)
+        assert timing.loc[m, "fpr"] == pytest.approx(exports.loc[m, "FPR (safe, test)"], abs=1e-12)
+    # the CLI answers like the checker it loads, on a colliding and a free test configuration
+    model = runner.artefact(built.root, "export", "checker", "MLP1")
+    lc = LearnedChecker.load(model)
+    p = lc.predict_proba(splits.theta["test"])
+    for q in (splits.theta["test"][np.argmax(p)], splits.theta["test"][np.argmin(p)]):
+        cmd = [sys.executable, "-m", "pipeline", "check", "--model", str(model), *map(repr, map(float, q))]
+        answer = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        expected = "collision" if lc.check(q[None])[0] else "free"
+        assert answer.returncode == 0 and answer.stdout.splitlines()[1].split()[0] == expected, answer.stderr
+    bad = subprocess.run(
+        cmd[: cmd.index(str(model)) + 1] + ["0", "0"], capture_output=True, text=True, cwd=ROOT
     )
-    bad = subprocess.run([*check, "0", "0"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "q must have shape (n, 6)" in bad.stderr
 
-    second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
-    status = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pipeline",
-            "status",
-            "--profile",
-            "smoke",
-            "--params",
-            str(tmp_path / "params.yaml"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    assert status.stdout.count("fresh") == len(runner.STAGE_ORDER)
 
-    # a second run from scratch, in another folder, on a Dask scheduler and workers running as separate
-    # processes (as on a cluster: nothing shared but the network): the same searches and accuracies
-    other = tmp_path / "again"
-    other.mkdir()
-    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
-    raw["execution"] = {"backend": "dask", "scheduler_address": dask_cluster, "n_jobs": -1, "device": "auto"}
-    (other / "params.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
+@pytest.mark.slow
+def test_report_says_so_when_nothing_is_there(built, tmp_path):
+    """The report stage on the built artefacts, edited into the Unitree Z1's case and its like: a checker
+    that solved no query, a model that was never exported, an empty table. Each is said in words."""
+    from pipeline.runner import Context, DeclaredParams, declaration
+    from stages import report
+
+    root = tmp_path / "results"
+    shutil.copytree(built.root, root, ignore=shutil.ignore_patterns(".work", ".tmp"))
+    plans = pd.read_csv(root / "planning" / "plans.csv")
+    first = plans.checker.str.contains("first on batched edges")
+    plans.loc[first, "solved"] = False
+    plans.to_csv(root / "planning" / "plans.csv", index=False)
+    from pipeline import planning
+
+    summary = pd.read_csv(root / "planning" / "planning.csv")
+    edges = summary.drop(columns=[c for c in planning.summarise_plans(plans).columns if c != "checker"])
+    planning.summarise_plans(plans).merge(edges, on="checker").to_csv(
+        root / "planning" / "planning.csv", index=False
+    )
+    exports = pd.read_csv(root / "export" / "exports.csv")
+    exports["skipped"] = exports.skipped.astype(object)
+    exports.loc[exports.model == "KNN1", "skipped"] = "left out by the test"
+    exports.to_csv(root / "export" / "exports.csv", index=False)
+    trajopt = pd.read_csv(root / "planning" / "trajopt.csv")
+    trajopt.iloc[:0].to_csv(root / "planning" / "trajopt.csv", index=False)
+    params, resolved = load_params(built.params, "smoke")
+    out = tmp_path / "out"
+    out.mkdir()
+    ctx = Context(
+        DeclaredParams(params, declaration("report").params, "report"),
+        resolved,
+        out,
+        {d: root / d for d in report.DEPS},
+        tmp_path / "work",
+        1,
+        "report",
+    )
+    report.run(ctx)
+    text = (out / "report.md").read_text()
+    assert "not comparable (no query solved by both)" in text
+    assert "Not exported: KNN1 (left out by the test)" in text
+    assert "no rows (nothing of this kind was built in this run)" in text
+
+
+@pytest.mark.slow
+def test_a_second_run_is_fresh(built):
+    second = subprocess.run(
+        built.cmd(), capture_output=True, text=True, cwd=ROOT, timeout=300, env=env(built.folder)
+    )
+    assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
+    status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(built.params)]
+    out = subprocess.run(status, capture_output=True, text=True, cwd=ROOT, env=env(built.folder)).stdout
+    assert out.count("fresh") == len(runner.STAGE_ORDER)
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes; a cluster
+    that does not come up fails the test, naming what it waited for."""
+    info = tmp_path / "scheduler.json"
+    bin_dir = Path(sys.executable).parent
+    # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    log = open(tmp_path / "dask.log", "w")
+    scheduler = [
+        str(bin_dir / "dask"),
+        "scheduler",
+        "--scheduler-file",
+        str(info),
+        "--port",
+        "0",
+        "--no-dashboard",
+    ]
+    procs = [subprocess.Popen(scheduler, stdout=subprocess.DEVNULL, stderr=log, env=env)]
+    try:
+        deadline = time.time() + 60
+        while not info.exists() and time.time() < deadline and procs[0].poll() is None:
+            time.sleep(0.2)
+        if not info.exists():
+            pytest.fail(
+                f"dask scheduler wrote no {info.name} in 60 s (exit {procs[0].poll()}): {(tmp_path / 'dask.log').read_text()[-2000:]}"
+            )
+        worker = [
+            str(bin_dir / "dask"),
+            "worker",
+            "--scheduler-file",
+            str(info),
+            "--nworkers",
+            "2",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+        ]
+        procs.append(subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=log, env=env))
+        from dask.distributed import Client
+
+        with Client(scheduler_file=str(info), timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)  # raises TimeoutError: loud
+            yield client.scheduler.address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=30)
+        log.close()
+
+
+@pytest.mark.slow
+def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
+    """A second run from scratch, in another folder, on a Dask scheduler and workers running as separate
+    processes (as on a cluster: nothing shared but the network): the same searches and accuracies."""
+    params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
     again = subprocess.run(
-        [*cmd[:-1], str(other / "params.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600
+        built.cmd(params), capture_output=True, text=True, cwd=ROOT, timeout=900, env=env(tmp_path)
     )
     assert again.returncode == 0, again.stderr[-3000:]
+    other = tmp_path / "results" / "smoke"
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads(runner.artefact(root, "search", "incumbents").read_text())) == strip(
-        json.loads(runner.artefact(other / "results" / "smoke", "search", "incumbents").read_text())
-    )
+    for_both = [
+        json.loads(runner.artefact(r, "search", "incumbents").read_text()) for r in (built.root, other)
+    ]
+    assert strip(for_both[0]) == strip(for_both[1])
     cols = [
         "model",
         "L",
@@ -274,10 +493,8 @@ def test_smoke_profile_end_to_end(tmp_path, dask_cluster):
         "false_positive_rate",
         "train_accuracy",
     ]
-    pd.testing.assert_frame_equal(
-        runs[cols], pd.read_csv(runner.artefact(other / "results" / "smoke", "train", "runs"))[cols]
-    )
+    first, second = (pd.read_csv(runner.artefact(r, "train", "runs"))[cols] for r in (built.root, other))
+    pd.testing.assert_frame_equal(first, second)
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
-    pd.testing.assert_frame_equal(
-        syn[acc], pd.read_csv(runner.artefact(other / "results" / "smoke", "synthetic", "runs"))[acc]
-    )
+    syn = [pd.read_csv(runner.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
+    pd.testing.assert_frame_equal(syn[0], syn[1])

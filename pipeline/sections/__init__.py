@@ -46,10 +46,15 @@ def outcome_legend(fig) -> None:
 
 
 def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
-    """CSV and LaTeX files; returns the Markdown form for report.md."""
+    """CSV and LaTeX files; returns the Markdown form for report.md (for an empty table, a sentence that
+    says so: the CSV keeps the header)."""
     df.to_csv(folder / f"{name}.csv")
     (folder / f"{name}.tex").write_text(df.to_latex(caption=caption, label=f"tab:{name}"))
-    return df.to_markdown()
+    return (
+        f"*{caption}: no rows (nothing of this kind was built in this run).*"
+        if df.empty
+        else df.to_markdown()
+    )
 
 
 def engine_rule(train: dict) -> str:

@@ -41,6 +41,8 @@ def section(study: Study) -> Render:
         )
     skipped = exports[exports.skipped.notna()]
     dof, p = len(study.manifest["joints"]), ctx.params.export
+    within = int((exported["FNR (safe, test)"] <= p.target_fnr).sum())
+    unmet = int((~exported["bound met"].astype(bool)).sum())
 
     def render(prefix: str) -> list[str]:
         lines = [
@@ -48,8 +50,15 @@ def section(study: Study) -> Render:
             "## Exported checkers",
             "",
             f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{dof}`). "
-            f"Its safe threshold is the largest whose validation false-negative rate is at most {p.target_fnr:g}; the table gives what it costs on the test split, "
-            f"with a one-sided {int(100 * p.confidence)}% upper bound on the test false-negative rate."
+            f"Its safe threshold is the largest at which the one-sided {int(100 * p.confidence)}% Clopper-Pearson upper bound of the validation false-negative rate is at most {p.target_fnr:g} "
+            f"(a point estimate within the target would exceed it on test about half the time). The table gives the validation misses and bound, then what the threshold costs on the test split, "
+            f"with the same bound on the test false-negative rate: {within} of {len(exported)} exported models keep their test FN rate within the target"
+            + (
+                f"; {unmet} have too few validation collisions to meet the bound even at 0 misses"
+                if unmet
+                else ""
+            )
+            + "."
             + (
                 f" Not exported: {', '.join(f'{r.model} ({r.skipped})' for r in skipped.itertuples())}."
                 if len(skipped)

@@ -65,6 +65,15 @@ def _net_protocol(resolved: dict, torch_version: str) -> str:
     )
 
 
+def _machine(m: dict | None) -> str:
+    """The timing stage's machine: CPU, cores, threads timed and the versions of every library timed."""
+    if m is None:
+        return "not recorded (a timing stage built before it named its machine)"
+    return f"{m['cpu']} ({m['cores']} cores; every checker timed on {m['threads']} thread); " + ", ".join(
+        f"{k} {v}" for k, v in m["versions"].items()
+    )
+
+
 def section(study: Study) -> Render:
     """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
     the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
@@ -73,6 +82,11 @@ def section(study: Study) -> Render:
     s = resolved["search"]
     trials = f"{s['n_trials']} trials" + (
         f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else ""
+    )
+    net = (
+        "no wall-clock safety net"
+        if s["walltime_s"] is None
+        else f"wall-clock safety net {s['walltime_s']} s"
     )
     header = {
         "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model: visual geometry, {manifest['triangles']['precise']:,} triangles, "
@@ -86,7 +100,7 @@ def section(study: Study) -> Render:
         "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items())
         + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
         "L grid (train)": resolved["encode"]["L"],
-        "search": f"backend {s['backend']}, {trials} per (family, L), wall-clock safety net {s['walltime_s']} s, on {s['max_samples']:,} training rows; "
+        "search": f"backend {s['backend']}, {trials} per (family, L), {net}, on {s['max_samples']:,} training rows; "
         + ", ".join(f"{f} at L {g}" for f, g in s["families"].items()),
         "repeats": resolved["train"]["repeats"],
         "MLP training": _mlp_protocol(resolved, study.runs),
@@ -94,6 +108,7 @@ def section(study: Study) -> Render:
             resolved, study.stages["train"]["packages"].get("torch", "not installed")
         ),
         "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
+        "timed on": _machine(study.stages["timing"]["summary"].get("machine")),
         "compute time per stage [s]": ", ".join(f"{s} {st['seconds']:.0f}" for s, st in study.stages.items()),
     }
     walltime_hit = [f"{i['family']} at L = {i['L']}" for i in study.incumbents if i["ended_by"] == "walltime"]

@@ -59,13 +59,17 @@ def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
     """Per method (trajopt.csv, one row per query): queries, success under FCL's re-check, median time [ms]
     and median path length of the successes [rad]."""
     g = trajopt.groupby("method", sort=False)
+    columns = ["queries", "success (FCL re-check)", "median time [ms]", "median length [rad] (successes)"]
+    if trajopt.empty:  # groupby.apply has no shape to return
+        return pd.DataFrame(columns=columns)
     return pd.DataFrame(
         {
             "queries": g.size(),
             "success (FCL re-check)": g.success.mean().round(3),
             "median time [ms]": (1000 * g.seconds.median()).round(1),
             "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2),
-        }
+        },
+        columns=columns,
     )
 
 
