@@ -63,6 +63,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py
 	$(PY) benchmarks/bench_stages.py
 	$(PY) benchmarks/bench_training.py
+	$(PY) benchmarks/bench_exact.py
+	$(PY) benchmarks/bench_spheres.py
 
 autosklearn-env: $(ASKL)/.installed
 

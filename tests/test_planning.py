@@ -168,3 +168,49 @@ def test_summary_of_a_robot_where_nothing_was_solved():
         and np.isnan(s["plan median [s]"])
         and np.isnan(s["colliding paths"])
     )
+
+
+def test_speedup_of_a_checker_that_solved_nothing():
+    """The Unitree Z1's crash: a checker with no solved query has no column in the pivot; the speed-up is
+    then undefined (NaN, 0 queries), and the report's wording says so."""
+    import pandas as pd
+
+    from pipeline.sections.planning import _times
+
+    plans = pd.DataFrame(
+        [{"checker": "fcl", "query": q, "solved": True, "plan_s": 0.1 * (q + 1)} for q in range(3)]
+        + [{"checker": "learned", "query": q, "solved": False, "plan_s": np.nan} for q in range(3)]
+    )
+    ratio, n = planning.speedup(plans, "learned", "fcl")
+    assert np.isnan(ratio) and n == 0
+    assert _times(ratio) == "not comparable (no query solved by both)"
+    plans.loc[plans.checker == "learned", ["solved", "plan_s"]] = [True, 0.05]
+    assert planning.speedup(plans, "learned", "fcl") == (pytest.approx(0.2 / 0.05), 3)
+
+
+def test_densify_and_recheck_against_a_plain_loop():
+    """densify against a loop written out state by state (each segment in the fewest equal steps that move
+    no joint more than `step`, every waypoint kept), and recheck's colliding states and penetration (the
+    longest run of colliding states, each standing for half its neighbouring segments) against the same."""
+    rng = np.random.default_rng(3)
+    path = rng.uniform(LO, HI, (6, 2))
+    step = 0.07
+    slow = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = 1
+        while np.abs(b - a).max() / n > step:
+            n += 1
+        slow += [a + (b - a) * k / n for k in range(1, n + 1)]
+    slow = np.array(slow)
+    dense = planning.densify(path, step)
+    np.testing.assert_allclose(dense, slow, rtol=0, atol=1e-12)
+    assert all((np.abs(dense - w).max(axis=1) < 1e-12).any() for w in path)  # every waypoint kept
+    hit = wall(slow)
+    worst = run = 0.0
+    for i, h in enumerate(hit):
+        share = sum(np.linalg.norm(slow[j] - slow[i]) / 2 for j in (i - 1, i + 1) if 0 <= j < len(slow))
+        run = run + share if h else 0.0
+        worst = max(worst, run)
+    rc = planning.recheck(path, wall, step)
+    assert hit.any() and rc.collides and rc.colliding_states == int(hit.sum())
+    assert rc.penetration == pytest.approx(worst, rel=1e-12)

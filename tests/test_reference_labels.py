@@ -328,6 +328,10 @@ def test_acm_matches_an_independent_reading_of_the_urdf(case, kind):
     ref, acm = case["ref"], case["checkers"][kind].acm
     assert set(acm.links) == set(ref.geoms[kind])
     assert {frozenset(p): r for p, r in acm.disabled.items()} == ref.acm[kind]
+    # and the checker checks every other pair: a pair left out of `enabled` would be missed only where no
+    # other pair collides at once, so the labels alone rarely show it
+    every = {frozenset(p) for p in itertools.combinations(sorted(ref.geoms[kind]), 2)} - set(ref.acm[kind])
+    assert {frozenset(p) for p in acm.enabled} == every and len(acm.enabled) == len(every)
 
 
 @pytest.mark.parametrize("kind", list(GEOMETRY))

@@ -88,3 +88,22 @@ def test_power_law_fit_at_its_bounds_and_failing():
     )
     assert np.abs(got["b"] * n ** -got["c"]).max() < 1e-8
     assert sample_size.fit_power_law(n, np.r_[acc[:-1], np.nan]) is None
+
+
+def test_rates_against_counts_by_hand():
+    """metrics.rates against a loop over the rows: FN = collisions called free / collisions, FP = free
+    configurations called colliding / free ones; NaN where a class is absent."""
+    from pipeline.metrics import rates
+
+    rng = np.random.default_rng(5)
+    truth, pred = rng.random(500) < 0.3, rng.random(500) < 0.6
+    fn = sum(t and not p for t, p in zip(truth, pred)) / sum(truth)
+    fp = sum(p and not t for t, p in zip(truth, pred)) / sum(not t for t in truth)
+    acc = sum(t == p for t, p in zip(truth, pred)) / len(truth)
+    r = rates(truth, pred)
+    assert r == {
+        "accuracy": pytest.approx(acc),
+        "false_negative_rate": pytest.approx(fn),
+        "false_positive_rate": pytest.approx(fp),
+    }
+    assert np.isnan(rates(np.zeros(3, bool), np.ones(3, bool))["false_negative_rate"])
