@@ -21,7 +21,10 @@ from pipeline.errors import PipelineError
 
 ENDPOINTS_REJECTED = "start or goal called colliding"  # why a query failed before planning
 FCL_STATES = "FCL precise, per state"  # OMPL's default validation with the ground truth
-FCL_EDGES = "FCL precise, batched edges"  # FCL at its best: the baseline the learned-first validator races
+FCL_EDGES = (
+    "FCL precise, batched edges"  # FCL's Python path at its best: what the learned-first validator races
+)
+COAL_STATES = "coal precise (compiled), per state"  # the same labels in C++ (pipeline.fast_exact)
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
 SHARPNESS = 4.0  # beta of the trajectory cost's softplus (per logit unit)
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)

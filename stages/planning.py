@@ -3,9 +3,10 @@
 
 The same queries for every checker (free start and goal by FCL on the precise model, goal near its
 start, the straight edge between them colliding), OMPL's RRTConnect and then its path simplification,
-each timed apart, with seven validators:
+each timed apart, with eight validators:
 - FCL precise one state at a time (OMPL's default), FCL precise with each edge's states in one batched
-  call, FCL simplified one state at a time;
+  call, FCL simplified one state at a time, and the same precise labels compiled (Pinocchio FK + coal,
+  pipeline.fast_exact) one state at a time;
 - learned alone at its safe threshold, edges batched: the lightest exported MLP (fewest weights) and the exported model
   of best validation accuracy;
 - the lightest MLP verified per state (FCL confirms every state it calls free), and learned first on
@@ -34,7 +35,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, planning, selection, train
+from pipeline import dataset, fast_exact, planning, selection, train
 from pipeline.checker import LearnedChecker, mlp_weights
 from pipeline.errors import PipelineError
 from pipeline.runner import Context
@@ -42,7 +43,7 @@ from pipeline.runner import Context
 NAME = "planning"
 PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export")
-PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl")
+PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl", "pin", "coal")
 OUTPUTS = {
     "plans": "plans.csv",
     "planning": "planning.csv",
@@ -89,9 +90,11 @@ def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
     return LearnedChecker.load(ctx.input("export", "checker", train.slug(model)), **kw)
 
 
-def _validators(ctx: Context, bot, light: str, best: str, precise) -> list[tuple[str, planning.Validator]]:
-    """(kind, validator) in the report's order; `precise` is FCL on the labels' precise model."""
+def _validators(ctx: Context, bot, light: str, best: str, fcl_p) -> list[tuple[str, planning.Validator]]:
+    """(kind, validator) in the report's order; `fcl_p` is FCL on the labels' precise model."""
     p = ctx.params.planning
+    precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
+    compiled = fast_exact.FastChecker(bot, "precise", fcl_p.acm).check  # the same labels, in C++
     fcl_s = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "simplified")
     simplified = lambda q: fcl_s.check(q, n_jobs=1)  # noqa: E731
     alone = {m: _load(ctx, m) for m in dict.fromkeys((light, best))}  # at the card's safe threshold
@@ -102,6 +105,7 @@ def _validators(ctx: Context, bot, light: str, best: str, precise) -> list[tuple
         ("FCL", V.per_state(planning.FCL_STATES, precise)),
         ("FCL", V.per_edge(planning.FCL_EDGES, precise, precise)),
         ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
+        ("coal", V.per_state(planning.COAL_STATES, compiled)),
         *[
             ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
             for m, c in alone.items()
@@ -283,7 +287,7 @@ def run(ctx: Context) -> dict:
         joints=np.array(bot.joint_names),
     )
     planning.seed_ompl(p.seed)
-    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, light, best, precise), precise)
+    plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, light, best, fcl_p), precise)
     plans.to_csv(ctx.output("plans"), index=False)
     summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.output("planning"), index=False)

@@ -77,7 +77,7 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     """Median planning time against success rate per checker; hollow red rings mark checkers with
     colliding paths (their share written beside)."""
     fig, ax = plt.subplots(figsize=(11, 5))
-    markers = {"FCL": "s", "FCL simplified": "D", "learned alone": "^", "learned + FCL": "o"}
+    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", "learned + FCL": "o"}
     for r in summary.to_dict("records"):
         t = 1000 * max(r["plan median [s]"], 1e-3)
         ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
@@ -143,6 +143,7 @@ def section(study: Study) -> Render:
     first, fcl = s.loc[first_name], s.loc[planning.FCL_EDGES]
     over_edges, n_edges = planning.speedup(plans, first_name, planning.FCL_EDGES)
     over_states, n_states = planning.speedup(plans, first_name, planning.FCL_STATES)
+    over_coal, n_coal = planning.speedup(plans, first_name, planning.COAL_STATES)
     equal = first.success >= fcl.success and not first["colliding paths"] > 0
     reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
     alone = s[s.kind == "learned alone"]
@@ -165,12 +166,14 @@ def section(study: Study) -> Render:
             f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
             f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
             f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
-            f"length of its longest stretch inside collision. One process, one thread, one run: compare ratios, not absolute times.",
+            f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
+            f"One process, one thread, one run: compare ratios, not absolute times.",
             "",
             f"- Learned first on batched edges ({first_name}) plans {_times(over_edges)} than FCL's batched edges (median planning time over the {n_edges} queries "
             f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
             f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
-            f"({n_states} queries both solved). Planning times are over solved queries; a failure costs the time limit.",
+            f"({n_states} queries both solved), and {_times(over_coal)} than the compiled exact checker one state at a time ({planning.COAL_STATES}, {n_coal} queries both solved). "
+            "Planning times are over solved queries; a failure costs the time limit.",
             f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
             f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
             f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['lightest MLP']} rejected "

@@ -174,7 +174,7 @@ def section(study: Study) -> Render:
         v = verified.iloc[0]
         lines += [
             f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
-            "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone on the same configurations: "
+            "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone (the labels' Python path) on the same configurations: "
             + "; ".join(
                 f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
                 for w, r in verified.iterrows()
