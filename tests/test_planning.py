@@ -183,7 +183,7 @@ def test_speedup_of_a_checker_that_solved_nothing():
     )
     ratio, n = planning.speedup(plans, "learned", "fcl")
     assert np.isnan(ratio) and n == 0
-    assert _times(ratio) == "not comparable (no query solved by both)"
+    assert _times(ratio, "FCL") == "cannot be compared with FCL (no query solved by both)"
     plans.loc[plans.checker == "learned", ["solved", "plan_s"]] = [True, 0.05]
     assert planning.speedup(plans, "learned", "fcl") == (pytest.approx(0.2 / 0.05), 3)
 

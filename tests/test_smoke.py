@@ -401,7 +401,8 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     )
     report.run(ctx)
     text = (out / "report.md").read_text()
-    assert "not comparable (no query solved by both)" in text
+    assert "cannot be compared with FCL's batched edges (no query solved by both)" in text
+    assert "colliding paths no path)" in text
     assert "Not exported: KNN1 (left out by the test)" in text
     assert "no rows (nothing of this kind was built in this run)" in text
 

@@ -13,13 +13,20 @@ from pipeline.sections import Render, Study
 
 EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
 REPAIR_TARGET = 0.9  # share of colliding configurations repaired
+FCL_BATCHED = "FCL's batched edges"
 
 
-def _times(ratio: float) -> str:
-    """'2.31x faster' or '3.80x slower' (a ratio of times, the other over this)."""
+def _times(ratio: float, other: str) -> str:
+    """'2.31x faster than <other>' or '3.80x slower than <other>' (a ratio of times, the other's over this);
+    NaN (one of the two solved nothing): says the two cannot be compared, and why."""
     if np.isnan(ratio):
-        return "not comparable (no query solved by both)"
-    return f"{ratio:.2f}x faster" if ratio >= 1 else f"{1 / ratio:.2f}x slower"
+        return f"cannot be compared with {other} (no query solved by both)"
+    return f"{ratio:.2f}x faster than {other}" if ratio >= 1 else f"{1 / ratio:.2f}x slower than {other}"
+
+
+def _share(x: float) -> str:
+    """A share as a percentage; 'no path' where nothing was solved (NaN)."""
+    return "no path" if np.isnan(x) else f"{x:.0%}"
 
 
 def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
@@ -169,10 +176,10 @@ def section(study: Study) -> Render:
             f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
             f"One process, one thread, one run: compare ratios, not absolute times.",
             "",
-            f"- Learned first on batched edges ({first_name}) plans {_times(over_edges)} than FCL's batched edges (median planning time over the {n_edges} queries "
+            f"- Learned first on batched edges ({first_name}) plans {_times(over_edges, FCL_BATCHED)} (median planning time over the {n_edges} queries "
             f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
-            f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {first['colliding paths']:.0%}) and {_times(over_states)} than FCL one state at a time "
-            f"({n_states} queries both solved), and {_times(over_coal)} than the compiled exact checker one state at a time ({planning.COAL_STATES}, {n_coal} queries both solved). "
+            f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {_share(first['colliding paths'])}) and {_times(over_states, 'FCL one state at a time')} "
+            f"({n_states} queries both solved), and {_times(over_coal, 'the compiled exact checker one state at a time')} ({planning.COAL_STATES}, {n_coal} queries both solved). "
             "Planning times are over solved queries; a failure costs the time limit.",
             f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
             f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
