@@ -22,6 +22,7 @@ from scipy import stats
 from pipeline.errors import PipelineError
 
 CARD_SUFFIX = ".card.json"
+POOL_SUFFIX = "-pool"  # file stem suffix of a checker retrained at the paper's scale (export.pool)
 MODES = ("model", "verified")
 
 

@@ -220,7 +220,7 @@ def run(ctx: Context) -> dict:
             ]  # fitted here, on the pool
             for res in parallel.imap(_export, jobs, n_jobs, "export at scale", big):
                 pool_rows.append(
-                    _write(ctx, res, f"{train.slug(res['task'].model)}-pool", manifest, y, len(q))
+                    _write(ctx, res, train.slug(res["task"].model) + checker.POOL_SUFFIX, manifest, y, len(q))
                 )
         tables_rows = table.set_index("model")
         pool_rows = [

@@ -35,7 +35,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from pipeline import dataset, fast_exact, robot, selection, spheres, train
-from pipeline.checker import LearnedChecker
+from pipeline.checker import POOL_SUFFIX, LearnedChecker
 from pipeline.metrics import rates
 from pipeline.runner import Context, package_versions
 
@@ -159,14 +159,14 @@ def _model_rows(ctx: Context, q: np.ndarray, q_test: np.ndarray, y_test: np.ndar
     stems = [train.slug(m) for m in listed.model[listed.skipped.isna()]]
     pool = ctx.input("export", "pool")
     if pool.exists():
-        stems += [f"{train.slug(m)}-pool" for m in pd.read_csv(pool).model.unique()]
+        stems += [train.slug(m) + POOL_SUFFIX for m in pd.read_csv(pool).model.unique()]
     rows = []
     for stem in tqdm(stems, desc="timing models", unit="model"):
         path = ctx.input("export", "checker", stem)
         card = json.loads(ctx.input("export", "card", stem).read_text())
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
-        at_scale = stem.endswith("-pool")
+        at_scale = stem.endswith(POOL_SUFFIX)
         rows.append(
             {
                 "checker": card["model"] + (" (pool)" if at_scale else ""),
