@@ -55,7 +55,7 @@ train:
   max_samples:            # training rows cap per family (missing: the whole training split)
     libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time
     k_nearest_neighbors: 20000  # predicting costs rows x queries; 20k keeps a prediction of 24k rows near 10 s
-  convergence:            # when an MLP or network stops: every one trains in PyTorch (pipeline.nets.train_module)
+  convergence:            # when an MLP or network stops: every one trains in PyTorch (pipeline.learning.nets.train_module)
     holdout: 0.1          # share of its training rows held out to watch its loss on (never the validation split)
     eval_every: 250       # updates between held-out loss evaluations
     patience: 1000        # stop after this many updates without a held-out loss improvement (4 checks), keeping the best weights

@@ -1,4 +1,4 @@
-# The study across robots (`make robots`, pipeline/robots_study.py): does positional encoding's gain hold
+# The study across robots (`make robots`, pipeline/studies/robots_study.py): does positional encoding's gain hold
 # beyond the paper's robot? Every robot runs generate -> encode -> search -> train with the shared params
 # below (overrides of params.yaml's default profile) into results/robots/<robot>/.
 robots:                    # name -> its `robot` section (package:// URDFs resolve like the meshes: robot.packages, ROS_PACKAGE_PATH, ament index, installed packages)

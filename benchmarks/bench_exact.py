@@ -1,5 +1,5 @@
 """The exact checker at its best: SelfCollisionChecker (numpy FK, numpy sphere + OBB broad phase, one
-Python fcl.collide per candidate pair) against pipeline.fast_exact.FastChecker (Pinocchio FK, coal's
+Python fcl.collide per candidate pair) against pipeline.labelling.fast_exact.FastChecker (Pinocchio FK, coal's
 broad and narrow phase, one C++ call per configuration) on the default robot's two models, each with
 the ACM the pipeline builds (compute_acm's defaults are the default profile's robot.acm_* values).
 
@@ -20,9 +20,9 @@ import time
 import numpy as np
 from tabulate import tabulate
 
-from pipeline.collision import SelfCollisionChecker, compute_acm
-from pipeline.fast_exact import FastChecker
-from pipeline.robot import GEOMETRIES, load_robot
+from pipeline.labelling.collision import SelfCollisionChecker, compute_acm
+from pipeline.labelling.fast_exact import FastChecker
+from pipeline.labelling.robot import GEOMETRIES, load_robot
 
 BLOCK = 50  # single calls per turn: long enough that each checker runs from its own warm caches
 

@@ -18,8 +18,8 @@ from importlib.resources import files
 import numpy as np
 import yourdfpy
 
-from pipeline.collision import SelfCollisionChecker, compute_acm
-from pipeline.robot import load_robot
+from pipeline.labelling.collision import SelfCollisionChecker, compute_acm
+from pipeline.labelling.robot import load_robot
 
 
 def naive_labels(checker: SelfCollisionChecker, q: np.ndarray) -> np.ndarray:

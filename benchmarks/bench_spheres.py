@@ -1,4 +1,4 @@
-"""Conservative sphere models (pipeline.spheres) against precise FCL on the default robot, one process.
+"""Conservative sphere models (pipeline.deployment.spheres) against precise FCL on the default robot, one process.
 
 Per sphere count: false-positive rate and false-negative count against FCL on uniform configurations,
 the time of one configuration per call (median over calls) and per configuration in batches, and the
@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from pipeline.collision import SelfCollisionChecker
-from pipeline.metrics import rates
-from pipeline.robot import load_robot
-from pipeline.spheres import SphereChecker
+from pipeline.deployment.spheres import SphereChecker
+from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.labelling.robot import load_robot
+from pipeline.learning.metrics import rates
 
 
 def timings(check, q: np.ndarray, n_single: int, batch: int) -> tuple[float, float]:

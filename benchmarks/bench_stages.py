@@ -19,8 +19,8 @@ from pathlib import Path
 
 import yaml
 
-from pipeline import runner
-from pipeline.config import load_params
+from pipeline.engine import runner
+from pipeline.engine.config import load_params
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import parallel, runner
-from pipeline.config import DEFAULT_PROFILE, load_params
-from pipeline.errors import PipelineError
+from pipeline.engine import parallel, runner
+from pipeline.engine.config import DEFAULT_PROFILE, load_params
+from pipeline.engine.errors import PipelineError
 
 
 def results_root(params_file: Path, profile: str) -> Path:
@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return _check(args)
         if args.command == "robots":
-            from pipeline import robots_study
+            from pipeline.studies import robots_study
 
             robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
             return 0
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _check(args) -> int:
-    from pipeline.checker import LearnedChecker
+    from pipeline.deployment.checker import LearnedChecker
 
     if (args.input is None) == (not args.q):
         raise PipelineError("give either q1 ... qn or --input FILE.csv")

@@ -10,15 +10,21 @@ cspace.csv (model, variant, L, agreement with FCL on the grid, false-negative an
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline import cspace, dataset, parallel, selection, train
-from pipeline.encoding import positional_encoding
-from pipeline.errors import ConfigError
-from pipeline.metrics import rates
-from pipeline.runner import Context
+from pipeline.engine import parallel
+from pipeline.engine.errors import ConfigError
+from pipeline.labelling import dataset
+from pipeline.learning import selection, train
+from pipeline.learning.encoding import positional_encoding
+from pipeline.learning.metrics import rates
+from pipeline.studies import cspace_map
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "cspace"
 PARAMS = ("cspace", "robot", "train")
@@ -49,8 +55,8 @@ def run(ctx: Context) -> dict:
         )
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
-    axes = cspace.map_joints(bot, p.joints, fcl.check)
-    q, xs, ys = cspace.grid(bot, axes, p.resolution)
+    axes = cspace_map.map_joints(bot, p.joints, fcl.check)
+    q, xs, ys = cspace_map.grid(bot, axes, p.resolution)
     grid_L = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     wanted = {(m, 0): "raw" for m in p.models} | {(m, int(cmp.loc[m].chosen_L)): "encoded" for m in p.models}

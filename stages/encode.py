@@ -8,13 +8,17 @@ encoding.json), and a worker only ever holds the one L it trains on. Writes enco
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline import dataset, encoding
-from pipeline.atomic import write_json
-from pipeline.runner import Context
+from pipeline.engine.atomic import write_json
+from pipeline.labelling import dataset
+from pipeline.learning import encoding
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "encode"
 PARAMS = ("encode",)

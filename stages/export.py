@@ -18,14 +18,21 @@ import dataclasses
 import io
 import json
 from dataclasses import asdict
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline import checker, dataset, export, parallel, selection, train
-from pipeline.atomic import write_json
-from pipeline.metrics import rates
-from pipeline.runner import Context, package_versions
+from pipeline.deployment import checker, onnx_export
+from pipeline.engine import parallel
+from pipeline.engine.atomic import write_json
+from pipeline.engine.versions import package_versions
+from pipeline.labelling import dataset
+from pipeline.learning import selection, train
+from pipeline.learning.metrics import rates
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "export"
 PARAMS = ("export", "robot", "train", "generate.chunk_size", "generate.max_draws")
@@ -64,9 +71,9 @@ def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
     dof = splits.theta["train"].shape[1]
     clf = model[-1]
     graph = (
-        export.torch_onnx(clf.module_, dof)
+        onnx_export.torch_onnx(clf.module_, dof)
         if hasattr(clf, "module_")
-        else export.sklearn_onnx(model, dof, task.L)
+        else onnx_export.sklearn_onnx(model, dof, task.L)
     )
     session = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"])
     input_L, dtype = train.model_input(task)
@@ -78,7 +85,7 @@ def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
         theirs[split] = model.predict_proba(splits.encoded(split, input_L, dtype=dtype)[0])[:, 1]
     try:
         traced = torch.jit.trace(
-            export.logit_module(model, dof, task.L), torch.zeros(2, dof, dtype=torch.float64)
+            onnx_export.logit_module(model, dof, task.L), torch.zeros(2, dof, dtype=torch.float64)
         )
         buffer = io.BytesIO()
         torch.jit.save(traced, buffer)

@@ -5,10 +5,15 @@ Writes dataset.parquet (joint columns by name, collision, collision_simplified, 
 
 from __future__ import annotations
 
-from pipeline import urdf_files
-from pipeline.atomic import write_json
-from pipeline.config import Params
-from pipeline.runner import Context, package_versions
+from typing import TYPE_CHECKING
+
+from pipeline.engine.atomic import write_json
+from pipeline.engine.versions import package_versions
+from pipeline.labelling import urdf_files
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.config import Params
+    from pipeline.engine.runner import Context
 
 NAME = "generate"
 PARAMS = ("robot", "generate")
@@ -35,15 +40,10 @@ def fingerprint(params: Params) -> dict[str, str]:
 def run(ctx: Context) -> dict:
     """Label balanced uniform samples by FCL into dataset.parquet and manifest.json (idle joints left
     out unless robot.joints names them); returns the stage summary for stage.json."""
-    from pipeline import (  # here: `status` imports this module for fingerprint() alone
-        collision,
-        dataset,
-        idle_joints,
-        metrics,
-        parallel,
-        robot,
-    )
-    from pipeline.errors import RobotError
+    from pipeline.engine import parallel
+    from pipeline.engine.errors import RobotError
+    from pipeline.labelling import collision, dataset, idle_joints, robot
+    from pipeline.learning import metrics
 
     p, g = ctx.params.robot, ctx.params.generate
     bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)

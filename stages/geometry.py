@@ -8,11 +8,16 @@ primitives such as boxes and cylinders are drawn tessellated, FCL checks them as
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
 
-from pipeline import dataset, mesh_figure, robot
-from pipeline.runner import Context
+from pipeline.labelling import dataset, robot
+from pipeline.report import mesh_figure
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "geometry"
 PARAMS = ("robot",)

@@ -6,7 +6,7 @@ start, the straight edge between them colliding), OMPL's RRTConnect and then its
 each timed apart, with eight validators:
 - FCL precise one state at a time (OMPL's default), FCL precise with each edge's states in one batched
   call, FCL simplified one state at a time, and the same precise labels compiled (Pinocchio FK + coal,
-  pipeline.fast_exact) one state at a time;
+  pipeline.labelling.fast_exact) one state at a time;
 - learned alone at its safe threshold, edges batched: the lightest exported MLP (fewest weights) and the exported model
   of best validation accuracy;
 - the lightest MLP verified per state (FCL confirms every state it calls free), and learned first on
@@ -30,15 +30,20 @@ from __future__ import annotations
 import gc
 import json
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, fast_exact, planning, selection, train
-from pipeline.checker import LearnedChecker, mlp_weights
-from pipeline.errors import PipelineError
-from pipeline.runner import Context
+from pipeline.deployment import motion_planning
+from pipeline.deployment.checker import LearnedChecker, mlp_weights
+from pipeline.engine.errors import PipelineError
+from pipeline.labelling import dataset, fast_exact
+from pipeline.learning import selection, train
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "planning"
 PARAMS = ("planning", "robot")
@@ -52,7 +57,7 @@ OUTPUTS = {
     "repaired": "repair.npz",
     "queries": "queries.npz",
     "paths": "paths.npz",
-}  # read back by pipeline.sections.planning
+}  # read back by pipeline.report.planning
 
 
 def _models(ctx: Context) -> tuple[str, str, str]:
@@ -90,7 +95,9 @@ def _load(ctx: Context, model: str, **kw) -> LearnedChecker:
     return LearnedChecker.load(ctx.input("export", "checker", train.slug(model)), **kw)
 
 
-def _validators(ctx: Context, bot, light: str, best: str, fcl_p) -> list[tuple[str, planning.Validator]]:
+def _validators(
+    ctx: Context, bot, light: str, best: str, fcl_p
+) -> list[tuple[str, motion_planning.Validator]]:
     """(kind, validator) in the report's order; `fcl_p` is FCL on the labels' precise model."""
     p = ctx.params.planning
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
@@ -100,12 +107,12 @@ def _validators(ctx: Context, bot, light: str, best: str, fcl_p) -> list[tuple[s
     alone = {m: _load(ctx, m) for m in dict.fromkeys((light, best))}  # at the card's safe threshold
     first = _load(ctx, light, threshold=p.first_threshold)
     verified = _load(ctx, light, threshold=p.first_threshold, mode="verified")
-    V = planning.Validator
+    V = motion_planning.Validator
     return [
-        ("FCL", V.per_state(planning.FCL_STATES, precise)),
-        ("FCL", V.per_edge(planning.FCL_EDGES, precise, precise)),
+        ("FCL", V.per_state(motion_planning.FCL_STATES, precise)),
+        ("FCL", V.per_edge(motion_planning.FCL_EDGES, precise, precise)),
         ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
-        ("coal", V.per_state(planning.COAL_STATES, compiled)),
+        ("coal", V.per_state(motion_planning.COAL_STATES, compiled)),
         *[
             ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
             for m, c in alone.items()
@@ -133,9 +140,9 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFram
         for i, (start, goal) in enumerate(queries):
             row = {"checker": v.name, "kind": kind, "query": i}
             if v.state(np.stack([start, goal])).any():  # OMPL would fail at once: say why
-                rows.append({**row, "solved": False, "reason": planning.ENDPOINTS_REJECTED})
+                rows.append({**row, "solved": False, "reason": motion_planning.ENDPOINTS_REJECTED})
                 continue
-            r = planning.plan(
+            r = motion_planning.plan(
                 v, start, goal, bot.lower, bot.upper, p.resolution, p.time_limit, p.simplify_limit
             )
             row |= {
@@ -150,10 +157,10 @@ def _plans(ctx: Context, bot, queries, validators, precise) -> tuple[pd.DataFram
             }
             if r.solved:
                 paths[path_key(v.name, i)] = r.simplified
-                rc = planning.recheck(r.simplified, precise, p.recheck_step)
+                rc = motion_planning.recheck(r.simplified, precise, p.recheck_step)
                 row |= {
-                    "length_raw": planning.path_length(r.raw),
-                    "length_simplified": planning.path_length(r.simplified),
+                    "length_raw": motion_planning.path_length(r.raw),
+                    "length_simplified": motion_planning.path_length(r.simplified),
                     "waypoints": len(r.simplified),
                     "collides": rc.collides,
                     "colliding_states": rc.colliding_states,
@@ -173,11 +180,11 @@ def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.Data
     p = ctx.params.planning.repair
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.configs].astype(np.float64)
-    target = planning.logit_threshold(ctx.params.planning.first_threshold)
+    target = motion_planning.logit_threshold(ctx.params.planning.first_threshold)
     results = {}
     for lc in models:
         t = time.perf_counter()
-        q, ok, steps = planning.repair_confirmed(
+        q, ok, steps = motion_planning.repair_confirmed(
             lc.logit(), precise, q0, bot.lower, bot.upper, target, p.margin, p.step, p.max_steps, p.rounds
         )
         results[f"gradient descent ({lc.card['model']})"] = (
@@ -187,7 +194,7 @@ def _repair(ctx: Context, bot, models: list[LearnedChecker], precise) -> pd.Data
             (time.perf_counter() - t) / len(q0),
         )
     t = time.perf_counter()
-    q, ok = planning.rejection_repair(
+    q, ok = motion_planning.rejection_repair(
         precise, q0, bot.lower, bot.upper, p.radius, 2.0, p.max_radius, p.samples, ctx.params.planning.seed
     )
     results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
@@ -216,13 +223,13 @@ def _trajopt(
     p = ctx.params.planning
     o = p.trajopt
     target = (
-        planning.logit_threshold(logit_checker.threshold) - o.margin
+        motion_planning.logit_threshold(logit_checker.threshold) - o.margin
     )  # the model plans alone: its safe threshold
-    rrt = plans[plans.checker == planning.FCL_EDGES].set_index("query")
+    rrt = plans[plans.checker == motion_planning.FCL_EDGES].set_index("query")
     rows = []
     for i, (start, goal) in enumerate(queries[: o.queries]):
         t = time.perf_counter()
-        tr = planning.optimise_path(
+        tr = motion_planning.optimise_path(
             logit_checker.logit(),
             start,
             goal,
@@ -236,7 +243,7 @@ def _trajopt(
             o.iterations,
         )
         sec = time.perf_counter() - t
-        rc = planning.recheck(tr.path, precise, p.recheck_step)
+        rc = motion_planning.recheck(tr.path, precise, p.recheck_step)
         rows.append(
             {
                 "query": i,
@@ -245,7 +252,7 @@ def _trajopt(
                 "model free": tr.model_free,
                 "seconds": sec,
                 "iterations": tr.iterations,
-                "length": planning.path_length(tr.path),
+                "length": motion_planning.path_length(tr.path),
                 "penetration": rc.penetration,
             }
         )
@@ -277,7 +284,7 @@ def run(ctx: Context) -> dict:
     light, best, differentiable = _models(ctx)
     fcl_p = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")
     precise = lambda q: fcl_p.check(q, n_jobs=1)  # noqa: E731
-    queries = planning.draw_queries(
+    queries = motion_planning.draw_queries(
         precise, bot.lower, bot.upper, p.queries, p.query_radius, p.resolution, p.seed
     )
     np.savez_compressed(
@@ -286,10 +293,10 @@ def run(ctx: Context) -> dict:
         goal=np.array([b for _, b in queries]),
         joints=np.array(bot.joint_names),
     )
-    planning.seed_ompl(p.seed)
+    motion_planning.seed_ompl(p.seed)
     plans, edges = _plans(ctx, bot, queries, _validators(ctx, bot, light, best, fcl_p), precise)
     plans.to_csv(ctx.output("plans"), index=False)
-    summary = planning.summarise_plans(plans).merge(edges, on="checker", how="left")
+    summary = motion_planning.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
     mlp = _load(ctx, light)
     repair = _repair(

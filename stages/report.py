@@ -1,7 +1,7 @@
 """report: report.md with the paper's tables beside ours, each table as CSV and LaTeX, figures as PNG.
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
-split's. The report is the ordered list of its sections (`pipeline.sections`, one module each, holding
+split's. The report is the ordered list of its sections (`pipeline.report`, one module each, holding
 its tables, figure and text). Writes into its folder: report.md, every section's tables (.csv, .tex) and
 figures (.png), summary.csv (mean/std per model and L); and <results>/report.md, the same text with links
 into report/.
@@ -9,10 +9,10 @@ into report/.
 
 from __future__ import annotations
 
-from pipeline import atomic
-from pipeline.runner import Context
-from pipeline.sections import (
-    Study,
+from typing import TYPE_CHECKING
+
+from pipeline.engine import atomic
+from pipeline.report import (
     architectures,
     comparison,
     convergence,
@@ -29,6 +29,10 @@ from pipeline.sections import (
     synthetic,
     timing,
 )
+from pipeline.report.common import Study
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "report"
 PARAMS = (

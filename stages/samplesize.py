@@ -12,15 +12,21 @@ power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapo
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline import dataset, parallel, sample_size, selection, train
-from pipeline.atomic import write_json
-from pipeline.errors import ConfigError
-from pipeline.nets import NetClassifier
-from pipeline.runner import Context
+from pipeline.engine import parallel
+from pipeline.engine.atomic import write_json
+from pipeline.engine.errors import ConfigError
+from pipeline.labelling import dataset
+from pipeline.learning import selection, train
+from pipeline.learning.nets import NetClassifier
+from pipeline.studies import sample_size
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "samplesize"
 PARAMS = (

@@ -8,13 +8,17 @@ from __future__ import annotations
 import json
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pipeline import dataset, parallel
-from pipeline.atomic import write_json
-from pipeline.runner import Context
-from pipeline.search import backends
-from pipeline.search.backends import Budget, MLPSchedule
-from pipeline.search.spaces import paper_configuration
+from pipeline.engine import parallel
+from pipeline.engine.atomic import write_json
+from pipeline.labelling import dataset
+from pipeline.learning.search import backends
+from pipeline.learning.search.backends import Budget, MLPSchedule
+from pipeline.learning.search.spaces import paper_configuration
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "search"
 PARAMS = ("search",)

@@ -10,15 +10,19 @@ validation / test accuracy, fit seconds), curves.json (training loss per epoch p
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline import parallel, synthetic
-from pipeline.atomic import write_json
-from pipeline.encoding import encoded_width
-from pipeline.nets import NetClassifier
-from pipeline.runner import Context
+from pipeline.engine import parallel
+from pipeline.engine.atomic import write_json
+from pipeline.learning.encoding import encoded_width
+from pipeline.learning.nets import NetClassifier
+from pipeline.studies import synthetic_task
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "synthetic"
 PARAMS = ("synthetic", "generate.split")
@@ -56,11 +60,11 @@ def run(ctx: Context) -> dict:
     """Run the 2D circles study, raw against encoded, and write its runs and loss curves; returns the
     mean test accuracies for stage.json."""
     p, fr = ctx.params.synthetic, ctx.params.generate.split
-    field = synthetic.circle_field(p.n_circles, p.radius, p.seed)
-    xy, y = synthetic.sample(field, p.n_samples, p.seed)
-    parts = synthetic.split(p.n_samples, (fr.train, fr.test, fr.validation))
-    map_xy = synthetic.grid(MAP_RESOLUTION)
-    net = synthetic.network(p.hidden, p.activation)
+    field = synthetic_task.circle_field(p.n_circles, p.radius, p.seed)
+    xy, y = synthetic_task.sample(field, p.n_samples, p.seed)
+    parts = synthetic_task.split(p.n_samples, (fr.train, fr.test, fr.validation))
+    map_xy = synthetic_task.grid(MAP_RESOLUTION)
+    net = synthetic_task.network(p.hidden, p.activation)
     tasks = [
         {
             "input": name,

@@ -3,7 +3,7 @@ per exported model (ONNX Runtime, one thread) the time per configuration at one 
 and in batches; FCL on the precise and the simplified model at one configuration per call (forward
 kinematics included, as a planner asks) and amortised over a large batch on one core.
 
-Beyond the paper, the verified mode (pipeline.checker: FCL confirms every configuration the model calls
+Beyond the paper, the verified mode (pipeline.deployment.checker: FCL confirms every configuration the model calls
 free, so no collision is reported free) against FCL alone, one configuration per call, on the test split
 and on a planner-like workload: configurations along straight joint-space segments.
 
@@ -13,8 +13,8 @@ that timing.csv is the decision table: one row per checker, its accuracy, FN and
 it has a gradient and whether it needs training data. The checkers: each exported model at its deployed L,
 the checkers retrained at the paper's scale, FCL on both models as the labels' own Python path, the same
 meshes and matrix through Pinocchio's FK and coal, an FCL fork (compiled broad and narrow phase,
-early exit: pipeline.fast_exact), and conservative sphere
-covers of the precise model (pipeline.spheres) at each of SPHERES_PER_LINK spheres per link.
+early exit: pipeline.labelling.fast_exact), and conservative sphere
+covers of the precise model (pipeline.deployment.spheres) at each of SPHERES_PER_LINK spheres per link.
 
 Writes verified.csv (per workload: configurations, collision rate, share sent to FCL, microseconds per
 configuration verified and FCL alone, speed-up, false negatives) and timing.csv: checker, kind (model /
@@ -29,15 +29,21 @@ from __future__ import annotations
 import json
 import os
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline import dataset, fast_exact, robot, selection, spheres, train
-from pipeline.checker import POOL_SUFFIX, LearnedChecker
-from pipeline.metrics import rates
-from pipeline.runner import Context, package_versions
+from pipeline.deployment import spheres
+from pipeline.deployment.checker import POOL_SUFFIX, LearnedChecker
+from pipeline.engine.versions import package_versions
+from pipeline.labelling import dataset, fast_exact, robot
+from pipeline.learning import selection, train
+from pipeline.learning.metrics import rates
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "timing"
 PARAMS = ("timing", "robot", "generate.seed")
@@ -45,7 +51,7 @@ DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "onnxruntime", "python-fcl", "pin", "coal", "scikit-learn", "xgboost-cpu", "torch")
 OUTPUTS = {"timing": "timing.csv", "verified": "verified.csv"}
 # spheres per link of the sphere covers timed (cuRobo and VAMP fit a handful to tens per link); a module
-# constant rather than a params key for now: a new key changes pipeline/config.py, every stage's code
+# constant rather than a params key for now: a new key changes pipeline/engine/config.py, every stage's code
 SPHERES_PER_LINK = (4, 8, 16)
 
 

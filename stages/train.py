@@ -11,15 +11,20 @@ encoding frequencies after training (networks).
 from __future__ import annotations
 
 import json
-import shutil
+from dataclasses import asdict
+from typing import TYPE_CHECKING
 
 import joblib
 import pandas as pd
 
-from pipeline import dataset, parallel, selection, train
-from pipeline.atomic import replacing, write_json
-from pipeline.families import FAMILIES
-from pipeline.runner import Context
+from pipeline.engine import parallel
+from pipeline.engine.atomic import link_or_copy, replacing, write_json
+from pipeline.labelling import dataset
+from pipeline.learning import selection, train
+from pipeline.learning.families import FAMILIES
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.runner import Context
 
 NAME = "train"
 PARAMS = ("train",)
@@ -46,35 +51,41 @@ def run(ctx: Context) -> dict:
     grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     tasks = train.tasks(p, grid, incumbents, ctx.params.execution.device)
-    todo = [t for t in tasks if not (ctx.work / f"{t.key}.json").exists()]
+    # Each run is cached by its own inputs (its task, the dataset, the code): adding an L or a model to
+    # the params fits only the new runs, and a killed run keeps every finished one.
+    ctx.units.mkdir(parents=True, exist_ok=True)
+    unit = {t.key: ctx.units / f"{t.key}-{ctx.unit_key(asdict(t), ('generate',))[:16]}" for t in tasks}
+    todo = [t for t in tasks if not unit[t.key].with_suffix(".json").exists()]
     # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
     # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must
     # be in it, or loky restarts the worker as leaking.
     todo.sort(key=lambda t: (not FAMILIES[t.family].encodes, not FAMILIES[t.family].slow, -t.L))
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):
-            key = train.Task.key_of(row["model"], row["L"], row["repeat"])
+        by_key = {t.key: t for t in todo}
+        for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):  # in any order
+            task = by_key[train.Task.key_of(row["model"], row["L"], row["repeat"])]
             if "fitted" in row:
-                with replacing(ctx.work / f"{key}.joblib") as tmp:
+                with replacing(unit[task.key].with_suffix(".joblib")) as tmp:
                     joblib.dump(row.pop("fitted"), tmp)
-            write_json(
-                ctx.work / f"{key}.json", row
-            )  # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
-    rows = [json.loads((ctx.work / f"{t.key}.json").read_text()) for t in tasks]
+            # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
+            write_json(unit[task.key].with_suffix(".json"), row)
+    rows = [json.loads(unit[t.key].with_suffix(".json").read_text()) for t in tasks]
     write_json(ctx.output("curves"), {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
     runs.to_csv(ctx.output("runs"), index=False)
     chosen = selection.select(runs)
     chosen.to_csv(ctx.output("selection"), index=False)  # the one choice of L every later stage uses
     ctx.output("models").mkdir()
-    for model, L in {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}:
-        shutil.move(
-            ctx.work / f"{train.Task.key_of(model, L, 0)}.joblib",
-            train.model_path(ctx.output("models"), model, L),
-        )
+    kept = {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}
+    for t in tasks:
+        if t.repeat == 0 and (t.model, t.L) in kept:
+            link_or_copy(
+                unit[t.key].with_suffix(".joblib"), train.model_path(ctx.output("models"), t.model, t.L)
+            )
     return {
         "runs": len(runs),
-        "resumed": len(tasks) - len(todo),
+        "fitted": len(todo),
+        "reused": len(tasks) - len(todo),
         "models": sorted(runs.model.unique().tolist()),
     }

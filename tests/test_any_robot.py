@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipeline import dataset
-from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs
-from pipeline.errors import RobotError
-from pipeline.robot import load_robot
+from pipeline.engine.errors import RobotError
+from pipeline.labelling import dataset
+from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs
+from pipeline.labelling.robot import load_robot
 from tests.conftest import ROOT, box_link, joint, write_params
 
 

@@ -2,9 +2,14 @@ import fcl
 import numpy as np
 import pytest
 
-from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, adjacent_pairs, compute_acm
-from pipeline.errors import RobotError
-from pipeline.robot import load_robot
+from pipeline.engine.errors import RobotError
+from pipeline.labelling.collision import (
+    AllowedCollisionMatrix,
+    SelfCollisionChecker,
+    adjacent_pairs,
+    compute_acm,
+)
+from pipeline.labelling.robot import load_robot
 
 
 @pytest.fixture(scope="module")

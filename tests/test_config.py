@@ -4,8 +4,8 @@ import sys
 import pytest
 import yaml
 
-from pipeline.config import load_params
-from pipeline.errors import ConfigError
+from pipeline.engine.config import load_params
+from pipeline.engine.errors import ConfigError
 from tests.conftest import ROOT, write_params
 
 
@@ -147,7 +147,7 @@ def bad(tmp_path, section, key, value):
             "nets",
             {"mlp": ["fixed"]},
             "train.nets.mlp",
-        ),  # the scikit-learn MLP is not a network of pipeline.nets
+        ),  # the scikit-learn MLP is not a network of pipeline.learning.nets
         ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
         ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
         (
@@ -255,9 +255,9 @@ def test_cli_missing_urdf_exit_2(tmp_path):
 
 def test_plain_family_names_match_the_registry():
     """config names the families without importing them; the registry and Table 1 are the truth."""
-    from pipeline import config
-    from pipeline.families import FAMILIES
-    from pipeline.paper_results import ARCHITECTURES
+    from pipeline.engine import config
+    from pipeline.learning.families import FAMILIES
+    from pipeline.studies.paper_results import ARCHITECTURES
 
     assert config.SEARCHED_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.space is not None)
     assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)
@@ -266,8 +266,8 @@ def test_plain_family_names_match_the_registry():
 
 
 def test_a_stage_reads_only_the_params_it_declares():
-    from pipeline.errors import PipelineError
-    from pipeline.runner import DeclaredParams
+    from pipeline.engine.errors import PipelineError
+    from pipeline.engine.runner import DeclaredParams
 
     params, _ = load_params(ROOT / "params.yaml", "smoke")
     view = DeclaredParams(params, ("timing", "generate.seed"), "timing")

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.encoding import encoded_width, feature_names, positional_encoding
+from pipeline.learning.encoding import encoded_width, feature_names, positional_encoding
 
 
 def slow_gamma(theta: list[float], L: int) -> list[float]:

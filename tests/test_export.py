@@ -12,13 +12,13 @@ import onnxruntime as ort
 import pytest
 from scipy import stats
 
-from pipeline import checker, export
-from pipeline.encoding import positional_encoding
-from pipeline.errors import PipelineError
-from pipeline.families import Engine
-from pipeline.nets import NetClassifier
-from pipeline.search.builder import build_estimator
-from pipeline.search.spaces import configspace
+from pipeline.deployment import checker, onnx_export
+from pipeline.engine.errors import PipelineError
+from pipeline.learning.encoding import positional_encoding
+from pipeline.learning.families import Engine
+from pipeline.learning.nets import NetClassifier
+from pipeline.learning.search.builder import build_estimator
+from pipeline.learning.search.spaces import configspace
 
 DOF = 6
 
@@ -33,7 +33,7 @@ def _run(model, q):
 def test_encoding_graph_matches_numpy(L):
     q = np.random.default_rng(L).uniform(-np.pi, np.pi, (300, DOF))
     frequencies = (2.0 ** np.arange(L) * np.pi)[:, None].repeat(DOF, axis=1)
-    encoded = ort.InferenceSession(export.encoding_graph(DOF, frequencies).SerializeToString()).run(
+    encoded = ort.InferenceSession(onnx_export.encoding_graph(DOF, frequencies).SerializeToString()).run(
         None, {"q": q}
     )[0]
     np.testing.assert_allclose(encoded, positional_encoding(q, L), rtol=0, atol=1e-6)
@@ -65,7 +65,7 @@ def test_sklearn_export_matches_the_model(family, rescaling):
     model = build_estimator(family, config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(
         positional_encoding(q, L, np.float32), y
     )
-    onnx_model = export.sklearn_onnx(model, DOF, L)
+    onnx_model = onnx_export.sklearn_onnx(model, DOF, L)
     ours = _run(onnx_model, q)[:, 1]
     theirs = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     assert np.abs(ours - theirs).max() <= 1e-4
@@ -83,8 +83,10 @@ def test_quantile_rescaling_matches_scikit_learn_at_ties_ends_and_beyond():
     X = rng.random((3000, 4)).astype(np.float32)
     X[:, 1] = np.round(X[:, 1] * 4) / 4
     qt = QuantileTransformer(n_quantiles=777, output_distribution="uniform").fit(X)
-    export._register_quantile()
-    graph = to_onnx(qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": export.OPSET})
+    onnx_export._register_quantile()
+    graph = to_onnx(
+        qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": onnx_export.OPSET}
+    )
     rows = np.vstack([rng.random((2000, 4)) * 1.4 - 0.2, qt.quantiles_]).astype(np.float32)
     ours = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"]).run(
         None, {"X": rows}
@@ -108,7 +110,7 @@ def test_booster_export_matches_but_at_split_boundaries(family, rows):
         family, dict(configspace(family).get_default_configuration()), DOF * (1 + 2 * L), seed=0
     ).fit(positional_encoding(q, L, np.float32), y)
     diff = np.abs(
-        _run(export.sklearn_onnx(model, DOF, L), q)[:, 1]
+        _run(onnx_export.sklearn_onnx(model, DOF, L), q)[:, 1]
         - model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     )
     assert np.median(diff) <= 1e-6 and np.mean(diff > 1e-4) <= rows
@@ -119,7 +121,8 @@ def test_torch_export_matches_the_model(net, frequencies):
     q, y = _toy(300)
     clf = NetClassifier(net, L=3, frequencies=frequencies, epochs=2, batch_size=64).fit(q, y)
     assert (
-        np.abs(_run(export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max() <= 1e-4
+        np.abs(_run(onnx_export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max()
+        <= 1e-4
     )
 
 
@@ -264,7 +267,7 @@ def test_fnr_upper_bound(confidence):
 def exported(tmp_path):
     q, y = _toy(300)
     clf = NetClassifier("mlp3", L=1, epochs=2, batch_size=64).fit(q, y)
-    export.save(export.torch_onnx(clf.module_, DOF), tmp_path / "m.onnx")
+    onnx_export.save(onnx_export.torch_onnx(clf.module_, DOF), tmp_path / "m.onnx")
     joints = [f"j{i}" for i in range(DOF)]
     card = {
         "model": "m",
@@ -346,14 +349,16 @@ def test_gradient_matches_finite_differences(family, tmp_path):
             engine=engine,
         ).fit(q, y)
         p = model.predict_proba(q)[:, 1]
-    module = export.logit_module(model, DOF, L)
+    module = onnx_export.logit_module(model, DOF, L)
     with torch.no_grad():
         logit = module(torch.as_tensor(q)).numpy()
     assert np.abs(1 / (1 + np.exp(-logit)) - p).max() <= 1e-4  # the logit module is the model
-    export.save_torchscript(module, DOF, tmp_path / "m.pt")
+    onnx_export.save_torchscript(module, DOF, tmp_path / "m.pt")
     joints = [f"j{i}" for i in range(DOF)]
-    export.save(
-        export.torch_onnx(model[-1].module_, DOF) if family != "mlp" else export.sklearn_onnx(model, DOF, L),
+    onnx_export.save(
+        onnx_export.torch_onnx(model[-1].module_, DOF)
+        if family != "mlp"
+        else onnx_export.sklearn_onnx(model, DOF, L),
         tmp_path / "m.onnx",
     )
     (tmp_path / "m.card.json").write_text(
@@ -384,14 +389,14 @@ def test_no_gradient_for_trees_is_named(exported, tmp_path):
         "gradient_boosting", dict(configspace("gradient_boosting").get_default_configuration()), DOF, seed=0
     ).fit(q, q[:, 0] > 0)
     with pytest.raises(ValueError, match="HistGradientBoostingClassifier has no gradient"):
-        export.logit_module(gb, DOF, 0)
+        onnx_export.logit_module(gb, DOF, 0)
 
 
 def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
     """A deliberately poor model (one epoch) on the 2-joint toy arm: alone it misses collisions; verified,
     every collision FCL finds is reported, and a changed URDF is refused."""
-    from pipeline.collision import SelfCollisionChecker
-    from pipeline.robot import load_robot
+    from pipeline.labelling.collision import SelfCollisionChecker
+    from pipeline.labelling.robot import load_robot
 
     bot = load_robot(toy_urdf)
     fcl = SelfCollisionChecker(bot, "precise", n_samples=300)
@@ -399,7 +404,7 @@ def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
     q = rng.uniform(-np.pi, np.pi, (2000, 2))
     y = fcl.check(q)
     clf = NetClassifier("mlp3", L=0, epochs=1, batch_size=256).fit(q[:500], y[:500])
-    export.save(export.torch_onnx(clf.module_, 2), tmp_path / "toy.onnx")
+    onnx_export.save(onnx_export.torch_onnx(clf.module_, 2), tmp_path / "toy.onnx")
     card = {
         "model": "toy",
         "joints": list(bot.joint_names),
@@ -449,8 +454,8 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
     retrained at scale (a million-row HistGradientBoosting fit costs ~15 min a core here)."""
     from sklearn.neural_network import MLPClassifier
 
-    from pipeline.checker import mlp_weights
-    from pipeline.train import Task
+    from pipeline.deployment.checker import mlp_weights
+    from pipeline.learning.train import Task
     from stages.export import _pool_models
 
     engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)

@@ -1,4 +1,4 @@
-"""pipeline.fast_exact: the compiled checker gives SelfCollisionChecker's labels, configuration by
+"""pipeline.labelling.fast_exact: the compiled checker gives SelfCollisionChecker's labels, configuration by
 configuration, on the default robot's two models and on hand-made robots."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pipeline.collision import AllowedCollisionMatrix, SelfCollisionChecker, compute_acm
-from pipeline.errors import RobotError
-from pipeline.fast_exact import FastChecker
-from pipeline.robot import load_robot
+from pipeline.engine.errors import RobotError
+from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker, compute_acm
+from pipeline.labelling.fast_exact import FastChecker
+from pipeline.labelling.robot import load_robot
 from tests.conftest import box_link, joint
 
 

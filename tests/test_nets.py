@@ -1,4 +1,4 @@
-"""The PyTorch networks of pipeline.nets: shapes and layers for every L, the skip path, batch-norm order,
+"""The PyTorch networks of pipeline.learning.nets: shapes and layers for every L, the skip path, batch-norm order,
 training lowers the loss, seeds repeat, learned frequencies move; the encoding layer against the numpy
 reference of the paper's equation (1)."""
 
@@ -12,8 +12,8 @@ import torch
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
-from pipeline.encoding import encoded_width, positional_encoding
-from pipeline.nets import (
+from pipeline.learning.encoding import encoded_width, positional_encoding
+from pipeline.learning.nets import (
     SKIP_LAYER,
     Checker,
     Encoding,

@@ -12,11 +12,12 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline import runner, train
-from pipeline.collision import SelfCollisionChecker
-from pipeline.config import load_params
-from pipeline.errors import PipelineError
-from pipeline.parallel import check_scheduler
+from pipeline.engine import runner
+from pipeline.engine.config import load_params
+from pipeline.engine.errors import PipelineError
+from pipeline.engine.parallel import check_scheduler
+from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.learning import train
 from tests.conftest import ROOT, write_params
 
 TINY = {
@@ -139,7 +140,7 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     with pytest.raises(KeyboardInterrupt):
         run(tmp_path, params, resolved, ["train"])
     monkeypatch.setattr(train, "run_task", real)
-    finished = list((tmp_path / "results" / ".work").glob("train-*/*.json"))
+    finished = list((tmp_path / "results" / runner.UNITS_DIR / "train").glob("*.json"))
     assert len(finished) == 3
     count = {"n": 0}
 
@@ -206,7 +207,7 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
         [
             sys.executable,
             "-c",
-            f"import time; from pathlib import Path; from pipeline.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)",
+            f"import time; from pathlib import Path; from pipeline.engine.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)",
         ],
         cwd=ROOT,
         stdout=subprocess.PIPE,
@@ -240,7 +241,7 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
 
 
 def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
-    from pipeline import urdf_files
+    from pipeline.labelling import urdf_files
 
     copy = tmp_path / "bundled.urdf"
     copy.write_text(urdf_files.DEFAULT_URDF.read_text())
@@ -274,7 +275,7 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
     shutil.copy(ROOT / "params.yaml", project / "params.yaml")
     env = {**os.environ, "PYTHONPATH": str(project)}
     script = (
-        f"from pipeline import runner; from pipeline.config import load_params; import json, pathlib, yaml\n"
+        f"from pipeline.engine import runner; from pipeline.engine.config import load_params; import json, pathlib, yaml\n"
         f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"
         f"for name, part in runner.stage_parts(r, p).items():\n"
         f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"
@@ -285,16 +286,16 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
 
 
 def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
-    """A copy of the project: editing pipeline/errors.py's code (no stage imports it directly) makes every
+    """A copy of the project: editing pipeline/engine/errors.py's code (no stage imports it directly) makes every
     stage stale, and `status` names the file; editing its docstring or a comment leaves all fresh."""
     assert "errors" not in (
         ROOT / "stages" / "encode.py"
-    ).read_text() and "pipeline/errors.py" in runner.code_closure("stages.encode")
+    ).read_text() and "pipeline/engine/errors.py" in runner.code_closure("stages.encode")
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
     project, env = built_copy(tmp_path)
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
     assert fresh.stdout.count("fresh") == len(runner.STAGE_ORDER), fresh.stdout + fresh.stderr
-    errors = project / "pipeline" / "errors.py"
+    errors = project / "pipeline" / "engine" / "errors.py"
     source = errors.read_text()
     docstring = source.split('"""')[1]
     # a comment, a docstring and the layout are not code: still fresh
@@ -304,13 +305,16 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     errors.write_text(source + "\nEDITED = 1\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
     assert len(stale) == len(runner.STAGE_ORDER) and all(
-        " stale " in line and "code changed: pipeline/errors.py" in line for line in stale
+        " stale " in line and "code changed: pipeline/engine/errors.py" in line for line in stale
     ), stale
 
 
 @pytest.mark.parametrize(
     "edited,untouched",
-    [("pipeline/nets.py", ("generate", "encode")), ("pipeline/paper_results.py", ("generate", "encode"))],
+    [
+        ("pipeline/learning/nets.py", ("generate", "encode")),
+        ("pipeline/studies/paper_results.py", ("generate", "encode")),
+    ],
 )
 def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, untouched):
     """A copy of the project: editing a network layer or a transcribed paper number reruns the stages
@@ -443,3 +447,80 @@ def test_a_stage_that_writes_an_undeclared_file_fails_and_leaves_nothing(tmp_pat
         match=r"stage 'encode' reads output 'runs' of 'train', but its DEPS \['generate'\] do not list 'train'",
     ):
         ctx.input("train", "runs")
+
+
+def test_adding_an_L_fits_only_the_new_runs(tmp_path, tiny, monkeypatch):
+    """encode.L gains L = 3: encode and train are stale, but train fits only the MLP's runs at L = 3
+    (LDA trains at train.other_L only); every other run is reused, and the tables agree on the old rows."""
+    params, resolved = tiny()
+    run(tmp_path, params, resolved, ["train"])
+    before = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
+    real, fitted = train.run_task, []
+
+    def counting(splits, task):
+        fitted.append((task.model, task.L, task.repeat))
+        return real(splits, task)
+
+    monkeypatch.setattr(train, "run_task", counting)
+    params, resolved = tiny(encode={"L": [0, 1, 2, 3]})
+    states = {s: state for s, state, _ in runner.status(tmp_path / "results", resolved, params)}
+    assert (
+        states["generate"] == states["search"] == "fresh" and states["encode"] == states["train"] == "stale"
+    )
+    run(tmp_path, params, resolved, ["train"])
+    assert sorted(fitted) == [("MLP0", 3, 0), ("MLP0", 3, 1)]
+    after = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
+    summary = runner.read_stage(tmp_path / "results", "train")["summary"]
+    assert (summary["fitted"], summary["reused"]) == (2, len(before))
+    cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy"]
+    old = after[after.L < 3][cols].sort_values(cols[:3]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(old, before[cols].sort_values(cols[:3]).reset_index(drop=True))
+
+
+def test_status_names_an_edited_or_deleted_output(tmp_path, tiny):
+    params, resolved = tiny()
+    run(tmp_path, params, resolved, ["encode"])
+    results = tmp_path / "results"
+    assert {s: st for s, st, _ in runner.status(results, resolved, params)}["encode"] == "fresh"
+    target = runner.artefact(results, "encode", "encoding")
+    os.utime(target)  # touched, same bytes: still fresh
+    assert {s: st for s, st, _ in runner.status(results, resolved, params)}["encode"] == "fresh"
+    target.write_text(target.read_text().replace("[", "[ ", 1))
+    row = {s: (st, why) for s, st, why in runner.status(results, resolved, params)}["encode"]
+    assert row[0] == "stale" and f"{target.name} edited" in row[1]
+    dataset = runner.artefact(results, "generate", "dataset")
+    dataset.unlink()
+    row = {s: (st, why) for s, st, why in runner.status(results, resolved, params)}["generate"]
+    assert row[0] == "stale" and f"{dataset.name} deleted" in row[1]
+    did, logs = run(tmp_path, params, resolved, ["encode"])  # both rebuilt, with the same keys
+    assert did == {"generate": True, "encode": True} and dataset.is_file()
+    assert all(
+        st == "fresh" for s, st, _ in runner.status(results, resolved, params) if s in ("generate", "encode")
+    )
+
+
+def test_order_comes_from_deps():
+    assert runner.topological({"c": ("b",), "b": ("a",), "a": (), "d": ("a",)}) == ("a", "b", "d", "c")
+    with pytest.raises(PipelineError, match=r"'b': DEPS \['z'\] name no stage"):
+        runner.topological({"a": (), "b": ("z",)})
+    with pytest.raises(PipelineError, match="cycle"):
+        runner.topological({"a": ("c",), "b": ("a",), "c": ("b",)})
+    position = {s: i for i, s in enumerate(runner.STAGE_ORDER)}
+    for stage in runner.STAGE_ORDER:
+        assert all(position[d] < position[stage] for d in runner.declaration(stage).deps)
+
+
+def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
+    """A copy of the project: the runner, the config and the report code each gain a line of real code;
+    generate (and every stage but the report) stays fresh, as no stage computes with the runner or the
+    config, while the report's key moves."""
+    project, env = built_copy(tmp_path)
+    for rel in ("pipeline/engine/runner.py", "pipeline/engine/config.py", "pipeline/report/common.py"):
+        with (project / rel).open("a") as fh:
+            fh.write("\nEDITED_BY_THE_TEST = 1\n")
+    status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
+    out = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
+    states = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines() if line.strip()}
+    assert states == {**dict.fromkeys(runner.STAGE_ORDER, "fresh"), "report": "stale"}, (
+        out.stdout + out.stderr
+    )

@@ -21,8 +21,8 @@ import pytest
 import trimesh
 import yourdfpy
 
-from pipeline.collision import SelfCollisionChecker
-from pipeline.robot import load_robot
+from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.labelling.robot import load_robot
 
 N_LABELS = 500  # configurations compared per robot and geometry
 N_ACM = 200  # samples of each side's always-colliding rule (params: 2000, too slow for a test)

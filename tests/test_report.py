@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from pipeline import paper_results, sections, statistics
-from pipeline.sections import architectures, comparison, convergence, frequencies, samplesize, synthetic
-from pipeline.sections import safety as safety_section
-from pipeline.sections import timing as timing_section
+from pipeline.report import architectures, common, comparison, convergence, frequencies, samplesize, synthetic
+from pipeline.report import safety as safety_section
+from pipeline.report import timing as timing_section
+from pipeline.studies import paper_results, statistics
 from tests.figures import closed_figures, colour_pixels, png_pixels
 
 # per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.
@@ -113,7 +113,7 @@ def test_tables_carry_paper_rows(runs, tmp_path):
         cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER
     )
     assert other.loc["without (paper)", "GB3"] == 0.9763
-    md = sections.write_table(table, tmp_path, "comparison-mlp", "caption")
+    md = common.write_table(table, tmp_path, "comparison-mlp", "caption")
     assert "with (paper)" in md and (tmp_path / "comparison-mlp.csv").exists()
     assert "\\caption{caption}" in (tmp_path / "comparison-mlp.tex").read_text()
     safety = safety_section.safety_table(
@@ -164,7 +164,7 @@ def test_accuracy_figure_plots_the_runs(runs, tmp_path, monkeypatch):
     """One panel per searched architecture (GB3; MLP3 with the paper's MLP3 beside it): each curve's points
     and error bars are the runs' mean and std of test accuracy per L, its dashed line the L = 0 mean, its
     star the L chosen on validation; the PNG is the figure's size and shows both MLP colours."""
-    from pipeline.sections import COLOURS
+    from pipeline.report.common import COLOURS
 
     cmp = statistics.compare(runs, 0.05)
     figures = closed_figures(monkeypatch)
@@ -199,7 +199,7 @@ def test_accuracy_figure_plots_the_runs(runs, tmp_path, monkeypatch):
 def test_safety_figure_plots_each_model_at_its_operating_L(runs, tmp_path, monkeypatch):
     """One point per model at (mean FN rate, mean test accuracy) of its operating L (the whole grid's best
     validation mean), coloured by table and architecture, named beside it; FCL's simplified model apart."""
-    from pipeline.sections import COLOURS
+    from pipeline.report.common import COLOURS
 
     cmp = statistics.compare(runs, 0.05)
     figures = closed_figures(monkeypatch)
@@ -415,7 +415,7 @@ def test_recommendation_is_the_fastest_within_both_bars():
 def test_one_selection_chosen_on_validation_never_on_test(runs):
     """selection.select against a plain loop over the fixture; test accuracies play no part (scrambling
     them changes nothing), and the report's table uses the same L."""
-    from pipeline import selection
+    from pipeline.learning import selection
 
     sel = selection.select(runs).set_index("model")
     for model, g in runs.groupby("model"):

@@ -129,7 +129,7 @@ def test_the_readme_stage_table_lists_what_each_stage_declares():
     """The README's 'Stages and artefacts' table: one row per stage, in order, whose 'reads' column is
     the stage's PARAMS (in backticks) and then its DEPS (the report: 'all above'), and whose 'writes'
     column names every output its OUTPUTS declare."""
-    from pipeline import runner
+    from pipeline.engine import runner
 
     lines = (ROOT / "README.md").read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
@@ -157,7 +157,7 @@ def test_every_artefact_file_name_is_spelt_once():
     the path). Drivers outside the stages (the robots study) name their own files."""
     import ast
 
-    from pipeline import runner
+    from pipeline.engine import runner
 
     declared = {
         pattern: stage

@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import runner
+from pipeline.engine import runner
 from tests.conftest import ROOT, write_params
 
 SECTIONS = {
@@ -82,11 +82,11 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     kill_when(killed, ".work/generate-*/chunk_*.npz", 3)
     kill_when(killed, ".work/search-*/done/*/incumbent.json", 2)
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
-    kill_when(killed, ".work/train-*/[!.]*.json", 3)
+    kill_when(killed, ".units/train/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
     final = subprocess.run(cli(killed), cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert final.returncode == 0, final.stderr[-3000:]
-    assert summary(killed_dir / "results", "train")["resumed"] >= 3
+    assert summary(killed_dir / "results", "train")["reused"] >= 3
 
     a, b = clean_dir / "results", killed_dir / "results"
     pd.testing.assert_frame_equal(

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import yourdfpy
 
-from pipeline.errors import RobotError
-from pipeline.robot import DEFAULT_JOINTS, load_robot
+from pipeline.engine.errors import RobotError
+from pipeline.labelling.robot import DEFAULT_JOINTS, load_robot
 from tests.conftest import box_link, joint
 
 
@@ -135,8 +135,8 @@ def _wheeled_arm(tmp_path):
 def test_idle_joints_are_found_by_kinematics_and_by_labels(tmp_path):
     """The sensor joint moves no link with geometry; the wheel turns a cylinder about its axis, which changes
     no label; the arm joints both change labels. Checked against a brute-force relabelling."""
-    from pipeline import idle_joints
-    from pipeline.collision import SelfCollisionChecker
+    from pipeline.labelling import idle_joints
+    from pipeline.labelling.collision import SelfCollisionChecker
 
     bot = load_robot(_wheeled_arm(tmp_path))
     assert bot.joint_names == ("j1", "j2", "wheel_joint", "sensor_joint")
@@ -162,8 +162,8 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
     joints stay as named, idle or not."""
     import json
 
-    from pipeline import runner
-    from pipeline.config import load_params
+    from pipeline.engine import runner
+    from pipeline.engine.config import load_params
     from tests.conftest import write_params
 
     urdf = _wheeled_arm(tmp_path)
@@ -189,7 +189,7 @@ def test_mesh_hashes_are_memoised_by_path_size_and_mtime(tmp_path, hash_state):
     import hashlib
     import os
 
-    from pipeline import urdf_files
+    from pipeline.labelling import urdf_files
 
     mesh = tmp_path / "part.stl"
     mesh.write_bytes(b"solid a")

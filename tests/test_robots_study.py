@@ -9,8 +9,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline import robots_study, runner
-from pipeline.errors import ConfigError
+from pipeline.engine import runner
+from pipeline.engine.errors import ConfigError
+from pipeline.studies import robots_study
 from tests.conftest import write_params
 from tests.figures import closed_figures, colour_pixels, png_pixels
 

@@ -8,11 +8,11 @@ import pytest
 from ConfigSpace import CategoricalHyperparameter, EqualsCondition
 from ConfigSpace.util import deactivate_inactive_hyperparameters
 
-from pipeline.errors import PipelineError
-from pipeline.families import FAMILIES, searchable
-from pipeline.search import backends
-from pipeline.search.builder import build_estimator
-from pipeline.search.spaces import configspace, paper_configuration
+from pipeline.engine.errors import PipelineError
+from pipeline.learning.families import FAMILIES, searchable
+from pipeline.learning.search import backends
+from pipeline.learning.search.builder import build_estimator
+from pipeline.learning.search.spaces import configspace, paper_configuration
 
 # (name, kind, range or choices, log, default) per auto-sklearn 0.15 (shared reference table)
 REFERENCE = {
@@ -283,8 +283,8 @@ def test_same_seed_same_model_even_when_rescaling_subsamples():
 def test_registry_is_the_one_list_of_families(tmp_path):
     from typing import get_args
 
-    from pipeline.config import Family, Net, Searched
-    from pipeline.train import model_name
+    from pipeline.engine.config import Family, Net, Searched
+    from pipeline.learning.train import model_name
 
     assert get_args(Family) == tuple(FAMILIES)  # params accept exactly the registry's families
     assert set(get_args(Searched)) | set(get_args(Net)) == set(FAMILIES) and not set(

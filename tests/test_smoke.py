@@ -25,10 +25,13 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline import checker, dataset, runner, train
-from pipeline.checker import LearnedChecker
-from pipeline.config import load_params
-from pipeline.robot import load_robot
+from pipeline.deployment import checker
+from pipeline.deployment.checker import LearnedChecker
+from pipeline.engine import runner
+from pipeline.engine.config import load_params
+from pipeline.labelling import dataset
+from pipeline.labelling.robot import load_robot
+from pipeline.learning import train
 from tests.conftest import ROOT
 
 # The end-to-end floors (2,000 training rows, engines capped at 200 updates). A model that learned nothing,
@@ -181,11 +184,11 @@ def test_smoke_profile_end_to_end(built, fcl):
     maps = pd.read_csv(runner.artefact(root, "cspace", "cspace"))
     assert len(maps) == 6 and (maps.groupby("model").variant.nunique() == 2).all()
     # the grid's labels are FCL's, configuration by configuration, on the configurations the grid names
-    from pipeline import cspace
+    from pipeline.studies import cspace_map
 
     params, _ = load_params(params_file, "smoke")
     bot = load_robot(None)
-    q, xs, _ = cspace.grid(bot, cspace.map_joints(bot, None), params.cspace.resolution)
+    q, xs, _ = cspace_map.grid(bot, cspace_map.map_joints(bot, None), params.cspace.resolution)
     with np.load(runner.artefact(root, "cspace", "maps")) as z:
         assert np.array_equal(z["x"], xs)
         assert np.array_equal(
@@ -365,7 +368,7 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
 def test_report_says_so_when_nothing_is_there(built, tmp_path):
     """The report stage on the built artefacts, edited into the Unitree Z1's case and its like: a checker
     that solved no query, a model that was never exported, an empty table. Each is said in words."""
-    from pipeline.runner import Context, DeclaredParams, declaration
+    from pipeline.engine.runner import Context, DeclaredParams, declaration
     from stages import report
 
     root = tmp_path / "results"
@@ -374,11 +377,13 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     first = plans.checker.str.contains("first on batched edges")
     plans.loc[first, "solved"] = False
     plans.to_csv(root / "planning" / "plans.csv", index=False)
-    from pipeline import planning
+    from pipeline.deployment import motion_planning
 
     summary = pd.read_csv(root / "planning" / "planning.csv")
-    edges = summary.drop(columns=[c for c in planning.summarise_plans(plans).columns if c != "checker"])
-    planning.summarise_plans(plans).merge(edges, on="checker").to_csv(
+    edges = summary.drop(
+        columns=[c for c in motion_planning.summarise_plans(plans).columns if c != "checker"]
+    )
+    motion_planning.summarise_plans(plans).merge(edges, on="checker").to_csv(
         root / "planning" / "planning.csv", index=False
     )
     exports = pd.read_csv(root / "export" / "exports.csv")

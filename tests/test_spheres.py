@@ -2,9 +2,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipeline.collision import SelfCollisionChecker
-from pipeline.robot import Element, load_robot
-from pipeline.spheres import SphereChecker, fit_link_spheres, link_pieces, piece_size, triangle_pieces
+from pipeline.deployment.spheres import (
+    SphereChecker,
+    fit_link_spheres,
+    link_pieces,
+    piece_size,
+    triangle_pieces,
+)
+from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.labelling.robot import Element, load_robot
 
 COUNTS = (4, 12)
 

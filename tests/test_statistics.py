@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import optimize, stats
 
-from pipeline import sample_size, statistics
+from pipeline.studies import sample_size, statistics
 
 
 @pytest.mark.parametrize(
@@ -93,7 +93,7 @@ def test_power_law_fit_at_its_bounds_and_failing():
 def test_rates_against_counts_by_hand():
     """metrics.rates against a loop over the rows: FN = collisions called free / collisions, FP = free
     configurations called colliding / free ones; NaN where a class is absent."""
-    from pipeline.metrics import rates
+    from pipeline.learning.metrics import rates
 
     rng = np.random.default_rng(5)
     truth, pred = rng.random(500) < 0.3, rng.random(500) < 0.6

@@ -5,23 +5,25 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import cspace, sample_size, sections, selection, synthetic
-from pipeline.config import load_params
-from pipeline.errors import ConfigError
-from pipeline.robot import load_robot
-from pipeline.runner import Context
+from pipeline.engine.config import load_params
+from pipeline.engine.errors import ConfigError
+from pipeline.engine.runner import Context
+from pipeline.labelling.robot import load_robot
+from pipeline.learning import selection
+from pipeline.report import common
+from pipeline.studies import cspace_map, sample_size, synthetic_task
 from stages import cspace as cspace_stage
 from stages import samplesize as samplesize_stage
 from tests.conftest import write_params
 
 
 def test_circle_field_is_seeded_and_labels_like_a_loop():
-    a, b, c = (synthetic.circle_field(25, (0.02, 0.15), s) for s in (3, 3, 4))
+    a, b, c = (synthetic_task.circle_field(25, (0.02, 0.15), s) for s in (3, 3, 4))
     assert np.array_equal(a.centres, b.centres) and np.array_equal(a.radii, b.radii)
     assert not np.array_equal(a.centres, c.centres)
     assert a.radii.min() >= 0.02 and a.radii.max() <= 0.15 and ((a.centres >= 0) & (a.centres <= 1)).all()
-    xy, y = synthetic.sample(a, 3000, 3)
-    xy2, y2 = synthetic.sample(a, 3000, 3)
+    xy, y = synthetic_task.sample(a, 3000, 3)
+    xy2, y2 = synthetic_task.sample(a, 3000, 3)
     assert np.array_equal(xy, xy2) and np.array_equal(y, y2)
     slow = [
         any((px - cx) ** 2 + (py - cy) ** 2 <= r * r for (cx, cy), r in zip(a.centres, a.radii))
@@ -31,25 +33,25 @@ def test_circle_field_is_seeded_and_labels_like_a_loop():
 
 
 def test_split_partitions_and_grid_is_row_major_in_y():
-    parts = synthetic.split(1000, (0.7, 0.2, 0.1))
+    parts = synthetic_task.split(1000, (0.7, 0.2, 0.1))
     idx = np.concatenate([np.arange(1000)[s] for s in parts.values()])
     assert [s.stop - s.start for s in parts.values()] == [700, 200, 100] and np.array_equal(
         idx, np.arange(1000)
     )
-    g = synthetic.grid(4)
+    g = synthetic_task.grid(4)
     assert (
         g.shape == (16, 2)
         and np.allclose(g[:4, 1], 0.125)
         and np.allclose(g[:4, 0], [0.125, 0.375, 0.625, 0.875])
     )
-    assert synthetic.network([32, 32], "relu") == "relu32x32"
+    assert synthetic_task.network([32, 32], "relu") == "relu32x32"
 
 
 def test_cspace_grid_moves_two_joints_over_their_ranges(chain7_urdf):
     bot = load_robot(chain7_urdf)
-    axes = cspace.map_joints(bot, None)
+    axes = cspace_map.map_joints(bot, None)
     assert axes == (1, 2)
-    q, xs, ys = cspace.grid(bot, axes, 5)
+    q, xs, ys = cspace_map.grid(bot, axes, 5)
     assert q.shape == (25, bot.dof) and np.allclose(xs, np.linspace(bot.lower[1], bot.upper[1], 5))
     others = [k for k in range(bot.dof) if k not in axes]
     assert np.allclose(q[:, others], bot.default_configuration()[others])
@@ -58,11 +60,11 @@ def test_cspace_grid_moves_two_joints_over_their_ranges(chain7_urdf):
             q[row * 5 : (row + 1) * 5, 1], xs
         )
     names = list(bot.joint_names)
-    assert cspace.map_joints(bot, [names[3], names[0]]) == (3, 0)
+    assert cspace_map.map_joints(bot, [names[3], names[0]]) == (3, 0)
     with pytest.raises(ConfigError, match="cspace.joints.*nope"):
-        cspace.map_joints(bot, ["nope", names[0]])
+        cspace_map.map_joints(bot, ["nope", names[0]])
     with pytest.raises(ConfigError, match="cspace.joints"):
-        cspace.map_joints(bot, [names[0], names[0]])
+        cspace_map.map_joints(bot, [names[0], names[0]])
 
 
 def test_power_law_fit_recovers_known_curve():
@@ -75,8 +77,8 @@ def test_power_law_fit_recovers_known_curve():
 def test_outcome_colours_follow_the_paper():
     truth = np.array([True, False, False, True])
     pred = np.array([True, False, True, False])
-    assert sections.outcome(truth, pred).tolist() == [0, 1, 2, 3]
-    assert [c for _, c in sections.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
+    assert common.outcome(truth, pred).tolist() == [0, 1, 2, 3]
+    assert [c for _, c in common.OUTCOMES] == ["tab:blue", "tab:green", "tab:orange", "tab:red"]
 
 
 def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:

@@ -1,0 +1,556 @@
+"""Cached, atomic, resumable, locked stage execution (what `python -m pipeline run|status` drives).
+
+A stage is a module in `stages/` declaring NAME, PARAMS (dotted params keys it reads), DEPS (upstream
+stages), PACKAGES (distributions its results depend on), OUTPUTS (name -> the file or folder it writes;
+'{}' in one stands for a part the stage fills, as '{}.onnx'; consumers ask `ctx.input(stage, name)`, so
+an artefact's file name is spelt once, and a stage that writes anything undeclared fails), optionally fingerprint(params) (content hashes
+of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
+source of every project module it imports directly or not, the package versions and the fingerprint;
+stage.json records each part, so `status` can say which one changed. Work happens in a temporary folder
+renamed into place on success, so a killed run leaves nothing a later run would trust. Long stages keep
+finished units in <root>/.work/<stage>-<key>/ and a rerun after a kill continues from them. One run at a
+time holds <root>/.lock.
+"""
+
+from __future__ import annotations
+
+import ast
+import fcntl
+import fnmatch
+import graphlib
+import hashlib
+import importlib
+import json
+import os
+import shutil
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+from typing import Iterator
+
+import yaml
+
+from pipeline.engine.atomic import write_json
+from pipeline.engine.config import Params, load_resolved, params_slice
+from pipeline.engine.errors import PipelineError
+from pipeline.engine.versions import package_versions
+
+STAGE_FILE = "stage.json"
+RESOLVED_PARAMS = "params.resolved.yaml"
+LOCK_FILE = ".lock"
+UNITS_DIR = ".units"  # per stage, finished units by content key (Context.unit_key); safe to delete
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+PROJECT_PACKAGES = ("pipeline", "stages")
+
+
+UNKEYED_PARAMS = (
+    "execution",
+)  # where work runs, not what it gives: every stage may read it, none is keyed on it
+
+
+class DeclaredParams:
+    """A stage's view of the params: the sections and dotted keys its PARAMS declare (and
+    UNKEYED_PARAMS). Reading anything else raises PipelineError naming the key, so an undeclared
+    dependency cannot hide behind an upstream stage's key."""
+
+    def __init__(self, params, declared: tuple[str, ...], stage: str, prefix: str = ""):
+        self._params, self._declared, self._stage, self._prefix = params, declared, stage, prefix
+
+    def __getattr__(self, name: str):
+        key = self._prefix + name
+        value = getattr(self._params, name)
+        if any(key == d or key.startswith(d + ".") for d in (*self._declared, *UNKEYED_PARAMS)):
+            return value
+        if any(d.startswith(key + ".") for d in self._declared):
+            return DeclaredParams(value, self._declared, self._stage, key + ".")
+        raise PipelineError(
+            f"stage {self._stage!r} reads params key {key!r}, which its PARAMS {list(self._declared)} do not declare"
+        )
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a stage's run() gets: validated params as far as it declared them (and their resolved plain form), its output folder
+    (temporary until it returns), its upstream stages' final folders, a work folder that survives a
+    kill, the worker count, and a unit cache that survives the stage (see unit_key)."""
+
+    params: DeclaredParams  # the Params, restricted to what the stage declared
+    resolved: dict
+    out: Path
+    inputs: dict[str, Path]
+    work: Path
+    n_jobs: int
+    stage: str = ""
+    units: Path = Path()  # <root>/.units/<stage>/: finished units by content key, kept across params edits
+    part: dict = field(default_factory=dict)  # this stage's key parts (stage_parts)
+
+    def unit_key(self, unit: object, deps: tuple[str, ...]) -> str:
+        """Content key of one unit of work: its own description (`unit`, JSON-able), the keys of the upstream
+        stages it reads (`deps`, some of DEPS), this stage's code and package versions, but not the stage's
+        params: a unit whose own inputs are unchanged keeps its key when the params add other units."""
+        unknown = sorted(set(deps) - set(self.part["deps"]))
+        if unknown:
+            raise PipelineError(f"stage {self.stage!r}: unit inputs {unknown} are not among its DEPS")
+        payload = {
+            "stage": self.stage,
+            "unit": unit,
+            "deps": {d: self.part["deps"][d] for d in deps},
+            "code": self.part["code"],
+            "packages": self.part["packages"],
+        }
+        return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
+
+    def output(self, name: str, part: str = "") -> Path:
+        """Where this stage writes its declared output `name` (`part` fills a '{}' in it)."""
+        return self.out / artefact_name(self.stage, name, part)
+
+    def input(self, stage: str, name: str, part: str = "") -> Path:
+        """The declared output `name` of upstream `stage`, one of this stage's DEPS."""
+        if stage not in self.inputs:
+            raise PipelineError(
+                f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} do not list {stage!r}"
+            )
+        return self.inputs[stage] / artefact_name(stage, name, part)
+
+    def record(self, stage: str) -> dict:
+        """The stage.json of upstream `stage` (its key, timings and summary), one of this stage's DEPS."""
+        if stage not in self.inputs:
+            raise PipelineError(
+                f"stage {self.stage!r} reads the record of {stage!r}, which its DEPS do not list"
+            )
+        return json.loads((self.inputs[stage] / STAGE_FILE).read_text())
+
+
+def stage_module(name: str) -> ModuleType:
+    """The stage's module, stages.<name> (imported: only to run it or read OUTPUTS and fingerprint)."""
+    return importlib.import_module(f"stages.{name}")
+
+
+def artefact_name(stage: str, name: str, part: str = "") -> str:
+    """The file name of `stage`'s declared output `name`, its '{}' filled with `part`."""
+    outputs = stage_module(stage).OUTPUTS
+    if name not in outputs:
+        raise PipelineError(f"stage {stage!r} declares no output {name!r}; its OUTPUTS: {sorted(outputs)}")
+    pattern = outputs[name]
+    if ("{}" in pattern) != bool(part):
+        raise PipelineError(
+            f"output {name!r} of stage {stage!r} is {pattern!r}: "
+            + ("it takes no part" if part else "give the part that fills '{}'")
+        )
+    return pattern.replace("{}", part)
+
+
+def artefact(root: Path, stage: str, name: str, part: str = "") -> Path:
+    """A declared output of `stage` in the results folder `root` (for tests, benchmarks and users' scripts)."""
+    return root / stage / artefact_name(stage, name, part)
+
+
+def _undeclared(stage: str, folder: Path) -> list[str]:
+    """What `stage` wrote into `folder` that its OUTPUTS do not declare."""
+    patterns = [p.replace("{}", "*") for p in stage_module(stage).OUTPUTS.values()]
+    return sorted(
+        f.name for f in folder.iterdir() if not any(fnmatch.fnmatchcase(f.name, p) for p in patterns)
+    )
+
+
+@dataclass(frozen=True)
+class Declaration:
+    """What a stage module declares at its top level, read from its source without importing it (so
+    `status` and a no-op `run` import neither torch nor ONNX): the params keys it reads, its upstream
+    stages, the distributions its results depend on, and whether it fingerprints input files."""
+
+    name: str
+    params: tuple[str, ...]
+    deps: tuple[str, ...]
+    packages: tuple[str, ...]
+    fingerprints: bool
+
+
+@lru_cache(maxsize=None)
+def declaration(name: str) -> Declaration:
+    """The Declaration of stage `name`, from stages/<name>.py's literal NAME, PARAMS, DEPS and PACKAGES."""
+    path = PROJECT_ROOT / "stages" / f"{name}.py"
+    values, fingerprints = {}, False
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            values[node.targets[0].id] = node.value
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value is not None:
+            values[node.target.id] = node.value
+        fingerprints |= isinstance(node, ast.FunctionDef) and node.name == "fingerprint"
+    try:
+        get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES")}
+    except (KeyError, ValueError) as exc:
+        raise PipelineError(
+            f"{path}: NAME, PARAMS, DEPS and PACKAGES must be literal top-level assignments ({exc})"
+        ) from None
+    return Declaration(
+        get["NAME"], tuple(get["PARAMS"]), tuple(get["DEPS"]), tuple(get["PACKAGES"]), fingerprints
+    )
+
+
+def topological(deps: dict[str, tuple[str, ...]]) -> tuple[str, ...]:
+    """The stages in an order where each comes after its DEPS (ties by name, so the order is stable).
+    An unknown upstream stage or a cycle raises PipelineError naming it."""
+    for name, upstream in deps.items():
+        unknown = sorted(set(upstream) - deps.keys())
+        if unknown:
+            raise PipelineError(f"stage {name!r}: DEPS {unknown} name no stage; stages are {sorted(deps)}")
+    sorter = graphlib.TopologicalSorter({name: sorted(deps[name]) for name in sorted(deps)})
+    try:
+        sorter.prepare()
+    except graphlib.CycleError as exc:
+        raise PipelineError(f"the stages' DEPS form a cycle: {' -> '.join(exc.args[1])}") from None
+    order: list[str] = []
+    while sorter.is_active():
+        ready = sorted(sorter.get_ready())
+        order += ready
+        sorter.done(*ready)
+    return tuple(order)
+
+
+STAGE_ORDER = topological(
+    {
+        f.stem: declaration(f.stem).deps
+        for f in sorted((PROJECT_ROOT / "stages").glob("*.py"))
+        if f.stem != "__init__"
+    }
+)
+
+
+def _module_file(name: str) -> Path | None:
+    """The source file of a project module name, or None when the name is not a project module."""
+    if name.split(".")[0] not in PROJECT_PACKAGES:
+        return None
+    base = PROJECT_ROOT.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _source(name: str, path: Path) -> tuple[frozenset[str], str]:
+    """(project modules the module's source imports, sha256 of its code), memoised per file version."""
+    stat = path.stat()
+    return _parsed(name, path, stat.st_mtime_ns, stat.st_size)
+
+
+def _without_docstrings(tree: ast.Module) -> ast.Module:
+    """The tree with every module, class and function docstring removed (in place)."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                if isinstance(first.value.value, str):
+                    node.body = node.body[1:] or [ast.Pass()]
+    return tree
+
+
+def _without_type_checking(tree: ast.Module) -> ast.Module:
+    """The tree without its top-level `if TYPE_CHECKING:` blocks (in place): an import for annotations
+    only (a stage's Context) runs nothing, so it neither enters the closure nor the hash."""
+    tree.body = [
+        node
+        for node in tree.body
+        if not (
+            isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"
+        )
+    ]
+    return tree
+
+
+@lru_cache(maxsize=None)
+def _parsed(name: str, path: Path, mtime_ns: int, size: int) -> tuple[frozenset[str], str]:
+    """_source: the imports at any depth of the code (static, via ast), and the hash of the syntax tree
+    without docstrings or line numbers, so that editing a comment, a docstring or the layout reruns
+    nothing while any change to what the code does reruns its stages."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = _without_type_checking(ast.parse(path.read_text(), str(path)))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parent = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                base = f"{parent}.{base}" if base else parent
+            found.add(base)
+            found |= {f"{base}.{a.name}" for a in node.names}  # `from pipeline import dataset` names a module
+    out = set()
+    for mod in found:
+        parts = mod.split(".")
+        out |= {".".join(parts[:i]) for i in range(1, len(parts) + 1) if _module_file(".".join(parts[:i]))}
+    code = hashlib.sha256(ast.dump(_without_docstrings(tree)).encode()).hexdigest()
+    return frozenset(out), code
+
+
+def code_closure(name: str) -> dict[str, str]:
+    """Code hash (see _parsed) of `name` and of every project module it imports, directly or not, keyed
+    by the file's path relative to the project root."""
+    seen, stack, files = set(), [name], {}
+    while stack:
+        mod = stack.pop()
+        if mod in seen:
+            continue
+        seen.add(mod)
+        path = _module_file(mod)
+        imports, files[str(path.relative_to(PROJECT_ROOT))] = _source(mod, path)
+        stack.extend(imports - seen)
+    return dict(sorted(files.items()))
+
+
+def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
+    """Per stage, upstream first, what its key hashes: params slice, upstream keys, code, packages,
+    input fingerprint; plus the key itself."""
+    parts: dict[str, dict] = {}
+    for name in STAGE_ORDER:
+        dec = declaration(name)
+        part = {
+            "params": params_slice(resolved, dec.params),
+            "deps": {d: parts[d]["key"] for d in dec.deps},
+            "code": code_closure(f"stages.{name}"),
+            "packages": package_versions(dec.packages),
+            "inputs": stage_module(name).fingerprint(params) if dec.fingerprints else {},
+        }
+        part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()
+        parts[name] = part
+    return parts
+
+
+def built_with(root: Path) -> tuple[Params, dict, Path]:
+    """The params a results folder was built with: those saved beside its most recently finished stage
+    (params, resolved dict, the file). Raises PipelineError when no stage of it has finished."""
+    done = [
+        (read_stage(root, name)["finished"], root / name / RESOLVED_PARAMS)
+        for name in STAGE_ORDER
+        if read_stage(root, name) is not None and (root / name / RESOLVED_PARAMS).is_file()
+    ]
+    if not done:
+        raise PipelineError(
+            f"{root}: no finished stage with its {RESOLVED_PARAMS}; give --params FILE to compare with"
+        )
+    source = max(done)[1]
+    return (*load_resolved(source), source)
+
+
+def read_stage(root: Path, name: str) -> dict | None:
+    """The stage.json of stage `name` under `root` as a dict, or None where it is missing or unreadable."""
+    f = root / name / STAGE_FILE
+    try:
+        return json.loads(f.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def output_files(folder: Path) -> dict[str, list]:
+    """[size, mtime_ns, sha256] of every file a stage wrote, by path relative to its folder (its record
+    and resolved params aside): what `status` checks an artefact against."""
+    out = {}
+    for f in sorted(folder.rglob("*")):
+        if f.is_file() and f.name not in (STAGE_FILE, RESOLVED_PARAMS):
+            st = f.stat()
+            out[str(f.relative_to(folder))] = [st.st_size, st.st_mtime_ns, _sha256(f)]
+    return out
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def tampered(folder: Path, recorded: dict[str, list]) -> list[str]:
+    """The recorded outputs of a stage that are now missing or whose content changed (size and mtime
+    unchanged is trusted; otherwise the file is hashed, so a touch alone changes nothing)."""
+    bad = []
+    for rel, (size, mtime_ns, sha) in recorded.items():
+        f = folder / rel
+        if not f.is_file():
+            bad.append(f"{rel} deleted")
+            continue
+        st = f.stat()
+        if (st.st_size, st.st_mtime_ns) != (size, mtime_ns) and _sha256(f) != sha:
+            bad.append(f"{rel} edited")
+    return bad
+
+
+def _changes(old: dict, new: dict) -> list[str]:
+    """Keys whose value differs between two flat dicts, added and removed ones included."""
+    return sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
+
+
+def why_stale(done: dict, part: dict) -> str:
+    """Which parts of a stage's key changed since `done` (its stage.json) was written."""
+    reasons = []
+    for label, key_part in (
+        ("params changed", "params"),
+        ("code changed", "code"),
+        ("package versions changed", "packages"),
+        ("input files changed", "inputs"),
+        ("upstream stage rebuilt", "deps"),
+    ):
+        changed = _changes(done.get(key_part, {}), part[key_part])
+        if changed:
+            reasons.append(f"{label}: {', '.join(changed)}")
+    return "; ".join(reasons) or "key changed"
+
+
+def status(root: Path, resolved: dict, params: Params) -> list[tuple[str, str, str]]:
+    """(stage, 'fresh' | 'stale' | 'missing', why) for every stage."""
+    rows = []
+    for name, part in stage_parts(resolved, params).items():
+        done = read_stage(root, name)
+        if done is None:
+            rows.append((name, "missing", "never run (or its last run did not finish)"))
+        elif done["key"] != part["key"]:
+            rows.append((name, "stale", why_stale(done, part)))
+        elif tampered(root / name, done.get("outputs", {})):
+            rows.append(
+                (
+                    name,
+                    "stale",
+                    "outputs changed since the run: " + ", ".join(tampered(root / name, done["outputs"])),
+                )
+            )
+        else:
+            rows.append((name, "fresh", f"key {part['key'][:12]}, built {done['finished']}"))
+    return rows
+
+
+@contextmanager
+def results_lock(root: Path, log=print) -> Iterator[None]:
+    """Hold <root>/.lock for one run. A second run on the same folder stops at once (PipelineError),
+    naming the holder; a lock left by a killed run is free (the kernel drops flock with the process)
+    and is taken over, saying whose it was."""
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        previous = os.read(fd, 4096).decode(errors="replace").strip()
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = json.loads(previous) if previous.startswith("{") else {}
+            raise PipelineError(
+                f"results folder {root} is in use by another run: pid {holder.get('pid', '?')}, started {holder.get('started', '?')} "
+                f"({holder.get('command', '?')}); wait for it to finish or stop it"
+            ) from None
+        if previous:
+            log(f"taking over the stale lock of a run that no longer exists: {previous}")
+        me = {
+            "pid": os.getpid(),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "command": " ".join(sys.argv),
+        }
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode(), 0)
+        try:
+            yield
+        finally:
+            os.ftruncate(fd, 0)  # an empty lock file reads as "released cleanly"
+    finally:
+        os.close(fd)
+
+
+def _with_upstream(targets: list[str]) -> list[str]:
+    needed: set[str] = set()
+    stack = list(targets)
+    while stack:
+        name = stack.pop()
+        if name not in needed:
+            needed.add(name)
+            stack.extend(declaration(name).deps)
+    return [s for s in STAGE_ORDER if s in needed]
+
+
+def run(
+    root: Path,
+    params: Params,
+    resolved: dict,
+    targets: list[str] | None = None,
+    n_jobs: int | None = None,
+    log=print,
+) -> dict[str, bool]:
+    """Run `targets` (default all) and whatever stale stages they depend on, holding the results
+    folder's lock. Returns stage -> did work."""
+    parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
+    with results_lock(root, log):
+        did: dict[str, bool] = {}
+        for name in _with_upstream(list(targets or STAGE_ORDER)):
+            did[name] = _run_stage(root, name, parts[name], params, resolved, n_jobs, log)
+        return did
+
+
+def _run_stage(
+    root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log
+) -> bool:
+    key = part["key"]
+    done = read_stage(root, name)
+    damaged = (
+        tampered(root / name, done.get("outputs", {})) if done is not None and done["key"] == key else []
+    )
+    if done is not None and done["key"] == key and not damaged:
+        log(f"[{name}] fresh (key {key[:12]}): nothing to do")
+        return False
+    mod = stage_module(name)  # only now: a fresh stage's heavy imports (torch, ONNX) are never needed
+    reason = (
+        ("outputs changed since the run: " + ", ".join(damaged))
+        if damaged
+        else why_stale(done, part)
+        if done
+        else ""
+    )
+    log(f"[{name}] running (key {key[:12]})" + (f": {reason}" if reason else ""))
+    tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    work = root / ".work" / f"{name}-{key[:16]}"
+    work.mkdir(parents=True, exist_ok=True)
+    declared = DeclaredParams(params, declaration(name).params, name)
+    ctx = Context(
+        declared,
+        resolved,
+        tmp,
+        {d: root / d for d in mod.DEPS},
+        work,
+        n_jobs or params.execution.n_jobs,
+        name,
+        root / UNITS_DIR / name,
+        part,
+    )
+    start = time.time()
+    try:
+        summary = mod.run(ctx) or {}
+        extra = _undeclared(name, tmp)
+        if extra:
+            raise PipelineError(
+                f"stage {name!r} wrote {extra}, which its OUTPUTS {sorted(mod.OUTPUTS)} do not declare"
+            )
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    (tmp / RESOLVED_PARAMS).write_text(yaml.safe_dump(resolved, sort_keys=False))
+    record = {
+        "stage": name,
+        **part,
+        "seconds": round(time.time() - start, 3),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "summary": summary,
+        "outputs": output_files(tmp),
+    }
+    write_json(tmp / STAGE_FILE, record)
+    final = root / name
+    trash = root / ".tmp" / f"{name}-old-{os.getpid()}"
+    if final.exists():
+        os.replace(final, trash)
+    os.replace(tmp, final)
+    shutil.rmtree(trash, ignore_errors=True)
+    shutil.rmtree(work, ignore_errors=True)
+    log(f"[{name}] done in {record['seconds']:.1f} s")
+    return True

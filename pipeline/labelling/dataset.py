@@ -1,0 +1,234 @@
+"""Labelled, balanced, split datasets of joint configurations, and loading them back encoded."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from pipeline.engine.atomic import replacing
+from pipeline.engine.errors import RobotError
+from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker
+from pipeline.labelling.robot import Robot, load_robot
+from pipeline.learning.encoding import positional_encoding
+
+SPLITS = ("train", "test", "validation")
+LABEL_COLUMNS = ("collision", "collision_simplified", "split")
+
+
+def joint_columns(df: pd.DataFrame) -> list[str]:
+    """The configuration-joint columns of a dataset, in joint order."""
+    return [c for c in df.columns if c not in LABEL_COLUMNS]
+
+
+@dataclass(frozen=True)
+class SplitSizes:
+    """Per-class row counts of each split (every split is balanced 1:1)."""
+
+    train: int
+    test: int
+    validation: int
+
+    @classmethod
+    def from_fractions(cls, n_train: int, train: float, test: float, validation: float) -> "SplitSizes":
+        """Per-class sizes for `n_train` balanced training rows (n_train // 2 per class); test and
+        validation scaled from it by their fractions."""
+        per_class = n_train // 2
+        return cls(per_class, round(per_class * test / train), round(per_class * validation / train))
+
+    @property
+    def per_class(self) -> int:
+        """Rows per class over the three splits."""
+        return self.train + self.test + self.validation
+
+
+@dataclass(frozen=True)
+class Labelled:
+    """What `label_until_balanced` drew: every sample, its labels per geometry, labelling time and
+    chunks reused."""
+
+    q: np.ndarray  # (n_raw, dof) every sample drawn, in draw order
+    labels: dict[str, np.ndarray]  # geometry -> (n_raw,) its labels; "precise" is the ground truth
+    seconds: dict[str, float]  # labelling wall time per geometry (this run's chunks only)
+    chunks_reused: int  # chunks a killed run had labelled already
+
+    @property
+    def precise(self) -> np.ndarray:
+        """(n_raw,) bool ground-truth labels (the precise geometry's)."""
+        return self.labels["precise"]
+
+
+def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
+    with replacing(path) as tmp:
+        np.savez(tmp, **arrays)
+
+
+def label_until_balanced(
+    checkers: Sequence[SelfCollisionChecker],
+    per_class: int,
+    seed: int,
+    chunk_size: int,
+    work: Path,
+    n_jobs: int = -1,
+    max_draws: int = 10**8,
+    progress: bool = True,
+) -> Labelled:
+    """Draw uniform chunks (chunk i from rng([seed, i]), so results do not depend on timing or workers),
+    label each with every checker (one per geometry; the precise one first, whose labels are balanced on)
+    and keep it in `work`, until both classes have `per_class` rows. Chunks already in `work` (a killed
+    run) are reused. Raises RobotError when no link pair can collide, or when `max_draws` samples leave a
+    class short (a robot that almost never, or almost always, collides)."""
+    truth = checkers[0]
+    if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
+        raise ValueError(
+            f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}"
+        )
+    robot = truth.robot
+    if not truth.acm.enabled:
+        raise RobotError(
+            f"robot {robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(truth.links)} links with geometry; "
+            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
+        )
+    qs, chunks = [], []
+    seconds = {c.geometry: 0.0 for c in checkers}
+    n_free = n_coll = reused = 0
+    bar = tqdm(
+        total=2 * per_class,
+        desc="generate: balanced samples",
+        unit="cfg",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    i = 0
+    while min(n_free, n_coll) < per_class:
+        if i * chunk_size >= max_draws:
+            bar.close()
+            rate = n_coll / max(1, n_coll + n_free)
+            raise RobotError(
+                f"robot {robot.name!r}: {n_coll + n_free:,} draws (generate.max_draws = {max_draws:,}) gave {n_coll:,} collisions and {n_free:,} "
+                f"free configurations (collision rate {rate:.2e}); balancing needs {per_class:,} of each. Raise generate.max_draws, lower generate.n_train, or check robot.ranges"
+            )
+        f = work / f"chunk_{i:05d}.npz"
+        if f.exists():
+            with np.load(f) as z:
+                q, labels = z["q"], {c.geometry: z[c.geometry] for c in checkers}
+            reused += 1
+        else:
+            q, labels = robot.sample(chunk_size, np.random.default_rng([seed, i])), {}
+            for c in checkers:
+                t = time.perf_counter()
+                labels[c.geometry] = c.check(q, n_jobs=n_jobs)
+                seconds[c.geometry] += time.perf_counter() - t
+            _save_chunk(f, q=q, **labels)
+        y = labels["precise"]
+        before = min(n_free, per_class) + min(n_coll, per_class)
+        n_coll += int(y.sum())
+        n_free += int((~y).sum())
+        bar.update(min(n_free, per_class) + min(n_coll, per_class) - before)
+        bar.set_postfix(drawn=(i + 1) * chunk_size, collision_rate=f"{n_coll / (n_coll + n_free):.3f}")
+        qs.append(q), chunks.append(labels)
+        i += 1
+    bar.close()
+    return Labelled(
+        np.concatenate(qs),
+        {c.geometry: np.concatenate([l[c.geometry] for l in chunks]) for c in checkers},
+        seconds,
+        reused,
+    )
+
+
+def balance_and_split(
+    labelled: Labelled, sizes: SplitSizes, joint_names: tuple[str, ...], seed: int
+) -> pd.DataFrame:
+    """First `sizes.per_class` samples of each class in draw order, each class split by a seeded shuffle,
+    rows shuffled. Columns: joint names, collision, collision_simplified (when labelled), split."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for label in (True, False):
+        idx = np.flatnonzero(labelled.precise == label)[: sizes.per_class]
+        idx = rng.permutation(idx)
+        names = np.repeat(SPLITS, [sizes.train, sizes.test, sizes.validation])
+        parts.append((idx, names))
+    idx = np.concatenate([p[0] for p in parts])
+    split = np.concatenate([p[1] for p in parts])
+    order = rng.permutation(len(idx))
+    idx, split = idx[order], split[order]
+    df = pd.DataFrame(labelled.q[idx], columns=list(joint_names))
+    df["collision"] = labelled.precise[idx]
+    if "simplified" in labelled.labels:
+        df["collision_simplified"] = labelled.labels["simplified"][idx]
+    df["split"] = pd.Categorical(split, categories=SPLITS)
+    return df
+
+
+@dataclass(frozen=True, eq=False)
+class Splits:
+    """Raw joint angles and labels of every split: what a worker gets instead of a path, so workers need
+    no shared filesystem (joblib memory-maps it for local processes and scatters it once on Dask).
+    Encoding happens where the data is used: the raw angles are small at any L."""
+
+    theta: dict[str, np.ndarray]  # split -> (n, dof) radians, rows already shuffled
+    y: dict[str, np.ndarray]  # split -> (n,) bool, True = collision
+
+    def encoded(
+        self, split: str, L: int, max_rows: int | None = None, dtype: type = np.float32
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(X encoded at L, y) of one split; the first `max_rows` rows when given (rows are shuffled, so
+        that is a uniform, still balanced-in-expectation subsample). float32 halves memory at the paper's
+        size; networks that encode inside take raw float64 angles (L = 0)."""
+        theta, y = self.theta[split][:max_rows], self.y[split][:max_rows]
+        return positional_encoding(theta, L, dtype=dtype), y
+
+
+def labelled_pool(
+    manifest: Path,
+    robot: Robot,
+    rows: int,
+    seed: int,
+    chunk_size: int,
+    work: Path,
+    n_jobs: int,
+    max_draws: int,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """A fresh pool beside a dataset (`manifest`, its generate manifest): `rows` balanced rows labelled by
+    FCL on the precise model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
+    run resumes). Returns (q (rows, dof) radians, collision (rows,) bool, draws it took)."""
+    per_class = -(-rows // 2)
+    work.mkdir(parents=True, exist_ok=True)
+    labelled = label_until_balanced(
+        [labels_checker(manifest, robot, "precise")], per_class, seed, chunk_size, work, n_jobs, max_draws
+    )
+    pool = balance_and_split(labelled, SplitSizes(per_class, 0, 0), robot.joint_names, seed)
+    return pool[list(robot.joint_names)].to_numpy(), pool.collision.to_numpy(), len(labelled.precise)
+
+
+def labelled_robot(manifest: Path, urdf: str | None, packages) -> Robot:
+    """The robot as generate labelled it: the URDF of the params, with the configuration joints and
+    sampling ranges of `manifest` (a generate manifest; idle joints left out)."""
+    m = json.loads(manifest.read_text())
+    return load_robot(urdf, m["joints"], {j: tuple(r) for j, r in m["sampling_ranges"].items()}, packages)
+
+
+def labels_checker(manifest: Path, robot: Robot, geometry: str) -> SelfCollisionChecker:
+    """FCL on `geometry` with the allowed-collision matrix the labels of `manifest` (a generate manifest)
+    were made with, so its answers are comparable with those labels."""
+    acm = json.loads(manifest.read_text())["allowed_collision_matrix"][geometry]
+    return SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix.from_json(acm))
+
+
+def load_splits(dataset: Path) -> Splits:
+    """The train / validation / test joint angles and precise labels of a generate dataset file."""
+    df = pd.read_parquet(dataset)
+    joints = joint_columns(df)
+    parts = {s: df[df["split"] == s] for s in SPLITS}
+    return Splits(
+        {s: p[joints].to_numpy() for s, p in parts.items()},
+        {s: p["collision"].to_numpy() for s, p in parts.items()},
+    )

@@ -1,0 +1,31 @@
+"""Configuration joints that change nothing, left out of a robot's inputs when `robot.joints` is null:
+a joint that moves no link of a checked pair relative to the other, or whose re-randomisation changes
+no label of random configurations (TIAGo's wheels, each turning about its own axis)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.labelling.collision import SelfCollisionChecker
+
+
+def idle_joints(checker: SelfCollisionChecker, n: int, seed: int) -> dict[str, str]:
+    """Joint -> why it changes nothing, for the checker's robot and its checked pairs; `n` random
+    configurations (drawn with `seed`) are relabelled once per joint with that joint re-drawn."""
+    if not checker.acm.enabled:  # nothing to judge by: the labelling raises, naming the matrix
+        return {}
+    robot = checker.robot
+    moving = robot.moving_joints()
+    rng = np.random.default_rng(seed)
+    q = robot.sample(n, rng)
+    labels = checker.check(q)
+    idle = {}
+    for i, joint in enumerate(robot.joint_names):
+        if not any((joint in moving[a]) != (joint in moving[b]) for a, b in checker.acm.enabled):
+            idle[joint] = "moves no link of a checked pair relative to the other"
+            continue
+        redrawn = q.copy()
+        redrawn[:, i] = rng.uniform(robot.lower[i], robot.upper[i], n)
+        if np.array_equal(checker.check(redrawn), labels):
+            idle[joint] = f"re-drawing it changed none of {n} random configurations' labels"
+    return idle

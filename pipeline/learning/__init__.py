@@ -1,0 +1,1 @@
+"""Learning: the positional encoding, the model families and their search spaces, the hyperparameter search, PyTorch networks, training, metrics and the rules that pick a model or an L (selection)."""

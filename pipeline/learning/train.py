@@ -1,0 +1,225 @@
+"""Repeated training of searched (and the paper's) configurations across the L grid, and the metrics of
+one run on the validation split (where every choice is made) and the test split (what is reported)."""
+
+from __future__ import annotations
+
+import re
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pipeline.labelling.dataset import Splits
+from pipeline.learning.encoding import encoded_width
+from pipeline.learning.families import FAMILIES, Engine
+from pipeline.learning.families import family as family_of
+from pipeline.learning.metrics import rates
+from pipeline.learning.search.builder import build_estimator
+from pipeline.learning.search.spaces import paper_configuration
+
+if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
+    from pipeline.engine.config import TrainParams
+
+PAPER_SUFFIX = " (paper)"
+LEARNED_SUFFIX = " (learned freq.)"
+
+
+def model_name(
+    family: str, search_L: int | None, architecture: str = "searched", frequencies: str = "fixed"
+) -> str:
+    """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
+    'MLP3 (paper)' the paper's Table 1 architecture for L = 3 (scikit-learn); the PyTorch networks are
+    named by family ('NeRF_MLP+BN', 'PT-MLP3' for the paper's MLP3), '... (learned freq.)' with learned
+    encoding frequencies."""
+    fam = family_of(family)
+    name = fam.short + ("" if search_L is None else str(search_L))
+    if architecture == "paper" and not fam.encodes:
+        name += PAPER_SUFFIX
+    return name + (LEARNED_SUFFIX if frequencies == "learned" else "")
+
+
+def slug(model: str) -> str:
+    """File-name form of a model name: 'MLP3 (paper)' -> 'MLP3-paper'."""
+    return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One training run: a configuration trained at L with one seed."""
+
+    model: str
+    family: str
+    architecture: (
+        str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
+    )
+    search_L: (
+        int | None
+    )  # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
+    config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict
+    L: int
+    repeat: int
+    seed: int
+    max_samples: int | None
+    engine: Engine  # how its MLP or network trains (PyTorch); unused by the other families
+    frequencies: str = "fixed"  # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
+
+    @property
+    def key(self) -> str:
+        """File-name key of this run (see `key_of`)."""
+        return self.key_of(self.model, self.L, self.repeat)
+
+    @staticmethod
+    def key_of(model: str, L: int, repeat: int) -> str:
+        """File-name key of a run: 'MLP3-paper-L2-r0', 'NeRF_MLP+BN-learned-freq-L1-r0'."""
+        return f"{slug(model)}-L{L}-r{repeat}"
+
+
+def engine(p: TrainParams, device: str = "cpu") -> Engine:
+    """The train section's PyTorch engine settings, on `device` (execution.device)."""
+    c = p.convergence
+    return Engine(c.holdout, c.eval_every, c.patience, c.max_updates, p.mlp_batch_size, device)
+
+
+def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str = "cpu") -> list[Task]:
+    """Every training run of the train stage: each MLP incumbent and each of the paper's Table 1 MLPs at
+    every L of the grid, the other incumbents at every L of other_L, each network with each frequency mode at every L of net_L, `repeats` times."""
+    settings = engine(p, device)
+    # (family, architecture, search L, configuration, L grid)
+    other = [L for L in grid if L in p.other_L]
+    configs = [
+        (
+            inc["family"],
+            "searched",
+            inc["L"],
+            inc["config"],
+            grid if FAMILIES[inc["family"]].table == "mlp" else other,
+        )
+        for inc in incumbents
+    ]
+    configs += [
+        (f.name, "paper", L, paper_configuration(f.name, L), grid)
+        for f in FAMILIES.values()
+        if f.paper
+        for L in p.paper_architectures
+    ]
+    for net, modes in p.nets.items():
+        search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
+        for mode in modes:
+            config = {
+                "net": net if search_L is None else f"mlp{search_L}",
+                "frequencies": mode,
+                "batch_size": p.net_batch_size,
+                "learning_rate": p.net_learning_rate,
+            }
+            configs.append((net, "paper", search_L, config, p.net_L))
+    return [
+        Task(
+            model=model_name(family, search_L, architecture, config.get("frequencies", "fixed")),
+            family=family,
+            architecture=architecture,
+            search_L=search_L,
+            config=tuple(sorted(config.items())),
+            L=L,
+            repeat=r,
+            seed=r,
+            max_samples=p.max_samples.get(family),
+            engine=settings,
+            frequencies=config.get("frequencies", "fixed"),
+        )
+        for family, architecture, search_L, config, L_grid in configs
+        for L in L_grid
+        for r in range(p.repeats)
+    ]
+
+
+def _iterations(classifier) -> int | None:
+    n_iter = getattr(classifier, "n_iter_", None)  # SVC keeps one count per class pair
+    return None if n_iter is None else int(np.max(n_iter))
+
+
+def model_input(task: Task) -> tuple[int, type]:
+    """(L, dtype) of the rows a model reads: a network encodes raw float64 angles itself (the encoding
+    is part of its graph); the rest read float32 rows encoded at the task's L."""
+    return (0, np.float64) if family_of(task.family).encodes else (task.L, np.float32)
+
+
+def estimator(task: Task, n_features: int):
+    """The unfitted model of one task."""
+    return build_estimator(
+        task.family, dict(task.config), n_features, seed=task.seed, L=task.L, engine=task.engine
+    )
+
+
+def fit_task(splits: Splits, task: Task):
+    """(the fitted model of one task, fit seconds); the same task gives the same model."""
+    input_L, dtype = model_input(task)
+    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
+    model = estimator(task, X.shape[1])
+    t = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ConvergenceWarning at the epoch cap is the protocol, not a fault
+        model.fit(X, y)
+    return model, time.perf_counter() - t
+
+
+def run_task(splits: Splits, task: Task) -> dict[str, Any]:
+    """Fit on the training split (first max_samples rows), score on the validation and test splits.
+    The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
+    the encoding frequencies after training of the PyTorch networks. Repeat 0's row also carries the
+    fitted model ('fitted'), which the train stage keeps for the stages that export or map it."""
+    model, fit_s = fit_task(splits, task)
+    input_L, dtype = model_input(task)
+    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
+    scores = {}
+    for split in ("validation", "test"):
+        X_s, y_s = splits.encoded(split, input_L, dtype=dtype)
+        t = time.perf_counter()
+        pred = model.predict(X_s)
+        scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))
+    (val, _, _), (test, predict_s, n_test) = scores["validation"], scores["test"]
+    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "engine")}
+    clf = model[-1]
+    frequencies = getattr(clf, "frequencies_", None)
+    return {
+        **row,
+        "width": encoded_width(splits.theta["train"].shape[1], task.L),
+        "n_train_rows": len(y),
+        # epochs an MLP or network ran, boosting rounds for GB; updates of the PyTorch engine, and whether it hit their cap
+        "n_iter": _iterations(clf),
+        "n_updates": getattr(clf, "n_updates_", None),
+        "capped": getattr(clf, "capped_", None),
+        "validation_accuracy": val["accuracy"],
+        "validation_false_negative_rate": val["false_negative_rate"],
+        "validation_false_positive_rate": val["false_positive_rate"],
+        "test_accuracy": test["accuracy"],
+        "false_negative_rate": test["false_negative_rate"],
+        "false_positive_rate": test["false_positive_rate"],
+        "train_accuracy": float((model.predict(X) == y).mean()),
+        "fit_seconds": fit_s,
+        "predict_seconds": predict_s,
+        "predict_us_per_sample": 1e6 * predict_s / n_test,
+        "curves": {
+            "loss": [float(v) for v in getattr(clf, "loss_curve_", [])],
+            "frequencies": None if frequencies is None else frequencies.tolist(),
+        },
+    } | ({"fitted": model} if task.repeat == 0 else {})
+
+
+def model_path(models: Path, model: str, L: int) -> Path:
+    """Where in `models` (the train stage's output of that name) repeat 0's fitted `model` at `L` is kept."""
+    return models / f"{Task.key_of(model, L, 0)}.joblib"
+
+
+def load_model(models: Path, model: str, L: int):
+    """Repeat 0's fitted model at L, as train scored it (so export and cspace do not refit)."""
+    import joblib
+
+    path = model_path(models, model, L)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{path}: train keeps repeat 0's model at L = 0 and at each model's chosen and operating L only"
+        )
+    return joblib.load(path)

@@ -1,0 +1,199 @@
+"""Accuracy with and without positional encoding: the MLPs (paper Table 2), the NeRF-like networks
+(Table 3) and the classical classifiers (Table 4), each with its accuracy-vs-L figure."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from pipeline.learning.families import FAMILIES
+from pipeline.report.common import COLOURS, Render, Study
+from pipeline.studies import paper_results as paper
+from pipeline.studies import statistics
+
+
+def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
+    """How many models the encoding improves significantly at their validation-chosen L."""
+    gain = cmp[cmp.significant & (cmp.improvement_pct > 0)]
+    loss = cmp[cmp.significant & (cmp.improvement_pct < 0)]
+    untestable = int(cmp.p_value.isna().sum())
+    text = f"At the L chosen on validation, positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly (Welch p < {alpha}, marked *)"
+    text += f" and lowers it significantly for {len(loss)}" + (
+        f": {', '.join(loss.model)}" if len(loss) else ""
+    )
+    if untestable:
+        text += f"; {untestable} cannot be tested (repeats identical: the model does not depend on the seed)"
+    return text + "."
+
+
+def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
+    """Paper Table 2/4 layout: one column per model of `sel`; our rows (L chosen on validation, then the
+    paper's way of choosing on test), then the paper's for the same architecture (by its base name, or
+    by family for the classical ones)."""
+    cols = {}
+    for r in sel.itertuples():
+        ref = paper_rows.get(statistics.base_name(r)) or (
+            paper_rows.get(r.family) if FAMILIES[r.family].table == "other" else None
+        )
+        cols[r.model] = {
+            "without pos. enc.": round(r.acc_L0, 4),
+            "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
+            "improvement [%]": round(r.improvement_pct, 3),
+            "best L (validation)": r.chosen_L,
+            "p-value (Welch, chosen L vs L=0)": r.p_text,
+            "with pos. enc. (best test mean, the paper's way)": round(r.acc_test_best, 4),
+            "improvement [%] (the paper's way)": round(r.improvement_test_best_pct, 3),
+            "best L (best test mean)": r.test_best_L,
+            "FNR without": round(r.fnr_without, 4),
+            "FNR with": round(r.fnr_with, 4),
+            "without (paper)": ref[0] if ref else "",
+            "with (paper)": ref[1] if ref else "",
+            "improvement [%] (paper)": ref[2] if ref else "",
+            "best L (paper)": ref[3] if ref else "",
+        }
+    return pd.DataFrame(cols)
+
+
+def _variant(record) -> tuple[int, str, str]:
+    """(order in its panel, colour key, legend label) of one model's curve."""
+    if record.frequencies == "learned":
+        return 2, "learned", "learned frequencies"
+    if FAMILIES[record.family].encodes:
+        return 0, "paper", "fixed frequencies 2^k pi"
+    return (
+        (1, "paper", "paper's architecture")
+        if record.architecture == "paper"
+        else (0, "searched", "searched")
+    )
+
+
+def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], path, title: str) -> None:
+    """Mean test accuracy +/- std versus L, one panel per searched architecture with its variants beside it
+    (the paper's architecture of the same name, learned frequencies); dashed: each curve's L = 0 level;
+    star: the L chosen on validation."""
+    records = cmp.set_index("model", drop=False).loc[models]
+    panels = {}
+    for r in sorted(records.itertuples(), key=lambda r: (statistics.model_order(r)[:2], _variant(r)[0])):
+        panels.setdefault(statistics.base_name(r), []).append(r)
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    for ax, (panel, variants) in zip(axes.flat, panels.items()):
+        for r in variants:
+            s = summary[summary.model == r.model].sort_values("L")
+            _, key, label = _variant(r)
+            colour = COLOURS[key]
+            ax.errorbar(
+                s.L,
+                s.accuracy_mean,
+                yerr=s.accuracy_std.fillna(0),
+                fmt="o-",
+                ms=3,
+                capsize=2,
+                color=colour,
+                label=label,
+            )
+            ax.axhline(s[s.L == 0].accuracy_mean.iloc[0], color=colour, lw=0.8, ls="--")
+            at = s[s.L == r.chosen_L]
+            ax.plot(at.L, at.accuracy_mean, "*", ms=12, color=colour, markeredgecolor="black")
+        ax.set_title(panel)
+        ax.set_xlabel("L")
+        ax.set_ylabel("test accuracy")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.axis("off")
+    axes.flat[0].plot(
+        [], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation"
+    )
+    axes.flat[0].plot([], [], "--", color="gray", label="L = 0 level")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _section(
+    study: Study,
+    table: str,
+    name: str,
+    heading: list[str],
+    paper_rows: dict,
+    caption: str,
+    figure: str,
+    alt: str,
+    title: str,
+    rows=None,
+) -> Render:
+    """One comparison section: the table of `rows` (default: the table's models), the figure of every model of the table."""
+    cmp = study.cmp
+    in_table = statistics.in_table(cmp, table)
+    shown = cmp[in_table if rows is None else rows]
+    md = study.table(comparison_table(shown, paper_rows), name, caption)
+    models = cmp[in_table].model.tolist()
+    if models:
+        plot_accuracy(study.summary, cmp, models, study.figure(figure), title)
+    sentence = significance_sentence(shown, study.alpha)
+    return lambda prefix: (
+        [*heading, sentence, "", md] + (["", f"![{alt}]({prefix}{figure}.png)"] if models else [])
+    )
+
+
+def mlp(study: Study) -> Render:
+    """From train's runs: table comparison-mlp (paper Table 2), figure accuracy-mlp and their section."""
+    return _section(
+        study,
+        "mlp",
+        "comparison-mlp",
+        ["", "## MLPs with and without positional encoding (paper Table 2)", ""],
+        paper.COMPARISON_MLP,
+        "Mean test accuracy without and with positional encoding, MLPs",
+        "accuracy-mlp",
+        "MLP accuracy vs L",
+        "MLP architectures: mean test accuracy vs L",
+    )
+
+
+def nets(study: Study) -> Render:
+    """From train's runs: table comparison-nets (the paper's Table 3 networks, fixed frequencies), figure
+    accuracy-nets (with the learned-frequency variants) and their section."""
+    cmp = study.cmp
+    fixed = (
+        statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
+    )  # the paper's Table 3 networks
+    heading = [
+        "",
+        "## NeRF-like networks with and without positional encoding (paper Table 3)",
+        "",
+        "The paper's three networks (its Fig. architectures b-d) in PyTorch, not searched: NeRF (8 x 256, ReLU, the input concatenated to the 6th layer's input), "
+        "NeRF_MLP (9 x 256 + 128, linear 8th layer, sigmoid 10th) and NeRF_MLP+BN (batch norm before each ReLU). The encoding is the network's first layer.",
+        "",
+    ]
+    return _section(
+        study,
+        "nets",
+        "comparison-nets",
+        heading,
+        paper.COMPARISON_NETS,
+        "Mean test accuracy without and with positional encoding, NeRF-like networks",
+        "accuracy-nets",
+        "Network accuracy vs L",
+        "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies",
+        rows=fixed,
+    )
+
+
+def other(study: Study) -> Render:
+    """From train's runs: table comparison-other (paper Table 4, classical classifiers), figure
+    accuracy-other and their section."""
+    return _section(
+        study,
+        "other",
+        "comparison-other",
+        ["", "## Classical classifiers with and without positional encoding (paper Table 4)", ""],
+        paper.COMPARISON_OTHER,
+        "Mean test accuracy without and with positional encoding, classical classifiers",
+        "accuracy-other",
+        "Classical accuracy vs L",
+        "Classical classifiers: mean test accuracy vs L",
+    )

@@ -1,0 +1,103 @@
+"""Configuration-space maps (paper: Qualitative results, Fig. configuration_space): FCL's truth on a
+grid over two joints against each model raw and encoded."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+
+
+def plot_cspace(
+    x: np.ndarray,
+    y: np.ndarray,
+    truth: np.ndarray,
+    panels: list[list[tuple[str, np.ndarray]]],
+    joints: list[str],
+    path,
+) -> None:
+    """FCL's ground truth on the left, then one row per variant (raw, encoded) of model panels, each
+    prediction coloured TP / TN / FP / FN (the paper's Fig. configuration_space)."""
+    rows, cols = len(panels), max(len(r) for r in panels)
+    fig, axes = plt.subplots(rows, cols + 1, figsize=(3.3 * (cols + 1), 3.3 * rows + 0.6), squeeze=False)
+    extent = (x[0], x[-1], y[0], y[-1])
+    shape = (len(y), len(x))
+    for r, row in enumerate(panels):
+        ax = axes[r, 0]
+        if r == 0:
+            ax.imshow(
+                truth.reshape(shape),
+                origin="lower",
+                extent=extent,
+                cmap=TRUTH_CMAP,
+                vmin=0,
+                vmax=1,
+                interpolation="nearest",
+                aspect="auto",
+            )
+            ax.set_title(f"FCL ground truth\n(collision {truth.mean():.0%})", fontsize=9)
+        else:
+            ax.axis("off")
+        for c, (title, pred) in enumerate(row, start=1):
+            ax = axes[r, c]
+            ax.imshow(
+                outcome(truth, pred).reshape(shape),
+                origin="lower",
+                extent=extent,
+                cmap=OUTCOME_CMAP,
+                vmin=0,
+                vmax=3,
+                interpolation="nearest",
+                aspect="auto",
+            )
+            ax.set_title(f"{title}\nagreement {np.mean(truth == pred):.3f}", fontsize=9)
+    for ax in axes.ravel():
+        if ax.axison:
+            ax.set_xlabel(f"{joints[0]} [rad]", fontsize=8)
+            ax.set_ylabel(f"{joints[1]} [rad]", fontsize=8)
+            ax.tick_params(labelsize=7)
+    outcome_legend(fig)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section(study: Study) -> Render:
+    """From the cspace stage's cspace.csv and maps.npz: table cspace (each model's agreement with FCL on
+    the grid), figure cspace (truth and raw/encoded outcome maps) and their section."""
+    ctx = study.ctx
+    cs = pd.read_csv(ctx.input("cspace", "cspace"))
+    with np.load(ctx.input("cspace", "maps")) as z:
+        joints = [str(j) for j in z["joints"]]
+        rows = [
+            [
+                (f"{r.model} " + ("raw" if r.variant == "raw" else f"L = {r.L}"), z[f"{r.model}|{r.L}"])
+                for r in cs[cs.variant == v].itertuples()
+            ]
+            for v in ("raw", "encoded")
+        ]
+        plot_cspace(z["x"], z["y"], z["truth"], rows, joints, study.figure("cspace"))
+        truth_rate = float(z["truth"].mean())
+    md = study.table(
+        cs.set_index("model").round(4),
+        "cspace",
+        "Agreement of each model with FCL on the configuration-space grid",
+    )
+    enc = cs[cs.variant == "encoded"].set_index("model").accuracy
+    better = [m for m in enc.index if enc[m] > cs[(cs.variant == "raw") & (cs.model == m)].accuracy.iloc[0]]
+    resolution = ctx.params.cspace.resolution
+    return lambda prefix: [
+        "",
+        "## Configuration-space maps (paper: Qualitative results, Fig. configuration_space)",
+        "",
+        f"A {resolution} x {resolution} grid over {joints[0]} x {joints[1]} across their sampling ranges, every other joint at the default configuration; "
+        f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). Each model is repeat 0's, as train kept it, raw (top row) and encoded at its L chosen on validation (bottom row). "
+        f"Encoding raises the agreement with FCL for {len(better)} of {len(enc)} models"
+        + (f" ({', '.join(better)})." if better else "."),
+        "",
+        md,
+        "",
+        f"![configuration-space maps]({prefix}cspace.png)",
+    ]

@@ -1,0 +1,147 @@
+"""The report's title and header: robot, dataset, protocol, versions, time per stage; what this profile
+scaled from the paper's protocol; how L is chosen."""
+
+from __future__ import annotations
+
+import functools
+
+import pandas as pd
+
+from pipeline.learning.families import RF_TREES
+from pipeline.report.common import Render, Study, engine_rule
+from pipeline.studies import paper_results, statistics
+
+
+def _scaled(resolved: dict) -> list[str]:
+    """What this profile changed from the paper's protocol."""
+    ours = {
+        k: functools.reduce(lambda d, part: d[part], k.split("."), resolved) for k in paper_results.PROTOCOL
+    }
+    out = [
+        f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})"
+        for k, v in ours.items()
+        if v != paper_results.PROTOCOL[k]
+    ]
+    out += [
+        f"`train.max_samples.{f}` = {n} training rows (paper: all)"
+        for f, n in resolved["train"]["max_samples"].items()
+    ]
+    return out + [
+        f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
+    ]
+
+
+def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
+    """How the MLPs were trained, and what the stopping rule left them."""
+    s, t = resolved["search"], resolved["train"]
+    mlp = runs[statistics.in_table(runs, "mlp")]
+    ran = (
+        f"; they ran a median {mlp.n_updates.median():,.0f} updates ({mlp.n_updates.min():,.0f} to {mlp.n_updates.max():,.0f}), {mlp.capped.mean():.0%} of them to the cap"
+        if len(mlp)
+        else ""
+    )
+    batch = (
+        f"mini-batches of {t['mlp_batch_size']}"
+        if t["mlp_batch_size"]
+        else "each configuration's own mini-batch (auto-sklearn's min(200, rows))"
+    )
+    return (
+        f"the PyTorch engine (`pipeline.learning.nets.train_module`, one thread per worker): each scikit-learn configuration's layers, widths, activation, "
+        f"L2 penalty (alpha) and learning rate, {batch}, scikit-learn's initialisation; {engine_rule(t)}{ran}. Its own early_stopping key is replaced by that rule. "
+        f"Search trials: scikit-learn's MLPClassifier, up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} epochs (auto-sklearn: 512 and 32)."
+    )
+
+
+def _net_protocol(resolved: dict, torch_version: str) -> str:
+    t = resolved["train"]
+    rows = (
+        ", ".join(f"{n} {t['max_samples'][n]:,}" for n in t["nets"] if n in t["max_samples"])
+        or "the whole training split"
+    )
+    return (
+        f"PyTorch {torch_version}, {engine_rule(t)}, learning rate {t['net_learning_rate']}, mini-batches of {t['net_batch_size']}, one thread per worker; "
+        f"at L {t['net_L']}; training rows: {rows}; networks and frequency modes: "
+        + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items())
+    )
+
+
+def _machine(m: dict | None) -> str:
+    """The timing stage's machine: CPU, cores, threads timed and the versions of every library timed."""
+    if m is None:
+        return "not recorded (a timing stage built before it named its machine)"
+    return f"{m['cpu']} ({m['cores']} cores; every checker timed on {m['threads']} thread); " + ", ".join(
+        f"{k} {v}" for k, v in m["versions"].items()
+    )
+
+
+def section(study: Study) -> Render:
+    """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
+    the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
+    manifest, resolved = study.manifest, study.ctx.resolved
+    counts = manifest["counts"]
+    s = resolved["search"]
+    trials = f"{s['n_trials']} trials" + (
+        f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else ""
+    )
+    net = (
+        "no wall-clock safety net"
+        if s["walltime_s"] is None
+        else f"wall-clock safety net {s['walltime_s']} s"
+    )
+    header = {
+        "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model: visual geometry, {manifest['triangles']['precise']:,} triangles, "
+        f"{manifest['primitives']['precise']} primitives; simplified model: {manifest['simplified_model']}, {manifest['triangles']['simplified']:,} triangles, {manifest['primitives']['simplified']} primitives)",
+        "sampling ranges [rad]": ", ".join(
+            f"{j} [{lo:.3f}, {hi:.3f}]" for j, (lo, hi) in manifest["sampling_ranges"].items()
+        ),
+        "joints left out": "; ".join(f"{j} ({why})" for j, why in manifest.get("idle_joints", {}).items())
+        or "none (every joint changes labels)",
+        "profile": resolved["profile"],
+        "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items())
+        + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
+        "L grid (train)": resolved["encode"]["L"],
+        "search": f"backend {s['backend']}, {trials} per (family, L), {net}, on {s['max_samples']:,} training rows; "
+        + ", ".join(f"{f} at L {g}" for f, g in s["families"].items()),
+        "repeats": resolved["train"]["repeats"],
+        "MLP training": _mlp_protocol(resolved, study.runs),
+        "network training": _net_protocol(
+            resolved, study.stages["train"]["packages"].get("torch", "not installed")
+        ),
+        "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
+        "timed on": _machine(study.stages["timing"]["summary"].get("machine")),
+        "compute time per stage [s]": ", ".join(f"{s} {st['seconds']:.0f}" for s, st in study.stages.items()),
+    }
+    walltime_hit = [f"{i['family']} at L = {i['L']}" for i in study.incumbents if i["ended_by"] == "walltime"]
+
+    def render(prefix: str) -> list[str]:
+        lines = ["# Positional encoding for learned self-collision checking: results", ""]
+        lines += [
+            f"Generated by `python -m pipeline run` from this pipeline's own runs. Rows marked *(paper)* are transcribed from {paper_results.CITATION}.",
+            "",
+        ]
+        lines += [f"- **{k}**: {v}" for k, v in header.items()]
+        scaled = _scaled(resolved)
+        if scaled:
+            lines += ["", "Scaled from the paper's protocol: " + "; ".join(scaled) + "."]
+        lines += [
+            "",
+            "**How L is chosen.** Each model's encoded L is the one of best mean *validation* accuracy; the tables give the *test* accuracy there, "
+            "and the Welch test compares that L's test repeats with L = 0's. The paper picked the L of best mean test accuracy; that column stays "
+            "beside ours so our rows compare with the paper's, but a choice made on the test split overstates what a user would get.",
+        ]
+        if walltime_hit:
+            lines += [
+                "",
+                f"**Not deterministic**: the wall-clock safety net ended the searches {', '.join(walltime_hit)} before their trial budget, so their incumbents depend on this machine's speed.",
+            ]
+        robots = (
+            "robots/report.md" if prefix else "../robots/report.md"
+        )  # from <results>/ or from <results>/report/
+        lines += [
+            "",
+            f"**Beyond one robot.** Whether the encoding's gain holds on other robots is a report of its own, [the study across robots]({robots}) "
+            "(`make robots`, robots.yaml), from its own runs.",
+        ]
+        return lines
+
+    return render

@@ -1,0 +1,229 @@
+"""Motion planning with the checkers (beyond the paper; stage `planning`): RRTConnect with each checker,
+repair along the logit's gradient, and trajectory optimisation."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+from pipeline.deployment import motion_planning
+from pipeline.report.common import Render, Study
+
+EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
+REPAIR_TARGET = 0.9  # share of colliding configurations repaired
+FCL_BATCHED = "FCL's batched edges"
+
+
+def _times(ratio: float, other: str) -> str:
+    """'2.31x faster than <other>' or '3.80x slower than <other>' (a ratio of times, the other's over this);
+    NaN (one of the two solved nothing): says the two cannot be compared, and why."""
+    if np.isnan(ratio):
+        return f"cannot be compared with {other} (no query solved by both)"
+    return f"{ratio:.2f}x faster than {other}" if ratio >= 1 else f"{1 / ratio:.2f}x slower than {other}"
+
+
+def _share(x: float) -> str:
+    """A share as a percentage; 'no path' where nothing was solved (NaN)."""
+    return "no path" if np.isnan(x) else f"{x:.0%}"
+
+
+def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The per-checker summary with readable units (ms) and rounding."""
+    t = summary.set_index("checker").drop(columns="kind")
+    for col in ("plan median [s]", "plan p90 [s]", "simplify median [s]"):
+        t[col.replace("[s]", "[ms]")] = (1000 * t.pop(col)).round(1)
+    return t.round(
+        {
+            "success": 3,
+            "checker share": 3,
+            "length raw": 2,
+            "length simplified": 2,
+            "colliding paths": 3,
+            "worst penetration [rad]": 3,
+            "edges flagged": 3,
+            "flagged time share": 3,
+        }
+    )
+
+
+def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
+    """Per repair method (repair.csv, one row per configuration): configurations, success rate, median
+    displacement of the successes [rad] and ms per configuration."""
+    g = repair.groupby("method", sort=False)
+    return pd.DataFrame(
+        {
+            "configurations": g.size(),
+            "success": g.success.mean().round(3),
+            "median displacement [rad]": g.apply(lambda d: d[d.success].displacement.median()).round(3),
+            "ms per configuration": (1000 * g["seconds per config"].first()).round(2),
+        }
+    )
+
+
+def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
+    """Per method (trajopt.csv, one row per query): queries, success under FCL's re-check, median time [ms]
+    and median path length of the successes [rad]."""
+    g = trajopt.groupby("method", sort=False)
+    columns = ["queries", "success (FCL re-check)", "median time [ms]", "median length [rad] (successes)"]
+    if trajopt.empty:  # groupby.apply has no shape to return
+        return pd.DataFrame(columns=columns)
+    return pd.DataFrame(
+        {
+            "queries": g.size(),
+            "success (FCL re-check)": g.success.mean().round(3),
+            "median time [ms]": (1000 * g.seconds.median()).round(1),
+            "median length [rad] (successes)": g.apply(lambda d: d[d.success].length.median()).round(2),
+        },
+        columns=columns,
+    )
+
+
+def plot_planning(summary: pd.DataFrame, path) -> None:
+    """Median planning time against success rate per checker; hollow red rings mark checkers with
+    colliding paths (their share written beside)."""
+    fig, ax = plt.subplots(figsize=(11, 5))
+    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", "learned + FCL": "o"}
+    for r in summary.to_dict("records"):
+        t = 1000 * max(r["plan median [s]"], 1e-3)
+        ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
+        if r["colliding paths"] > 0:  # NaN (nothing solved) compares False
+            ax.scatter(t, r["success"], s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
+            ax.annotate(
+                f"{r['colliding paths']:.0%} colliding",
+                (t, r["success"]),
+                textcoords="offset points",
+                xytext=(8, -12),
+                color="red",
+                fontsize=8,
+            )
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(subs=(1, 2, 5)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels collide on a short log axis
+    ax.margins(x=0.2)  # room for the labels beside the outermost points
+    ax.set_xlabel("median planning time per solved query [ms] (log)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(
+        fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0
+    )  # outside: points sit in every corner
+    ax.set_title(
+        "OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def section(study: Study) -> Render:
+    """From the planning stage's plans, planning, repair and trajopt CSVs and its stage.json: tables planning,
+    repair and trajopt, figure planning (time against success) and the section with the speed-ups."""
+    ctx = study.ctx
+    p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
+    plans, summary, repair, trajopt = (
+        pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt")
+    )
+    md = {
+        "planning": study.table(
+            planning_table(summary),
+            "planning",
+            "RRTConnect with each checker: success, time, calls, path length, fine re-check",
+        ),
+        "repair": study.table(
+            repair_table(repair),
+            "repair",
+            "Repairing colliding configurations: gradient descent on the logit against rejection sampling",
+        ),
+        "trajopt": study.table(
+            trajopt_table(trajopt),
+            "trajopt",
+            "CHOMP-style trajectory optimisation against RRTConnect with simplification",
+        ),
+    }
+    plot_planning(summary, study.figure("planning"))
+    s = summary.set_index("checker")
+    first_name = s.index[s.index.str.contains("first on batched edges")][0]
+    first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
+    over_edges, n_edges = motion_planning.speedup(plans, first_name, motion_planning.FCL_EDGES)
+    over_states, n_states = motion_planning.speedup(plans, first_name, motion_planning.FCL_STATES)
+    over_coal, n_coal = motion_planning.speedup(plans, first_name, motion_planning.COAL_STATES)
+    equal = first.success >= fcl.success and not first["colliding paths"] > 0
+    reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
+    alone = s[s.kind == "learned alone"]
+    rep = repair_table(repair)
+    mlp_repair = f"gradient descent ({models['lightest MLP']})"
+    grad_ok = float(rep.loc[mlp_repair, "success"])
+    # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
+    # model rejects those for nothing and passes every free edge on to FCL)
+    bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
+
+    def render(prefix: str) -> list[str]:
+        lines = [
+            "",
+            "## Motion planning with the checkers (beyond the paper)",
+            "",
+            f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
+            f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
+            f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
+            f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
+            f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
+            f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
+            f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
+            f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{motion_planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
+            f"One process, one thread, one run: compare ratios, not absolute times.",
+            "",
+            f"- Learned first on batched edges ({first_name}) plans {_times(over_edges, FCL_BATCHED)} (median planning time over the {n_edges} queries "
+            f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
+            f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {_share(first['colliding paths'])}) and {_times(over_states, 'FCL one state at a time')} "
+            f"({n_states} queries both solved), and {_times(over_coal, 'the compiled exact checker one state at a time')} ({motion_planning.COAL_STATES}, {n_coal} queries both solved). "
+            "Planning times are over solved queries; a failure costs the time limit.",
+            f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
+            f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
+            f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['lightest MLP']} rejected "
+            f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
+            *[
+                f"- {name}: success {r.success:.0%}; "
+                + (
+                    f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
+                    if r.success > 0
+                    else "no path to re-check; "
+                )
+                + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
+                for name, r in alone.iterrows()
+            ],
+            "",
+            md["planning"],
+            "",
+            f"![planning time against success]({prefix}planning.png)",
+            "",
+            "### Gradients at work: repair and trajectory optimisation",
+            "",
+            f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
+            f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
+            f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
+            f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
+            f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
+            f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
+            + "".join(
+                f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}"
+                for m, r in rep.iterrows()
+                if m.startswith("gradient") and m != mlp_repair
+            )
+            + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}.",
+            "",
+            md["repair"],
+            "",
+            f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
+            f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['lightest MLP']}'s logit above "
+            f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
+            f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.",
+            "",
+            md["trajopt"],
+        ]
+        return lines
+
+    return render

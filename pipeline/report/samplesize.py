@@ -1,0 +1,154 @@
+"""Training-set size (paper: Dataset and training, Fig. acc_vs_datano), and whether Table 2 and this
+study give one answer."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from pipeline.report.common import Render, Study, engine_rule
+from pipeline.studies import paper_results as paper
+
+
+def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
+    """The train-test gap at the largest size against the paper's, whether the encoding's gain grows or
+    shrinks with data, and the extrapolation to the paper's dataset size."""
+    L0, Lb = 0, fit["best_L"]
+    s = {L: g.set_index("n_train") for L, g in summary.groupby("L")}
+    n_max, n_min = summary.n_train.max(), summary.n_train.min()
+    gap = ", ".join(f"{100 * s[L].gap_mean[n_max]:.2f} % at L = {L}" for L in s)
+    paper_gap = ", ".join(f"{v} % at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items())
+    out = [f"Train-test gap at our largest size ({n_max:,} rows): {gap} (the paper: {paper_gap})."]
+    if Lb in s and Lb != L0:
+        g_small, g_large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
+        trend = "grows" if g_large > g_small else "shrinks"
+        out.append(
+            f"The encoding's test-accuracy gain (L = {Lb}, chosen on validation for {fit['reference_model']}, against L = 0) is {g_small:+.2f} points at {n_min:,} rows "
+            f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run."
+        )
+    for L, f in fit["fits"].items():
+        if f is None:
+            out.append(f"L = {L}: the power law did not converge; no extrapolation.")
+        else:
+            out.append(
+                f"L = {L}: test accuracy fitted as {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} (RMSE {f['rmse']:.4f}), extrapolated to {f['at_target']:.4f} at {fit['target']:,} rows "
+                f"({fit['target'] / n_max:.0f}x beyond the data: an estimate, not a measurement)."
+            )
+    return out
+
+
+def consistency_sentence(cmp: pd.DataFrame, ss_summary: pd.DataFrame, ss_fit: dict, train_rows: int) -> str:
+    """Table 2's verdict for the sample-size study's architecture beside that study's at the size nearest
+    the tables' training rows: the same model, the same engine and stopping rule, on different rows."""
+    ref = cmp.set_index("model").loc[ss_fit["reference_model"]]
+    s = {L: g.set_index("n_train").test_mean for L, g in ss_summary.groupby("L")}
+    n = min(ss_summary.n_train.unique(), key=lambda v: abs(v - train_rows))
+    Lb = ss_fit["best_L"]
+    table_gain = 100 * (ref.acc_chosen - ref.acc_L0)
+    if Lb == 0 or Lb not in s:
+        return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
+    study_gain = 100 * (s[Lb][n] - s[0][n])
+    verdict = "agree" if np.sign(table_gain) == np.sign(study_gain) else "disagree"
+    text = (
+        f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
+        f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
+        f"at L = {Lb} with {n:,} rows. They {verdict}."
+    )
+    if verdict == "disagree":
+        text += (
+            " Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats."
+            if abs(table_gain) < 1 and abs(study_gain) < 1
+            else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look."
+        )
+    return text
+
+
+def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float], path) -> None:
+    """Left: train and test accuracy (mean +/- std over trials) against training rows, one colour per L,
+    with the test curve's fit extended to `target`. Right: the train-test gap, with the paper's points."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for (L, g), colour in zip(table.groupby("L"), ("tab:red", "tab:green", "tab:blue")):
+        for split, style in (("train", "--"), ("test", "-")):
+            left.errorbar(
+                g.n_train,
+                g[f"{split}_mean"],
+                yerr=g[f"{split}_std"],
+                fmt=style + "o",
+                ms=3,
+                color=colour,
+                capsize=2,
+                label=f"L = {L} {split}",
+            )
+        f = fit.get(str(L))
+        if f:
+            n = np.geomspace(g.n_train.min(), target, 100)
+            left.plot(
+                n,
+                f["a"] - f["b"] * n ** -f["c"],
+                ":",
+                color=colour,
+                label=f"L = {L} test fit -> {f['at_target']:.4f} at {target:,}",
+            )
+        right.errorbar(
+            g.n_train,
+            100 * g.gap_mean,
+            yerr=100 * g.gap_std,
+            fmt="-o",
+            ms=3,
+            color=colour,
+            capsize=2,
+            label=f"L = {L} (ours)",
+        )
+    right.plot(list(paper_gap), list(paper_gap.values()), "ks", label="paper (its MLP, L not stated)")
+    for ax in (left, right):
+        ax.set_xscale("log")
+        ax.set_xlabel("training rows")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    left.set_ylabel("accuracy")
+    right.set_ylabel("train - test accuracy [%]")
+    left.set_title("Accuracy against training-set size")
+    right.set_title("Train-test gap (overfitting)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section(study: Study) -> Render:
+    """From the samplesize stage's summary.csv and fit.json: table samplesize (train/test accuracy and gap
+    per training rows and L), figure samplesize and the section with the gain's trend, the extrapolation
+    and its consistency with Table 2."""
+    ctx = study.ctx
+    summary = pd.read_csv(ctx.input("samplesize", "summary"))
+    fit = json.loads(ctx.input("samplesize", "fit").read_text())
+    plot_sample_size(
+        summary, fit["fits"], fit["target"], paper.SAMPLE_SIZE_GAP_PCT, study.figure("samplesize")
+    )
+    wide = summary.assign(gap_pct=100 * summary.gap_mean).pivot(
+        index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"]
+    )
+    wide.columns = [f"{v.removesuffix('_mean').replace('_pct', ' %')} (L = {L})" for v, L in wide.columns]
+    md = study.table(wide.round(4), "samplesize", "Train and test accuracy against training rows")
+    sentences = sample_size_sentences(summary, fit)
+    one_answer = consistency_sentence(study.cmp, summary, fit, study.train_rows())
+    rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
+
+    def render(prefix: str) -> list[str]:
+        lines = [
+            "",
+            "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)",
+            "",
+            f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
+            f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
+            f"Each training stops by the train stage's rule ({rule}); the median run took {summary.updates.median():,.0f} updates. "
+            f"The sizes stop at {summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.",
+            "",
+        ]
+        lines += [f"- {t}" for t in sentences]
+        lines += [f"- **One answer.** {one_answer}"]
+        return lines + ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]
+
+    return render

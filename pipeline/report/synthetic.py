@@ -1,0 +1,115 @@
+"""The paper's 2D study (Preliminary experiments in 2D space, Fig. circles): raw against encoded input."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.studies import paper_results as paper
+from pipeline.studies import statistics
+
+
+def synthetic_table(runs: pd.DataFrame, widths: dict[str, int]) -> pd.DataFrame:
+    """The 2D study per input: width, test accuracy mean and std over repeats, train accuracy, and the
+    paper's mean test accuracy."""
+    rows = []
+    for (name, L), g in runs.groupby(["input", "L"], sort=False):
+        rows.append(
+            {
+                "input": name,
+                "L": int(L),
+                "inputs": widths[name],
+                "test accuracy": g.test_accuracy.mean(),
+                "std": g.test_accuracy.std(ddof=1),
+                "train accuracy": g.train_accuracy.mean(),
+                "repeats": len(g),
+                "paper": paper.SYNTHETIC_ACCURACY[int(L > 0)],
+            }
+        )
+    return pd.DataFrame(rows).set_index("input").round(4)
+
+
+def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
+    """Raw against encoded mean test accuracy of the 2D study, the gain in points with Welch's p, and
+    the paper's figures."""
+    raw, enc = (runs[runs.input == k].test_accuracy for k in ("raw", "encoded"))
+    p, p_text = statistics.welch(enc, raw)
+    pr, pe = paper.SYNTHETIC_ACCURACY
+    return (
+        f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain of {100 * (enc.mean() - raw.mean()):+.2f} points "
+        f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} against {pe:.4f} ({100 * (pe - pr):+.2f} points)."
+    )
+
+
+def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) -> None:
+    """Ground truth, then each prediction coloured TP / TN / FP / FN (the paper's Fig. circles)."""
+    keys = [k for k in titles if k != "truth"]
+    fig, axes = plt.subplots(1, 1 + len(keys), figsize=(4.2 * (1 + len(keys)), 4.6))
+    extent = (0, 1, 0, 1)
+    axes[0].imshow(
+        maps["truth"], origin="lower", extent=extent, cmap=TRUTH_CMAP, vmin=0, vmax=1, interpolation="nearest"
+    )
+    axes[0].set_title(titles["truth"])
+    for ax, k in zip(axes[1:], keys):
+        ax.imshow(
+            outcome(maps["truth"], maps[k]),
+            origin="lower",
+            extent=extent,
+            cmap=OUTCOME_CMAP,
+            vmin=0,
+            vmax=3,
+            interpolation="nearest",
+        )
+        ax.set_title(titles[k])
+    for ax in axes:
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+    outcome_legend(fig)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def section(study: Study) -> Render:
+    """From the synthetic stage's field, runs and maps: table synthetic (raw against encoded), figure
+    synthetic (truth and outcome maps) and their section."""
+    ctx = study.ctx
+    syn = ctx.params.synthetic
+    field = json.loads(ctx.input("synthetic", "field").read_text())
+    runs = pd.read_csv(ctx.input("synthetic", "runs"))
+    md = study.table(
+        synthetic_table(runs, field["inputs"]),
+        "synthetic",
+        "2D synthetic study: mean test accuracy, raw against encoded input",
+    )
+    with np.load(ctx.input("synthetic", "maps")) as z:
+        plot_synthetic(
+            {k: z[k] for k in ("truth", "raw", "encoded")},
+            {
+                "truth": "ground truth (blue: collision)",
+                "raw": "raw x, y (2 inputs)",
+                "encoded": f"encoded, L = {syn.L} ({field['inputs']['encoded']} inputs)",
+            },
+            study.figure("synthetic"),
+        )
+    sentence = synthetic_sentence(runs, study.alpha)
+    scaled = f"{syn.n_samples:,} points, {syn.repeats} repeats, {syn.epochs} epochs"
+    return lambda prefix: [
+        "",
+        "## 2D synthetic study (paper: Preliminary experiments in 2D space, Fig. circles)",
+        "",
+        f"Points uniform in [0, 1]^2, collision inside any of {syn.n_circles} circles with centres uniform in the square and radii uniform in "
+        f"[{syn.radius[0]}, {syn.radius[1]}] (seed {syn.seed}; centres and radii in `results/synthetic/field.json`); {field['collision_fraction']:.1%} of the points collide. "
+        f"{scaled}; split {field['rows']['train']:,} / {field['rows']['test']:,} / {field['rows']['validation']:,} (train / test / validation). "
+        f"Network: {field['net']} ({' x '.join(map(str, syn.hidden))}, {syn.activation}), Adam {syn.learning_rate}, batches of {syn.batch_size}, no early stopping.",
+        "",
+        sentence,
+        "",
+        md,
+        "",
+        f"![2D study: truth and predictions]({prefix}synthetic.png)",
+    ]

@@ -1,0 +1,218 @@
+"""The study across robots (beyond the paper): does positional encoding's gain hold beyond one robot?
+
+`robots.yaml` names the robots (each a `robot` section override: a URDF path, or package://NAME/... found
+through `robot.packages`, ROS_PACKAGE_PATH, the ament index or an installed Python package) and the
+params every robot shares (overrides of params.yaml's default profile: rows, L grid, search, models).
+Each robot runs the pipeline's own stages up to train in results/robots/<robot>/, cached and resumable
+like any profile, from a params file composed there (params.yaml + the overrides, saved beside its
+artefacts). The comparison per robot and model is statistics.compare's: L = 0 against the L chosen on
+validation, Welch's t-test over the repeats, accuracies on test. The study writes results/robots/:
+gains.csv, gains.png and report.md.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import yaml  # noqa: E402
+from pydantic import BaseModel, ConfigDict, ValidationError  # noqa: E402
+
+from pipeline.engine import runner  # noqa: E402
+from pipeline.engine.atomic import write_text  # noqa: E402
+from pipeline.engine.config import load_params  # noqa: E402
+from pipeline.engine.errors import ConfigError  # noqa: E402
+from pipeline.labelling import urdf_files
+from pipeline.studies import statistics
+
+STAGES = ["train"]  # and what it needs: generate, encode, search
+
+
+class StudyConfig(BaseModel):
+    """robots.yaml: which robots, what they share, which models to compare."""
+
+    model_config = ConfigDict(extra="forbid")
+    robots: dict[
+        str, dict
+    ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    params: dict = {}  # overrides of params.yaml's default profile shared by every robot
+    models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
+    alpha: float = 0.05  # significance level of Welch's t-test
+
+
+def load_study(path: Path) -> StudyConfig:
+    """robots.yaml at `path`, validated; an unreadable file or invalid field raises ConfigError naming it."""
+    try:
+        return StudyConfig.model_validate(yaml.safe_load(path.read_text()))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    except ValidationError as exc:
+        raise ConfigError(
+            f"{path}: " + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        ) from None
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def urdf_of(robot: dict) -> str | None:
+    """The robot's URDF as a path: package://NAME/rest through the package lookup the meshes use."""
+    urdf = robot.get("urdf")
+    if urdf is None or not str(urdf).startswith("package://"):
+        return urdf
+    name, _, rest = str(urdf).removeprefix("package://").partition("/")
+    return str(
+        urdf_files.package_dir(name, urdf_files.package_map(robot.get("packages")), f"robots.yaml's {urdf}")
+        / rest
+    )
+
+
+def robot_params(study: StudyConfig, name: str, params_file: Path, root: Path):
+    """(Params, resolved) of one robot: params.yaml with the study's and the robot's overrides as a
+    profile 'robots', written to <root>/<name>/params.yaml (what the robot's results were built from)."""
+    raw = yaml.safe_load(params_file.read_text())
+    robot = dict(study.robots[name])
+    robot["urdf"] = urdf_of(robot)
+    if robot["urdf"] is not None:
+        robot["urdf"] = str((params_file.parent / robot["urdf"]).resolve())
+    raw["profiles"] = {"robots": _merge(study.params, {"robot": robot})}
+    folder = root / name
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text(folder / "params.yaml", yaml.safe_dump(raw, sort_keys=False))
+    return load_params(folder / "params.yaml", "robots")
+
+
+def run(study: StudyConfig, params_file: Path, root: Path, n_jobs: int | None = None, log=print) -> None:
+    """Every robot's stages up to train (cached: a rerun redoes only what changed), then the study's outputs."""
+    for name in study.robots:
+        params, resolved = robot_params(study, name, params_file, root)
+        log(f"== robot {name}")
+        runner.run(root / name, params, resolved, STAGES, n_jobs, log)
+    write_outputs(gains(study, root), study, root)
+
+
+def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
+    """One row per robot and model: accuracy at L = 0 and at the L chosen on validation, the gain in
+    points, Welch's p; with the robot's joints, raw collision rate, precise-model triangles and the minutes
+    its stages took."""
+    rows = []
+    for name in study.robots:
+        runs = pd.read_csv(runner.artefact(root / name, "train", "runs"))
+        manifest = json.loads(runner.artefact(root / name, "generate", "manifest").read_text())
+        missing = [m for m in study.models if m not in set(runs.model)]
+        if missing:
+            raise ConfigError(
+                f"robots.yaml models: {missing} were not trained for {name}; trained: {sorted(set(runs.model))}"
+            )
+        cmp = statistics.compare(runs[runs.model.isin(study.models)], study.alpha).set_index("model")
+        for model in study.models:
+            r = cmp.loc[model]
+            rows.append(
+                {
+                    "robot": name,
+                    "joints": len(manifest["joints"]),
+                    "raw collision rate": manifest["raw_collision_rate"]["precise"],
+                    "triangles": manifest["triangles"]["precise"],
+                    "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
+                    "compute [min]": sum(runner.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
+                    "model": model,
+                    "accuracy L = 0": r.acc_L0,
+                    "L (validation)": r.chosen_L,
+                    "accuracy at L": r.acc_chosen,
+                    "gain [points]": 100 * (r.acc_chosen - r.acc_L0),
+                    "p (Welch)": r.p_value,
+                    "significant": r.significant,
+                    "repeats": r.repeats,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def sentence(table: pd.DataFrame, alpha: float) -> str:
+    """The study's answer in one sentence."""
+    up, down = (
+        table.significant & (table["gain [points]"] > 0),
+        table.significant & (table["gain [points]"] < 0),
+    )
+    robots = table.robot.nunique()
+    held = [
+        r for r, g in table.groupby("robot", sort=False) if (g.significant & (g["gain [points]"] > 0)).any()
+    ]
+    return (
+        f"Across {robots} robots and {table.model.nunique()} models, positional encoding at the L chosen on validation raises test accuracy significantly "
+        f"(Welch p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
+        f"the gain holds for at least one model on {len(held)} of {robots} robots"
+        + (f" ({', '.join(held)})" if held else "")
+        + "."
+    )
+
+
+def plot_gains(table: pd.DataFrame, path: Path) -> None:
+    """Gain in points per robot (groups) and model (bars); a star above a significant one."""
+    models = list(dict.fromkeys(table.model))
+    robots = list(dict.fromkeys(table.robot))
+    width = 0.8 / len(models)
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(robots), 4))
+    for i, model in enumerate(models):
+        g = table[table.model == model].set_index("robot").loc[robots]
+        x = np.arange(len(robots)) + (i - (len(models) - 1) / 2) * width
+        ax.bar(x, g["gain [points]"], width, label=model)
+        for xi, (gain, sig) in zip(x, zip(g["gain [points]"], g.significant)):
+            if sig:
+                ax.annotate("*", (xi, gain), ha="center", va="bottom" if gain >= 0 else "top", fontsize=12)
+    ax.axhline(0, color="black", lw=0.8)
+    ax.set_xticks(np.arange(len(robots)), robots)
+    ax.set_ylabel("test accuracy gain at chosen L [points]")
+    ax.set_title("Positional encoding's gain per robot (* Welch significant)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
+    """gains() `table` written to <root>/gains.csv, its plot to gains.png, and report.md: the answer
+    sentence, each robot's facts and the table (p starred where significant)."""
+    table.to_csv(root / "gains.csv", index=False)
+    plot_gains(table, root / "gains.png")
+    shown = table.assign(
+        **{
+            "p (Welch)": table["p (Welch)"].map(
+                lambda p: "n/a" if np.isnan(p) else f"{p:.2g}" + (" *" if p < study.alpha else "")
+            )
+        }
+    ).drop(columns=["significant", "compute [min]"])
+    facts = "; ".join(
+        f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles, "
+        f"{g['compute [min]'].iloc[0]:.1f} min to build (generate to train, as recorded when each stage ran)"
+        for r, g in table.groupby("robot", sort=False)
+    )
+    text = [
+        "# Positional encoding across robots",
+        "",
+        "Generated by `make robots` (`python -m pipeline robots`) from the pipeline's own runs, one results folder per robot beside this file "
+        "(its `params.yaml` is what it was built from). Per robot and model: mean test accuracy at L = 0 and at the L chosen on validation, "
+        "Welch's t-test over the repeats.",
+        "",
+        f"**Answer.** {sentence(table, study.alpha)}",
+        "",
+        f"Robots: {facts}.",
+        "",
+        shown[["robot", "model", *shown.columns.drop(["robot", "model"])]].round(4).to_markdown(index=False),
+        "",
+        "![gain per robot and model](gains.png)",
+        "",
+    ]
+    write_text(root / "report.md", "\n".join(text))
