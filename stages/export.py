@@ -28,7 +28,7 @@ from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset
-from pipeline.learning import selection, train
+from pipeline.learning import encoding, selection, train
 from pipeline.learning.metrics import rates
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -92,9 +92,7 @@ def _export(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
         logit = buffer.getvalue()
     except ValueError:
         logit = None  # trees, KNN, ...: no gradient
-    frequencies = getattr(
-        clf, "frequencies_", (2.0 ** np.arange(task.L) * np.pi)[:, None].repeat(dof, axis=1)
-    )
+    frequencies = getattr(clf, "frequencies_", encoding.frequencies(task.L, dof))
     diff = np.abs(ours["test"] - theirs["test"])
     return {
         "task": task,

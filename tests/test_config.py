@@ -257,7 +257,7 @@ def test_plain_family_names_match_the_registry():
     """config names the families without importing them; the registry and Table 1 are the truth."""
     from pipeline.engine import config
     from pipeline.learning.families import FAMILIES
-    from pipeline.studies.paper_results import ARCHITECTURES
+    from pipeline.learning.paper_results import ARCHITECTURES
 
     assert config.SEARCHED_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.space is not None)
     assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)

@@ -313,7 +313,7 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     "edited,untouched",
     [
         ("pipeline/learning/nets.py", ("generate", "encode")),
-        ("pipeline/studies/paper_results.py", ("generate", "encode")),
+        ("pipeline/learning/paper_results.py", ("generate", "encode")),
     ],
 )
 def test_editing_model_code_leaves_the_ground_truth_fresh(tmp_path, edited, untouched):

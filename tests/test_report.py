@@ -7,10 +7,11 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from pipeline.learning import paper_results
 from pipeline.report import architectures, common, comparison, convergence, frequencies, samplesize, synthetic
 from pipeline.report import safety as safety_section
 from pipeline.report import timing as timing_section
-from pipeline.studies import paper_results, statistics
+from pipeline.studies import statistics
 from tests.figures import closed_figures, colour_pixels, png_pixels
 
 # per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.

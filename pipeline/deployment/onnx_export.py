@@ -18,6 +18,7 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from pipeline.engine.atomic import replacing
+from pipeline.learning import encoding
 
 OPSET = 17
 IR_VERSION = 8  # the IR of opset 17 (onnx writes its newest by default, which onnxruntime may not read yet)
@@ -248,7 +249,7 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
         options={id(pipeline[-1]): {"zipmap": False}},
     )
     body = onnx.compose.add_prefix(body, "m_")
-    frequencies = (2.0 ** np.arange(L) * np.pi)[:, None].repeat(dof, axis=1)
+    frequencies = encoding.frequencies(L, dof)
     merged = onnx.compose.merge_models(encoding_graph(dof, frequencies), body, io_map=[("encoded", "m_X")])
     return _rename_output(merged, "m_probabilities")
 

@@ -27,7 +27,7 @@ from pydantic import (
 from pipeline.engine.errors import ConfigError
 
 # Plain names, so that validating params imports no model code and the FCL ground truth's cache key
-# covers no model module (tests check them against pipeline.learning.families and pipeline.studies.paper_results).
+# covers no model module (tests check them against pipeline.learning.families and pipeline.learning.paper_results).
 SEARCHED_FAMILIES = (
     "mlp",
     "lda",

@@ -26,6 +26,13 @@ def encoded_width(dof: int, L: int) -> int:
     return int(dof) * (1 + 2 * _check_L(L))
 
 
+def frequencies(L: int, dof: int | None = None) -> np.ndarray:
+    """The paper's frequencies 2^k pi for k = 0..L-1, shape (L,); with `dof`, one column per joint,
+    shape (L, dof) (the layout of a network's or an ONNX graph's frequency matrix)."""
+    f = (2.0 ** np.arange(_check_L(L))) * np.pi
+    return f if dof is None else np.repeat(f[:, None], dof, axis=1)
+
+
 def positional_encoding(theta: npt.ArrayLike, L: int, dtype: npt.DTypeLike = None) -> np.ndarray:
     """Encode theta of shape (..., dof) into (..., dof * (1 + 2L)). L = 0 returns theta unchanged.
 
@@ -41,8 +48,7 @@ def positional_encoding(theta: npt.ArrayLike, L: int, dtype: npt.DTypeLike = Non
     theta = theta.astype(np.float64, copy=False)
     if L == 0:
         return theta.astype(dtype, copy=True)
-    freqs = (2.0 ** np.arange(L)) * np.pi  # (L,)
-    angles = theta[..., None, :] * freqs[:, None]  # (..., L, dof)
+    angles = theta[..., None, :] * frequencies(L)[:, None]  # (..., L, dof)
     pairs = np.stack([np.sin(angles), np.cos(angles)], axis=-2)  # (..., L, 2, dof)
     flat = pairs.reshape(*theta.shape[:-1], 2 * L * theta.shape[-1])
     return np.concatenate([theta, flat], axis=-1).astype(dtype, copy=False)

@@ -38,7 +38,7 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.neural_network import MLPClassifier
 from sklearn.svm import SVC
 
-from pipeline.studies.paper_results import ARCHITECTURES
+from pipeline.learning.paper_results import ARCHITECTURES
 
 RF_TREES = 64  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 64 trees ~15 s
 HGB_MAX_ITER = 512

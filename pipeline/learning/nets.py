@@ -28,8 +28,9 @@ from sklearn.utils.multiclass import check_classification_targets, type_of_targe
 from sklearn.utils.validation import check_is_fitted, validate_data
 from torch import nn
 
+from pipeline.learning import encoding
 from pipeline.learning.encoding import encoded_width
-from pipeline.studies.paper_results import ARCHITECTURES
+from pipeline.learning.paper_results import ARCHITECTURES
 
 SKIP_LAYER = 6  # 1-based hidden layer whose input is [previous layer's output, network input]
 NERF_WIDTH = 256
@@ -116,7 +117,7 @@ class Encoding(nn.Module):
     def __init__(self, dof: int, L: int, learned: bool):
         super().__init__()
         self.dof, self.L = dof, L
-        initial = (2.0 ** torch.arange(L, dtype=torch.float64) * math.pi)[:, None].repeat(1, dof)  # (L, dof)
+        initial = torch.from_numpy(encoding.frequencies(L, dof))  # (L, dof), float64
         self.register_buffer("initial", initial.clone())
         if learned:
             self.frequencies = nn.Parameter(initial)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import Render, Study
-from pipeline.studies import paper_results as paper
 
 
 def architecture_table(incumbents: list[dict]) -> pd.DataFrame:

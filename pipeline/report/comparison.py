@@ -6,9 +6,9 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import COLOURS, Render, Study
-from pipeline.studies import paper_results as paper
 from pipeline.studies import statistics
 
 

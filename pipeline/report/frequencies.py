@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.learning.encoding import frequencies
 from pipeline.learning.train import Task, model_name
 from pipeline.report.common import Render, Study
 from pipeline.studies import statistics
@@ -78,7 +79,7 @@ def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints
             f = np.abs(
                 np.asarray(curves[Task.key_of(run.model, run.L, run.repeat)]["frequencies"])
             )  # (L, dof)
-            ratio = f / (2.0 ** np.arange(f.shape[0]) * np.pi)[:, None]
+            ratio = f / frequencies(f.shape[0])[:, None]
             for j in range(f.shape[1]):  # joints side by side within their band
                 ax.scatter(
                     np.arange(f.shape[0]) + 0.1 * (j - (f.shape[1] - 1) / 2),

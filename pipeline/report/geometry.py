@@ -7,8 +7,8 @@ import shutil
 
 import pandas as pd
 
+from pipeline.learning import paper_results
 from pipeline.report.common import Render, Study
-from pipeline.studies import paper_results
 
 
 def section(study: Study) -> Render:

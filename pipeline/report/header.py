@@ -7,9 +7,10 @@ import functools
 
 import pandas as pd
 
+from pipeline.learning import paper_results
 from pipeline.learning.families import RF_TREES
 from pipeline.report.common import Render, Study, engine_rule
-from pipeline.studies import paper_results, statistics
+from pipeline.studies import statistics
 
 
 def _scaled(resolved: dict) -> list[str]:

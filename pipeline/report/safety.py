@@ -5,9 +5,9 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import COLOURS, Render, Study
-from pipeline.studies import paper_results as paper
 
 
 def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFrame:

@@ -9,8 +9,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.report.common import Render, Study, engine_rule
-from pipeline.studies import paper_results as paper
 
 
 def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:

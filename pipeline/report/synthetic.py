@@ -8,8 +8,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
-from pipeline.studies import paper_results as paper
 from pipeline.studies import statistics
 
 

@@ -6,9 +6,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import Render, Study
-from pipeline.studies import paper_results as paper
 
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
 BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocchio FK + coal (pipeline.labelling.fast_exact)

@@ -1,1 +1,1 @@
-"""Studies beyond the paper's tables: the configuration-space map, the synthetic task, sample size, the study across robots, statistics and the paper's own figures."""
+"""Studies beyond the paper's tables: the configuration-space map, the synthetic task, sample size, the study across robots, and their statistics."""
