@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 PROFILE ?= default
-# auto-sklearn 0.15 builds only on Python < 3.10: pyenv's 3.9 (see README, search backends)
+# auto-sklearn 0.15 builds only on Python < 3.10: pyenv's 3.9 (see docs/protocol.md, search backends)
 PY39   ?= $(shell ls -d $$HOME/.pyenv/versions/3.9*/bin/python 2>/dev/null | tail -n 1)
 ASKL   := .venv-autosklearn
 

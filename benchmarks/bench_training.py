@@ -1,6 +1,6 @@
 """Training throughput of the PyTorch engine (pipeline.learning.nets.train_module) against scikit-learn's
 MLPClassifier, in row-epochs per second, one thread, per architecture: the measured cost per fit the
-README's time estimates for the `paper` profile are built from.
+docs/scaling.md's time estimates for the `paper` profile are built from.
 
 Each trainer runs a fixed number of epochs on the same random rows (42 features: the width at L = 3),
 without early stopping, so the figure is optimisation speed alone. The engine runs at scikit-learn's
@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from sklearn.neural_network import MLPClassifier
 
-from pipeline.learning.nets import Body, Checker, Layer, resolve_device, train_module
+from pipeline.learning.nets import Body, CollisionNet, Layer, resolve_device, train_module
 
 MLPS = {"3x51 ReLU (MLP3)": (51, "relu"), "3x176 ReLU (MLP1)": (176, "relu"), "3x263 tanh": (263, "tanh")}
 NETS = ("nerf", "nerf_mlp_bn")
@@ -87,7 +87,7 @@ def main() -> None:
         for device in devices:
             torch.manual_seed(0)
             row[f"engine {device}, batch 512"] = engine_rate(
-                Checker(net, 6, 3, False), theta, yt[: len(theta)], 512, 1, device
+                CollisionNet(net, 6, 3, False), theta, yt[: len(theta)], 512, 1, device
             )
         rows.append(row)
     columns = sorted(

@@ -22,11 +22,17 @@ def results_root(params_file: Path, profile: str) -> Path:
     return base if profile == DEFAULT_PROFILE else base / profile
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, or 2
-    after printing a PipelineError to stderr."""
+def parser() -> argparse.ArgumentParser:
+    """The command line's parser: run and status, check, robots."""
     ap = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
+    _add_stage_commands(sub)
+    _add_check(sub)
+    _add_robots(sub)
+    return ap
+
+
+def _add_stage_commands(sub) -> None:
     for name, help_ in (
         ("run", "run stages (default: all) and the stale stages they need"),
         ("status", "show each stage as fresh, stale or missing"),
@@ -46,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
                 "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}"
             )
             p.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
+
+
+def _add_check(sub) -> None:
     c = sub.add_parser("check", help="answer free/collision for configurations with an exported model")
     c.add_argument(
         "--model", required=True, type=Path, help="an exported <model>.onnx (its .card.json beside it)"
@@ -68,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
         default="model",
         help="verified: FCL confirms every configuration the model calls free (needs the robot)",
     )
+
+
+def _add_robots(sub) -> None:
     r = sub.add_parser(
         "robots",
         help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md",
@@ -88,7 +100,12 @@ def main(argv: list[str] | None = None) -> int:
         "--root", type=Path, default=Path("results/robots"), help="results folder (default: %(default)s)"
     )
     r.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
-    args = ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, or 2
+    after printing a PipelineError to stderr."""
+    args = parser().parse_args(argv)
     try:
         if args.command == "check":
             return _check(args)
@@ -97,32 +114,37 @@ def main(argv: list[str] | None = None) -> int:
 
             robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
             return 0
-        if args.command == "status" and args.root is not None and args.params is None:
-            root = args.root
-            params, resolved, source = runner.built_with(root)
-            print(
-                f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file"
-            )
-        else:
-            args.params = args.params or Path("params.yaml")
-            params, resolved = load_params(args.params, args.profile)
-            root = args.root or results_root(args.params, args.profile)
-        if args.command == "status":
-            for name, state, why in runner.status(root, resolved, params):
-                print(f"{name:<9} {state:<8} {why}")
-            return 0
-        unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
-        if unknown:
-            raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
-        if params.execution.backend == "dask" and params.execution.scheduler_address:
-            parallel.check_scheduler(params.execution.scheduler_address)  # before any stage starts
-        did = runner.run(root, params, resolved, args.stages or None, args.jobs)
-        if not any(did.values()):
-            print("everything is fresh: no work done")
-        return 0
+        return _stages(args)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _stages(args) -> int:
+    """`status` or `run` on the params and results folder the arguments name."""
+    if args.command == "status" and args.root is not None and args.params is None:
+        root = args.root
+        params, resolved, source = runner.built_with(root)
+        print(
+            f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file"
+        )
+    else:
+        args.params = args.params or Path("params.yaml")
+        params, resolved = load_params(args.params, args.profile)
+        root = args.root or results_root(args.params, args.profile)
+    if args.command == "status":
+        for name, state, why in runner.status(root, resolved, params):
+            print(f"{name:<9} {state:<8} {why}")
+        return 0
+    unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
+    if unknown:
+        raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
+    if params.execution.backend == "dask" and params.execution.scheduler_address:
+        parallel.check_scheduler(params.execution.scheduler_address)  # before any stage starts
+    did = runner.run(root, params, resolved, args.stages or None, args.jobs)
+    if not any(did.values()):
+        print("everything is fresh: no work done")
+    return 0
 
 
 def _check(args) -> int:

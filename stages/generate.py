@@ -41,25 +41,11 @@ def run(ctx: Context) -> dict:
     """Label balanced uniform samples by FCL into dataset.parquet and manifest.json (idle joints left
     out unless robot.joints names them); returns the stage summary for stage.json."""
     from pipeline.engine import parallel
-    from pipeline.engine.errors import RobotError
     from pipeline.labelling import collision, dataset, idle_joints, robot
-    from pipeline.learning import metrics
 
     p, g = ctx.params.robot, ctx.params.generate
-    bot = robot.load_robot(p.urdf, p.joints, p.ranges, p.packages)
     acm = dict(n_samples=p.acm_samples, always_fraction=p.acm_always_fraction, seed=p.acm_seed)
-    idle = {}
-    if p.joints is None and p.idle_samples:  # named joints stay, idle or not
-        idle = idle_joints.idle_joints(
-            collision.SelfCollisionChecker(bot, "precise", **acm), p.idle_samples, p.acm_seed
-        )
-        if len(idle) == bot.dof:
-            raise RobotError(
-                f"robot {bot.name!r}: no configuration joint changes a label ({idle}); name the joints in robot.joints"
-            )
-        if idle:
-            ranges = {j: r for j, r in (p.ranges or {}).items() if j not in idle}
-            bot = robot.load_robot(p.urdf, [j for j in bot.joint_names if j not in idle], ranges, p.packages)
+    bot, idle = idle_joints.active_robot(p.urdf, p.joints, p.ranges, p.packages, acm, p.idle_samples)
     checkers = {
         geometry: collision.SelfCollisionChecker(bot, geometry, **acm) for geometry in robot.GEOMETRIES
     }
@@ -79,46 +65,7 @@ def run(ctx: Context) -> dict:
         )
     df = dataset.balance_and_split(labelled, sizes, bot.joint_names, g.seed)
     df.to_parquet(ctx.output("dataset"), index=False)
-
-    n_raw = len(labelled.precise)
-    sources = bot.source_hashes()
-    manifest = {
-        "robot": bot.name,
-        "urdf": str(bot.urdf_path),
-        "urdf_sha256": sources.pop("urdf"),
-        "mesh_sha256": sources,
-        "versions": package_versions(PACKAGES),
-        "joints": list(bot.joint_names),
-        "idle_joints": idle,  # left out of the inputs (robot.joints: null), each with why
-        "sampling_ranges": {
-            j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)
-        },
-        "label_geometry": "precise",
-        "simplified_model": bot.simplified_source,
-        "triangles": {k: c.n_triangles for k, c in checkers.items()},
-        "primitives": {k: c.n_primitives for k, c in checkers.items()},
-        "counts": {
-            s: {
-                "collision": int(((df.split == s) & df.collision).sum()),
-                "free": int(((df.split == s) & ~df.collision).sum()),
-            }
-            for s in dataset.SPLITS
-        },
-        "n_raw_samples": n_raw,
-        "raw_collision_rate": {
-            "precise": float(labelled.precise.mean()),
-            "simplified": float(labelled.labels["simplified"].mean()),
-        },
-        "simplified_vs_precise": {
-            "dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()),
-            "raw": metrics.rates(labelled.precise, labelled.labels["simplified"]),
-        },
-        "throughput_cfg_per_s": {
-            k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()
-        },
-        "n_jobs": ctx.n_jobs,
-        "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
-    }
+    manifest = dataset.manifest(bot, checkers, labelled, df, idle, package_versions(PACKAGES), ctx.n_jobs)
     write_json(ctx.output("manifest"), manifest)
     return {
         "rows": len(df),

@@ -1,10 +1,10 @@
 """report: report.md with the paper's tables beside ours, each table as CSV and LaTeX, figures as PNG.
 
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
-split's. The report is the ordered list of its sections (`pipeline.report`, one module each, holding
-its tables, figure and text). Writes into its folder: report.md, every section's tables (.csv, .tex) and
-figures (.png), summary.csv (mean/std per model and L); and <results>/report.md, the same text with links
-into report/.
+split's. The report is the ordered list of its sections (`pipeline.report.sections`; one module each in
+`pipeline.report`, holding its tables, figure and text). Writes into its folder: report.md, every
+section's tables (.csv, .tex) and figures (.png), summary.csv (mean/std per model and L); and
+<results>/report.md, the same text with links into report/.
 """
 
 from __future__ import annotations
@@ -12,24 +12,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from pipeline.engine import atomic
-from pipeline.report import (
-    architectures,
-    comparison,
-    convergence,
-    cspace,
-    export,
-    frequencies,
-    geometry,
-    header,
-    loss,
-    planning,
-    safety,
-    samplesize,
-    searches,
-    synthetic,
-    timing,
-)
 from pipeline.report.common import Study
+from pipeline.report.sections import SECTIONS
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -65,27 +49,6 @@ OUTPUTS = {
     "table_tex": "{}.tex",
     "figure": "{}.png",
 }  # and <results>/report.md, the same text with links into report/
-
-# The report, in order: each entry writes its tables and figures and returns its renderer.
-SECTIONS = (
-    header.section,
-    architectures.section,
-    convergence.section,
-    comparison.mlp,
-    comparison.nets,
-    frequencies.section,
-    comparison.other,
-    safety.section,
-    timing.section,
-    export.section,
-    planning.section,
-    synthetic.section,
-    samplesize.section,
-    loss.section,
-    cspace.section,
-    geometry.section,
-    searches.section,
-)
 
 
 def run(ctx: Context) -> dict:

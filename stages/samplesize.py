@@ -11,18 +11,13 @@ power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapo
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING
-
-import numpy as np
-import pandas as pd
 
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
-from pipeline.learning import selection, train
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning import names, selection
 from pipeline.studies import sample_size
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -42,43 +37,12 @@ PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
 OUTPUTS = {"runs": "runs.csv", "summary": "summary.csv", "fit": "fit.json"}
 
 
-def _fit(pool_q: np.ndarray, pool_y: np.ndarray, splits: dataset.Splits, task: dict) -> dict:
-    """In a worker: one training on the first n_train pool rows, scored on train, test and validation."""
-    n = task["n_train"]
-    c = task["convergence"]
-    clf = NetClassifier(
-        task["net"],
-        task["L"],
-        "fixed",
-        None,
-        task["batch_size"],
-        task["learning_rate"],
-        seed=task["trial"],
-        max_updates=c.max_updates,
-        patience=c.patience,
-        eval_every=c.eval_every,
-        holdout=c.holdout,
-        device=task["device"],
-    )
-    t = time.perf_counter()
-    clf.fit(pool_q[:n], pool_y[:n])
-    fit_s = time.perf_counter() - t
-    acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
-    acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
-    return (
-        {k: task[k] for k in ("n_train", "L", "trial")}
-        | {"n_updates": clf.n_updates_, "capped": clf.capped_}
-        | {f"{s}_accuracy": a for s, a in acc.items()}
-        | {"fit_seconds": fit_s}
-    )
-
-
 def run(ctx: Context) -> dict:
     """Train the paper's MLP on the first n rows of a fresh labelled pool for each size, raw and at
     its chosen L, and fit the learning curve; returns the stage summary for stage.json."""
     p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
     cmp = selection.read(ctx.input("train", "selection"))
-    reference = train.model_name("mlp", p.net_mlp, "paper")
+    reference = names.model_name("mlp", p.net_mlp, "paper")
     if reference not in cmp.index:  # before any work
         raise ConfigError(
             f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "
@@ -99,49 +63,24 @@ def run(ctx: Context) -> dict:
         )
 
     net = f"mlp{p.net_mlp}"
-    tasks = [
-        {
-            "n_train": n,
-            "L": L,
-            "trial": t,
-            "net": net,
-            "batch_size": p.batch_size,
-            "learning_rate": p.learning_rate,
-            "convergence": ctx.params.train.convergence,
-            "device": ctx.params.execution.device,
-        }
-        for n in sorted(p.sizes, reverse=True)
-        for L in (0, best_L)
-        for t in range(p.trials)
-    ]  # largest first: no straggler
+    common = {
+        "net": net,
+        "batch_size": p.batch_size,
+        "learning_rate": p.learning_rate,
+        "convergence": ctx.params.train.convergence,
+        "device": ctx.params.execution.device,
+    }
+    tasks = sample_size.tasks(p.sizes, (0, best_L), p.trials, common)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        rows = list(parallel.imap(_fit, tasks, n_jobs, "samplesize", pool_q, pool_y, splits))
-    runs = pd.DataFrame(rows).sort_values(["L", "n_train", "trial"])
-    runs["gap"] = runs.train_accuracy - runs.test_accuracy
+        rows = list(
+            parallel.imap(sample_size.train_once, tasks, n_jobs, "samplesize", pool_q, pool_y, splits)
+        )
+    runs = sample_size.runs_table(rows)
     runs.to_csv(ctx.output("runs"), index=False)
-    summary = (
-        runs.groupby(["L", "n_train"])
-        .agg(
-            train_mean=("train_accuracy", "mean"),
-            train_std=("train_accuracy", "std"),
-            test_mean=("test_accuracy", "mean"),
-            test_std=("test_accuracy", "std"),
-            gap_mean=("gap", "mean"),
-            gap_std=("gap", "std"),
-            updates=("n_updates", "median"),
-        )
-        .reset_index()
-    )
+    summary = sample_size.summarise(runs)
     summary.to_csv(ctx.output("summary"), index=False)
-    fits = {}
-    for L, s in summary.groupby("L"):
-        f = sample_size.fit_power_law(s.n_train, s.test_mean)
-        fits[str(L)] = (
-            None
-            if f is None
-            else f | {"at_target": float(sample_size.power_law(p.extrapolate_to, f["a"], f["b"], f["c"]))}
-        )
+    fits = sample_size.fits(summary, p.extrapolate_to)
     write_json(
         ctx.output("fit"),
         {

@@ -9,7 +9,6 @@ validation / test accuracy, fit seconds), curves.json (training loss per epoch p
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,7 +17,6 @@ import pandas as pd
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.learning.encoding import encoded_width
-from pipeline.learning.nets import NetClassifier
 from pipeline.studies import synthetic_task
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -30,30 +28,6 @@ DEPS: tuple[str, ...] = ()
 PACKAGES = ("numpy", "torch")
 OUTPUTS = {"curves": "curves.json", "runs": "runs.csv", "maps": "maps.npz", "field": "field.json"}
 MAP_RESOLUTION = 300  # grid cells per side of the figure's maps
-
-
-def _fit(xy: np.ndarray, y: np.ndarray, parts: dict[str, slice], map_xy: np.ndarray, task: dict) -> dict:
-    """In a worker: one training run, its accuracies, loss curve and (repeat 0) map."""
-    clf = NetClassifier(
-        task["net"],
-        task["L"],
-        "fixed",
-        task["epochs"],
-        task["batch_size"],
-        task["learning_rate"],
-        seed=task["repeat"],
-    )
-    t = time.perf_counter()
-    clf.fit(xy[parts["train"]], y[parts["train"]])
-    fit_s = time.perf_counter() - t
-    acc = {s: float((clf.predict(xy[sl]) == y[sl]).mean()) for s, sl in parts.items()}
-    return {
-        **{k: task[k] for k in ("input", "L", "repeat")},
-        **{f"{s}_accuracy": a for s, a in acc.items()},
-        "fit_seconds": fit_s,
-        "loss": [float(v) for v in clf.loss_curve_],
-        "map": clf.predict(map_xy).astype(bool) if task["repeat"] == 0 else None,
-    }
 
 
 def run(ctx: Context) -> dict:
@@ -80,7 +54,7 @@ def run(ctx: Context) -> dict:
     ]
     rows, maps = [], {"truth": field.label(map_xy)}
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for row in parallel.imap(_fit, tasks, n_jobs, "synthetic", xy, y, parts, map_xy):
+        for row in parallel.imap(synthetic_task.train_once, tasks, n_jobs, "synthetic", xy, y, parts, map_xy):
             m = row.pop("map")
             if m is not None:
                 maps[row["input"]] = m

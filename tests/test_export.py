@@ -267,7 +267,7 @@ def test_fnr_upper_bound(confidence):
 def exported(tmp_path):
     q, y = _toy(300)
     clf = NetClassifier("mlp3", L=1, epochs=2, batch_size=64).fit(q, y)
-    onnx_export.save(onnx_export.torch_onnx(clf.module_, DOF), tmp_path / "m.onnx")
+    (tmp_path / "m.onnx").write_bytes(onnx_export.torch_onnx(clf.module_, DOF).SerializeToString())
     joints = [f"j{i}" for i in range(DOF)]
     card = {
         "model": "m",
@@ -353,14 +353,9 @@ def test_gradient_matches_finite_differences(family, tmp_path):
     with torch.no_grad():
         logit = module(torch.as_tensor(q)).numpy()
     assert np.abs(1 / (1 + np.exp(-logit)) - p).max() <= 1e-4  # the logit module is the model
-    onnx_export.save_torchscript(module, DOF, tmp_path / "m.pt")
+    (tmp_path / "m.pt").write_bytes(onnx_export.torchscript(module, DOF))
     joints = [f"j{i}" for i in range(DOF)]
-    onnx_export.save(
-        onnx_export.torch_onnx(model[-1].module_, DOF)
-        if family != "mlp"
-        else onnx_export.sklearn_onnx(model, DOF, L),
-        tmp_path / "m.onnx",
-    )
+    (tmp_path / "m.onnx").write_bytes(onnx_export.export_model(model, DOF, L).SerializeToString())
     (tmp_path / "m.card.json").write_text(
         json.dumps(
             {"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}
@@ -454,9 +449,9 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
     retrained at scale (a million-row HistGradientBoosting fit costs ~15 min a core here)."""
     from sklearn.neural_network import MLPClassifier
 
-    from pipeline.deployment.checker import mlp_weights
+    from pipeline.deployment.packaging import pool_models
+    from pipeline.learning.selection import mlp_weights
     from pipeline.learning.train import Task
-    from stages.export import _pool_models
 
     engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
 
@@ -475,5 +470,5 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
         config = {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width}
         assert mlp_weights(config, L, 6) == sum(w.size for w in net.coefs_)
     chosen = [task("GB3", "gradient_boosting", 2), deep, task("XGB3", "xgboost", 1), wide]
-    assert [t.model for t in _pool_models(chosen, 6)] == ["XGB3", "MLP0"]
-    assert _pool_models([task("GB3", "gradient_boosting", 2)], 6) == []
+    assert [t.model for t in pool_models(chosen, 6)] == ["XGB3", "MLP0"]
+    assert pool_models([task("GB3", "gradient_boosting", 2)], 6) == []

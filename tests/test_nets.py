@@ -15,7 +15,7 @@ from torch import nn
 from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.nets import (
     SKIP_LAYER,
-    Checker,
+    CollisionNet,
     Encoding,
     NetClassifier,
     TorchMLP,
@@ -52,7 +52,7 @@ def test_layer_counts_and_widths_for_every_L(L):
         assert body.output.in_features == 128
     mlp3 = _linears(build("mlp3", width))  # the paper's Table 1 MLP3: 3 x 51, ReLU
     assert [(m.in_features, m.out_features) for m in mlp3] == [(width, 51), (51, 51), (51, 51)]
-    checker = Checker("nerf", DOF, L, learned=False)
+    checker = CollisionNet("nerf", DOF, L, learned=False)
     assert checker.encoding.get_out_dim() == width
     assert checker(torch.zeros(5, DOF, dtype=torch.float64)).shape == (5,)
 
@@ -127,7 +127,7 @@ def test_same_seed_same_weights():
 
 def test_learned_frequencies_receive_gradients_and_move():
     q, y = _toy()
-    checker = Checker("mlp3", 2, 3, learned=True)
+    checker = CollisionNet("mlp3", 2, 3, learned=True)
     nn.BCEWithLogitsLoss()(checker(torch.as_tensor(q)), torch.as_tensor(y, dtype=torch.float32)).backward()
     assert checker.encoding.frequencies.grad is not None and checker.encoding.frequencies.grad.abs().sum() > 0
     initial = (2.0 ** np.arange(3) * np.pi)[:, None].repeat(2, axis=1)

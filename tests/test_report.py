@@ -85,7 +85,7 @@ def test_identical_repeats_read_na_not_a_tiny_p_value():
     which scipy turns into p ~ 1e-28; there is no spread to test."""
     a, b = [5421 / 5714] * 3, [5400 / 5714] * 3
     p, text = statistics.welch(a, b)
-    assert np.isnan(p) and text == "n/a (repeats identical)"
+    assert np.isnan(p) and text == statistics.REPEATS_IDENTICAL
     p, text = statistics.welch(a, [0.94, 0.95, 0.96])  # one group varies: the test is defined
     assert p == pytest.approx(stats.ttest_ind_from_stats(a[0], 0, 3, 0.95, 0.01, 3, equal_var=False).pvalue)
     assert statistics.welch([0.9], [0.8, 0.85])[1] == "n/a (1 repeat)"

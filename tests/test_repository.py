@@ -2,12 +2,16 @@
 
 A tracked symbolic link must point at a file or folder inside the checkout (a committed `.venv` link
 to this machine's /tmp dangled in every clone and broke both README commands), and no virtual
-environment, cache or generated artefact may be tracked, except the committed default report.
+environment, cache or generated artefact may be tracked, except the committed default report. The
+README and docs/ are checked against the code: the stage tables against the stages' declarations, the
+module map of docs/architecture.md against the modules under pipeline/ and stages/, every relative link
+against the files (and headings) it points at, and the README against its size budget.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path, PurePosixPath
@@ -125,13 +129,14 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
     assert f".venv: symbolic link to {tmp_path / 'gone'}, outside the repository" in problems
 
 
-def test_the_readme_stage_table_lists_what_each_stage_declares():
-    """The README's 'Stages and artefacts' table: one row per stage, in order, whose 'reads' column is
-    the stage's PARAMS (in backticks) and then its DEPS (the report: 'all above'), and whose 'writes'
-    column names every output its OUTPUTS declare."""
+@pytest.mark.parametrize("document", ["README.md", "docs/stages.md"])
+def test_the_stage_tables_list_what_each_stage_declares(document: str):
+    """The README's stage table and docs/stages.md's artefact table: one row per stage, in
+    runner.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
+    report: 'all above'), and whose 'writes' column names every output its OUTPUTS declare."""
     from pipeline.engine import runner
 
-    lines = (ROOT / "README.md").read_text().splitlines()
+    lines = (ROOT / document).read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
     rows, writes = {}, {}
     for line in lines[start:]:
@@ -181,3 +186,117 @@ def test_every_artefact_file_name_is_spelt_once():
             if isinstance(node, ast.Constant) and node.value in declared and id(node) not in inside
         ]
     assert not spelt, spelt
+
+
+README_BUDGET = 15 * 1024  # bytes: a README a newcomer reads in five minutes; the details live in docs/
+MODULE_MAP = ROOT / "docs" / "architecture.md"
+MODULE_PACKAGES = ("pipeline", "stages")  # the folders whose every module the map must list
+
+
+def test_the_readme_stays_within_its_budget():
+    size = len((ROOT / "README.md").read_bytes())
+    assert size <= README_BUDGET, f"README.md is {size} bytes, over {README_BUDGET}: move details to docs/"
+
+
+def _without_code_blocks(text: str) -> str:
+    """Markdown text with its fenced code blocks blanked (a '#' comment there is no heading, and code
+    such as `a[i](x)` is no link)."""
+    return re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+
+
+def _anchors(text: str) -> set[str]:
+    """The anchors GitHub gives a Markdown file's headings: lower case, punctuation dropped, spaces to
+    hyphens, a repeated heading suffixed -1, -2, ..."""
+    seen: dict[str, int] = {}
+    anchors = set()
+    for heading in re.findall(r"^#{1,6}\s+(.+?)\s*#*$", _without_code_blocks(text), flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        anchors.add(slug if n == 0 else f"{slug}-{n}")
+    return anchors
+
+
+def link_problems(document: Path, root: Path = ROOT) -> list[str]:
+    """Every relative link of a Markdown file whose target file does not exist, or whose #anchor names
+    no heading of that file (absolute URLs and mail links aside)."""
+    text = document.read_text()
+    problems = []
+    for target in re.findall(r"\]\(([^)\s]+)\)", _without_code_blocks(text)):
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target):  # http:, https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        file = (document.parent / path).resolve() if path else document
+        where = f"{document.relative_to(root).as_posix()}: {target}"
+        if not file.exists():
+            problems.append(f"{where}: no such file")
+        elif anchor and file.suffix == ".md" and anchor not in _anchors(file.read_text()):
+            problems.append(f"{where}: no heading #{anchor} in {file.name}")
+    return problems
+
+
+def _documents() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def test_every_relative_link_in_the_readme_and_docs_resolves():
+    assert (ROOT / "docs").is_dir(), "docs/ is missing"
+    problems = [p for document in _documents() for p in link_problems(document)]
+    assert problems == [], problems
+
+
+def test_the_link_check_catches_a_missing_file_and_a_missing_heading(tmp_path: Path):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "a.md").write_text("# A\n\n## The engine: keys\n\n```\n# not a heading\n```\n")
+    doc = tmp_path / "README.md"
+    doc.write_text(
+        "[ok](docs/a.md) [ok](docs/a.md#the-engine-keys) [web](https://example.org/x) [self](#top)\n"
+        "# Top\n[gone](docs/b.md) [bad](docs/a.md#not-a-heading)\n```\n[code](nowhere.md)\n```\n"
+    )
+    assert link_problems(doc, tmp_path) == [
+        "README.md: docs/b.md: no such file",
+        "README.md: docs/a.md#not-a-heading: no heading #not-a-heading in a.md",
+    ]
+
+
+def documented_modules(text: str) -> list[str]:
+    """The module paths of the module map: the first cell of each table row of its 'Module map' section,
+    when it is a backticked .py path."""
+    section = text.split("\n## Module map", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^\| `([\w/]+\.py)` \|", section, flags=re.M)
+
+
+def python_modules(root: Path) -> set[str]:
+    """Every Python module under the packages of MODULE_PACKAGES, by path relative to `root`, the
+    packages' __init__.py files and caches aside."""
+    return {
+        f.relative_to(root).as_posix()
+        for package in MODULE_PACKAGES
+        for f in (root / package).rglob("*.py")
+        if f.name != "__init__.py" and "__pycache__" not in f.parts
+    }
+
+
+def test_the_module_map_lists_exactly_the_modules_under_pipeline_and_stages():
+    listed = documented_modules(MODULE_MAP.read_text())
+    duplicated = sorted({m for m in listed if listed.count(m) > 1})
+    assert not duplicated, f"listed more than once in docs/architecture.md: {duplicated}"
+    inits = {m for m in listed if m.endswith("/__init__.py")}  # optional, but only where they exist
+    missing_inits = sorted(m for m in inits if not (ROOT / m).is_file())
+    actual = python_modules(ROOT)
+    assert {
+        "missing from the map": sorted(actual - set(listed)),
+        "in the map but not in the tree": sorted(set(listed) - inits - actual) + missing_inits,
+    } == {"missing from the map": [], "in the map but not in the tree": []}
+    assert "pipeline/engine/runner.py" in listed  # the parser found the map at all
+
+
+def test_the_module_map_check_sees_a_missing_and_an_extra_module(tmp_path: Path):
+    for f in ("pipeline/__init__.py", "pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"):
+        (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / f).write_text("")
+    text = "# X\n\n## Module map\n\n| module | what |\n|---|---|\n| `pipeline/a.py` | a |\n| `pipeline/gone.py` | g |\n\n## Next\n| `stages/s.py` | s |\n"
+    listed = set(documented_modules(text))
+    actual = python_modules(tmp_path)
+    assert actual == {"pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"}
+    assert (actual - listed, listed - actual) == ({"pipeline/sub/b.py", "stages/s.py"}, {"pipeline/gone.py"})

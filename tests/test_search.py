@@ -9,7 +9,7 @@ from ConfigSpace import CategoricalHyperparameter, EqualsCondition
 from ConfigSpace.util import deactivate_inactive_hyperparameters
 
 from pipeline.engine.errors import PipelineError
-from pipeline.learning.families import FAMILIES, searchable
+from pipeline.learning.families import FAMILIES
 from pipeline.learning.search import backends
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import configspace, paper_configuration
@@ -144,7 +144,7 @@ def _extremes(family):
         yield dict(deactivate_inactive_hyperparameters(values, cs))
 
 
-@pytest.mark.parametrize("family", [f for f in FAMILIES if searchable(f)])
+@pytest.mark.parametrize("family", [f for f in FAMILIES if FAMILIES[f].space is not None])
 def test_builder_fits_default_and_extremes(family):
     rng = np.random.default_rng(0)
     X = rng.uniform(-3, 3, (120, 6)).astype(np.float32)
@@ -283,10 +283,10 @@ def test_same_seed_same_model_even_when_rescaling_subsamples():
 def test_registry_is_the_one_list_of_families(tmp_path):
     from typing import get_args
 
-    from pipeline.engine.config import Family, Net, Searched
-    from pipeline.learning.train import model_name
+    from pipeline.engine.config import FamilyName, Net, Searched
+    from pipeline.learning.names import model_name
 
-    assert get_args(Family) == tuple(FAMILIES)  # params accept exactly the registry's families
+    assert get_args(FamilyName) == tuple(FAMILIES)  # params accept exactly the registry's families
     assert set(get_args(Searched)) | set(get_args(Net)) == set(FAMILIES) and not set(
         get_args(Searched)
     ) & set(get_args(Net))
@@ -300,7 +300,7 @@ def test_registry_is_the_one_list_of_families(tmp_path):
         model_name("nerf_mlp_bn", None, "paper", "learned") == "NeRF_MLP+BN (learned freq.)"
         and model_name("mlp_torch", 3, "paper") == "PT-MLP3"
     )
-    assert [f.name for f in FAMILIES.values() if f.autosklearn is None and searchable(f.name)] == ["xgboost"]
+    assert [f.name for f in FAMILIES.values() if f.autosklearn is None and f.space is not None] == ["xgboost"]
     with pytest.raises(ValueError, match="not searched"):
         configspace("nerf")
     with pytest.raises(PipelineError, match="not an auto-sklearn 0.15 classifier"):

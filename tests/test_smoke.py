@@ -25,7 +25,7 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline.deployment import checker
+from pipeline.deployment import checker, motion_planning
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
@@ -205,7 +205,7 @@ def test_smoke_profile_end_to_end(built, fcl):
     repair = pd.read_csv(runner.artefact(root, "planning", "repair"))
     assert (
         "rejection sampling" in set(repair.method)
-        and repair.method.str.startswith("gradient descent (").any()
+        and repair.method.str.startswith(motion_planning.DESCENT_PREFIX).any()
     )
     assert (repair.groupby("method").size() == 8).all()
     with np.load(runner.artefact(root, "planning", "repaired")) as z:
@@ -374,11 +374,9 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     root = tmp_path / "results"
     shutil.copytree(built.root, root, ignore=shutil.ignore_patterns(".work", ".tmp"))
     plans = pd.read_csv(root / "planning" / "plans.csv")
-    first = plans.checker.str.contains("first on batched edges")
+    first = plans.checker.str.contains(motion_planning.FIRST_ON_EDGES)
     plans.loc[first, "solved"] = False
     plans.to_csv(root / "planning" / "plans.csv", index=False)
-    from pipeline.deployment import motion_planning
-
     summary = pd.read_csv(root / "planning" / "planning.csv")
     edges = summary.drop(
         columns=[c for c in motion_planning.summarise_plans(plans).columns if c != "checker"]

@@ -35,7 +35,7 @@ def test_welch_na_cases():
         p, text = statistics.welch(a, b)
         assert np.isnan(p) and text == "n/a (1 repeat)", (a, b)
     p, text = statistics.welch([0.91, 0.91], [0.9] * 5)
-    assert np.isnan(p) and text == "n/a (repeats identical)"
+    assert np.isnan(p) and text == statistics.REPEATS_IDENTICAL
 
 
 def _power_law_reference(n, acc):

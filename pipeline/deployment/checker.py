@@ -14,7 +14,7 @@ import json
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -97,15 +97,22 @@ def safe_threshold(
     )
 
 
-def mlp_weights(config: Mapping[str, Any], L: int, dof: int) -> int:
-    """Weights of an MLP configuration (a run's or a card's, keys prefixed 'classifier:') at encoding
-    level L for `dof` joints, biases left out: what one query of it costs, without timing noise."""
-    depth, width = int(config["classifier:hidden_layer_depth"]), int(config["classifier:num_nodes_per_layer"])
-    return dof * (1 + 2 * L) * width + (depth - 1) * width * width + width
-
-
 class LearnedChecker:
-    """q (n, dof) radians in the card's joint order -> collision probabilities or decisions."""
+    """q (n, dof) radians in the card's joint order -> collision probabilities or decisions.
+
+    Parameters
+    ----------
+    session : onnxruntime.InferenceSession
+        The exported model (see `load`, which builds it from a file).
+    card : dict
+        The model card written beside it by the export stage.
+    path : Path
+        The ONNX file; its TorchScript logit `<name>.pt` is looked for beside it.
+    threshold : float, optional
+        Collision iff p >= threshold; the card's safe threshold when None.
+    mode : {"model", "verified"}
+        "verified": FCL on the precise model confirms every configuration the model calls free.
+    """
 
     def __init__(
         self, session, card: dict[str, Any], path: Path, threshold: float | None = None, mode: str = "model"
@@ -127,7 +134,28 @@ class LearnedChecker:
     def load(
         cls, path: str | Path, threshold: float | None = None, mode: str = "model", threads: int = 1
     ) -> "LearnedChecker":
-        """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named."""
+        """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named.
+
+        Parameters
+        ----------
+        path : str or Path
+            The ONNX file or its card.
+        threshold : float, optional
+            Collision iff p >= threshold; the card's safe threshold when None.
+        mode : {"model", "verified"}
+            "verified": FCL on the precise model confirms every configuration the model calls free.
+        threads : int
+            ONNX Runtime's intra- and inter-op threads.
+
+        Returns
+        -------
+        LearnedChecker
+
+        Raises
+        ------
+        PipelineError
+            When a file is missing, the card is not JSON or the ONNX model does not load.
+        """
         import onnxruntime as ort
 
         path = Path(path)
@@ -204,8 +232,19 @@ class LearnedChecker:
         return self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
 
     def check(self, q: Any) -> np.ndarray:
-        """(n,) bool, True = self-collision (p >= threshold). In verified mode every configuration the
-        model calls free is checked by FCL, so no collision is reported free (only false positives remain)."""
+        """Collision decisions at the threshold. In verified mode every configuration the model calls free
+        is checked by FCL, so no collision is reported free (only false positives remain).
+
+        Parameters
+        ----------
+        q : array_like
+            (n, dof) or (dof,) radians in the card's joint order.
+
+        Returns
+        -------
+        np.ndarray
+            (n,) bool, True = self-collision (p >= threshold).
+        """
         q, _ = self._validate(q)
         hit = self._session.run(None, {"q": q})[0][:, 1] >= self.threshold
         if self._fcl is not None and (~hit).any():

@@ -25,6 +25,8 @@ FCL_EDGES = (
     "FCL precise, batched edges"  # FCL's Python path at its best: what the learned-first validator races
 )
 COAL_STATES = "coal precise (compiled), per state"  # the same labels in C++ (pipeline.labelling.fast_exact)
+FIRST_ON_EDGES = "first on batched edges"  # in the name of the learned-first edge validator
+DESCENT_PREFIX = "gradient descent ("  # repair.csv's method of descent on a model's logit: "<this><model>)"
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
 SHARPNESS = 4.0  # beta of the trajectory cost's softplus (per logit unit)
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)
@@ -228,18 +230,28 @@ def seed_ompl(seed: int) -> None:
     ou.RNG.setSeed(seed)
 
 
-def plan(
-    validator: Validator,
-    start: np.ndarray,
-    goal: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    resolution: float,
-    time_limit: float,
-    simplify_limit: float,
-) -> PlanResult:
-    """RRTConnect from start to goal in the box [lower, upper], edges checked every `resolution` rad,
-    then OMPL's path simplification (at most `simplify_limit` s), each timed apart."""
+def _edge_validator(ob, si, validator: Validator, as_array, resolution: float):
+    """An OMPL MotionValidator answering each edge with the validator's batched `edge` check."""
+
+    class EdgeValidator(ob.MotionValidator):
+        """OMPL's motion validator for batched edges: the validator's `edge` check answers a whole
+        edge in one call."""
+
+        def checkMotion(self, s1, s2, *last_valid):
+            """Called by OMPL for each edge s1 -> s2 it wants validated; True when the edge is free.
+            Raises PipelineError when OMPL asks for the edge's last valid state."""
+            if last_valid:
+                raise PipelineError(
+                    "planning: the planner asked for the last valid state of an edge, which batched validators do not give"
+                )
+            return not bool(validator.edge(edge_states(as_array(s1), as_array(s2), resolution))[0])
+
+    return EdgeValidator(si)
+
+
+def _setup(validator: Validator, start, goal, lower, upper, resolution: float):
+    """(OMPL SimpleSetup with RRTConnect from start to goal in the box, state -> array, the OMPL objects
+    it uses, which the caller holds until it is done planning)."""
     ob, og, _ = _ompl()
     dof = len(start)
     space = ob.RealVectorStateSpace(dof)
@@ -253,33 +265,56 @@ def plan(
     ss.setStateValidityChecker(lambda s: not bool(validator.state(as_array(s)[None])[0]))
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
-    if validator.edge is not None:
-
-        class EdgeValidator(ob.MotionValidator):
-            """OMPL's motion validator for batched edges: the validator's `edge` check answers a whole
-            edge in one call."""
-
-            def checkMotion(self, s1, s2, *last_valid):
-                """Called by OMPL for each edge s1 -> s2 it wants validated; True when the edge is free.
-                Raises PipelineError when OMPL asks for the edge's last valid state."""
-                if last_valid:
-                    raise PipelineError(
-                        "planning: the planner asked for the last valid state of an edge, which batched validators do not give"
-                    )
-                return not bool(validator.edge(edge_states(as_array(s1), as_array(s2), resolution))[0])
-
-        motion = EdgeValidator(si)
+    motion = _edge_validator(ob, si, validator, as_array, resolution) if validator.edge is not None else None
+    if motion is not None:
         si.setMotionValidator(motion)
     s, g = space.allocState(), space.allocState()
     for i in range(dof):
         s[i], g[i] = float(start[i]), float(goal[i])
     ss.setStartAndGoalStates(s, g)
     ss.setPlanner(og.RRTConnect(si))
+    return ss, as_array, (space, motion, s, g)
+
+
+def plan(
+    validator: Validator,
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    resolution: float,
+    time_limit: float,
+    simplify_limit: float,
+) -> PlanResult:
+    """RRTConnect from start to goal, then OMPL's path simplification, each timed apart.
+
+    Parameters
+    ----------
+    validator : Validator
+        How the planner asks the checker: one state at a time, or whole edges in one call.
+    start, goal : np.ndarray
+        (dof,) radians, both free by the validator.
+    lower, upper : np.ndarray
+        (dof,) the box the planner samples in.
+    resolution : float
+        Joint-space distance (rad) between the states checked along an edge.
+    time_limit : float
+        Seconds RRTConnect may plan.
+    simplify_limit : float
+        Seconds the simplification may take at most.
+
+    Returns
+    -------
+    PlanResult
+        Whether an exact solution was found, the planning and simplification seconds and the checker's
+        share of each, the validity calls and configurations, and the raw and simplified paths.
+    """
+    ss, as_array, _held = _setup(validator, start, goal, lower, upper, resolution)
     before = validator.totals()
     ss.solve(time_limit)
     solved = bool(ss.haveExactSolutionPath())
     after_plan = validator.totals()
-    raw = simplified = np.empty((0, dof))
+    raw = simplified = np.empty((0, len(start)))
     simplify_seconds = 0.0
     if solved:
         raw = np.array([as_array(x) for x in ss.getSolutionPath().getStates()])

@@ -5,19 +5,19 @@ takes raw joint angles q (n, dof) float64 radians and returns `probabilities` (n
 - scikit-learn (and xgboost) pipelines: skl2onnx's graph of the fitted Pipeline, behind an encoding
   graph (Mul by the frequencies, Sin, Cos, Concat in float64, then Cast to float32) joined with
   onnx.compose.merge_models.
-- PyTorch networks (pipeline.learning.nets.Checker): torch.onnx of the network with a softmax-free two-column
+- PyTorch networks (pipeline.learning.nets.CollisionNet): torch.onnx of the network with a softmax-free two-column
   output; its Encoding layer is already part of it.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import io
+from types import SimpleNamespace
 
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from pipeline.engine.atomic import replacing
 from pipeline.learning import encoding
 
 OPSET = 17
@@ -98,13 +98,71 @@ def _ints_for_missing_flags() -> None:
     tree_ensemble.add_node = add_node
 
 
+class _Writer:
+    """Initializers and nodes added to a skl2onnx `container` under `scope`'s unique names."""
+
+    def __init__(self, scope, container):
+        self.name, self.container = scope.get_unique_variable_name, container
+
+    def const(self, values, dtype=TensorProto.DOUBLE) -> str:
+        """An initializer holding `values`; returns its name."""
+        values = np.asarray(values)
+        n = self.name("qt_const")
+        self.container.add_initializer(n, dtype, list(values.shape), values.ravel().tolist())
+        return n
+
+    def node(self, op, inputs, **attrs) -> str:
+        """A node `op` on `inputs`; returns its output's name."""
+        out = self.name(f"qt_{op.lower()}")
+        self.container.add_node(op, inputs, [out], name=self.name(f"QT{op}"), **attrs)
+        return out
+
+
+def _interp(w: _Writer, x: str, xp: np.ndarray, fp: np.ndarray, steps: int, offsets: str) -> str:
+    """np.interp per column: j = the last index with xp[j] <= x (0 below xp[0]), then the line to j + 1."""
+    const, node = w.const, w.node
+    n_q, n_f = xp.shape
+    padded = np.vstack(
+        [xp, np.full((2**steps + 1 - n_q, n_f), np.inf)]
+    )  # +inf never <= x: the search stays in range
+    table = const(padded.T.ravel())
+    j = node(
+        "Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)]
+    )  # zeros (n, n_f)
+    for k in reversed(range(steps)):
+        candidate = node("Add", [j, const(np.int64(2**k), TensorProto.INT64)])
+        ok = node("LessOrEqual", [node("Gather", [table, node("Add", [candidate, offsets])], axis=0), x])
+        j = node("Where", [ok, candidate, j])
+    upper = node(
+        "Min",
+        [
+            node("Add", [j, const(np.int64(1), TensorProto.INT64)]),
+            const(np.int64(n_q - 1), TensorProto.INT64),
+        ],
+    )
+    flat_x, flat_f, rows = (
+        const(xp.T.ravel()),
+        const(np.tile(fp, n_f)),
+        const((np.arange(n_f) * n_q)[None, :], TensorProto.INT64),
+    )
+    at = {i: node("Add", [i, rows]) for i in (j, upper)}
+    x0, x1 = (node("Gather", [flat_x, at[i]], axis=0) for i in (j, upper))
+    y0, y1 = (node("Gather", [flat_f, at[i]], axis=0) for i in (j, upper))
+    dx = node("Sub", [x1, x0])
+    flat = node("LessOrEqual", [dx, const(0.0)])
+    slope = node(
+        "Where",
+        [flat, const(0.0), node("Div", [node("Sub", [y1, y0]), node("Where", [flat, const(1.0), dx])])],
+    )
+    return node("Add", [y0, node("Mul", [slope, node("Sub", [x, x0])])])
+
+
 def _quantile_converter(scope, operator, container) -> None:
     """QuantileTransformer (uniform output) as a binary search over each feature's quantiles, written
     node by node: skl2onnx's own converter builds the same search through its algebra API, which re-walks
     the whole expression at every step (486 s for 1,553 quantiles x 30 features here, against
     milliseconds). Computes scikit-learn's transform in float64: the mean of the forward and the reversed
     interpolation (which splits tied quantiles evenly), then 0 / 1 within 1e-7 of the ends."""
-    from onnx import TensorProto
     from skl2onnx.common.data_types import guess_proto_type
 
     qt = operator.raw_operator
@@ -115,60 +173,12 @@ def _quantile_converter(scope, operator, container) -> None:
     q, r = np.asarray(qt.quantiles_, np.float64), np.asarray(qt.references_, np.float64)
     n_q, n_f = q.shape
     steps = max(1, int(n_q - 1).bit_length())  # 2**steps >= n_q: the search lands on any index
-    name = scope.get_unique_variable_name
-
-    def const(values, dtype=TensorProto.DOUBLE) -> str:
-        values = np.asarray(values)
-        n = name("qt_const")
-        container.add_initializer(n, dtype, list(values.shape), values.ravel().tolist())
-        return n
-
-    def node(op, inputs, **attrs) -> str:
-        out = name(f"qt_{op.lower()}")
-        container.add_node(op, inputs, [out], name=name(f"QT{op}"), **attrs)
-        return out
-
+    w = _Writer(scope, container)
+    const, node = w.const, w.node
     x = node("Cast", [operator.inputs[0].full_name], to=TensorProto.DOUBLE)
     offsets = const((np.arange(n_f) * (2**steps + 1))[None, :], TensorProto.INT64)
-
-    def interp(x: str, xp: np.ndarray, fp: np.ndarray) -> str:
-        """np.interp per column: j = the last index with xp[j] <= x (0 below xp[0]), then the line to j + 1."""
-        padded = np.vstack(
-            [xp, np.full((2**steps + 1 - n_q, n_f), np.inf)]
-        )  # +inf never <= x: the search stays in range
-        table = const(padded.T.ravel())
-        j = node(
-            "Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)]
-        )  # zeros (n, n_f)
-        for k in reversed(range(steps)):
-            candidate = node("Add", [j, const(np.int64(2**k), TensorProto.INT64)])
-            ok = node("LessOrEqual", [node("Gather", [table, node("Add", [candidate, offsets])], axis=0), x])
-            j = node("Where", [ok, candidate, j])
-        upper = node(
-            "Min",
-            [
-                node("Add", [j, const(np.int64(1), TensorProto.INT64)]),
-                const(np.int64(n_q - 1), TensorProto.INT64),
-            ],
-        )
-        flat_x, flat_f, rows = (
-            const(xp.T.ravel()),
-            const(np.tile(fp, n_f)),
-            const((np.arange(n_f) * n_q)[None, :], TensorProto.INT64),
-        )
-        at = {i: node("Add", [i, rows]) for i in (j, upper)}
-        x0, x1 = (node("Gather", [flat_x, at[i]], axis=0) for i in (j, upper))
-        y0, y1 = (node("Gather", [flat_f, at[i]], axis=0) for i in (j, upper))
-        dx = node("Sub", [x1, x0])
-        flat = node("LessOrEqual", [dx, const(0.0)])
-        slope = node(
-            "Where",
-            [flat, const(0.0), node("Div", [node("Sub", [y1, y0]), node("Where", [flat, const(1.0), dx])])],
-        )
-        return node("Add", [y0, node("Mul", [slope, node("Sub", [x, x0])])])
-
-    forward = interp(x, q, r)
-    backward = interp(node("Neg", [x]), -q[::-1], -r[::-1])
+    forward = _interp(w, x, q, r, steps, offsets)
+    backward = _interp(w, node("Neg", [x]), -q[::-1], -r[::-1], steps, offsets)
     y = node("Mul", [node("Sub", [forward, backward]), const(0.5)])
     y = node(
         "Where", [node("Greater", [node("Add", [x, const(1e-7)]), const(q[-1][None, :])]), const(1.0), y]
@@ -178,7 +188,7 @@ def _quantile_converter(scope, operator, container) -> None:
         "Cast",
         [y],
         [operator.outputs[0].full_name],
-        name=name("QTCast"),
+        name=w.name("QTCast"),
         to=guess_proto_type(operator.outputs[0].type),
     )
 
@@ -255,9 +265,7 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
 
 
 def torch_onnx(checker, dof: int) -> onnx.ModelProto:
-    """A trained pipeline.learning.nets.Checker (eval mode) as ONNX, q float64 -> probabilities."""
-    import io
-
+    """A trained pipeline.learning.nets.CollisionNet (eval mode) as ONNX, q float64 -> probabilities."""
     import torch
 
     class Probabilities(torch.nn.Module):
@@ -283,6 +291,28 @@ def torch_onnx(checker, dof: int) -> onnx.ModelProto:
     return onnx.load_from_string(buffer.getvalue())
 
 
+def export_model(pipeline, dof: int, L: int) -> onnx.ModelProto:
+    """A trained model as one ONNX graph that reads raw joint angles (the encoding inside).
+
+    Parameters
+    ----------
+    pipeline : sklearn.pipeline.Pipeline
+        The fitted model as train builds it: a scikit-learn (or xgboost) Pipeline reading encoded rows,
+        or one whose last step holds a PyTorch network (`module_`) reading raw angles.
+    dof : int
+        Joints of the robot: the width of the input q.
+    L : int
+        Encoding level the model was trained at (scikit-learn Pipelines only).
+
+    Returns
+    -------
+    onnx.ModelProto
+        Input `q` (n, dof) float64 radians, output `probabilities` (n, 2) float32 (free, collision).
+    """
+    clf = pipeline[-1]
+    return torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else sklearn_onnx(pipeline, dof, L)
+
+
 def _rename_output(model: onnx.ModelProto, name: str) -> onnx.ModelProto:
     """Keep only output `name`, renamed to OUTPUT."""
     graph = model.graph
@@ -294,20 +324,11 @@ def _rename_output(model: onnx.ModelProto, name: str) -> onnx.ModelProto:
     return model
 
 
-def save(model: onnx.ModelProto, path: Path) -> None:
-    """Write the ONNX `model` to `path` atomically."""
-    with replacing(path) as tmp:
-        onnx.save(model, str(tmp))
-
-
 def logit_module(pipeline, dof: int, L: int):
     """A float64 torch module q (n, dof) -> collision logit (n,), encoding included, for gradients: the
     PyTorch network itself, or a scikit-learn MLP Pipeline rebuilt layer by layer (selection, rescaling,
     dense layers). Raises ValueError for models without a gradient (trees, KNN, ...)."""
     import copy
-
-    import torch
-    from torch import nn
 
     from pipeline.learning.nets import Encoding
 
@@ -317,14 +338,34 @@ def logit_module(pipeline, dof: int, L: int):
         return copy.deepcopy(clf.module_).double().eval()
     if type(clf).__name__ != "MLPClassifier":
         raise ValueError(f"{type(clf).__name__} has no gradient; only the PyTorch networks and MLPs do")
+    layers = _torch_layers()
+    encoding = Encoding(dof, L, learned=False).double()
+    return layers.Logit(
+        [
+            encoding,
+            layers.Columns(np.flatnonzero(pipeline["variance"].get_support())),
+            *_rescaling(layers, pipeline["rescaling"]),
+            *_dense(clf),
+        ]
+    ).eval()
 
-    t = lambda a: torch.as_tensor(np.asarray(a, np.float64))  # noqa: E731
+
+def _float64(a):
+    import torch
+
+    return torch.as_tensor(np.asarray(a, np.float64))
+
+
+def _torch_layers() -> SimpleNamespace:
+    """The layers a scikit-learn MLP Pipeline is rebuilt from (defined here: torch loads only when needed)."""
+    import torch
+    from torch import nn
 
     class Affine(nn.Module):
         def __init__(self, shift, scale):
             super().__init__()
-            self.register_buffer("shift", t(shift))
-            self.register_buffer("scale", t(scale))
+            self.register_buffer("shift", _float64(shift))
+            self.register_buffer("scale", _float64(scale))
 
         def forward(self, x):
             return (x - self.shift) * self.scale
@@ -341,43 +382,54 @@ def logit_module(pipeline, dof: int, L: int):
         def forward(self, x):
             return x.index_select(1, self.index)
 
-    encoding = Encoding(dof, L, learned=False).double()
-    layers: list[nn.Module] = [encoding, Columns(np.flatnonzero(pipeline["variance"].get_support()))]
-    scaler = pipeline["rescaling"]
-    kind = type(scaler).__name__
-    if kind == "StandardScaler":
-        layers.append(Affine(scaler.mean_, 1 / scaler.scale_))
-    elif kind == "MinMaxScaler":
-        layers.append(Affine(-scaler.min_ / scaler.scale_, scaler.scale_))
-    elif kind == "RobustScaler":
-        layers.append(Affine(scaler.center_, 1 / scaler.scale_))
-    elif kind == "Normalizer":
-        layers.append(L2Rows())
-    elif scaler != "passthrough":
-        raise ValueError(f"no gradient through the {kind} rescaling")
-    act = {"relu": nn.ReLU, "tanh": nn.Tanh, "logistic": nn.Sigmoid, "identity": nn.Identity}[clf.activation]
-    for i, (W, b) in enumerate(zip(clf.coefs_, clf.intercepts_)):
-        lin = nn.Linear(*W.shape).double()
-        with torch.no_grad():
-            lin.weight.copy_(t(W.T))
-            lin.bias.copy_(t(b))
-        layers += [lin] if i == len(clf.coefs_) - 1 else [lin, act()]
-
     class Logit(nn.Module):
-        def __init__(self):
+        def __init__(self, layers):
             super().__init__()
             self.net = nn.Sequential(*layers)
 
         def forward(self, q):
             return self.net(q).squeeze(-1)
 
-    return Logit().eval()
+    return SimpleNamespace(Affine=Affine, L2Rows=L2Rows, Columns=Columns, Logit=Logit)
 
 
-def save_torchscript(module, dof: int, path: Path) -> None:
-    """Trace `module` on a (2, dof) float64 input and save the TorchScript to `path` atomically."""
+def _rescaling(layers: SimpleNamespace, scaler) -> list:
+    """The Pipeline's rescaling step as torch layers (none for 'passthrough')."""
+    kind = type(scaler).__name__
+    if kind == "StandardScaler":
+        return [layers.Affine(scaler.mean_, 1 / scaler.scale_)]
+    if kind == "MinMaxScaler":
+        return [layers.Affine(-scaler.min_ / scaler.scale_, scaler.scale_)]
+    if kind == "RobustScaler":
+        return [layers.Affine(scaler.center_, 1 / scaler.scale_)]
+    if kind == "Normalizer":
+        return [layers.L2Rows()]
+    if scaler != "passthrough":
+        raise ValueError(f"no gradient through the {kind} rescaling")
+    return []
+
+
+def _dense(clf) -> list:
+    """An MLPClassifier's dense layers and activations as float64 torch layers, the last without one."""
+    import torch
+    from torch import nn
+
+    act = {"relu": nn.ReLU, "tanh": nn.Tanh, "logistic": nn.Sigmoid, "identity": nn.Identity}[clf.activation]
+    layers = []
+    for i, (W, b) in enumerate(zip(clf.coefs_, clf.intercepts_)):
+        lin = nn.Linear(*W.shape).double()
+        with torch.no_grad():
+            lin.weight.copy_(_float64(W.T))
+            lin.bias.copy_(_float64(b))
+        layers += [lin] if i == len(clf.coefs_) - 1 else [lin, act()]
+    return layers
+
+
+def torchscript(module, dof: int) -> bytes:
+    """`module` traced on a (2, dof) float64 input, as the bytes of its TorchScript file."""
     import torch
 
     traced = torch.jit.trace(module, torch.zeros(2, dof, dtype=torch.float64))
-    with replacing(path) as tmp:
-        traced.save(str(tmp))
+    buffer = io.BytesIO()
+    torch.jit.save(traced, buffer)
+    return buffer.getvalue()

@@ -172,8 +172,21 @@ class SphereChecker:
     default configuration, so free at every one: their spheres, inflated, would overlap everywhere. A
     bounding sphere per link (holding its spheres) skips link pairs that are far apart; link pairs are
     tested in order of how often their spheres overlap on ORDER_SAMPLES uniform configurations, a
-    configuration leaving the test at its first hit. `exact`: FCL's checker on this geometry (built when
-    None), for the rigid pairs."""
+    configuration leaving the test at its first hit.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot whose links are covered.
+    acm : AllowedCollisionMatrix
+        The link pairs that may collide (its enabled pairs are tested).
+    spheres_per_link : int
+        Spheres fitted to each link.
+    geometry : {"precise", "simplified"}
+        Which of the robot's collision models the spheres cover.
+    exact : SelfCollisionChecker, optional
+        FCL's checker on this geometry, for the rigid pairs (built when None).
+    """
 
     def __init__(
         self,
@@ -275,7 +288,18 @@ class SphereChecker:
         return hit
 
     def check(self, q: np.ndarray) -> np.ndarray:
-        """(n,) bool, True where some sphere pair of a tested link pair overlaps or touches."""
+        """Whether each configuration collides by the sphere covers.
+
+        Parameters
+        ----------
+        q : np.ndarray
+            (n, dof) joint angles in radians, the robot's joint order.
+
+        Returns
+        -------
+        np.ndarray
+            (n,) bool, True where some sphere pair of a tested link pair overlaps or touches.
+        """
         q = self.robot.validate_q(q)
         out = np.zeros(len(q), bool)
         if not self.pairs or not len(q):

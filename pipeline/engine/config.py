@@ -46,7 +46,7 @@ NET_FAMILIES = (
 )  # the PyTorch networks of pipeline.learning.nets (not searched)
 TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
 
-Family = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
+FamilyName = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
 Searched = Literal[SEARCHED_FAMILIES]  # families with a search space
 Net = Literal[NET_FAMILIES]
 DEFAULT_PROFILE = "default"
@@ -203,7 +203,7 @@ class TrainParams(_Section):
         TableOneL
     ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
     other_L: list[int]  # the L values the classical families (Table 4) are trained at (a part of encode.L)
-    max_samples: dict[Family, Annotated[int, Field(gt=1)]]
+    max_samples: dict[FamilyName, Annotated[int, Field(gt=1)]]
     convergence: ConvergenceParams  # when an MLP or network training stops (every one trains in PyTorch)
     mlp_batch_size: int | None = Field(
         gt=1

@@ -5,11 +5,14 @@ stages), PACKAGES (distributions its results depend on), OUTPUTS (name -> the fi
 '{}' in one stands for a part the stage fills, as '{}.onnx'; consumers ask `ctx.input(stage, name)`, so
 an artefact's file name is spelt once, and a stage that writes anything undeclared fails), optionally fingerprint(params) (content hashes
 of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
-source of every project module it imports directly or not, the package versions and the fingerprint;
-stage.json records each part, so `status` can say which one changed. Work happens in a temporary folder
-renamed into place on success, so a killed run leaves nothing a later run would trust. Long stages keep
-finished units in <root>/.work/<stage>-<key>/ and a rerun after a kill continues from them. One run at a
-time holds <root>/.lock.
+source of every project module it imports directly or not (imports for type checking aside, so the
+runner and the config are in no key), the package versions and the fingerprint;
+stage.json records each part, so `status` can say which one changed, and the hash of every output, so
+`status` names an artefact edited or deleted since. The run order comes from the DEPS (topological).
+Work happens in a temporary folder renamed into place on success, so a killed run leaves nothing a
+later run would trust. Long stages keep finished units in <root>/.work/<stage>-<key>/ and a rerun after
+a kill continues from them; a stage whose units should survive a params edit keys each by its own inputs
+(Context.unit_key) in <root>/.units/<stage>/. One run at a time holds <root>/.lock.
 """
 
 from __future__ import annotations
@@ -401,26 +404,23 @@ def why_stale(done: dict, part: dict) -> str:
     return "; ".join(reasons) or "key changed"
 
 
+def staleness(root: Path, name: str, part: dict) -> tuple[str, str]:
+    """('fresh' | 'stale' | 'missing', why) of stage `name` under `root` against its key parts: stale when
+    the key changed or an output recorded in its stage.json was edited or deleted since."""
+    done = read_stage(root, name)
+    if done is None:
+        return "missing", "never run (or its last run did not finish)"
+    if done["key"] != part["key"]:
+        return "stale", why_stale(done, part)
+    damaged = tampered(root / name, done.get("outputs", {}))
+    if damaged:
+        return "stale", "outputs changed since the run: " + ", ".join(damaged)
+    return "fresh", f"key {part['key'][:12]}, built {done['finished']}"
+
+
 def status(root: Path, resolved: dict, params: Params) -> list[tuple[str, str, str]]:
     """(stage, 'fresh' | 'stale' | 'missing', why) for every stage."""
-    rows = []
-    for name, part in stage_parts(resolved, params).items():
-        done = read_stage(root, name)
-        if done is None:
-            rows.append((name, "missing", "never run (or its last run did not finish)"))
-        elif done["key"] != part["key"]:
-            rows.append((name, "stale", why_stale(done, part)))
-        elif tampered(root / name, done.get("outputs", {})):
-            rows.append(
-                (
-                    name,
-                    "stale",
-                    "outputs changed since the run: " + ", ".join(tampered(root / name, done["outputs"])),
-                )
-            )
-        else:
-            rows.append((name, "fresh", f"key {part['key'][:12]}, built {done['finished']}"))
-    return rows
+    return [(name, *staleness(root, name, part)) for name, part in stage_parts(resolved, params).items()]
 
 
 @contextmanager
@@ -491,30 +491,19 @@ def _run_stage(
     root: Path, name: str, part: dict, params: Params, resolved: dict, n_jobs: int | None, log
 ) -> bool:
     key = part["key"]
-    done = read_stage(root, name)
-    damaged = (
-        tampered(root / name, done.get("outputs", {})) if done is not None and done["key"] == key else []
-    )
-    if done is not None and done["key"] == key and not damaged:
+    state, why = staleness(root, name, part)
+    if state == "fresh":
         log(f"[{name}] fresh (key {key[:12]}): nothing to do")
         return False
     mod = stage_module(name)  # only now: a fresh stage's heavy imports (torch, ONNX) are never needed
-    reason = (
-        ("outputs changed since the run: " + ", ".join(damaged))
-        if damaged
-        else why_stale(done, part)
-        if done
-        else ""
-    )
-    log(f"[{name}] running (key {key[:12]})" + (f": {reason}" if reason else ""))
+    log(f"[{name}] running (key {key[:12]})" + (f": {why}" if state == "stale" else ""))
     tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     work = root / ".work" / f"{name}-{key[:16]}"
     work.mkdir(parents=True, exist_ok=True)
-    declared = DeclaredParams(params, declaration(name).params, name)
     ctx = Context(
-        declared,
+        DeclaredParams(params, declaration(name).params, name),
         resolved,
         tmp,
         {d: root / d for d in mod.DEPS},
@@ -535,15 +524,18 @@ def _run_stage(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    seconds = round(time.time() - start, 3)
+    _commit(root, name, tmp, resolved, {"stage": name, **part, "seconds": seconds, "summary": summary})
+    shutil.rmtree(work, ignore_errors=True)
+    log(f"[{name}] done in {seconds:.1f} s")
+    return True
+
+
+def _commit(root: Path, name: str, tmp: Path, resolved: dict, record: dict) -> None:
+    """Write the resolved params and the stage record (with every output's hash) into `tmp`, then swap
+    it in for <root>/<name> with renames: a kill leaves the old folder or the new one, never half."""
     (tmp / RESOLVED_PARAMS).write_text(yaml.safe_dump(resolved, sort_keys=False))
-    record = {
-        "stage": name,
-        **part,
-        "seconds": round(time.time() - start, 3),
-        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "summary": summary,
-        "outputs": output_files(tmp),
-    }
+    record |= {"finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "outputs": output_files(tmp)}
     write_json(tmp / STAGE_FILE, record)
     final = root / name
     trash = root / ".tmp" / f"{name}-old-{os.getpid()}"
@@ -551,6 +543,3 @@ def _run_stage(
         os.replace(final, trash)
     os.replace(tmp, final)
     shutil.rmtree(trash, ignore_errors=True)
-    shutil.rmtree(work, ignore_errors=True)
-    log(f"[{name}] done in {record['seconds']:.1f} s")
-    return True

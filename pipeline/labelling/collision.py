@@ -22,7 +22,6 @@ from pipeline.engine.parallel import n_workers
 from pipeline.labelling.robot import GEOMETRIES, Element, Geometry, Robot, load_robot
 
 Pair = tuple[str, str]
-REASONS = ("adjacent", "default", "always")
 
 
 @dataclass(frozen=True)
@@ -89,8 +88,23 @@ def adjacent_pairs(robot: Robot, links_with_geometry: Iterable[str]) -> set[Pair
 class SelfCollisionChecker:
     """Label configurations as self-colliding (True) or free with FCL on one geometry model.
 
-    `acm=None` computes the allowed-collision matrix for this robot and geometry with `compute_acm`,
-    passing it `acm_options` (n_samples, always_fraction, seed)."""
+    Parameters
+    ----------
+    robot
+        The robot whose link pairs are checked.
+    geometry
+        'precise' (the visual geometry) or 'simplified' (the collision geometry).
+    acm
+        The allowed-collision matrix: which link pairs are checked. None: computed for this robot and
+        geometry with `compute_acm`.
+    **acm_options
+        Passed to `compute_acm` when `acm` is None: n_samples, always_fraction, seed.
+
+    Raises
+    ------
+    RobotError
+        An unknown geometry.
+    """
 
     def __init__(
         self,
@@ -163,8 +177,21 @@ class SelfCollisionChecker:
         )
 
     def check(self, q: np.ndarray, n_jobs: int = 1) -> np.ndarray:
-        """(n,) bool, True where any enabled pair collides. `n_jobs` splits the batch over processes
-        (-1: all cores); each worker rebuilds the checker once from `spec` and keeps it."""
+        """Label configurations.
+
+        Parameters
+        ----------
+        q
+            (n, dof) joint angles in radians, in the robot's joint order.
+        n_jobs
+            Processes to split the batch over (-1: all cores); each worker rebuilds the checker once
+            from `spec` and keeps it.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) bool, True where any enabled pair collides.
+        """
         q = self.robot.validate_q(q)
         workers = n_workers(n_jobs)
         if workers > 1 and len(q) >= 2 * workers:

@@ -17,6 +17,7 @@ from pipeline.engine.atomic import replacing
 from pipeline.engine.errors import RobotError
 from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker
 from pipeline.labelling.robot import Robot, load_robot
+from pipeline.learning import metrics
 from pipeline.learning.encoding import positional_encoding
 
 SPLITS = ("train", "test", "validation")
@@ -70,6 +71,42 @@ def _save_chunk(path: Path, **arrays: np.ndarray) -> None:
         np.savez(tmp, **arrays)
 
 
+def _check_labellers(checkers: Sequence[SelfCollisionChecker]) -> None:
+    """The precise checker first, other geometries once each, and at least one pair of links to check."""
+    truth = checkers[0]
+    if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
+        raise ValueError(
+            f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}"
+        )
+    if not truth.acm.enabled:
+        raise RobotError(
+            f"robot {truth.robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(truth.links)} links with geometry; "
+            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
+        )
+
+
+def _chunk(
+    f: Path,
+    checkers: Sequence[SelfCollisionChecker],
+    size: int,
+    rng: np.random.Generator,
+    n_jobs: int,
+    seconds: dict[str, float],
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(q, labels per geometry) of one chunk: read back from `f` where a killed run left it, else `size`
+    samples drawn with `rng`, labelled by every checker (adding its time to `seconds`) and saved to `f`."""
+    if f.exists():
+        with np.load(f) as z:
+            return z["q"], {c.geometry: z[c.geometry] for c in checkers}
+    q, labels = checkers[0].robot.sample(size, rng), {}
+    for c in checkers:
+        t = time.perf_counter()
+        labels[c.geometry] = c.check(q, n_jobs=n_jobs)
+        seconds[c.geometry] += time.perf_counter() - t
+    _save_chunk(f, q=q, **labels)
+    return q, labels
+
+
 def label_until_balanced(
     checkers: Sequence[SelfCollisionChecker],
     per_class: int,
@@ -85,17 +122,8 @@ def label_until_balanced(
     and keep it in `work`, until both classes have `per_class` rows. Chunks already in `work` (a killed
     run) are reused. Raises RobotError when no link pair can collide, or when `max_draws` samples leave a
     class short (a robot that almost never, or almost always, collides)."""
-    truth = checkers[0]
-    if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
-        raise ValueError(
-            f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}"
-        )
-    robot = truth.robot
-    if not truth.acm.enabled:
-        raise RobotError(
-            f"robot {robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(truth.links)} links with geometry; "
-            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
-        )
+    _check_labellers(checkers)
+    robot = checkers[0].robot
     qs, chunks = [], []
     seconds = {c.geometry: 0.0 for c in checkers}
     n_free = n_coll = reused = 0
@@ -116,17 +144,8 @@ def label_until_balanced(
                 f"free configurations (collision rate {rate:.2e}); balancing needs {per_class:,} of each. Raise generate.max_draws, lower generate.n_train, or check robot.ranges"
             )
         f = work / f"chunk_{i:05d}.npz"
-        if f.exists():
-            with np.load(f) as z:
-                q, labels = z["q"], {c.geometry: z[c.geometry] for c in checkers}
-            reused += 1
-        else:
-            q, labels = robot.sample(chunk_size, np.random.default_rng([seed, i])), {}
-            for c in checkers:
-                t = time.perf_counter()
-                labels[c.geometry] = c.check(q, n_jobs=n_jobs)
-                seconds[c.geometry] += time.perf_counter() - t
-            _save_chunk(f, q=q, **labels)
+        reused += int(f.exists())
+        q, labels = _chunk(f, checkers, chunk_size, np.random.default_rng([seed, i]), n_jobs, seconds)
         y = labels["precise"]
         before = min(n_free, per_class) + min(n_coll, per_class)
         n_coll += int(y.sum())
@@ -166,6 +185,58 @@ def balance_and_split(
         df["collision_simplified"] = labelled.labels["simplified"][idx]
     df["split"] = pd.Categorical(split, categories=SPLITS)
     return df
+
+
+def manifest(
+    bot: Robot,
+    checkers: dict[str, SelfCollisionChecker],
+    labelled: Labelled,
+    df: pd.DataFrame,
+    idle: dict[str, str],
+    versions: dict[str, str],
+    n_jobs: int,
+) -> dict:
+    """What generate's manifest.json says of a dataset `df` labelled by `checkers` (geometry -> its FCL
+    checker) from the draws `labelled`: robot, sources, joints, counts, label rates and throughput."""
+    n_raw = len(labelled.precise)
+    sources = bot.source_hashes()
+    return {
+        "robot": bot.name,
+        "urdf": str(bot.urdf_path),
+        "urdf_sha256": sources.pop("urdf"),
+        "mesh_sha256": sources,
+        "versions": versions,
+        "joints": list(bot.joint_names),
+        "idle_joints": idle,  # left out of the inputs (robot.joints: null), each with why
+        "sampling_ranges": {
+            j: [float(lo), float(hi)] for j, lo, hi in zip(bot.joint_names, bot.lower, bot.upper)
+        },
+        "label_geometry": "precise",
+        "simplified_model": bot.simplified_source,
+        "triangles": {k: c.n_triangles for k, c in checkers.items()},
+        "primitives": {k: c.n_primitives for k, c in checkers.items()},
+        "counts": {
+            s: {
+                "collision": int(((df.split == s) & df.collision).sum()),
+                "free": int(((df.split == s) & ~df.collision).sum()),
+            }
+            for s in SPLITS
+        },
+        "n_raw_samples": n_raw,
+        "raw_collision_rate": {
+            "precise": float(labelled.precise.mean()),
+            "simplified": float(labelled.labels["simplified"].mean()),
+        },
+        "simplified_vs_precise": {
+            "dataset": metrics.rates(df.collision.to_numpy(), df.collision_simplified.to_numpy()),
+            "raw": metrics.rates(labelled.precise, labelled.labels["simplified"]),
+        },
+        "throughput_cfg_per_s": {
+            k: (round(n_raw / s, 1) if s > 0 else None) for k, s in labelled.seconds.items()
+        },
+        "n_jobs": n_jobs,
+        "allowed_collision_matrix": {geometry: c.acm.to_json() for geometry, c in checkers.items()},
+    }
 
 
 @dataclass(frozen=True, eq=False)

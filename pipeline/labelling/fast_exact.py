@@ -37,9 +37,24 @@ GJK_TOLERANCE = 1e-12  # metres
 class FastChecker:
     """Label configurations as self-colliding (True) or free, as `SelfCollisionChecker` does, in C++.
 
-    Built from the same things: a robot, a geometry ('precise' or 'simplified') and its allowed-collision
-    matrix (`acm=None` computes it with `compute_acm`, passing it `acm_options`). Not picklable (the
-    Pinocchio and coal objects live in C++): build one per process."""
+    Not picklable (the Pinocchio and coal objects live in C++): build one per process.
+
+    Parameters
+    ----------
+    robot
+        The robot whose link pairs are checked.
+    geometry
+        'precise' (the visual geometry) or 'simplified' (the collision geometry).
+    acm
+        The allowed-collision matrix: which link pairs are checked. None: computed with `compute_acm`.
+    **acm_options
+        Passed to `compute_acm` when `acm` is None: n_samples, always_fraction, seed.
+
+    Raises
+    ------
+    RobotError
+        An unknown geometry.
+    """
 
     def __init__(
         self,
@@ -116,7 +131,18 @@ class FastChecker:
         return len(self.geometry_model.collisionPairs)
 
     def check(self, q: np.ndarray) -> np.ndarray:
-        """(n,) bool for q (n, dof) radians: True where any enabled pair collides (stops at the first)."""
+        """Label configurations.
+
+        Parameters
+        ----------
+        q
+            (n, dof) joint angles in radians, in the robot's joint order.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) bool, True where any enabled pair collides (each configuration stops at the first).
+        """
         q = self.robot.validate_q(q)
         if self._columns is not None:
             q = q[:, self._columns]

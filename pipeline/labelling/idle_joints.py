@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.engine.errors import RobotError
 from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.labelling.robot import Robot, load_robot
 
 
 def idle_joints(checker: SelfCollisionChecker, n: int, seed: int) -> dict[str, str]:
@@ -29,3 +31,22 @@ def idle_joints(checker: SelfCollisionChecker, n: int, seed: int) -> dict[str, s
         if np.array_equal(checker.check(redrawn), labels):
             idle[joint] = f"re-drawing it changed none of {n} random configurations' labels"
     return idle
+
+
+def active_robot(
+    urdf: str | None, joints, ranges, packages, acm: dict, idle_samples: int
+) -> tuple[Robot, dict[str, str]]:
+    """(the robot of the params, idle joints left out; those joints, each with why). Named `joints` stay,
+    idle or not; `acm` holds the allowed-collision matrix settings (its seed also draws the configurations)."""
+    bot = load_robot(urdf, joints, ranges, packages)
+    if joints is not None or not idle_samples:
+        return bot, {}
+    idle = idle_joints(SelfCollisionChecker(bot, "precise", **acm), idle_samples, acm["seed"])
+    if len(idle) == bot.dof:
+        raise RobotError(
+            f"robot {bot.name!r}: no configuration joint changes a label ({idle}); name the joints in robot.joints"
+        )
+    if idle:
+        ranges = {j: r for j, r in (ranges or {}).items() if j not in idle}
+        bot = load_robot(urdf, [j for j in bot.joint_names if j not in idle], ranges, packages)
+    return bot, idle

@@ -291,24 +291,16 @@ def _default_range(joint: yourdfpy.Joint) -> tuple[float, float]:
     return (mid - np.pi, mid + np.pi)
 
 
-def load_robot(
-    urdf: str | Path | None = None,
-    joints: Sequence[str] | None = None,
-    ranges: Mapping[str, tuple[float, float]] | Sequence[tuple[float, float]] | None = None,
-    packages: Mapping[str, str] | PackageMap | None = None,
-) -> Robot:
-    """Load a robot. None -> the bundled mobile UR5e + Robotiq 2F-85; joints None -> the URDF's
-    revolute/continuous joints (the six arm joints for the default robot); ranges None (or a joint
-    missing from the mapping) -> the joint's URDF limits, or a 2 pi window inside them where they are
-    wider (continuous joints: [-pi, pi]; the default robot: the paper's [-pi, pi]). `ranges` maps joint name -> (low, high) or lists them in joint order. `packages` maps
-    package:// names to folders, ahead of ROS_PACKAGE_PATH and installed Python packages."""
-    urdf_path = urdf_files.urdf_path(urdf)
-    model = _parse_urdf(urdf_path)
+def _config_joints(
+    model: yourdfpy.URDF, urdf_path: Path, joints: Sequence[str] | None, default: bool
+) -> tuple[str, ...]:
+    """The configuration joints: `joints` checked against the URDF, or (None) its revolute/continuous
+    joints (DEFAULT_JOINTS for the bundled robot, `default`)."""
     joint_map = {j.name: j for j in model.robot.joints}
     if joints is None:
         joints = (
             DEFAULT_JOINTS
-            if urdf is None
+            if default
             else [j.name for j in model.robot.joints if j.type in _CONFIG_JOINT_TYPES and j.mimic is None]
         )
     joints = tuple(joints)
@@ -323,7 +315,13 @@ def load_robot(
             )
     if len(set(joints)) != len(joints):
         raise RobotError(f"configuration joints repeat a name: {list(joints)}")
+    return joints
 
+
+def _bounds(model: yourdfpy.URDF, joints: tuple[str, ...], ranges) -> list[tuple[float, float]]:
+    """Each joint's sampling range: from `ranges` (a mapping by name, or a list in joint order), else
+    `_default_range`; each finite with low < high."""
+    joint_map = {j.name: j for j in model.robot.joints}
     if ranges is None or isinstance(ranges, Mapping):
         unknown = set(ranges or {}) - set(joints)
         if unknown:
@@ -338,7 +336,14 @@ def load_robot(
     for name, (lo, hi) in zip(joints, bounds):
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise RobotError(f"sampling range of joint {name!r}: need finite low < high, got [{lo}, {hi}]")
+    return bounds
 
+
+def _kinematic_tree(
+    model: yourdfpy.URDF, urdf_path: Path, joints: tuple[str, ...]
+) -> tuple[list[str], list[_LinkKinematics]]:
+    """(link names, each link's kinematics) depth-first from the one root, so every parent precedes its
+    children."""
     children = {j.child: j for j in model.robot.joints}
     roots = [l.name for l in model.robot.links if l.name not in children]
     if len(roots) != 1:
@@ -347,7 +352,7 @@ def load_robot(
     for j in model.robot.joints:
         by_parent.setdefault(j.parent, []).append(j)
     order, kin, stack = [], [], [(roots[0], None)]
-    while stack:  # depth-first, so every parent precedes its children
+    while stack:
         link, joint = stack.pop()
         order.append(link)
         if joint is None:
@@ -361,6 +366,48 @@ def load_robot(
                 axis = axis / np.linalg.norm(axis)
             kin.append(_LinkKinematics(order.index(joint.parent), origin, axis, q_index))
         stack.extend((j.child, j) for j in reversed(by_parent.get(link, [])))
+    return order, kin
+
+
+def load_robot(
+    urdf: str | Path | None = None,
+    joints: Sequence[str] | None = None,
+    ranges: Mapping[str, tuple[float, float]] | Sequence[tuple[float, float]] | None = None,
+    packages: Mapping[str, str] | PackageMap | None = None,
+) -> Robot:
+    """Load a robot from its URDF.
+
+    Parameters
+    ----------
+    urdf
+        Path of the URDF; None: the bundled mobile UR5e + Robotiq 2F-85.
+    joints
+        The configuration joints, in order; None: the URDF's revolute/continuous joints without mimic
+        (for the default robot, its six arm joints).
+    ranges
+        Sampling range (low, high) in radians per joint: a mapping by joint name, or a sequence in joint
+        order. None, or a joint missing from the mapping: the joint's URDF limits, or a 2 pi window inside
+        them where they are wider (continuous joints: [-pi, pi]; the default robot: the paper's [-pi, pi]).
+    packages
+        package:// names mapped to folders, searched ahead of ROS_PACKAGE_PATH and installed Python
+        packages.
+
+    Returns
+    -------
+    Robot
+        Its configuration joints, sampling ranges, links in kinematic order and forward kinematics.
+
+    Raises
+    ------
+    RobotError
+        A missing or malformed URDF, an unknown or non-revolute joint, a repeated joint, a bad range, or
+        not exactly one root link.
+    """
+    urdf_path = urdf_files.urdf_path(urdf)
+    model = _parse_urdf(urdf_path)
+    joints = _config_joints(model, urdf_path, joints, default=urdf is None)
+    bounds = _bounds(model, joints, ranges)
+    order, kin = _kinematic_tree(model, urdf_path, joints)
     return Robot(
         urdf_path=urdf_path,
         name=model.robot.name,

@@ -20,24 +20,69 @@ def _check_L(L: int) -> int:
 
 
 def encoded_width(dof: int, L: int) -> int:
-    """Number of encoded features: dof * (1 + 2L)."""
+    """Number of encoded features.
+
+    Parameters
+    ----------
+    dof
+        Number of joint angles (a positive integer).
+    L
+        Number of frequency bands (a non-negative integer).
+
+    Returns
+    -------
+    int
+        dof * (1 + 2L).
+    """
     if isinstance(dof, bool) or not isinstance(dof, numbers.Integral) or dof < 1:
         raise ValueError(f"dof must be a positive integer, got {dof!r}")
     return int(dof) * (1 + 2 * _check_L(L))
 
 
 def frequencies(L: int, dof: int | None = None) -> np.ndarray:
-    """The paper's frequencies 2^k pi for k = 0..L-1, shape (L,); with `dof`, one column per joint,
-    shape (L, dof) (the layout of a network's or an ONNX graph's frequency matrix)."""
+    """The paper's frequencies 2^k pi for k = 0..L-1.
+
+    Parameters
+    ----------
+    L
+        Number of frequency bands (a non-negative integer).
+    dof
+        None, or the number of joints: then one column per joint (the layout of a network's or an ONNX
+        graph's frequency matrix).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, shape (L,), or (L, dof) with `dof`.
+    """
     f = (2.0 ** np.arange(_check_L(L))) * np.pi
     return f if dof is None else np.repeat(f[:, None], dof, axis=1)
 
 
 def positional_encoding(theta: npt.ArrayLike, L: int, dtype: npt.DTypeLike = None) -> np.ndarray:
-    """Encode theta of shape (..., dof) into (..., dof * (1 + 2L)). L = 0 returns theta unchanged.
+    """Encode joint angles with the paper's equation (1).
 
-    `dtype` sets the output type (default: float64 for integer input, else theta's float type); the
-    pipeline passes float32 to halve memory at the paper's size."""
+    Parameters
+    ----------
+    theta
+        Joint angles in radians, shape (..., dof).
+    L
+        Number of frequency bands (a non-negative integer); 0 returns theta unchanged (as `dtype`).
+    dtype
+        Output type; None: float64 for integer input, else theta's float type. The pipeline passes
+        float32 to halve memory at the paper's size (the encoding itself is computed in float64).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (..., dof * (1 + 2L)): theta, then per band k the dof sines, then the dof cosines of
+        2^k pi theta.
+
+    Raises
+    ------
+    ValueError
+        A negative or non-integer L, or a scalar theta.
+    """
     L = _check_L(L)
     theta = np.asarray(theta)
     if theta.ndim < 1:

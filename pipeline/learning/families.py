@@ -426,11 +426,6 @@ def family(name: str) -> Family:
         raise ValueError(f"unknown family {name!r}; choose one of {list(FAMILIES)}") from None
 
 
-def searchable(name: str) -> bool:
-    """Whether family `name` has a search space (not one of the PyTorch networks the paper fixes)."""
-    return FAMILIES[name].space is not None
-
-
 def space_of(name: str, cs: ConfigurationSpace) -> None:
     """Add family `name`'s classifier hyperparameters to `cs`."""
     space = family(name).space

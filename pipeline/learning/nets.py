@@ -6,7 +6,7 @@ Shapes: theta (n, dof) float64 radians -> Encoding -> (n, dof (1 + 2L)) -> body 
 sigmoid of the paper's output neuron is folded into the loss (BCEWithLogitsLoss, the numerically stable
 form of sigmoid + binary cross-entropy) and into `predict_proba`.
 
-Choices where the paper is not explicit (one place, listed in the README's deviations):
+Choices where the paper is not explicit (one place, listed in docs/protocol.md's deliberate deviations):
 - "skip connection to the 6th layer" is NeRF's own: the network input is concatenated to the input of
   the 6th hidden layer, which so reads 256 + in_features values (NeRF's `skips=[4]`, 0-based).
 - NeRF_MLP's 8th hidden layer is linear (no activation) and its 10th (128 wide) has a sigmoid; "BN
@@ -138,7 +138,7 @@ class Encoding(nn.Module):
         return torch.cat([t, pairs.reshape(t.shape[0], -1)], dim=-1).to(self.out_type.dtype)
 
 
-class Checker(nn.Module):
+class CollisionNet(nn.Module):
     """Raw joint angles (n, dof) in radians -> (n,) collision logits: Encoding, then the network."""
 
     def __init__(self, net: str, dof: int, L: int, learned: bool):
@@ -187,6 +187,76 @@ class Trained:
     capped: bool
 
 
+class _Training:
+    """The state of one `train_module` run: the module, its optimiser and loss, the rows, and the held-out
+    bookkeeping (evaluations, best loss, the update and weights it came at)."""
+
+    def __init__(self, module, X, target, held, *, learning_rate, l2, eval_every, patience, max_updates):
+        self.module, self.X, self.target, self.held = module, X, target, held
+        self.l2, self.eval_every, self.patience, self.max_updates = l2, eval_every, patience, max_updates
+        self.weights = [w for name, w in module.named_parameters() if name.endswith("weight") and w.ndim == 2]
+        self.optimiser = torch.optim.Adam(
+            module.parameters(), lr=learning_rate, fused=True
+        )  # one kernel for all tensors: 1.4x a 3 x 51 MLP's updates on one CPU thread
+        self.loss_fn = nn.BCEWithLogitsLoss()
+        self.heldout, self.updates, self.best, self.best_update, self.best_state = [], 0, math.inf, 0, None
+
+    def epoch(self, batches) -> tuple[float, bool]:
+        """One pass over `batches` (row indices): (mean training loss, whether the training is done)."""
+        dev = self.X.device
+        total, rows = (
+            torch.zeros((), device=dev),
+            0,
+        )  # summed on the device: a float() per update would sync a GPU
+        done = False
+        for idx in batches:
+            if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
+                continue
+            idx = idx.to(dev)
+            loss = self._update(idx)
+            total, rows = total + loss * len(idx), rows + len(idx)
+            if self.held is not None and self.updates % self.eval_every == 0 and self._patience_out():
+                done = True
+                break
+            if self.max_updates is not None and self.updates >= self.max_updates:
+                done = True
+                break
+        return float(total) / max(rows, 1), done
+
+    def _update(self, idx: torch.Tensor) -> torch.Tensor:
+        """One Adam step on the rows `idx`; returns its (detached) loss."""
+        self.optimiser.zero_grad()
+        loss = self.loss_fn(self.module(self.X[idx]), self.target[idx])
+        if self.l2:
+            loss = loss + 0.5 * self.l2 * sum((w * w).sum() for w in self.weights) / len(idx)
+        loss.backward()
+        self.optimiser.step()
+        self.updates += 1
+        return loss.detach()
+
+    def _patience_out(self) -> bool:
+        """Evaluate the held-out loss, keep the weights where it improved; whether patience ran out."""
+        self.module.eval()
+        with torch.no_grad():
+            value = float(self.loss_fn(self.module(self.X[self.held]), self.target[self.held]))
+        self.module.train()
+        self.heldout.append(value)
+        if value < self.best * (1 - 1e-4):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
+            self.best, self.best_update = value, self.updates
+            self.best_state = {k: v.detach().clone() for k, v in self.module.state_dict().items()}
+            return False
+        return self.updates - self.best_update >= self.patience
+
+    @property
+    def capped(self) -> bool:
+        """Whether it stopped at max_updates rather than by patience."""
+        return (
+            self.max_updates is not None
+            and self.updates >= self.max_updates
+            and not (self.held is not None and self.updates - self.best_update >= self.patience)
+        )
+
+
 def train_module(
     module: nn.Module,
     X: torch.Tensor,
@@ -221,67 +291,35 @@ def train_module(
         n_held = max(1, round(holdout * len(X)))
         held, fit_rows = perm[:n_held].to(dev), perm[n_held:]
     module.to(dev)
-    weights = [w for name, w in module.named_parameters() if name.endswith("weight") and w.ndim == 2]
-    optimiser = torch.optim.Adam(
-        module.parameters(), lr=learning_rate, fused=True
-    )  # one kernel for all tensors: 1.4x a 3 x 51 MLP's updates on one CPU thread
-    loss_fn = nn.BCEWithLogitsLoss()
-    losses, heldout, updates, best, best_update, best_state = [], [], 0, math.inf, 0, None
-    epoch, done = 0, False
-    module.train()
-    while not done and (epochs is None or epoch < epochs):
-        total, rows = (
-            torch.zeros((), device=dev),
-            0,
-        )  # summed on the device: a float() per update would sync a GPU
-        for idx in fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size):
-            if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
-                continue
-            idx = idx.to(dev)
-            optimiser.zero_grad()
-            loss = loss_fn(module(X[idx]), target[idx])
-            if l2:
-                loss = loss + 0.5 * l2 * sum((w * w).sum() for w in weights) / len(idx)
-            loss.backward()
-            optimiser.step()
-            updates += 1
-            total, rows = total + loss.detach() * len(idx), rows + len(idx)
-            if held is not None and updates % eval_every == 0:
-                module.eval()
-                with torch.no_grad():
-                    value = float(loss_fn(module(X[held]), target[held]))
-                module.train()
-                heldout.append(value)
-                if value < best * (
-                    1 - 1e-4
-                ):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
-                    best, best_update = value, updates
-                    best_state = {k: v.detach().clone() for k, v in module.state_dict().items()}
-                elif updates - best_update >= patience:
-                    done = True
-                    break
-            if max_updates is not None and updates >= max_updates:
-                done = True
-                break
-        losses.append(float(total) / max(rows, 1))
-        epoch += 1
-    capped = (
-        max_updates is not None
-        and updates >= max_updates
-        and not (held is not None and updates - best_update >= patience)
+    run = _Training(
+        module,
+        X,
+        target,
+        held,
+        learning_rate=learning_rate,
+        l2=l2,
+        eval_every=eval_every,
+        patience=patience,
+        max_updates=max_updates,
     )
-    if best_state is not None:
-        module.load_state_dict(best_state)
+    losses, done = [], False
+    module.train()
+    while not done and (epochs is None or len(losses) < epochs):
+        loss, done = run.epoch(fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size))
+        losses.append(loss)
+    if run.best_state is not None:
+        module.load_state_dict(run.best_state)
     module.eval().to("cpu")
-    return Trained(losses, heldout, updates, best_update if best_state is not None else updates, capped)
+    best_update = run.best_update if run.best_state is not None else run.updates
+    return Trained(losses, run.heldout, run.updates, best_update, run.capped)
 
 
 class NetClassifier(ClassifierMixin, BaseEstimator):
-    """Train a Checker (raw angles in, its encoding inside) with `train_module`: for `epochs` epochs (the
+    """Train a CollisionNet (raw angles in, its encoding inside) with `train_module`: for `epochs` epochs (the
     paper's protocol: no early stopping), or with `patience` until its held-out loss stops improving,
     up to `max_updates`; the same seed gives the same weights.
 
-    Learned attributes: module_ (the trained Checker, eval mode, on the CPU), loss_curve_ (mean training
+    Learned attributes: module_ (the trained CollisionNet, eval mode, on the CPU), loss_curve_ (mean training
     loss per epoch), n_iter_ (epochs run), n_updates_, capped_ (stopped at max_updates), frequencies_
     ((L, dof) frequencies after training), classes_."""
 
@@ -320,25 +358,10 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         """X (n, dof) raw joint angles, y (n,) two classes (collision the second, as np.unique orders them)."""
         if self.frequencies not in FREQUENCY_MODES:
             raise ValueError(f"frequencies must be one of {FREQUENCY_MODES}, got {self.frequencies!r}")
-        X, y = validate_data(
-            self, X, y, dtype=np.float64
-        )  # finite 2-D dense rows, one label each; sets n_features_in_
-        check_classification_targets(y)
-        kind = type_of_target(y, input_name="y", raise_unknown=True)
-        if kind != "binary":
-            raise ValueError(
-                f"Only binary classification is supported (free / collision). The type of the target is {kind}."
-            )
-        self.classes_, index = np.unique(y, return_inverse=True)
-        if len(self.classes_) < 2:
-            raise ValueError(
-                f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}"
-            )
-        X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
-        target = torch.as_tensor(index.astype(np.float32))
+        X, target = self._rows(X, y)
         with _Threads(self.threads):
             torch.manual_seed(self.seed)  # weight initialisation
-            self.module_ = Checker(self.net, X.shape[1], self.L, self.frequencies == "learned")
+            self.module_ = CollisionNet(self.net, X.shape[1], self.L, self.frequencies == "learned")
             done = train_module(
                 self.module_,
                 X,
@@ -361,6 +384,27 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         )
         self.frequencies_ = self.module_.encoding.frequencies.detach().numpy().copy()
         return self
+
+    def _rows(self, X: np.ndarray, y: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """Validated rows as tensors: (X (n, dof) float64, target (n,) float32: 1 for the second class);
+        sets classes_ and n_features_in_."""
+        X, y = validate_data(
+            self, X, y, dtype=np.float64
+        )  # finite 2-D dense rows, one label each; sets n_features_in_
+        check_classification_targets(y)
+        kind = type_of_target(y, input_name="y", raise_unknown=True)
+        if kind != "binary":
+            raise ValueError(
+                f"Only binary classification is supported (free / collision). The type of the target is {kind}."
+            )
+        self.classes_, index = np.unique(y, return_inverse=True)
+        if len(self.classes_) < 2:
+            raise ValueError(
+                f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}"
+            )
+        X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
+        target = torch.as_tensor(index.astype(np.float32))
+        return X, target
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
         """Logits (n,) of the second class (collision)."""
@@ -428,9 +472,6 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
     def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
         """X (n, n_features) rows as the Pipeline's earlier steps give them, y (n,) 0/1 labels
         (1 = collision); trains the network and stores it as `mlp_`. Returns self."""
-        from sklearn.neural_network import MLPClassifier
-        from sklearn.preprocessing import LabelBinarizer
-
         X = np.asarray(X, dtype=np.float32)
         y = np.asarray(y)
         batch = (
@@ -438,13 +479,7 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         )  # None: scikit-learn's 'auto'
         with _Threads(self.threads):
             torch.manual_seed(self.seed)
-            body = Body([Layer(int(w), self.activation) for w in self.hidden_layer_sizes], X.shape[1], None)
-            factor = 2.0 if self.activation == "logistic" else 6.0  # scikit-learn's _init_coef
-            with torch.no_grad():
-                for lin in [block[0] for block in body.hidden] + [body.output]:
-                    bound = math.sqrt(factor / (lin.in_features + lin.out_features))
-                    lin.weight.uniform_(-bound, bound)
-                    lin.bias.uniform_(-bound, bound)
+            body = self._initialised(X.shape[1])
             done = train_module(
                 body,
                 torch.from_numpy(X.copy()),
@@ -459,6 +494,32 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
                 l2=self.alpha,
                 device=self.device,
             )
+        self.mlp_ = self._as_sklearn(body, done, batch, y)
+        self.classes_ = self.mlp_.classes_
+        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
+            done.loss_curve,
+            len(done.loss_curve),
+            done.n_updates,
+            done.capped,
+        )
+        return self
+
+    def _initialised(self, n_features: int) -> Body:
+        """The configuration's network, initialised as scikit-learn does (Glorot uniform)."""
+        body = Body([Layer(int(w), self.activation) for w in self.hidden_layer_sizes], n_features, None)
+        factor = 2.0 if self.activation == "logistic" else 6.0  # scikit-learn's _init_coef
+        with torch.no_grad():
+            for lin in [block[0] for block in body.hidden] + [body.output]:
+                bound = math.sqrt(factor / (lin.in_features + lin.out_features))
+                lin.weight.uniform_(-bound, bound)
+                lin.bias.uniform_(-bound, bound)
+        return body
+
+    def _as_sklearn(self, body: Body, done: Trained, batch: int, y: np.ndarray):
+        """The trained `body` as a fitted scikit-learn MLPClassifier of this configuration."""
+        from sklearn.neural_network import MLPClassifier
+        from sklearn.preprocessing import LabelBinarizer
+
         mlp = MLPClassifier(
             hidden_layer_sizes=tuple(self.hidden_layer_sizes),
             activation=self.activation,
@@ -473,20 +534,13 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         mlp._label_binarizer = LabelBinarizer().fit(y)
         mlp.classes_ = mlp._label_binarizer.classes_
         mlp.n_features_in_, mlp.n_layers_, mlp.n_outputs_, mlp.out_activation_ = (
-            X.shape[1],
+            body.in_features,
             len(linears) + 1,
             1,
             "logistic",
         )
         mlp.loss_curve_, mlp.n_iter_, mlp.t_ = done.loss_curve, len(done.loss_curve), done.n_updates * batch
-        self.mlp_, self.classes_ = mlp, mlp.classes_
-        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
-            done.loss_curve,
-            len(done.loss_curve),
-            done.n_updates,
-            done.capped,
-        )
-        return self
+        return mlp
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """(n, n_features) rows -> (n, 2) class probabilities, from `mlp_`."""

@@ -6,16 +6,11 @@ it, so they all use one rule. No plotting, no statistics beyond means.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Iterable, Mapping
 
 import pandas as pd
 
-IDENTITY = [
-    "model",
-    "family",
-    "architecture",
-    "frequencies",
-    "search_L",
-]  # what a run is (search_L: NaN for fixed networks)
+from pipeline.learning.names import IDENTITY
 
 
 def select(runs: pd.DataFrame) -> pd.DataFrame:
@@ -44,3 +39,23 @@ def select(runs: pd.DataFrame) -> pd.DataFrame:
 def read(path: Path) -> pd.DataFrame:
     """The train stage's selection (its output 'selection', a CSV of `select`'s rows), indexed by model."""
     return pd.read_csv(path).set_index("model")
+
+
+def best_by_validation(cmp: pd.DataFrame, models: Iterable[str]) -> str:
+    """Of `models`, the one of best mean validation accuracy at its operating L (`read`'s frame `cmp`);
+    ties go to the first listed."""
+    return cmp.loc[list(models)].val_operating.idxmax()
+
+
+def mlp_weights(config: Mapping[str, Any], L: int, dof: int) -> int:
+    """Weights of an MLP configuration (a run's or a card's, keys prefixed 'classifier:') at encoding
+    level L for `dof` joints, biases left out: what one query of it costs, without timing noise."""
+    depth, width = int(config["classifier:hidden_layer_depth"]), int(config["classifier:num_nodes_per_layer"])
+    return dof * (1 + 2 * L) * width + (depth - 1) * width * width + width
+
+
+def lightest_mlp(mlps: Mapping[str, tuple[Mapping[str, Any], int, int]]) -> str | None:
+    """The MLP with the fewest weights (`mlp_weights`) of `mlps`, {model: (config, L, dof)}: the fastest
+    to query, chosen without timing noise; ties go to the first name in sorted order, None when empty."""
+    weights = {m: mlp_weights(*spec) for m, spec in mlps.items()}
+    return min(sorted(weights), key=weights.get) if weights else None

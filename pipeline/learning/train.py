@@ -3,7 +3,6 @@ one run on the validation split (where every choice is made) and the test split 
 
 from __future__ import annotations
 
-import re
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -17,33 +16,12 @@ from pipeline.learning.encoding import encoded_width
 from pipeline.learning.families import FAMILIES, Engine
 from pipeline.learning.families import family as family_of
 from pipeline.learning.metrics import rates
+from pipeline.learning.names import model_name, run_key, slug  # noqa: F401  (slug: train.slug for the stages)
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import paper_configuration
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.config import TrainParams
-
-PAPER_SUFFIX = " (paper)"
-LEARNED_SUFFIX = " (learned freq.)"
-
-
-def model_name(
-    family: str, search_L: int | None, architecture: str = "searched", frequencies: str = "fixed"
-) -> str:
-    """'MLP3' is the MLP architecture found at L = 3 (the paper's naming), 'GB3' the GB found there,
-    'MLP3 (paper)' the paper's Table 1 architecture for L = 3 (scikit-learn); the PyTorch networks are
-    named by family ('NeRF_MLP+BN', 'PT-MLP3' for the paper's MLP3), '... (learned freq.)' with learned
-    encoding frequencies."""
-    fam = family_of(family)
-    name = fam.short + ("" if search_L is None else str(search_L))
-    if architecture == "paper" and not fam.encodes:
-        name += PAPER_SUFFIX
-    return name + (LEARNED_SUFFIX if frequencies == "learned" else "")
-
-
-def slug(model: str) -> str:
-    """File-name form of a model name: 'MLP3 (paper)' -> 'MLP3-paper'."""
-    return re.sub(r"[^A-Za-z0-9_+]+", "-", model).strip("-")
 
 
 @dataclass(frozen=True)
@@ -71,10 +49,7 @@ class Task:
         """File-name key of this run (see `key_of`)."""
         return self.key_of(self.model, self.L, self.repeat)
 
-    @staticmethod
-    def key_of(model: str, L: int, repeat: int) -> str:
-        """File-name key of a run: 'MLP3-paper-L2-r0', 'NeRF_MLP+BN-learned-freq-L1-r0'."""
-        return f"{slug(model)}-L{L}-r{repeat}"
+    key_of = staticmethod(run_key)  # file-name key of a run (names.run_key)
 
 
 def engine(p: TrainParams, device: str = "cpu") -> Engine:

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning.encoding import frequencies
-from pipeline.learning.train import Task, model_name
+from pipeline.learning.names import model_name, run_key
 from pipeline.report.common import Render, Study
 from pipeline.studies import statistics
 
@@ -76,9 +76,7 @@ def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints
     for ax, r in zip(axes.flat, learned.itertuples()):
         of = runs[(runs.model == r.model) & (runs.L == r.chosen_L)]
         for i, run in enumerate(of.itertuples()):
-            f = np.abs(
-                np.asarray(curves[Task.key_of(run.model, run.L, run.repeat)]["frequencies"])
-            )  # (L, dof)
+            f = np.abs(np.asarray(curves[run_key(run.model, run.L, run.repeat)]["frequencies"]))  # (L, dof)
             ratio = f / frequencies(f.shape[0])[:, None]
             for j in range(f.shape[1]):  # joints side by side within their band
                 ax.scatter(

@@ -75,12 +75,8 @@ def _machine(m: dict | None) -> str:
     )
 
 
-def section(study: Study) -> Render:
-    """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
-    the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
-    manifest, resolved = study.manifest, study.ctx.resolved
-    counts = manifest["counts"]
-    s = resolved["search"]
+def _search(s: dict) -> str:
+    """The search's protocol: backend, trials per (family, L), safety net, rows, and each family's L."""
     trials = f"{s['n_trials']} trials" + (
         f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else ""
     )
@@ -89,7 +85,17 @@ def section(study: Study) -> Render:
         if s["walltime_s"] is None
         else f"wall-clock safety net {s['walltime_s']} s"
     )
-    header = {
+    return (
+        f"backend {s['backend']}, {trials} per (family, L), {net}, on {s['max_samples']:,} training rows; "
+        + ", ".join(f"{f} at L {g}" for f, g in s["families"].items())
+    )
+
+
+def _header(study: Study) -> dict:
+    """The header's list, by label: robot, sampling, dataset, protocol, versions, machine, compute time."""
+    manifest, resolved = study.manifest, study.ctx.resolved
+    counts = manifest["counts"]
+    return {
         "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model: visual geometry, {manifest['triangles']['precise']:,} triangles, "
         f"{manifest['primitives']['precise']} primitives; simplified model: {manifest['simplified_model']}, {manifest['triangles']['simplified']:,} triangles, {manifest['primitives']['simplified']} primitives)",
         "sampling ranges [rad]": ", ".join(
@@ -101,8 +107,7 @@ def section(study: Study) -> Render:
         "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items())
         + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
         "L grid (train)": resolved["encode"]["L"],
-        "search": f"backend {s['backend']}, {trials} per (family, L), {net}, on {s['max_samples']:,} training rows; "
-        + ", ".join(f"{f} at L {g}" for f, g in s["families"].items()),
+        "search": _search(resolved["search"]),
         "repeats": resolved["train"]["repeats"],
         "MLP training": _mlp_protocol(resolved, study.runs),
         "network training": _net_protocol(
@@ -112,6 +117,13 @@ def section(study: Study) -> Render:
         "timed on": _machine(study.stages["timing"]["summary"].get("machine")),
         "compute time per stage [s]": ", ".join(f"{s} {st['seconds']:.0f}" for s, st in study.stages.items()),
     }
+
+
+def section(study: Study) -> Render:
+    """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
+    the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
+    header = _header(study)
+    scaled = _scaled(study.ctx.resolved)
     walltime_hit = [f"{i['family']} at L = {i['L']}" for i in study.incumbents if i["ended_by"] == "walltime"]
 
     def render(prefix: str) -> list[str]:
@@ -121,7 +133,6 @@ def section(study: Study) -> Render:
             "",
         ]
         lines += [f"- **{k}**: {v}" for k, v in header.items()]
-        scaled = _scaled(resolved)
         if scaled:
             lines += ["", "Scaled from the paper's protocol: " + "; ".join(scaled) + "."]
         lines += [

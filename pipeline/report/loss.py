@@ -8,7 +8,7 @@ import json
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pipeline.learning import train
+from pipeline.learning import names
 from pipeline.report.common import Render, Study
 
 
@@ -46,9 +46,9 @@ def _robot_panel(study: Study) -> tuple[str, dict[str, np.ndarray]] | None:
     t, L = study.ctx.params.train, study.ctx.params.report.loss_L
     if "fixed" not in t.nets.get("mlp_torch", []):
         return None
-    model = train.model_name("mlp_torch", t.net_mlp)
+    model = names.model_name("mlp_torch", t.net_mlp)
     runs = {
-        label: [study.curves[train.Task.key_of(model, l, r)]["loss"] for r in range(t.repeats)]
+        label: [study.curves[names.run_key(model, l, r)]["loss"] for r in range(t.repeats)]
         for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))
     }
     epochs = min(

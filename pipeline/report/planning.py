@@ -119,15 +119,99 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     plt.close(fig)
 
 
-def section(study: Study) -> Render:
-    """From the planning stage's plans, planning, repair and trajopt CSVs and its stage.json: tables planning,
-    repair and trajopt, figure planning (time against success) and the section with the speed-ups."""
-    ctx = study.ctx
-    p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
-    plans, summary, repair, trajopt = (
-        pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt")
+def _setting(p, fcl: pd.Series, models: dict) -> str:
+    """The paragraph that says how the planning experiment is set up."""
+    return (
+        f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
+        f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
+        f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
+        f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
+        f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
+        f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
+        f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
+        f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{motion_planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
+        f"One process, one thread, one run: compare ratios, not absolute times."
     )
-    md = {
+
+
+def _speedups(plans: pd.DataFrame, first_name: str, first: pd.Series, fcl: pd.Series) -> str:
+    """The learned-first validator's planning time against FCL's batched edges, FCL per state and coal."""
+    over_edges, n_edges = motion_planning.speedup(plans, first_name, motion_planning.FCL_EDGES)
+    over_states, n_states = motion_planning.speedup(plans, first_name, motion_planning.FCL_STATES)
+    over_coal, n_coal = motion_planning.speedup(plans, first_name, motion_planning.COAL_STATES)
+    equal = first.success >= fcl.success and not first["colliding paths"] > 0
+    reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
+    return (
+        f"- Learned first on batched edges ({first_name}) plans {_times(over_edges, FCL_BATCHED)} (median planning time over the {n_edges} queries "
+        f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
+        f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {_share(first['colliding paths'])}) and {_times(over_states, 'FCL one state at a time')} "
+        f"({n_states} queries both solved), and {_times(over_coal, 'the compiled exact checker one state at a time')} ({motion_planning.COAL_STATES}, {n_coal} queries both solved). "
+        "Planning times are over solved queries; a failure costs the time limit."
+    )
+
+
+def _why(first: pd.Series, fcl: pd.Series, light: str) -> str:
+    """Why the learned-first validator saves what it saves: the share of FCL's edge time on colliding edges."""
+    # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
+    # model rejects those for nothing and passes every free edge on to FCL)
+    bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
+    return (
+        f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
+        f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
+        f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {light} rejected "
+        f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL."
+    )
+
+
+def _alone(name: str, r: pd.Series) -> str:
+    """One learned model planning alone: its success, colliding paths and wrongly rejected endpoints."""
+    return (
+        f"- {name}: success {r.success:.0%}; "
+        + (
+            f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
+            if r.success > 0
+            else "no path to re-check; "
+        )
+        + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
+    )
+
+
+def _repair(p, models: dict, rep: pd.DataFrame) -> str:
+    """The repair paragraph: descent on each logit against rejection sampling."""
+    mlp_repair = f"{motion_planning.DESCENT_PREFIX}{models['lightest MLP']})"
+    grad_ok = float(rep.loc[mlp_repair, "success"])
+    return (
+        f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
+        f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
+        f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
+        f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
+        f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
+        f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
+        + "".join(
+            f"; on {m.removeprefix(motion_planning.DESCENT_PREFIX).rstrip(')')}'s, {r.success:.0%}"
+            for m, r in rep.iterrows()
+            if m.startswith(motion_planning.DESCENT_PREFIX) and m != mlp_repair
+        )
+        + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}."
+    )
+
+
+def _trajopt(p, light: str) -> str:
+    """The trajectory optimisation paragraph."""
+    o = p.trajopt
+    return (
+        f"Trajectory optimisation bends the straight path of each of the first {o.queries} queries ({o.waypoints} waypoints, {o.subdivisions} model "
+        f"states per segment, Adam at {o.learning_rate:g}, at most {o.iterations} steps) on a sharp softplus of {light}'s logit above "
+        f"its safe threshold's less {o.margin:g} (the model plans alone here) plus {o.smoothness:g} x the squared segment lengths; success means "
+        f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries."
+    )
+
+
+def _tables(
+    study: Study, summary: pd.DataFrame, repair: pd.DataFrame, trajopt: pd.DataFrame
+) -> dict[str, str]:
+    """Tables planning, repair and trajopt, written; their Markdown by name."""
+    return {
         "planning": study.table(
             planning_table(summary),
             "planning",
@@ -144,57 +228,40 @@ def section(study: Study) -> Render:
             "CHOMP-style trajectory optimisation against RRTConnect with simplification",
         ),
     }
+
+
+def section(study: Study) -> Render:
+    """From the planning stage's plans, planning, repair and trajopt CSVs and its stage.json: tables planning,
+    repair and trajopt, figure planning (time against success) and the section with the speed-ups."""
+    ctx = study.ctx
+    p, models = ctx.params.planning, study.stages["planning"]["summary"]["models"]
+    plans, summary, repair, trajopt = (
+        pd.read_csv(ctx.input("planning", name)) for name in ("plans", "planning", "repair", "trajopt")
+    )
+    md = _tables(study, summary, repair, trajopt)
     plot_planning(summary, study.figure("planning"))
     s = summary.set_index("checker")
-    first_name = s.index[s.index.str.contains("first on batched edges")][0]
+    first_name = s.index[s.index.str.contains(motion_planning.FIRST_ON_EDGES)][0]
     first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
-    over_edges, n_edges = motion_planning.speedup(plans, first_name, motion_planning.FCL_EDGES)
-    over_states, n_states = motion_planning.speedup(plans, first_name, motion_planning.FCL_STATES)
-    over_coal, n_coal = motion_planning.speedup(plans, first_name, motion_planning.COAL_STATES)
-    equal = first.success >= fcl.success and not first["colliding paths"] > 0
-    reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
-    alone = s[s.kind == "learned alone"]
-    rep = repair_table(repair)
-    mlp_repair = f"gradient descent ({models['lightest MLP']})"
-    grad_ok = float(rep.loc[mlp_repair, "success"])
-    # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
-    # model rejects those for nothing and passes every free edge on to FCL)
-    bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
+    paragraphs = {
+        "setting": _setting(p, fcl, models),
+        "speedups": _speedups(plans, first_name, first, fcl),
+        "why": _why(first, fcl, models["lightest MLP"]),
+        "alone": [_alone(name, r) for name, r in s[s.kind == "learned alone"].iterrows()],
+        "repair": _repair(p, models, repair_table(repair)),
+        "trajopt": _trajopt(p, models["lightest MLP"]),
+    }
 
     def render(prefix: str) -> list[str]:
-        lines = [
+        return [
             "",
             "## Motion planning with the checkers (beyond the paper)",
             "",
-            f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
-            f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
-            f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
-            f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
-            f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
-            f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
-            f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
-            f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{motion_planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
-            f"One process, one thread, one run: compare ratios, not absolute times.",
+            paragraphs["setting"],
             "",
-            f"- Learned first on batched edges ({first_name}) plans {_times(over_edges, FCL_BATCHED)} (median planning time over the {n_edges} queries "
-            f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
-            f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {_share(first['colliding paths'])}) and {_times(over_states, 'FCL one state at a time')} "
-            f"({n_states} queries both solved), and {_times(over_coal, 'the compiled exact checker one state at a time')} ({motion_planning.COAL_STATES}, {n_coal} queries both solved). "
-            "Planning times are over solved queries; a failure costs the time limit.",
-            f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
-            f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
-            f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {models['lightest MLP']} rejected "
-            f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL.",
-            *[
-                f"- {name}: success {r.success:.0%}; "
-                + (
-                    f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
-                    if r.success > 0
-                    else "no path to re-check; "
-                )
-                + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
-                for name, r in alone.iterrows()
-            ],
+            paragraphs["speedups"],
+            paragraphs["why"],
+            *paragraphs["alone"],
             "",
             md["planning"],
             "",
@@ -202,28 +269,13 @@ def section(study: Study) -> Render:
             "",
             "### Gradients at work: repair and trajectory optimisation",
             "",
-            f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
-            f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
-            f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
-            f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
-            f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
-            f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
-            + "".join(
-                f"; on {m.removeprefix('gradient descent (').rstrip(')')}'s, {r.success:.0%}"
-                for m, r in rep.iterrows()
-                if m.startswith("gradient") and m != mlp_repair
-            )
-            + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}.",
+            paragraphs["repair"],
             "",
             md["repair"],
             "",
-            f"Trajectory optimisation bends the straight path of each of the first {p.trajopt.queries} queries ({p.trajopt.waypoints} waypoints, {p.trajopt.subdivisions} model "
-            f"states per segment, Adam at {p.trajopt.learning_rate:g}, at most {p.trajopt.iterations} steps) on a sharp softplus of {models['lightest MLP']}'s logit above "
-            f"its safe threshold's less {p.trajopt.margin:g} (the model plans alone here) plus {p.trajopt.smoothness:g} x the squared segment lengths; success means "
-            f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries.",
+            paragraphs["trajopt"],
             "",
             md["trajopt"],
         ]
-        return lines
 
     return render

@@ -1,12 +1,18 @@
-"""The paper's sample-size study: train and test accuracy of one MLP against the number of training rows,
-and a saturating power law fitted to the test accuracy to extrapolate beyond the sizes run."""
+"""The paper's sample-size study: train and test accuracy of one MLP against the number of training rows
+(the trainings, run in workers, and their tables), and a saturating power law fitted to the test accuracy
+to extrapolate beyond the sizes run."""
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import curve_fit
+
+from pipeline.labelling.dataset import Splits
+from pipeline.learning.nets import NetClassifier
 
 
 def power_law(n: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
@@ -37,3 +43,80 @@ def fit_power_law(n: np.ndarray, acc: np.ndarray) -> dict[str, float] | None:
         "c": float(c),
         "rmse": float(np.sqrt(np.mean((power_law(n, a, b, c) - acc) ** 2))),
     }
+
+
+def tasks(sizes, Ls, trials: int, common: dict) -> list[dict]:
+    """One training per size (largest first: no straggler), L and trial, each with the settings `common`."""
+    return [
+        {"n_train": n, "L": L, "trial": t, **common}
+        for n in sorted(sizes, reverse=True)
+        for L in Ls
+        for t in range(trials)
+    ]
+
+
+def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dict) -> dict:
+    """In a worker: one training on the first n_train pool rows, scored on train, test and validation."""
+    n = task["n_train"]
+    c = task["convergence"]
+    clf = NetClassifier(
+        task["net"],
+        task["L"],
+        "fixed",
+        None,
+        task["batch_size"],
+        task["learning_rate"],
+        seed=task["trial"],
+        max_updates=c.max_updates,
+        patience=c.patience,
+        eval_every=c.eval_every,
+        holdout=c.holdout,
+        device=task["device"],
+    )
+    t = time.perf_counter()
+    clf.fit(pool_q[:n], pool_y[:n])
+    fit_s = time.perf_counter() - t
+    acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
+    acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
+    return (
+        {k: task[k] for k in ("n_train", "L", "trial")}
+        | {"n_updates": clf.n_updates_, "capped": clf.capped_}
+        | {f"{s}_accuracy": a for s, a in acc.items()}
+        | {"fit_seconds": fit_s}
+    )
+
+
+def runs_table(rows: list[dict]) -> pd.DataFrame:
+    """`train_once`'s rows in (L, n_train, trial) order, with the train-test accuracy gap."""
+    runs = pd.DataFrame(rows).sort_values(["L", "n_train", "trial"])
+    runs["gap"] = runs.train_accuracy - runs.test_accuracy
+    return runs
+
+
+def summarise(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per L and size: mean and std of train and test accuracy and of their gap, median updates."""
+    return (
+        runs.groupby(["L", "n_train"])
+        .agg(
+            train_mean=("train_accuracy", "mean"),
+            train_std=("train_accuracy", "std"),
+            test_mean=("test_accuracy", "mean"),
+            test_std=("test_accuracy", "std"),
+            gap_mean=("gap", "mean"),
+            gap_std=("gap", "std"),
+            updates=("n_updates", "median"),
+        )
+        .reset_index()
+    )
+
+
+def fits(summary: pd.DataFrame, target: int) -> dict[str, dict | None]:
+    """Per L (as a string): the power law fitted to `summarise`'s mean test accuracy, with its value at
+    `target` rows ('at_target'); None where the fit does not converge."""
+    out = {}
+    for L, s in summary.groupby("L"):
+        f = fit_power_law(s.n_train, s.test_mean)
+        out[str(L)] = (
+            None if f is None else f | {"at_target": float(power_law(target, f["a"], f["b"], f["c"]))}
+        )
+    return out

@@ -10,7 +10,9 @@ from scipy import stats
 
 from pipeline.learning import selection
 from pipeline.learning.families import FAMILIES
-from pipeline.learning.train import model_name
+from pipeline.learning.names import IDENTITY, model_name
+
+REPEATS_IDENTICAL = "n/a (repeats identical)"  # Welch's p text where no repeat differs
 
 
 def search_L(value) -> int | None:
@@ -44,9 +46,7 @@ def in_table(df: pd.DataFrame, table: str) -> pd.Series:
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean and std over repeats per (model, L), on the validation and the test split."""
-    g = runs.groupby(
-        ["model", "family", "architecture", "frequencies", "search_L", "L"], sort=True, dropna=False
-    )  # search_L: NaN for fixed networks
+    g = runs.groupby([*IDENTITY, "L"], sort=True, dropna=False)
     out = g.agg(
         val_accuracy_mean=("validation_accuracy", "mean"),
         accuracy_mean=("test_accuracy", "mean"),
@@ -70,7 +70,7 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, str]:
     # values), which would make any difference in means look infinitely significant.
     sa, sb = (0.0 if np.ptp(x) == 0 else float(x.std(ddof=1)) for x in (a, b))
     if sa == 0 and sb == 0:
-        return float("nan"), "n/a (repeats identical)"
+        return float("nan"), REPEATS_IDENTICAL
     p = float(stats.ttest_ind_from_stats(a.mean(), sa, len(a), b.mean(), sb, len(b), equal_var=False).pvalue)
     return p, f"{p:.2g}"
 
@@ -92,7 +92,7 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         operating = s[s.L == picked.loc[model, "operating_L"]].iloc[0]
         of = runs[runs.model == model]
         p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
-        if p_text == "n/a (repeats identical)" and not FAMILIES[base.family].seeded:
+        if p_text == REPEATS_IDENTICAL and not FAMILIES[base.family].seeded:
             p_text = "n/a (repeats identical: the model ignores the seed)"
         rows.append(
             {

@@ -7,9 +7,12 @@ The paper does not publish its field; ours is seeded and written down (centres, 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
+
+from pipeline.learning.nets import NetClassifier
 
 
 @dataclass(frozen=True)
@@ -62,3 +65,29 @@ def grid(resolution: int) -> np.ndarray:
 def network(hidden: list[int], activation: str) -> str:
     """pipeline.learning.nets name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
     return activation + "x".join(map(str, hidden))
+
+
+def train_once(
+    xy: np.ndarray, y: np.ndarray, parts: dict[str, slice], map_xy: np.ndarray, task: dict
+) -> dict:
+    """In a worker: one training run, its accuracies, loss curve and (repeat 0) map."""
+    clf = NetClassifier(
+        task["net"],
+        task["L"],
+        "fixed",
+        task["epochs"],
+        task["batch_size"],
+        task["learning_rate"],
+        seed=task["repeat"],
+    )
+    t = time.perf_counter()
+    clf.fit(xy[parts["train"]], y[parts["train"]])
+    fit_s = time.perf_counter() - t
+    acc = {s: float((clf.predict(xy[sl]) == y[sl]).mean()) for s, sl in parts.items()}
+    return {
+        **{k: task[k] for k in ("input", "L", "repeat")},
+        **{f"{s}_accuracy": a for s, a in acc.items()},
+        "fit_seconds": fit_s,
+        "loss": [float(v) for v in clf.loss_curve_],
+        "map": clf.predict(map_xy).astype(bool) if task["repeat"] == 0 else None,
+    }

@@ -194,11 +194,28 @@ def smac_search(
             scenario, target.train, initial_design=initial, overwrite=True, logging_level=40
         )
         incumbent = smac.optimize()
-    kept = _finished_trials(trials_file)
+    history = _smac_history(smac.runhistory, _finished_trials(trials_file))
+    best = 1.0 - smac.runhistory.get_cost(incumbent)
+    return SearchResult(
+        family,
+        L,
+        "smac",
+        plain(dict(incumbent)),
+        best,
+        len(history),
+        time.perf_counter() - start,
+        budget.ended_by(len(history)),
+        history,
+    )
+
+
+def _smac_history(runhistory, kept: dict) -> pd.DataFrame:
+    """One row per SMAC trial by config_id: accuracy, seconds (our own fit time from the `kept` trials,
+    as a replayed trial takes none), status and configuration (JSON)."""
     rows = []
-    for key, value in smac.runhistory.items():
-        cfg = dict(smac.runhistory.get_config(key.config_id))
-        trial = kept.get(_trial_key(cfg, key.seed), {})  # our own fit time: a replayed trial takes none
+    for key, value in runhistory.items():
+        cfg = dict(runhistory.get_config(key.config_id))
+        trial = kept.get(_trial_key(cfg, key.seed), {})
         rows.append(
             {
                 "config_id": key.config_id,
@@ -208,19 +225,7 @@ def smac_search(
                 "config": json.dumps(plain(cfg), default=str),
             }
         )
-    history = pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
-    best = 1.0 - smac.runhistory.get_cost(incumbent)
-    return SearchResult(
-        family,
-        L,
-        "smac",
-        plain(dict(incumbent)),
-        best,
-        len(rows),
-        time.perf_counter() - start,
-        budget.ended_by(len(rows)),
-        history,
-    )
+    return pd.DataFrame(rows).sort_values("config_id").reset_index(drop=True)
 
 
 def paper_search(

@@ -1,0 +1,258 @@
+"""The planning stage's experiments: which exported checkers plan, the validators that ask them, every
+query planned with each, and the two uses of a checker's gradient (repair, trajectory optimisation), each
+against its FCL baseline. Results come back as the tables the stage writes."""
+
+from __future__ import annotations
+
+import gc
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Mapping
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from pipeline.deployment import motion_planning
+from pipeline.deployment.checker import LearnedChecker
+from pipeline.engine.errors import PipelineError
+from pipeline.labelling import fast_exact
+from pipeline.learning import selection
+
+if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
+    from pipeline.engine.config import PlanningParams
+
+Query = tuple[np.ndarray, np.ndarray]  # (start, goal) radians
+
+
+def choose_models(
+    exported: pd.DataFrame, cards: Mapping[str, dict], cmp: pd.DataFrame
+) -> tuple[str, str, str]:
+    """(lightest exported MLP: fewest weights at its L, exported model of best validation accuracy at its
+    operating L, the same among models with a gradient), from exports.csv's exported rows, their cards
+    and train's selection: chosen on the cards and validation, never test. Not the fastest by timing: the
+    MLPs' single-call times lie within one standard deviation of each other, so that choice changed from
+    run to run. The MLP also has a gradient: repair and trajectory optimisation use it, and repair also
+    the third."""
+    light = selection.lightest_mlp(
+        {m: (c["config"], c["L"], len(c["joints"])) for m, c in cards.items() if c["family"] == "mlp"}
+    )
+    if light is None:
+        raise PipelineError(
+            "planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)"
+        )
+    differentiable = exported.model[exported.gradient.astype(bool)]
+    if differentiable.empty:
+        raise PipelineError(
+            "planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation"
+        )
+    return (
+        light,
+        selection.best_by_validation(cmp, exported.model),
+        selection.best_by_validation(cmp, differentiable),
+    )
+
+
+def validators(
+    bot, fcl_precise, fcl_simplified, onnx: Mapping[str, Path], light: str, best: str, first_threshold: float
+) -> list[tuple[str, motion_planning.Validator]]:
+    """(kind, validator) in the report's order: FCL on the labels' precise and simplified models
+    (`fcl_precise`, `fcl_simplified`), the compiled exact checker, the learned `light` and `best` alone at
+    their safe thresholds, and `light` verified and first on edges at `first_threshold`; `onnx` maps each
+    model to its exported file."""
+    precise = lambda q: fcl_precise.check(q, n_jobs=1)  # noqa: E731
+    compiled = fast_exact.FastChecker(bot, "precise", fcl_precise.acm).check  # the same labels, in C++
+    simplified = lambda q: fcl_simplified.check(q, n_jobs=1)  # noqa: E731
+    alone = {
+        m: LearnedChecker.load(onnx[m]) for m in dict.fromkeys((light, best))
+    }  # the card's safe threshold
+    first = LearnedChecker.load(onnx[light], threshold=first_threshold)
+    verified = LearnedChecker.load(onnx[light], threshold=first_threshold, mode="verified")
+    V = motion_planning.Validator
+    return [
+        ("FCL", V.per_state(motion_planning.FCL_STATES, precise)),
+        ("FCL", V.per_edge(motion_planning.FCL_EDGES, precise, precise)),
+        ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
+        ("coal", V.per_state(motion_planning.COAL_STATES, compiled)),
+        *[
+            ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
+            for m, c in alone.items()
+        ],
+        ("learned + FCL", V.per_state(f"{light} verified, per state", verified.check)),
+        # single states by FCL, as in FCL's batched validator: the two differ in their edges alone
+        (
+            "learned + FCL",
+            V.per_edge(
+                f"{light} {motion_planning.FIRST_ON_EDGES}, FCL confirms", precise, first.check, precise
+            ),
+        ),
+    ]
+
+
+def path_key(checker: str, query: int) -> str:
+    """paths.npz's key of one returned (simplified) path."""
+    return f"{checker}|{query}"
+
+
+def _plan_row(
+    v: motion_planning.Validator, query: Query, bot, p: PlanningParams, precise: motion_planning.Check
+) -> dict:
+    """plans.csv's columns of one planned query (the simplified path under "path" when solved)."""
+    start, goal = query
+    if v.state(np.stack([start, goal])).any():  # OMPL would fail at once: say why
+        return {"solved": False, "reason": motion_planning.ENDPOINTS_REJECTED}
+    r = motion_planning.plan(
+        v, start, goal, bot.lower, bot.upper, p.resolution, p.time_limit, p.simplify_limit
+    )
+    row = {
+        "solved": r.solved,
+        "reason": "" if r.solved else "time limit",
+        "plan_s": r.plan_seconds,
+        "simplify_s": r.simplify_seconds,
+        "checker_plan_s": r.checker_plan_seconds,
+        "checker_simplify_s": r.checker_simplify_seconds,
+        "calls": r.calls,
+        "configurations": r.configurations,
+    }
+    if r.solved:
+        rc = motion_planning.recheck(r.simplified, precise, p.recheck_step)
+        row |= {
+            "path": r.simplified,
+            "length_raw": motion_planning.path_length(r.raw),
+            "length_simplified": motion_planning.path_length(r.simplified),
+            "waypoints": len(r.simplified),
+            "collides": rc.collides,
+            "colliding_states": rc.colliding_states,
+            "penetration": rc.penetration,
+        }
+    return row
+
+
+def plan_queries(
+    validators: list[tuple[str, motion_planning.Validator]],
+    queries: list[Query],
+    bot,
+    p: PlanningParams,
+    precise: motion_planning.Check,
+) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, np.ndarray]]:
+    """(plans: per checker and query; edges: per checker with batched edges, its edge statistics; every
+    simplified path by `path_key`, so that its re-check can be repeated)."""
+    rows, edges, paths = [], [], {}
+    for kind, v in tqdm(validators, desc="planning", unit="checker"):
+        for i, query in enumerate(queries):
+            row = {"checker": v.name, "kind": kind, "query": i} | _plan_row(v, query, bot, p, precise)
+            if "path" in row:
+                paths[path_key(v.name, i)] = row.pop("path")
+            rows.append(row)
+        if v.edge is not None:
+            edges.append({"checker": v.name, **v.edge_stats()})
+    gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
+    return pd.DataFrame(rows), pd.DataFrame(edges), paths
+
+
+def repair(
+    models: list[LearnedChecker], precise: motion_planning.Check, q0: np.ndarray, bot, p: PlanningParams
+) -> tuple[pd.DataFrame, dict[str, np.ndarray]]:
+    """Colliding configurations q0 repaired by descent on each model's logit (FCL confirming) and by
+    rejection sampling: (repair.csv: per method and configuration, each method's repaired q0)."""
+    r_p = p.repair
+    target = motion_planning.logit_threshold(p.first_threshold)
+    results = {}
+    for lc in models:
+        t = time.perf_counter()
+        q, ok, steps = motion_planning.repair_confirmed(
+            lc.logit(),
+            precise,
+            q0,
+            bot.lower,
+            bot.upper,
+            target,
+            r_p.margin,
+            r_p.step,
+            r_p.max_steps,
+            r_p.rounds,
+        )
+        results[f"{motion_planning.DESCENT_PREFIX}{lc.card['model']})"] = (
+            q,
+            ok,
+            steps,
+            (time.perf_counter() - t) / len(q0),
+        )
+    t = time.perf_counter()
+    q, ok = motion_planning.rejection_repair(
+        precise, q0, bot.lower, bot.upper, r_p.radius, 2.0, r_p.max_radius, r_p.samples, p.seed
+    )
+    results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
+    rows = [
+        {
+            "method": method,
+            "config": i,
+            "success": bool(ok[i]),
+            "displacement": float(np.linalg.norm(q[i] - q0[i])),
+            "seconds per config": sec,
+            "steps": None if steps is None else int(steps[i]),
+        }
+        for method, (q, ok, steps, sec) in results.items()
+        for i in range(len(q0))
+    ]
+    return pd.DataFrame(rows), {method: r[0] for method, r in results.items()}
+
+
+def _trajopt_row(
+    logit_checker: LearnedChecker, i: int, query: Query, bot, p: PlanningParams, precise
+) -> dict:
+    """trajopt.csv's row of trajectory optimisation on query i, on the checker's logit at its safe
+    threshold (the model plans alone) less the margin."""
+    o = p.trajopt
+    target = motion_planning.logit_threshold(logit_checker.threshold) - o.margin
+    t = time.perf_counter()
+    tr = motion_planning.optimise_path(
+        logit_checker.logit(),
+        *query,
+        bot.lower,
+        bot.upper,
+        o.waypoints,
+        o.subdivisions,
+        target,
+        o.smoothness,
+        o.learning_rate,
+        o.iterations,
+    )
+    sec = time.perf_counter() - t
+    rc = motion_planning.recheck(tr.path, precise, p.recheck_step)
+    return {
+        "query": i,
+        "method": f"trajectory optimisation ({logit_checker.card['model']} logit)",
+        "success": not rc.collides,
+        "model free": tr.model_free,
+        "seconds": sec,
+        "iterations": tr.iterations,
+        "length": motion_planning.path_length(tr.path),
+        "penetration": rc.penetration,
+    }
+
+
+def _rrt_row(i: int, r: pd.Series) -> dict:
+    """trajopt.csv's row of RRTConnect with FCL's batched edges plus simplification (plans.csv's row r)."""
+    return {
+        "query": i,
+        "method": "RRTConnect + simplification (FCL precise, batched edges)",
+        "success": bool(r.solved) and not bool(r.get("collides", False)),
+        "model free": None,
+        "seconds": float(np.nansum([r.get("plan_s", np.nan), r.get("simplify_s", np.nan)])),
+        "iterations": None,
+        "length": r.get("length_simplified", np.nan),
+        "penetration": r.get("penetration", np.nan),
+    }
+
+
+def trajopt(
+    logit_checker: LearnedChecker, queries: list[Query], plans: pd.DataFrame, bot, p: PlanningParams, precise
+) -> pd.DataFrame:
+    """trajopt.csv: per query of the first `trajopt.queries`, trajectory optimisation on the checker's
+    logit against RRTConnect with FCL's batched edges (its rows of `plans`)."""
+    rrt = plans[plans.checker == motion_planning.FCL_EDGES].set_index("query")
+    rows = []
+    for i, query in enumerate(queries[: p.trajopt.queries]):
+        rows += [_trajopt_row(logit_checker, i, query, bot, p, precise), _rrt_row(i, rrt.loc[i])]
+    return pd.DataFrame(rows)
