@@ -65,15 +65,14 @@ def test_L_is_chosen_on_validation_and_reported_on_test(runs):
     assert mlp.chosen_L == 2 and mlp.test_best_L == 1  # validation's choice, and the paper's way beside it
     assert mlp.acc_chosen == pytest.approx(at2.mean()) and mlp.acc_test_best == pytest.approx(at1.mean())
     assert mlp.acc_L0 == pytest.approx(base.mean())
-    assert mlp.improvement_pct == pytest.approx(100 * (at2.mean() - base.mean()) / base.mean())
-    assert mlp.p_value == pytest.approx(
-        stats.ttest_ind(at2, base, equal_var=False).pvalue
-    )  # the chosen L's test repeats
+    assert mlp.gain_points == pytest.approx(100 * (at2.mean() - base.mean()))
+    welch = stats.ttest_ind(at2, base, equal_var=False)
+    assert mlp.p_value == pytest.approx(welch.pvalue)  # the chosen L's test repeats
+    ci = welch.confidence_interval(0.95)
+    assert (mlp.ci_low_points, mlp.ci_high_points) == pytest.approx((100 * ci.low, 100 * ci.high), rel=1e-9)
     assert mlp.significant and mlp.p_text.endswith(" *")
     gb = cmp.loc["GB3"]
-    assert (
-        gb.chosen_L == 2 and gb.improvement_pct < 0
-    )  # encoding hurts GB in this fixture: reported as negative
+    assert gb.chosen_L == 2 and gb.gain_points < 0  # encoding hurts GB in this fixture: reported as negative
     assert gb.operating_L == 0 and gb.acc_operating == pytest.approx(
         runs[(runs.model == "GB3") & (runs.L == 0)].test_accuracy.mean()
     )
@@ -94,22 +93,30 @@ def test_identical_repeats_read_na_not_a_tiny_p_value():
 def test_alpha_marks_and_counts(runs):
     strict = statistics.compare(runs, alpha=1e-300)
     assert not strict.significant.any() and not any(t.endswith("*") for t in strict.p_text)
-    loose = statistics.compare(runs, alpha=0.05)
+    loose = statistics.corrected(statistics.compare(runs, alpha=0.05), 0.05)
     text = comparison.significance_sentence(loose, 0.05)
-    gains = int((loose.significant & (loose.improvement_pct > 0)).sum())
+    gains = int((loose.significant_holm & (loose.gain_points > 0)).sum())
+    raw = int((loose.significant & (loose.gain_points > 0)).sum())
+    down = int((loose.significant & (loose.gain_points < 0)).sum())
     assert (
         gains >= 1
         and f"of {len(loose)} models significantly" in text
         and f"raises the test accuracy of {gains} " in text
+        and f"before the correction {raw} up, {down} down" in text
     )
+    assert (loose.p_holm >= loose.p_value).all()  # a correction never lowers a p-value
 
 
 def test_tables_carry_paper_rows(runs, tmp_path):
-    cmp = statistics.compare(runs, 0.05)
+    cmp = statistics.corrected(statistics.compare(runs, 0.05), 0.05)
     table = comparison.comparison_table(cmp[statistics.in_table(cmp, "mlp")], paper_results.COMPARISON_MLP)
     assert list(table.columns) == ["MLP3", "MLP3 (paper)"]
-    assert table.loc["best L (validation)", "MLP3"] == 2 and table.loc["best L (best test mean)", "MLP3"] == 1
+    assert (
+        table.loc["best encoded L (validation)", "MLP3"] == 2
+        and table.loc["best L (best test mean)", "MLP3"] == 1
+    )
     assert table.loc["with (paper)", "MLP3"] == 0.9626 and table.loc["with (paper)", "MLP3 (paper)"] == 0.9626
+    assert table.loc["gain [points] (paper)", "MLP3"] == round(100 * (0.9626 - 0.9501), 2)
     other = comparison.comparison_table(
         cmp[cmp.family == "gradient_boosting"], paper_results.COMPARISON_OTHER
     )
@@ -120,7 +127,7 @@ def test_tables_carry_paper_rows(runs, tmp_path):
     safety = safety_section.safety_table(
         cmp, {"accuracy": 0.93, "false_negative_rate": 0.001, "false_positive_rate": 0.13}
     )
-    assert safety.index[0] == "GB3" and safety.loc["GB3", "L (validation)"] == 0  # ranked on validation
+    assert safety.index[0] == "GB3" and safety.loc["GB3", common.DEPLOYED_L] == 0  # ranked on validation
 
 
 def test_architecture_table():
@@ -269,17 +276,23 @@ def test_learned_against_fixed_frequencies():
         cmp = statistics.compare(runs, 0.05)
         table = frequencies.frequency_table(cmp, runs, 0.05)
         col = table["PT-MLP3"]
-        assert col["fixed: best L (validation)"] == 1 and col["learned: best L (validation)"] == 2
-        a, b = (
-            runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 2)].test_accuracy,
-            runs[(runs.model == "PT-MLP3") & (runs.L == 1)].test_accuracy,
+        assert (
+            col["fixed: best encoded L (validation)"] == 1
+            and col["learned: best encoded L (validation)"] == 2
         )
-        assert col["gain of learned over fixed [%]"] == pytest.approx(
-            round(100 * (a.mean() - b.mean()) / b.mean(), 3)
-        )
-        assert col["p-value (Welch, learned vs fixed)"].startswith(
-            f"{stats.ttest_ind(a, b, equal_var=False).pvalue:.2g}"
-        )
+        learned, fixed = (runs[runs.model == m] for m in ("PT-MLP3 (learned freq.)", "PT-MLP3"))
+        p = []
+        for label, L_learned in (("same L", 1), ("each at its own L", 2)):
+            a, b = learned[learned.L == L_learned].test_accuracy, fixed[fixed.L == 1].test_accuracy
+            welch = stats.ttest_ind(a, b, equal_var=False)
+            ci = welch.confidence_interval(0.95)
+            assert col[f"{label}: learned - fixed [points]"] == round(100 * (a.mean() - b.mean()), 2)
+            assert col[f"{label}: 95% CI [points]"] == f"[{100 * ci.low:+.2f}, {100 * ci.high:+.2f}]"
+            assert col[f"{label}: p (Welch)"] == f"{welch.pvalue:.2g}"
+            p.append(welch.pvalue)
+        holm = [min(1, 2 * min(p)), max(min(1, 2 * min(p)), max(p))]  # Holm for two tests, by hand
+        for label, q in zip(("same L", "each at its own L"), holm if p[0] <= p[1] else holm[::-1]):
+            assert col[f"{label}: p (Holm)"].removesuffix(" *") == f"{q:.2g}"
         sentence = frequencies.frequency_sentence(table, 0.05)
         assert sentence.startswith(
             "Learned frequencies help" if helps else "Learned frequencies do not help here"
@@ -324,9 +337,9 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
     }
     lines = samplesize.sample_size_sentences(pd.DataFrame(rows), fit)
     assert (
-        "5.00 % at L = 0" not in lines[0]
-        and "1.00 % at L = 0" in lines[0]
-        and "1.41 % at 100,000" in lines[0]
+        "5.00 points at L = 0" not in lines[0]
+        and "1.00 points at L = 0" in lines[0]
+        and "1.41 points at 100,000" in lines[0]
     )
     assert (
         f"{100 * gain_small:+.2f} points at 1,000 rows and {100 * gain_large:+.2f} points at 10,000: it {word}"
@@ -461,12 +474,30 @@ def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
     fit = {"reference_model": "MLP3 (paper)", "best_L": 1}
     sizes = [50, 90, 400]
 
+    spread = np.array([-0.001, 0.0, 0.001])
+
     def study(gain_at_90):
-        rows = [{"L": 0, "n_train": n, "test_mean": 0.9} for n in sizes]
-        rows += [{"L": 1, "n_train": n, "test_mean": 0.9 + (gain_at_90 if n == 90 else -0.05)} for n in sizes]
+        rows = [{"L": 0, "n_train": n, "test_accuracy": 0.9 + e} for n in sizes for e in spread]
+        rows += [
+            {"L": 1, "n_train": n, "test_accuracy": 0.9 + (gain_at_90 if n == 90 else -0.05) + e}
+            for n in sizes
+            for e in spread
+        ]
         return pd.DataFrame(rows)
 
-    agree = samplesize.consistency_sentence(cmp, study(+0.004), fit, train_rows=100)
-    assert "They agree." in agree and "+0.40 points at L = 1 with 90 rows" in agree
-    disagree = samplesize.consistency_sentence(cmp, study(-0.005), fit, train_rows=100)
-    assert "They disagree" in disagree and "-0.50 points" in disagree
+    mine = runs[runs.model == "MLP3 (paper)"]
+    a, b = (mine[mine.L == L].test_accuracy.to_numpy() for L in (1, 0))
+    table_gain = 100 * (a.mean() - b.mean())
+    for study_gain, verdict in ((table_gain / 100, "agree"), (-0.05, "disagree")):
+        text = samplesize.consistency_sentence(runs, cmp, study(study_gain), fit, train_rows=100)
+        assert (
+            f"They {verdict}: their difference" in text
+            and f"{100 * study_gain:+.2f} points at L = 1 with 90 rows" in text
+        )
+        # the interval, by hand: four independent samples, Welch-Satterthwaite degrees of freedom
+        c, d = 0.9 + study_gain + spread, 0.9 + spread
+        v = [x.var(ddof=1) / len(x) for x in (a, d, b, c)]
+        df = sum(v) ** 2 / sum(vi**2 / (len(x) - 1) for vi, x in zip(v, (a, d, b, c)))
+        diff = a.mean() + d.mean() - b.mean() - c.mean()
+        half = stats.t.ppf(0.975, df) * np.sqrt(sum(v))
+        assert f"[{100 * (diff - half):+.2f}, {100 * (diff + half):+.2f}]" in text

@@ -107,3 +107,37 @@ def test_rates_against_counts_by_hand():
         "false_positive_rate": pytest.approx(fp),
     }
     assert np.isnan(rates(np.zeros(3, bool), np.ones(3, bool))["false_negative_rate"])
+
+
+def test_holm_against_the_step_down_rule():
+    """Holm's adjusted p at most alpha exactly where the step-down procedure rejects at alpha (reject the
+    k-th smallest while p_(j) <= alpha / (m - j + 1) for every j <= k), for random families with NaN
+    (untested) entries, at many alphas; never below the raw p, never above 1."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        m = int(rng.integers(1, 9))
+        p = rng.uniform(0, 0.2, m) ** rng.uniform(0.5, 3)
+        p[rng.random(m) < 0.2] = np.nan
+        adjusted = statistics.holm(p)
+        tested = [i for i in range(m) if not np.isnan(p[i])]
+        assert np.isnan(adjusted[[i for i in range(m) if i not in tested]]).all()
+        ranked = sorted(tested, key=lambda i: p[i])
+        for alpha in (0.001, 0.01, 0.05, 0.1):
+            rejected = set()
+            for j, i in enumerate(ranked):
+                if p[i] > alpha / (len(ranked) - j):
+                    break
+                rejected.add(i)
+            assert {i for i in tested if adjusted[i] < alpha} == {
+                i for i in rejected if p[i] * (len(ranked)) != alpha
+            }
+        assert all(p[i] <= adjusted[i] <= 1 for i in tested)
+
+
+def test_welch_interval_matches_scipy():
+    rng = np.random.default_rng(3)
+    for n_a, n_b in ((3, 3), (3, 10), (7, 4)):
+        a, b = rng.normal(0.9, 0.01, n_a), rng.normal(0.88, 0.03, n_b)
+        ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+        assert statistics.welch_interval(a, b) == pytest.approx((ci.low, ci.high), rel=1e-10)
+    assert np.isnan(statistics.welch_interval([0.9] * 3, [0.8] * 3)).all()

@@ -24,6 +24,11 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
     from pipeline.engine.runner import Context
 
 Render = Callable[[str], list[str]]
+# One name per rule for L: the with/without tables compare L = 0 with the best encoded L (L >= 1, on
+# validation); every deployed model (safety, export, timing, planning) uses the deployed L (on
+# validation over the whole grid, L = 0 included).
+BEST_ENCODED_L = "best encoded L (validation)"
+DEPLOYED_L = "deployed L (validation)"
 COLOURS = {
     "searched": "tab:blue",
     "paper": "tab:purple",

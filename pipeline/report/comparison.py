@@ -8,16 +8,23 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import COLOURS, Render, Study
+from pipeline.report.common import BEST_ENCODED_L, COLOURS, Render, Study
 from pipeline.studies import statistics
 
 
 def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
-    """How many models the encoding improves significantly at their validation-chosen L."""
-    gain = cmp[cmp.significant & (cmp.improvement_pct > 0)]
-    loss = cmp[cmp.significant & (cmp.improvement_pct < 0)]
+    """How many of the table's models (`cmp`, through statistics.corrected) the encoding changes
+    significantly at their best encoded L, after Holm's correction within the table, and before it."""
+    gain = cmp[cmp.significant_holm & (cmp.gain_points > 0)]
+    loss = cmp[cmp.significant_holm & (cmp.gain_points < 0)]
+    raw_up = int((cmp.significant & (cmp.gain_points > 0)).sum())
+    raw_down = int((cmp.significant & (cmp.gain_points < 0)).sum())
     untestable = int(cmp.p_value.isna().sum())
-    text = f"At the L chosen on validation, positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly (Welch p < {alpha}, marked *)"
+    tested = len(cmp) - untestable
+    text = (
+        f"At the best encoded L (chosen on validation), positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly "
+        f"(Welch p, Holm-corrected over the {tested} tests of this table, < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
+    )
     text += f" and lowers it significantly for {len(loss)}" + (
         f": {', '.join(loss.model)}" if len(loss) else ""
     )
@@ -26,29 +33,39 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     return text + "."
 
 
+def _interval(low: float, high: float) -> str:
+    return "n/a" if pd.isna(low) else f"[{low:+.2f}, {high:+.2f}]"
+
+
 def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
-    """Paper Table 2/4 layout: one column per model of `sel`; our rows (L chosen on validation, then the
-    paper's way of choosing on test), then the paper's for the same architecture (by its base name, or
-    by family for the classical ones)."""
+    """Paper Table 2/4 layout: one column per model of `sel` (through statistics.corrected); our rows
+    (means over the repeats, at the best encoded L chosen on validation, then the paper's way of choosing
+    on test), then the paper's for the same architecture (by its base name, or by family for the
+    classical ones). Gains are in accuracy points."""
     cols = {}
     for r in sel.itertuples():
         ref = paper_rows.get(statistics.base_name(r)) or (
             paper_rows.get(r.family) if FAMILIES[r.family].table == "other" else None
         )
         cols[r.model] = {
-            "without pos. enc.": round(r.acc_L0, 4),
-            "with pos. enc. (L chosen on validation)": round(r.acc_chosen, 4),
-            "improvement [%]": round(r.improvement_pct, 3),
-            "best L (validation)": r.chosen_L,
-            "p-value (Welch, chosen L vs L=0)": r.p_text,
+            "repeats": r.repeats,
+            "without pos. enc. (mean test accuracy)": round(r.acc_L0, 4),
+            "with pos. enc. (mean test accuracy, best encoded L)": round(r.acc_chosen, 4),
+            "gain [points]": round(r.gain_points, 2),
+            "gain 95% CI [points] (Welch)": _interval(r.ci_low_points, r.ci_high_points),
+            BEST_ENCODED_L: r.chosen_L,
+            "p (Welch, best encoded L vs L=0)": r.p_text.removesuffix(" *"),
+            "p (Holm, within this table)": ""
+            if pd.isna(r.p_holm)
+            else f"{r.p_holm:.2g}" + (" *" if r.significant_holm else ""),
             "with pos. enc. (best test mean, the paper's way)": round(r.acc_test_best, 4),
-            "improvement [%] (the paper's way)": round(r.improvement_test_best_pct, 3),
+            "gain [points] (the paper's way)": round(r.gain_test_best_points, 2),
             "best L (best test mean)": r.test_best_L,
             "FNR without": round(r.fnr_without, 4),
             "FNR with": round(r.fnr_with, 4),
             "without (paper)": ref[0] if ref else "",
             "with (paper)": ref[1] if ref else "",
-            "improvement [%] (paper)": ref[2] if ref else "",
+            "gain [points] (paper)": round(100 * (ref[1] - ref[0]), 2) if ref else "",
             "best L (paper)": ref[3] if ref else "",
         }
     return pd.DataFrame(cols)
@@ -128,7 +145,9 @@ def _section(
     """One comparison section: the table of `rows` (default: the table's models), the figure of every model of the table."""
     cmp = study.cmp
     in_table = statistics.in_table(cmp, table)
-    shown = cmp[in_table if rows is None else rows]
+    shown = statistics.corrected(
+        cmp[in_table if rows is None else rows], study.alpha
+    )  # Holm's family: the table
     md = study.table(comparison_table(shown, paper_rows), name, caption)
     models = cmp[in_table].model.tolist()
     if models:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.report.common import Render, Study
+from pipeline.report.common import DEPLOYED_L, Render, Study
 
 POOL_COLUMNS = [
     "model",
@@ -24,7 +24,7 @@ def _thresholds(exports: pd.DataFrame, exported: pd.DataFrame, dof: int, p) -> s
     within = int((exported["FNR (safe, test)"] <= p.target_fnr).sum())
     unmet = int((~exported["bound met"].astype(bool)).sum())
     return (
-        f"Each model is exported to ONNX at its L chosen on validation (`python -m pipeline check --model results/export/<model>.onnx q1 ... q{dof}`). "
+        f"Each model is exported to ONNX at its deployed L (chosen on validation over the whole grid, L = 0 included; repeat 0's model, so its accuracy is one model's, not a mean over repeats; `python -m pipeline check --model results/export/<model>.onnx q1 ... q{dof}`). "
         f"Its safe threshold is the largest at which the one-sided {int(100 * p.confidence)}% Clopper-Pearson upper bound of the validation false-negative rate is at most {p.target_fnr:g} "
         f"(a point estimate within the target would exceed it on test about half the time). The table gives the validation misses and bound, then what the threshold costs on the test split, "
         f"with the same bound on the test false-negative rate: {within} of {len(exported)} exported models keep their test FN rate within the target"
@@ -60,7 +60,7 @@ def section(study: Study) -> Render:
     exports = pd.read_csv(ctx.input("export", "exports"))
     exported = exports[exports.skipped.isna()].drop(columns="skipped").set_index("model")
     md = study.table(
-        exported.round(4),
+        exported.rename(columns={"L": DEPLOYED_L}).round(4),
         "export",
         "Exported models: safe threshold chosen on validation, its test error rates",
     )

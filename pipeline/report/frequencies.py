@@ -8,62 +8,83 @@ import pandas as pd
 
 from pipeline.learning.encoding import frequencies
 from pipeline.learning.names import model_name, run_key
-from pipeline.report.common import Render, Study
+from pipeline.report.common import BEST_ENCODED_L, Render, Study
 from pipeline.studies import statistics
 
 
+def _learned_vs_fixed(runs: pd.DataFrame, learned: str, fixed: str, L_learned: int, L_fixed: int):
+    """(gain of learned over fixed in points, CI, p) of their test repeats at the given L values."""
+    a = runs[(runs.model == learned) & (runs.L == L_learned)].test_accuracy
+    b = runs[(runs.model == fixed) & (runs.L == L_fixed)].test_accuracy
+    low, high = statistics.welch_interval(a, b)
+    return 100 * (a.mean() - b.mean()), (100 * low, 100 * high), statistics.welch(a, b)[0]
+
+
 def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
-    """Per network trained with both fixed and learned frequencies: each at its L chosen on validation,
-    the gain of learned over fixed and Welch's t-test of their test repeats there."""
+    """Per network trained with both fixed and learned frequencies: learned against fixed at the same L
+    (the fixed network's best encoded L) and each at its own best encoded L (chosen on validation), as
+    the gain in points with its 95 % Welch interval and Welch's p, Holm-corrected over every test of
+    the table."""
     by_model = cmp.set_index("model")
-    cols = {}
+    tests = []
     for r in cmp[cmp.frequencies == "learned"].itertuples():
-        learned, fixed = (
-            r.model,
-            model_name(r.family, statistics.search_L(r.search_L), r.architecture, "fixed"),
-        )
+        learned = r.model
+        fixed = model_name(r.family, statistics.search_L(r.search_L), r.architecture, "fixed")
         if fixed not in by_model.index:
             continue
         f, g = by_model.loc[fixed], by_model.loc[learned]
-        p, p_text = statistics.welch(
-            runs[(runs.model == learned) & (runs.L == g.chosen_L)].test_accuracy,
-            runs[(runs.model == fixed) & (runs.L == f.chosen_L)].test_accuracy,
-        )
-        cols[fixed] = {
+        same = _learned_vs_fixed(runs, learned, fixed, f.chosen_L, f.chosen_L)
+        own = _learned_vs_fixed(runs, learned, fixed, g.chosen_L, f.chosen_L)
+        tests.append((fixed, f, g, same, own))
+    p_holm = statistics.holm([t[k][2] for t in tests for k in (3, 4)]).reshape(-1, 2) if tests else []
+    cols = {}
+    for (fixed, f, g, same, own), adjusted in zip(tests, p_holm):
+        column = {
             "L = 0 (no frequencies)": round(f.acc_L0, 4),
-            "fixed 2^k pi: accuracy": round(f.acc_chosen, 4),
-            "fixed: best L (validation)": f.chosen_L,
-            "learned: accuracy": round(g.acc_chosen, 4),
-            "learned: best L (validation)": g.chosen_L,
-            "gain of learned over fixed [%]": round(100 * (g.acc_chosen - f.acc_chosen) / f.acc_chosen, 3),
-            "p-value (Welch, learned vs fixed)": p_text + (" *" if p < alpha else ""),
-            "FNR fixed": round(f.fnr_with, 4),
-            "FNR learned": round(g.fnr_with, 4),
+            "fixed 2^k pi: mean test accuracy": round(f.acc_chosen, 4),
+            f"fixed: {BEST_ENCODED_L}": f.chosen_L,
+            "learned: mean test accuracy": round(g.acc_chosen, 4),
+            f"learned: {BEST_ENCODED_L}": g.chosen_L,
         }
+        for label, (gain, (low, high), p), q in (
+            ("same L", same, adjusted[0]),
+            ("each at its own L", own, adjusted[1]),
+        ):
+            column |= {
+                f"{label}: learned - fixed [points]": round(gain, 2),
+                f"{label}: 95% CI [points]": "n/a" if np.isnan(low) else f"[{low:+.2f}, {high:+.2f}]",
+                f"{label}: p (Welch)": "n/a" if np.isnan(p) else f"{p:.2g}",
+                f"{label}: p (Holm)": "n/a" if np.isnan(q) else f"{q:.2g}" + (" *" if q < alpha else ""),
+            }
+        column |= {"FNR fixed": round(f.fnr_with, 4), "FNR learned": round(g.fnr_with, 4)}
+        cols[fixed] = column
     return pd.DataFrame(cols)
 
 
 def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
-    """The learned-frequency result in words, a negative one included."""
+    """The learned-frequency result in words, a negative one included (Holm-corrected)."""
     if table.empty:
         return "No network was trained with both fixed and learned frequencies."
     parts = []
+    helped = 0
     for model, c in table.items():
-        gain, p_text = c["gain of learned over fixed [%]"], c["p-value (Welch, learned vs fixed)"]
-        verdict = (
-            ("significantly better" if gain > 0 else "significantly worse")
-            if p_text.endswith("*")
-            else "not significantly different from"
-        )
-        parts.append(
-            f"{model}: learned frequencies are {verdict}{'' if verdict.endswith('from') else ' than'} fixed ({gain:+.2f} %, p = {p_text.rstrip(' *')})"
-        )
-    helped = sum(
-        c["p-value (Welch, learned vs fixed)"].endswith("*") and c["gain of learned over fixed [%]"] > 0
-        for _, c in table.items()
-    )
+        bits = []
+        for label in ("same L", "each at its own L"):
+            gain, q = c[f"{label}: learned - fixed [points]"], c[f"{label}: p (Holm)"]
+            significant = q.endswith("*")
+            helped += significant and gain > 0
+            verdict = (
+                ("significantly better" if gain > 0 else "significantly worse")
+                if significant
+                else "not significantly different"
+            )
+            where = "at the same L" if label == "same L" else "each at its own L"
+            bits.append(
+                f"{verdict} {where} ({gain:+.2f} points, CI {c[f'{label}: 95% CI [points]']}, Holm p = {q.rstrip(' *')})"
+            )
+        parts.append(f"{model}: learned frequencies are " + "; ".join(bits))
     head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
-    return f"{head} (Welch p < {alpha}, each at its L chosen on validation): " + "; ".join(parts) + "."
+    return f"{head} (Welch p, Holm-corrected within the table, < {alpha}): " + "; ".join(parts) + "."
 
 
 def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints: list[str], path) -> None:

@@ -7,7 +7,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import COLOURS, Render, Study
+from pipeline.report.common import COLOURS, DEPLOYED_L, Render, Study
 
 
 def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFrame:
@@ -17,9 +17,9 @@ def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFram
     rows = [
         {
             "model": r.model,
-            "L (validation)": r.operating_L,
-            "validation accuracy": round(r.val_operating, 4),
-            "test accuracy": round(r.acc_operating, 4),
+            DEPLOYED_L: r.operating_L,
+            "validation accuracy (mean over repeats)": round(r.val_operating, 4),
+            "test accuracy (mean over repeats)": round(r.acc_operating, 4),
             "false-negative rate": round(r.fnr_operating, 4),
             "false-positive rate": round(r.fpr_operating, 4),
         }
@@ -28,9 +28,9 @@ def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFram
     rows.append(
         {
             "model": "FCL simplified model",
-            "L (validation)": "-",
-            "validation accuracy": "",
-            "test accuracy": round(simplified["accuracy"], 4),
+            DEPLOYED_L: "-",
+            "validation accuracy (mean over repeats)": "",
+            "test accuracy (mean over repeats)": round(simplified["accuracy"], 4),
             "false-negative rate": round(simplified["false_negative_rate"], 4),
             "false-positive rate": round(simplified["false_positive_rate"], 4),
         }
@@ -38,9 +38,9 @@ def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFram
     rows.append(
         {
             "model": "FCL simplified model (paper)",
-            "L (validation)": "-",
-            "validation accuracy": "",
-            "test accuracy": paper.SIMPLIFIED_FCL_ACCURACY,
+            DEPLOYED_L: "-",
+            "validation accuracy (mean over repeats)": "",
+            "test accuracy (mean over repeats)": paper.SIMPLIFIED_FCL_ACCURACY,
             "false-negative rate": "",
             "false-positive rate": "",
         }

@@ -11,6 +11,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.report.common import Render, Study, engine_rule
+from pipeline.studies import statistics
 
 
 def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
@@ -19,8 +20,8 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
     L0, Lb = 0, fit["best_L"]
     s = {L: g.set_index("n_train") for L, g in summary.groupby("L")}
     n_max, n_min = summary.n_train.max(), summary.n_train.min()
-    gap = ", ".join(f"{100 * s[L].gap_mean[n_max]:.2f} % at L = {L}" for L in s)
-    paper_gap = ", ".join(f"{v} % at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items())
+    gap = ", ".join(f"{100 * s[L].gap_mean[n_max]:.2f} points at L = {L}" for L in s)
+    paper_gap = ", ".join(f"{v} points at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items())
     out = [f"Train-test gap at our largest size ({n_max:,} rows): {gap} (the paper: {paper_gap})."]
     if Lb in s and Lb != L0:
         g_small, g_large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
@@ -40,30 +41,33 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
     return out
 
 
-def consistency_sentence(cmp: pd.DataFrame, ss_summary: pd.DataFrame, ss_fit: dict, train_rows: int) -> str:
-    """Table 2's verdict for the sample-size study's architecture beside that study's at the size nearest
-    the tables' training rows: the same model, the same engine and stopping rule, on different rows."""
+def consistency_sentence(
+    runs: pd.DataFrame, cmp: pd.DataFrame, ss_runs: pd.DataFrame, ss_fit: dict, train_rows: int
+) -> str:
+    """Table 2's gain for the sample-size study's architecture beside that study's at the size nearest
+    the tables' training rows (the same model, engine and stopping rule, on different rows). They agree
+    when the 95 % interval of the difference of the two gains holds 0, and disagree when it does not."""
     ref = cmp.set_index("model").loc[ss_fit["reference_model"]]
-    s = {L: g.set_index("n_train").test_mean for L, g in ss_summary.groupby("L")}
-    n = min(ss_summary.n_train.unique(), key=lambda v: abs(v - train_rows))
+    n = min(ss_runs.n_train.unique(), key=lambda v: abs(v - train_rows))
     Lb = ss_fit["best_L"]
-    table_gain = 100 * (ref.acc_chosen - ref.acc_L0)
-    if Lb == 0 or Lb not in s:
+    if Lb == 0 or Lb not in set(ss_runs.L):
         return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
-    study_gain = 100 * (s[Lb][n] - s[0][n])
-    verdict = "agree" if np.sign(table_gain) == np.sign(study_gain) else "disagree"
-    text = (
+    mine = runs[runs.model == ref.name]
+    a, b = (mine[mine.L == L].test_accuracy.to_numpy() for L in (ref.chosen_L, 0))
+    at_n = ss_runs[ss_runs.n_train == n]
+    c, d = (at_n[at_n.L == L].test_accuracy.to_numpy() for L in (Lb, 0))
+    table_gain, study_gain = 100 * (a.mean() - b.mean()), 100 * (c.mean() - d.mean())
+    diff, low, high = (100 * v for v in statistics.contrast_interval([a, d], [b, c]))
+    if np.isnan(low):
+        verdict = "cannot be compared (no spread in the repeats)"
+    else:
+        verdict = "agree" if low <= 0 <= high else "disagree"
+        verdict += f": their difference, {diff:+.2f} points, has the 95 % interval [{low:+.2f}, {high:+.2f}] (Welch), which {'holds' if low <= 0 <= high else 'excludes'} 0"
+    return (
         f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
-        f"Welch p = {ref.p_text}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
-        f"at L = {Lb} with {n:,} rows. They {verdict}."
+        f"{len(a)} repeats, Welch p = {ref.p_text.removesuffix(' *')}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
+        f"at L = {Lb} with {n:,} rows ({len(c)} trials). They {verdict}."
     )
-    if verdict == "disagree":
-        text += (
-            " Both differences are within a point of zero and their runs differ only in rows and seeds, so the sign at this row count is not settled by 3 repeats."
-            if abs(table_gain) < 1 and abs(study_gain) < 1
-            else " The rows differ (the tables' training split against a fresh pool), and so does the number of repeats; the gap is larger than either's spread, which would need a closer look."
-        )
-    return text
 
 
 def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float], path) -> None:
@@ -123,17 +127,20 @@ def section(study: Study) -> Render:
     and its consistency with Table 2."""
     ctx = study.ctx
     summary = pd.read_csv(ctx.input("samplesize", "summary"))
+    ss_runs = pd.read_csv(ctx.input("samplesize", "runs"))
     fit = json.loads(ctx.input("samplesize", "fit").read_text())
     plot_sample_size(
         summary, fit["fits"], fit["target"], paper.SAMPLE_SIZE_GAP_PCT, study.figure("samplesize")
     )
-    wide = summary.assign(gap_pct=100 * summary.gap_mean).pivot(
-        index="n_train", columns="L", values=["train_mean", "test_mean", "gap_pct"]
+    wide = summary.assign(gap_points=100 * summary.gap_mean).pivot(
+        index="n_train", columns="L", values=["train_mean", "test_mean", "gap_points"]
     )
-    wide.columns = [f"{v.removesuffix('_mean').replace('_pct', ' %')} (L = {L})" for v, L in wide.columns]
+    wide.columns = [
+        f"{v.removesuffix('_mean').replace('_points', ' [points]')} (L = {L})" for v, L in wide.columns
+    ]
     md = study.table(wide.round(4), "samplesize", "Train and test accuracy against training rows")
     sentences = sample_size_sentences(summary, fit)
-    one_answer = consistency_sentence(study.cmp, summary, fit, study.train_rows())
+    one_answer = consistency_sentence(study.runs, study.cmp, ss_runs, fit, study.train_rows())
     rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
 
     def render(prefix: str) -> list[str]:

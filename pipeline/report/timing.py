@@ -8,7 +8,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import Render, Study
+from pipeline.report.common import DEPLOYED_L, Render, Study
 
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
 BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocchio FK + coal (pipeline.labelling.fast_exact)
@@ -25,8 +25,8 @@ def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
         {
             "checker": t.checker,
             "kind": t.kind,
-            "L": t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
-            "test accuracy": t.test_accuracy.round(4),
+            DEPLOYED_L: t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
+            "test accuracy (one model)": t.test_accuracy.round(4),
             "FN rate": t.fnr.round(4),
             "FP rate": t.fpr.round(4),
             "single call [µs]": t.single_us_mean.round(1),

@@ -75,9 +75,53 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, str]:
     return p, f"{p:.2g}"
 
 
+def contrast_interval(
+    plus: list[np.ndarray], minus: list[np.ndarray], confidence: float = 0.95
+) -> tuple[float, float, float]:
+    """(estimate, low, high) of sum(means of `plus`) - sum(means of `minus`), independent samples:
+    Welch's standard error and Welch-Satterthwaite degrees of freedom, two-sided `confidence`. NaN
+    bounds where no sample has spread or one has a single value."""
+    groups = [np.asarray(x, float) for x in (*plus, *minus)]
+    estimate = float(sum(x.mean() for x in groups[: len(plus)]) - sum(x.mean() for x in groups[len(plus) :]))
+    v = [0.0 if np.ptp(x) == 0 else float(x.var(ddof=1)) / len(x) for x in groups]
+    if min(len(x) for x in groups) < 2 or sum(v) == 0:
+        return estimate, float("nan"), float("nan")
+    df = sum(v) ** 2 / sum(vi**2 / (len(x) - 1) for vi, x in zip(v, groups) if vi > 0)
+    half = float(stats.t.ppf(0.5 + confidence / 2, df)) * float(np.sqrt(sum(v)))
+    return estimate, estimate - half, estimate + half
+
+
+def welch_interval(a: np.ndarray, b: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided `confidence` interval of mean(a) - mean(b) (Welch's, as welch() tests it)."""
+    return contrast_interval([a], [b], confidence)[1:]
+
+
+def holm(p: pd.Series | np.ndarray) -> np.ndarray:
+    """Holm's step-down adjusted p-values of one family of tests (a table's): the k-th smallest of m
+    p-values becomes max over j <= k of min(1, (m - j + 1) p_(j)). NaN (no test) stays NaN and is not
+    counted in m."""
+    p = np.asarray(p, float)
+    out = np.full(p.shape, np.nan)
+    tested = np.flatnonzero(~np.isnan(p))
+    order = tested[np.argsort(p[tested], kind="stable")]
+    m = len(order)
+    running = 0.0
+    for k, i in enumerate(order):
+        running = max(running, min(1.0, (m - k) * p[i]))
+        out[i] = running
+    return out
+
+
+def corrected(cmp: pd.DataFrame, alpha: float) -> pd.DataFrame:
+    """`cmp`'s rows (one table's: Holm's family) with `p_holm` and `significant_holm` (p_holm < alpha)."""
+    p_holm = holm(cmp.p_value.to_numpy())
+    return cmp.assign(p_holm=p_holm, significant_holm=p_holm < alpha)
+
+
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
     """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation (selection.select), with its mean
-    test accuracy, improvement % and Welch's t-test of its test repeats against L = 0's; the paper's way
+    test accuracy, its gain in points with a 95 % Welch interval, and Welch's t-test of its test repeats
+    against L = 0's (uncorrected: `corrected` applies Holm within a table); the paper's way
     beside it (the L > 0 of best mean test accuracy); and the operating L over the whole grid (L = 0
     included) chosen on validation, with its test accuracy and error rates."""
     summary = summarise(runs)
@@ -91,7 +135,9 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         test_best = enc.loc[enc.accuracy_mean.idxmax()]  # the paper's way, shown beside ours, never used
         operating = s[s.L == picked.loc[model, "operating_L"]].iloc[0]
         of = runs[runs.model == model]
-        p, p_text = welch(of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy)
+        with_, without = of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy
+        p, p_text = welch(with_, without)
+        low, high = welch_interval(with_, without)
         if p_text == REPEATS_IDENTICAL and not FAMILIES[base.family].seeded:
             p_text = "n/a (repeats identical: the model ignores the seed)"
         rows.append(
@@ -105,15 +151,15 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
                 "chosen_L": int(chosen.L),
                 "val_chosen": chosen.val_accuracy_mean,
                 "acc_chosen": chosen.accuracy_mean,
-                "improvement_pct": 100 * (chosen.accuracy_mean - base.accuracy_mean) / base.accuracy_mean,
+                "gain_points": 100 * (chosen.accuracy_mean - base.accuracy_mean),
+                "ci_low_points": 100 * low,
+                "ci_high_points": 100 * high,
                 "p_value": p,
                 "p_text": p_text + (" *" if p < alpha else ""),
                 "significant": bool(p < alpha),
                 "test_best_L": int(test_best.L),
                 "acc_test_best": test_best.accuracy_mean,
-                "improvement_test_best_pct": 100
-                * (test_best.accuracy_mean - base.accuracy_mean)
-                / base.accuracy_mean,
+                "gain_test_best_points": 100 * (test_best.accuracy_mean - base.accuracy_mean),
                 "fnr_without": base.fnr_mean,
                 "fnr_with": chosen.fnr_mean,
                 "fpr_with": chosen.fpr_mean,
