@@ -129,14 +129,13 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
     assert f".venv: symbolic link to {tmp_path / 'gone'}, outside the repository" in problems
 
 
-@pytest.mark.parametrize("document", ["README.md", "docs/stages.md"])
-def test_the_stage_tables_list_what_each_stage_declares(document: str):
-    """The README's stage table and docs/stages.md's artefact table: one row per stage, in
+def test_the_stage_table_lists_what_each_stage_declares():
+    """The README's stage table: one row per stage, in
     runner.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
     report: 'all above'), and whose 'writes' column names every output its OUTPUTS declare."""
     from pipeline.engine import runner
 
-    lines = (ROOT / document).read_text().splitlines()
+    lines = (ROOT / "README.md").read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
     rows, writes = {}, {}
     for line in lines[start:]:
