@@ -399,7 +399,7 @@ def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
     q = rng.uniform(-np.pi, np.pi, (2000, 2))
     y = fcl.check(q)
     clf = NetClassifier("mlp3", L=0, epochs=1, batch_size=256).fit(q[:500], y[:500])
-    onnx_export.save(onnx_export.torch_onnx(clf.module_, 2), tmp_path / "toy.onnx")
+    (tmp_path / "toy.onnx").write_bytes(onnx_export.torch_onnx(clf.module_, 2).SerializeToString())
     card = {
         "model": "toy",
         "joints": list(bot.joint_names),
