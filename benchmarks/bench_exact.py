@@ -70,8 +70,8 @@ def main() -> None:
                     "single median [us]": np.median(wall),
                     "single mean [us]": wall.mean(),
                     "single mean, CPU [us]": cpu.mean(),
-                    f"batch of {args.batch} [us/config]": 1e6 * batched[name][0] / len(qb),
-                    "batch, CPU [us/config]": 1e6 * batched[name][1] / len(qb),
+                    f"batch of {args.batch} [µs/config]": 1e6 * batched[name][0] / len(qb),
+                    "batch, CPU [µs/config]": 1e6 * batched[name][1] / len(qb),
                 }
             )
         old, new = rows[-2], rows[-1]

@@ -76,6 +76,6 @@ def run(ctx: Context) -> dict:
     precise = table[table.checker == "FCL precise"].iloc[0]
     return {
         "fastest model": None if fastest is None else fastest.checker,
-        "FCL precise single [us]": round(float(precise.single_us_mean), 1),
+        "FCL precise single [µs]": round(float(precise.single_us_mean), 1),
         "machine": decision.machine((*PACKAGES, "ompl", "onnx", "skl2onnx", "onnxmltools")),
     }
