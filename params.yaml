@@ -24,7 +24,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 5, 8, 16]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). Dense where the paper's best L lie (1-5), sparse beyond
+  L: [0, 1, 2, 3, 5, 8]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). Dense where the paper's best L lie (1-5), sparse beyond; 16 left out to afford 10 repeats (it lost to L <= 8 for every model at d818a58)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -49,8 +49,9 @@ search:
   seed: 0                 # SMAC seed, plus L for the search at L (deterministic: with a trial budget a search repeats exactly)
 
 train:
-  repeats: 3              # trainings per (model, L), differing only in seed (paper: 10)
-  paper_architectures: [0, 1, 3, 6, 9, 12, 16]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none
+  repeats: 10             # trainings per (model, L), paired across L: repeat i of every L has seed i and the same rows (the paper's 10)
+  subsample: 0.9          # share of the training split each repeat draws without replacement, with its seed (then train.max_samples caps it), so that deterministic models vary between repeats too (paper: every row, 10 seeds)
+  paper_architectures: [1, 3, 12]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. Three of its seven to afford 10 repeats: MLP1 (the sample-size network), MLP3 (PT-MLP3's), MLP12 (its best)
   other_L: [0, 1, 2, 3]   # L values the classical families (Table 4) train at, a part of encode.L with 0: 50k-row forests and boosters at L = 16 cost minutes a fit
   max_samples:            # training rows cap per family (missing: the whole training split)
     libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time

@@ -20,6 +20,7 @@ from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
 from pipeline.learning.encoding import positional_encoding
+from pipeline.learning.decide import collides
 from pipeline.learning.metrics import rates
 from pipeline.studies import cspace_map
 
@@ -37,7 +38,7 @@ def _predict(q: np.ndarray, job: tuple[train.Task, object]) -> tuple[train.Task,
     """In a worker: the model train scored for this task, on the grid."""
     task, model = job
     input_L, dtype = train.model_input(task)
-    return task, model.predict(positional_encoding(q, input_L, dtype=dtype)).astype(bool)
+    return task, collides(model, positional_encoding(q, input_L, dtype=dtype))
 
 
 def run(ctx: Context) -> dict:

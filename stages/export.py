@@ -66,7 +66,7 @@ def _export(
         if "skipped" in res:
             rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
             continue
-        stem, training = train.slug(task.model) + suffix, len(data.y["train"][: task.max_samples])
+        stem, training = train.slug(task.model) + suffix, len(train.training_split(data, task)[1])
         card, row = packaging.describe(
             res, y, training, manifest, ctx.params.robot, ctx.params.export, versions
         )
@@ -89,7 +89,7 @@ def _pool(ctx: Context, scaled: list[train.Task], splits: dataset.Splits) -> tup
         big = dataclasses.replace(
             splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision}
         )
-        jobs = [(dataclasses.replace(t, max_samples=None), None) for t in scaled]  # fitted here, on the pool
+        jobs = [(dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled]  # fitted here, on the whole pool
         return _export(ctx, jobs, big, n_jobs, "export at scale", checker.POOL_SUFFIX), draws
 
 

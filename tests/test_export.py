@@ -459,7 +459,7 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
         config = (
             {"classifier:hidden_layer_depth": depth, "classifier:num_nodes_per_layer": width} if depth else {}
         )
-        return Task(model, family, "searched", 3, tuple(sorted(config.items())), L, 0, 0, None, engine)
+        return Task(model, family, "searched", 3, tuple(sorted(config.items())), L, 0, 0, None, 1.0, engine)
 
     deep, wide = task("MLP3 (paper)", "mlp", 3, 3, 51), task("MLP0", "mlp", 0, 1, 128)
     assert mlp_weights(dict(deep.config), 3, 6) == 42 * 51 + 2 * 51 * 51 + 51

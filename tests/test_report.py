@@ -61,14 +61,15 @@ def test_L_is_chosen_on_validation_and_reported_on_test(runs):
     cmp = statistics.compare(runs, alpha=0.05).set_index("model")
     mlp = cmp.loc["MLP3"]
     of = runs[runs.model == "MLP3"]
-    base, at2, at1 = (of[of.L == L].test_accuracy for L in (0, 2, 1))
+    base, at2, at1 = (of[of.L == L].set_index("repeat").test_accuracy for L in (0, 2, 1))
     assert mlp.chosen_L == 2 and mlp.test_best_L == 1  # validation's choice, and the paper's way beside it
     assert mlp.acc_chosen == pytest.approx(at2.mean()) and mlp.acc_test_best == pytest.approx(at1.mean())
     assert mlp.acc_L0 == pytest.approx(base.mean())
     assert mlp.gain_points == pytest.approx(100 * (at2.mean() - base.mean()))
-    welch = stats.ttest_ind(at2, base, equal_var=False)
-    assert mlp.p_value == pytest.approx(welch.pvalue)  # the chosen L's test repeats
-    ci = welch.confidence_interval(0.95)
+    paired = stats.ttest_rel(at2, base)  # the chosen L's test repeats, repeat i against repeat i
+    assert mlp.p_value == pytest.approx(paired.pvalue, rel=1e-9)
+    assert mlp.p_value != pytest.approx(stats.ttest_ind(at2, base, equal_var=False).pvalue, rel=1e-3)
+    ci = paired.confidence_interval(0.95)
     assert (mlp.ci_low_points, mlp.ci_high_points) == pytest.approx((100 * ci.low, 100 * ci.high), rel=1e-9)
     assert mlp.significant and mlp.p_text.endswith(" *")
     gb = cmp.loc["GB3"]
@@ -284,12 +285,12 @@ def test_learned_against_fixed_frequencies():
         p = []
         for label, L_learned in (("same L", 1), ("each at its own L", 2)):
             a, b = learned[learned.L == L_learned].test_accuracy, fixed[fixed.L == 1].test_accuracy
-            welch = stats.ttest_ind(a, b, equal_var=False)
-            ci = welch.confidence_interval(0.95)
+            test = stats.ttest_rel(a, b)  # both sorted by repeat: pairs repeat i with repeat i
+            ci = test.confidence_interval(0.95)
             assert col[f"{label}: learned - fixed [points]"] == round(100 * (a.mean() - b.mean()), 2)
             assert col[f"{label}: 95% CI [points]"] == f"[{100 * ci.low:+.2f}, {100 * ci.high:+.2f}]"
-            assert col[f"{label}: p (Welch)"] == f"{welch.pvalue:.2g}"
-            p.append(welch.pvalue)
+            assert col[f"{label}: p (paired t)"] == f"{test.pvalue:.2g}"
+            p.append(test.pvalue)
         holm = [min(1, 2 * min(p)), max(min(1, 2 * min(p)), max(p))]  # Holm for two tests, by hand
         for label, q in zip(("same L", "each at its own L"), holm if p[0] <= p[1] else holm[::-1]):
             assert col[f"{label}: p (Holm)"].removesuffix(" *") == f"{q:.2g}"

@@ -5,6 +5,7 @@ robots did not train is named."""
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.container import BarContainer
 import pandas as pd
 import pytest
 import yaml
@@ -41,18 +42,21 @@ def _direct_gain(runs: pd.DataFrame, model: str) -> float:
 
 def _check_gains_figure(fig, table: pd.DataFrame) -> None:
     """The bars of plot_gains' figure against its table: one group per robot (in table order), one bar per
-    model (a BarContainer labelled by it) whose height is the gain in points, a star at every significant
-    bar (above a gain, below a loss) and nowhere else."""
+    model (a BarContainer labelled by it) whose height is the gain in points and whose error bar spans its
+    95 % interval, a star at every significant bar (above a gain, below a loss) and nowhere else."""
     (ax,) = fig.axes
     robots, models = list(dict.fromkeys(table.robot)), list(dict.fromkeys(table.model))
     assert [t.get_text() for t in ax.get_xticklabels()] == robots
-    assert [c.get_label() for c in ax.containers] == models
+    bars = [c for c in ax.containers if isinstance(c, BarContainer)]
+    assert [c.get_label() for c in bars] == models
     stars = sorted((round(t.xy[0], 9), t.get_va()) for t in ax.texts if t.get_text() == "*")
     want_stars = []
-    for container, model in zip(ax.containers, models):
+    for container, model in zip(bars, models):
         rows = table[table.model == model].set_index("robot").loc[robots]
         heights = [bar.get_height() for bar in container.patches]
         np.testing.assert_allclose(heights, rows["gain [points]"], rtol=0, atol=1e-12)
+        spans = [sorted(seg[:, 1]) for seg in container.errorbar.lines[2][0].get_segments()]
+        np.testing.assert_allclose(spans, rows[["CI low [points]", "CI high [points]"]], rtol=0, atol=1e-12)
         centres = [bar.get_x() + bar.get_width() / 2 for bar in container.patches]
         assert np.all(np.abs(np.array(centres) - np.arange(len(robots))) < 0.4)  # in its robot's group
         for x, gain, significant in zip(centres, rows["gain [points]"], rows.significant):
@@ -70,6 +74,8 @@ def test_gains_figure_plots_the_table(tmp_path, monkeypatch):
             "robot": ["a", "a", "b", "b", "c", "c"],
             "model": ["MLP0", "LDA1"] * 3,
             "gain [points]": [1.5, -0.4, 0.2, 2.5, -1.2, 0.0],
+            "CI low [points]": [0.5, -1.0, -0.3, 1.0, -2.0, -0.5],
+            "CI high [points]": [2.5, 0.2, 0.7, 4.0, -0.4, 0.5],
             "significant": [True, False, False, True, True, False],
         }
     )

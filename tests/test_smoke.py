@@ -250,9 +250,8 @@ def test_every_model_beats_baselines_the_test_fits(built, splits):
 @pytest.mark.slow
 def test_exports_score_what_the_tables_say(built, splits):
     """Each exported ONNX model, run here on the raw test angles, has the test accuracy train's runs give
-    the same model (repeat 0 at its operating L) under scikit-learn's rule (collision iff p > 0.5: predict's
-    argmax gives a tie to the first class, free), and the export table's under the checker's (p >= 0.5: a
-    tie collides). They differ where p is exactly 0.5: a KNN with an even neighbour count splitting its vote."""
+    the same model (repeat 0 at its operating L) and the export table's, under the one rule (collision iff
+    p >= 0.5: a tie collides, where scikit-learn's predict would call an even KNN's split vote free)."""
     runs = pd.read_csv(runner.artefact(built.root, "train", "runs")).set_index(["model", "L", "repeat"])
     exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
     y = splits.y["test"].astype(bool)
@@ -261,7 +260,7 @@ def test_exports_score_what_the_tables_say(built, splits):
         p = lc.predict_proba(splits.theta["test"])
         table = runs.loc[(model, exports.loc[model, "L"], 0), "test_accuracy"]
         # trees compare float32 thresholds in ONNX: the table states the share of rows that may differ
-        assert abs(float(((p > 0.5) == y).mean()) - table) <= exports.loc[model, "rows > 1e-4"], model
+        assert abs(float(((p >= 0.5) == y).mean()) - table) <= exports.loc[model, "rows > 1e-4"], model
         assert float(((p >= 0.5) == y).mean()) == pytest.approx(
             exports.loc[model, "test accuracy (0.5)"], abs=1e-12
         )

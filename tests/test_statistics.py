@@ -1,7 +1,9 @@
-"""The study's statistics against independent references: Welch's t-test against scipy's own, and the
+"""The study's statistics against independent references: the paired and Welch's t-tests against scipy's
+own, and the
 sample-size study's power-law fit against a least-squares solution computed another way."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import optimize, stats
 
@@ -36,6 +38,32 @@ def test_welch_na_cases():
         assert np.isnan(p) and text == "n/a (1 repeat)", (a, b)
     p, text = statistics.welch([0.91, 0.91], [0.9] * 5)
     assert np.isnan(p) and text == statistics.REPEATS_IDENTICAL
+
+
+@pytest.mark.parametrize("n,shift,spread", [(3, 0.004, 0.002), (10, 0.001, 0.003), (10, -0.01, 0.001)])
+def test_paired_matches_scipy(n, shift, spread):
+    """statistics.paired against scipy.stats.ttest_rel and its confidence interval, to 1e-12, with the
+    pairs given in another order on one side (they are matched by index, the repeat, not by position)."""
+    rng = np.random.default_rng(n)
+    common = 0.9 + rng.normal(0, 0.02, n)  # repeat-to-repeat variation both sides share: pairing removes it
+    a = pd.Series(common + shift + rng.normal(0, spread, n))
+    b = pd.Series(common + rng.normal(0, spread, n))
+    p, low, high, text = statistics.paired(a, b.iloc[::-1])
+    want = stats.ttest_rel(a, b)
+    ci = want.confidence_interval(0.95)
+    assert p == pytest.approx(want.pvalue, rel=1e-12) and text == f"{want.pvalue:.2g}"
+    assert (low, high) == pytest.approx((ci.low, ci.high), rel=1e-12)
+    assert p < stats.ttest_ind(a, b, equal_var=False).pvalue  # the shared variation no longer hides the shift
+
+
+def test_paired_na_cases():
+    """One pair, or differences without spread (0 included): NaN with the reason, never a number."""
+    p, *_, text = statistics.paired(pd.Series([0.9]), pd.Series([0.8]))
+    assert np.isnan(p) and text == "n/a (1 repeat)"
+    a = pd.Series([5421 / 5714, 5400 / 5714, 5433 / 5714])
+    for b in (a, a - 0.01):  # equal, and a constant shift: float round-off would fake a tiny p
+        p, low, high, text = statistics.paired(a, b)
+        assert np.isnan([p, low, high]).all() and text == statistics.DIFFERENCES_IDENTICAL
 
 
 def _power_law_reference(n, acc):

@@ -12,6 +12,7 @@ import pandas as pd
 from pipeline.deployment import checker, onnx_export
 from pipeline.labelling import dataset
 from pipeline.learning import encoding, selection, train
+from pipeline.learning.decide import THRESHOLD
 from pipeline.learning.metrics import rates
 
 if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
@@ -87,7 +88,7 @@ def card(
         "input": "q: (n, dof) float64 radians in the joint order above",
         "output": "probabilities: (n, 2) float32 (free, collision)",
         "test_at_0.5": at_half,
-        "thresholds": {"safe": safe.value, "default": 0.5, "safe_rule": asdict(safe)},
+        "thresholds": {"safe": safe.value, "default": THRESHOLD, "safe_rule": asdict(safe)},
         "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
         "gradient": res["logit"] is not None,
         "versions": versions,
@@ -130,7 +131,7 @@ def describe(
     `y` per split) and its test rates at 0.5 and at that threshold."""
     pv, pt = res["p"]["validation"], res["p"]["test"]
     safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
-    at_half = rates(y["test"], pt >= 0.5)
+    at_half = rates(y["test"], pt >= THRESHOLD)
     return (
         card(res, rows, manifest, robot, safe, at_half, versions),
         _row(res, rows, safe, at_half, p.confidence),

@@ -199,6 +199,7 @@ class TrainParams(_Section):
     classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
 
     repeats: int = Field(gt=0)
+    subsample: float = Field(gt=0, le=1)  # share of the training split each repeat draws (its seed's rows, the same at every L)
     paper_architectures: list[
         TableOneL
     ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)

@@ -84,7 +84,7 @@ class Family:
     )  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
     build: Callable[[Mapping[str, Any], Fit], Any]  # classifier hyperparameters (without prefix) -> estimator
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
-    seeded: bool  # repeats differ by seed (False: every repeat is the same model)
+    seeded: bool  # its fit depends on the seed (False: its repeats differ only in their training rows)
     slow: bool  # trained first so that no straggler starts last
     table: str  # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table 3)
     unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap

@@ -12,9 +12,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pipeline.labelling.dataset import Splits
-from pipeline.learning.encoding import encoded_width
+from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.families import FAMILIES, Engine
 from pipeline.learning.families import family as family_of
+from pipeline.learning.decide import collides
 from pipeline.learning.metrics import rates
 from pipeline.learning.names import model_name, run_key, slug  # noqa: F401  (slug: train.slug for the stages)
 from pipeline.learning.search.builder import build_estimator
@@ -41,6 +42,7 @@ class Task:
     repeat: int
     seed: int
     max_samples: int | None
+    subsample: float  # share of the training split the repeat draws with its seed (training_rows)
     engine: Engine  # how its MLP or network trains (PyTorch); unused by the other families
     frequencies: str = "fixed"  # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
 
@@ -101,6 +103,7 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str =
             repeat=r,
             seed=r,
             max_samples=p.max_samples.get(family),
+            subsample=p.subsample,
             engine=settings,
             frequencies=config.get("frequencies", "fixed"),
         )
@@ -128,10 +131,24 @@ def estimator(task: Task, n_features: int):
     )
 
 
+def training_rows(n: int, task: Task) -> np.ndarray:
+    """Sorted indices of the n training rows the task fits on: round(subsample n) drawn without replacement
+    with the task's seed, then the first max_samples of them. They depend on the seed alone, so repeat i
+    of every L (and every model) fits on the same rows and the repeats pair across L."""
+    drawn = np.random.default_rng(task.seed).permutation(n)[: round(task.subsample * n)]
+    return np.sort(drawn[: task.max_samples])
+
+
+def training_split(splits: Splits, task: Task) -> tuple[np.ndarray, np.ndarray]:
+    """(X, y) the task fits on: its training_rows, in its model's input (model_input)."""
+    input_L, dtype = model_input(task)
+    rows = training_rows(len(splits.y["train"]), task)
+    return positional_encoding(splits.theta["train"][rows], input_L, dtype=dtype), splits.y["train"][rows]
+
+
 def fit_task(splits: Splits, task: Task):
     """(the fitted model of one task, fit seconds); the same task gives the same model."""
-    input_L, dtype = model_input(task)
-    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
+    X, y = training_split(splits, task)
     model = estimator(task, X.shape[1])
     t = time.perf_counter()
     with warnings.catch_warnings():
@@ -141,21 +158,22 @@ def fit_task(splits: Splits, task: Task):
 
 
 def run_task(splits: Splits, task: Task) -> dict[str, Any]:
-    """Fit on the training split (first max_samples rows), score on the validation and test splits.
+    """Fit on the task's training rows (training_rows), score on the validation and test splits with the
+    checker's rule (decide.collides: a KNN's split vote is a collision), as the exported model scores.
     The row's 'curves' holds what is not a scalar: the training loss per epoch of networks and MLPs, and
     the encoding frequencies after training of the PyTorch networks. Repeat 0's row also carries the
     fitted model ('fitted'), which the train stage keeps for the stages that export or map it."""
     model, fit_s = fit_task(splits, task)
     input_L, dtype = model_input(task)
-    X, y = splits.encoded("train", input_L, task.max_samples, dtype)
+    X, y = training_split(splits, task)
     scores = {}
     for split in ("validation", "test"):
         X_s, y_s = splits.encoded(split, input_L, dtype=dtype)
         t = time.perf_counter()
-        pred = model.predict(X_s)
+        pred = collides(model, X_s)
         scores[split] = (rates(y_s, pred), time.perf_counter() - t, len(y_s))
     (val, _, _), (test, predict_s, n_test) = scores["validation"], scores["test"]
-    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "engine")}
+    row = {k: v for k, v in asdict(task).items() if k not in ("config", "max_samples", "subsample", "engine")}
     clf = model[-1]
     frequencies = getattr(clf, "frequencies_", None)
     return {
@@ -172,7 +190,7 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         "test_accuracy": test["accuracy"],
         "false_negative_rate": test["false_negative_rate"],
         "false_positive_rate": test["false_positive_rate"],
-        "train_accuracy": float((model.predict(X) == y).mean()),
+        "train_accuracy": float((collides(model, X) == y).mean()),
         "fit_seconds": fit_s,
         "predict_seconds": predict_s,
         "predict_us_per_sample": 1e6 * predict_s / n_test,

@@ -23,13 +23,13 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     tested = len(cmp) - untestable
     text = (
         f"At the best encoded L (chosen on validation), positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly "
-        f"(Welch p, Holm-corrected over the {tested} tests of this table, < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
+        f"(paired t-test over the repeats, Holm-corrected over the {tested} tests of this table, p < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
     )
     text += f" and lowers it significantly for {len(loss)}" + (
         f": {', '.join(loss.model)}" if len(loss) else ""
     )
     if untestable:
-        text += f"; {untestable} cannot be tested (repeats identical: the model does not depend on the seed)"
+        text += f"; {untestable} cannot be tested (every paired difference equal, or a single repeat)"
     return text + "."
 
 
@@ -52,9 +52,9 @@ def comparison_table(sel: pd.DataFrame, paper_rows: dict) -> pd.DataFrame:
             "without pos. enc. (mean test accuracy)": round(r.acc_L0, 4),
             "with pos. enc. (mean test accuracy, best encoded L)": round(r.acc_chosen, 4),
             "gain [points]": round(r.gain_points, 2),
-            "gain 95% CI [points] (Welch)": _interval(r.ci_low_points, r.ci_high_points),
+            "gain 95% CI [points] (paired t)": _interval(r.ci_low_points, r.ci_high_points),
             BEST_ENCODED_L: r.chosen_L,
-            "p (Welch, best encoded L vs L=0)": r.p_text.removesuffix(" *"),
+            "p (paired t, best encoded L vs L=0)": r.p_text.removesuffix(" *"),
             "p (Holm, within this table)": ""
             if pd.isna(r.p_holm)
             else f"{r.p_holm:.2g}" + (" *" if r.significant_holm else ""),

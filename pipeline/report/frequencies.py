@@ -13,17 +13,20 @@ from pipeline.studies import statistics
 
 
 def _learned_vs_fixed(runs: pd.DataFrame, learned: str, fixed: str, L_learned: int, L_fixed: int):
-    """(gain of learned over fixed in points, CI, p) of their test repeats at the given L values."""
-    a = runs[(runs.model == learned) & (runs.L == L_learned)].test_accuracy
-    b = runs[(runs.model == fixed) & (runs.L == L_fixed)].test_accuracy
-    low, high = statistics.welch_interval(a, b)
-    return 100 * (a.mean() - b.mean()), (100 * low, 100 * high), statistics.welch(a, b)[0]
+    """(gain of learned over fixed in points, paired 95 % CI, paired p) of their test repeats at the given
+    L values, repeat i with repeat i (the same seed and training rows)."""
+    a, b = (
+        runs[(runs.model == m) & (runs.L == L)].set_index("repeat").test_accuracy
+        for m, L in ((learned, L_learned), (fixed, L_fixed))
+    )
+    p, low, high, _ = statistics.paired(a, b)
+    return 100 * (a.mean() - b.mean()), (100 * low, 100 * high), p
 
 
 def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
     """Per network trained with both fixed and learned frequencies: learned against fixed at the same L
     (the fixed network's best encoded L) and each at its own best encoded L (chosen on validation), as
-    the gain in points with its 95 % Welch interval and Welch's p, Holm-corrected over every test of
+    the gain in points with its 95 % paired interval and the paired t-test's p, Holm-corrected over every test of
     the table."""
     by_model = cmp.set_index("model")
     tests = []
@@ -53,7 +56,7 @@ def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.D
             column |= {
                 f"{label}: learned - fixed [points]": round(gain, 2),
                 f"{label}: 95% CI [points]": "n/a" if np.isnan(low) else f"[{low:+.2f}, {high:+.2f}]",
-                f"{label}: p (Welch)": "n/a" if np.isnan(p) else f"{p:.2g}",
+                f"{label}: p (paired t)": "n/a" if np.isnan(p) else f"{p:.2g}",
                 f"{label}: p (Holm)": "n/a" if np.isnan(q) else f"{q:.2g}" + (" *" if q < alpha else ""),
             }
         column |= {"FNR fixed": round(f.fnr_with, 4), "FNR learned": round(g.fnr_with, 4)}
@@ -84,7 +87,7 @@ def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
             )
         parts.append(f"{model}: learned frequencies are " + "; ".join(bits))
     head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
-    return f"{head} (Welch p, Holm-corrected within the table, < {alpha}): " + "; ".join(parts) + "."
+    return f"{head} (paired t-test over the repeats, Holm-corrected within the table, p < {alpha}): " + "; ".join(parts) + "."
 
 
 def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints: list[str], path) -> None:

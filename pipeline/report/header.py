@@ -8,7 +8,7 @@ import functools
 import pandas as pd
 
 from pipeline.learning import paper_results
-from pipeline.learning.families import RF_TREES
+from pipeline.learning.families import FAMILIES, RF_TREES
 from pipeline.report.common import Render, Study, engine_rule
 from pipeline.studies import statistics
 
@@ -27,9 +27,24 @@ def _scaled(resolved: dict) -> list[str]:
         f"`train.max_samples.{f}` = {n} training rows (paper: all)"
         for f, n in resolved["train"]["max_samples"].items()
     ]
+    table_one = sorted(int(name.removeprefix("MLP")) for name in paper_results.ARCHITECTURES)
+    if resolved["train"]["paper_architectures"] != table_one:
+        out.append(
+            f"`train.paper_architectures` = {resolved['train']['paper_architectures']} (paper: its Table 1's {table_one})"
+        )
     return out + [
         f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
     ]
+
+
+def _repeats(t: dict) -> str:
+    """How the repeats differ, and so what pairs them."""
+    rowwise = sorted(f.short for f in FAMILIES.values() if not f.seeded)
+    return (
+        f"{t['repeats']} per (model, L), paired: repeat i of every model and L has seed i and fits on the same rows, "
+        f"{t['subsample']:.0%} of the training split drawn without replacement with seed i (then train.max_samples' cap), "
+        f"so that the models which ignore the seed ({', '.join(rowwise)}) vary between repeats too"
+    )
 
 
 def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
@@ -108,7 +123,7 @@ def _header(study: Study) -> dict:
         + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
         "L grid (train)": resolved["encode"]["L"],
         "search": _search(resolved["search"]),
-        "repeats": resolved["train"]["repeats"],
+        "repeats": _repeats(resolved["train"]),
         "MLP training": _mlp_protocol(resolved, study.runs),
         "network training": _net_protocol(
             resolved, study.stages["train"]["packages"].get("torch", "not installed")
@@ -138,7 +153,7 @@ def section(study: Study) -> Render:
         lines += [
             "",
             "**How L is chosen.** Each model's encoded L is the one of best mean *validation* accuracy; the tables give the *test* accuracy there, "
-            "and the Welch test compares that L's test repeats with L = 0's. The paper picked the L of best mean test accuracy; that column stays "
+            "and the paired t-test compares that L's test repeats with L = 0's, repeat i with repeat i. The paper picked the L of best mean test accuracy; that column stays "
             "beside ours so our rows compare with the paper's, but a choice made on the test split overstates what a user would get.",
         ]
         if walltime_hit:

@@ -6,7 +6,8 @@ params every robot shares (overrides of params.yaml's default profile: rows, L g
 Each robot runs the pipeline's own stages up to train in results/robots/<robot>/, cached and resumable
 like any profile, from a params file composed there (params.yaml + the overrides, saved beside its
 artefacts). The comparison per robot and model is statistics.compare's: L = 0 against the L chosen on
-validation, Welch's t-test over the repeats, accuracies on test. The study writes results/robots/:
+validation, the paired t-test over the repeats, accuracies on test; Holm's correction runs over the whole
+study's table (every robot-model test is one family). The study writes results/robots/:
 gains.csv, gains.png and report.md.
 """
 
@@ -44,7 +45,7 @@ class StudyConfig(BaseModel):
     ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
-    alpha: float = 0.05  # significance level of Welch's t-test
+    alpha: float = 0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
 
 
 def load_study(path: Path) -> StudyConfig:
@@ -104,7 +105,7 @@ def run(study: StudyConfig, params_file: Path, root: Path, n_jobs: int | None = 
 
 def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
     """One row per robot and model: accuracy at L = 0 and at the L chosen on validation, the gain in
-    points, Welch's p; with the robot's joints, raw collision rate, precise-model triangles and the minutes
+    points with its 95 % paired interval, the paired t-test's p and Holm's over the whole table; with the robot's joints, raw collision rate, precise-model triangles and the minutes
     its stages took."""
     rows = []
     for name in study.robots:
@@ -130,13 +131,16 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
                     "accuracy L = 0": r.acc_L0,
                     "L (validation)": r.chosen_L,
                     "accuracy at L": r.acc_chosen,
-                    "gain [points]": 100 * (r.acc_chosen - r.acc_L0),
-                    "p (Welch)": r.p_value,
-                    "significant": r.significant,
+                    "gain [points]": r.gain_points,
+                    "CI low [points]": r.ci_low_points,
+                    "CI high [points]": r.ci_high_points,
+                    "p (paired t)": r.p_value,
                     "repeats": r.repeats,
                 }
             )
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    p_holm = statistics.holm(table["p (paired t)"].to_numpy())
+    return table.assign(**{"p (Holm)": p_holm, "significant": p_holm < study.alpha})
 
 
 def sentence(table: pd.DataFrame, alpha: float) -> str:
@@ -151,7 +155,7 @@ def sentence(table: pd.DataFrame, alpha: float) -> str:
     ]
     return (
         f"Across {robots} robots and {table.model.nunique()} models, positional encoding at the L chosen on validation raises test accuracy significantly "
-        f"(Welch p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
+        f"(paired t-test, Holm-corrected over the {len(table)} robot-model tests, p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
         f"the gain holds for at least one model on {len(held)} of {robots} robots"
         + (f" ({', '.join(held)})" if held else "")
         + "."
@@ -159,7 +163,7 @@ def sentence(table: pd.DataFrame, alpha: float) -> str:
 
 
 def plot_gains(table: pd.DataFrame, path: Path) -> None:
-    """Gain in points per robot (groups) and model (bars); a star above a significant one."""
+    """Gain in points per robot (groups) and model (bars) with its 95 % interval; a star above a significant one."""
     models = list(dict.fromkeys(table.model))
     robots = list(dict.fromkeys(table.robot))
     width = 0.8 / len(models)
@@ -167,14 +171,15 @@ def plot_gains(table: pd.DataFrame, path: Path) -> None:
     for i, model in enumerate(models):
         g = table[table.model == model].set_index("robot").loc[robots]
         x = np.arange(len(robots)) + (i - (len(models) - 1) / 2) * width
-        ax.bar(x, g["gain [points]"], width, label=model)
+        err = np.abs(g[["CI low [points]", "CI high [points]"]].to_numpy().T - g["gain [points]"].to_numpy())
+        ax.bar(x, g["gain [points]"], width, yerr=err, capsize=2, label=model)
         for xi, (gain, sig) in zip(x, zip(g["gain [points]"], g.significant)):
             if sig:
                 ax.annotate("*", (xi, gain), ha="center", va="bottom" if gain >= 0 else "top", fontsize=12)
     ax.axhline(0, color="black", lw=0.8)
     ax.set_xticks(np.arange(len(robots)), robots)
     ax.set_ylabel("test accuracy gain at chosen L [points]")
-    ax.set_title("Positional encoding's gain per robot (* Welch significant)")
+    ax.set_title("Positional encoding's gain per robot (95 % paired CI; * significant after Holm)")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -189,11 +194,17 @@ def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
     plot_gains(table, root / "gains.png")
     shown = table.assign(
         **{
-            "p (Welch)": table["p (Welch)"].map(
-                lambda p: "n/a" if np.isnan(p) else f"{p:.2g}" + (" *" if p < study.alpha else "")
-            )
+            "gain 95% CI [points]": [
+                "n/a" if np.isnan(lo) else f"[{lo:+.2f}, {hi:+.2f}]"
+                for lo, hi in zip(table["CI low [points]"], table["CI high [points]"])
+            ],
+            "p (paired t)": table["p (paired t)"].map(lambda p: "n/a" if np.isnan(p) else f"{p:.2g}"),
+            "p (Holm)": [
+                "n/a" if np.isnan(q) else f"{q:.2g}" + (" *" if sig else "")
+                for q, sig in zip(table["p (Holm)"], table.significant)
+            ],
         }
-    ).drop(columns=["significant", "compute [min]"])
+    ).drop(columns=["significant", "compute [min]", "CI low [points]", "CI high [points]"])
     facts = "; ".join(
         f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles, "
         f"{g['compute [min]'].iloc[0]:.1f} min to build (generate to train, as recorded when each stage ran)"
@@ -204,7 +215,8 @@ def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
         "",
         "Generated by `make robots` (`python -m pipeline robots`) from the pipeline's own runs, one results folder per robot beside this file "
         "(its `params.yaml` is what it was built from). Per robot and model: mean test accuracy at L = 0 and at the L chosen on validation, "
-        "Welch's t-test over the repeats.",
+        "the gain's 95 % paired interval and the paired t-test over the repeats (repeat i of both L: the same seed and rows), "
+        "significant (*) only after Holm's correction over every test of the table.",
         "",
         f"**Answer.** {sentence(table, study.alpha)}",
         "",

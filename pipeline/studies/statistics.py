@@ -1,6 +1,8 @@
-"""The study's numbers from train's runs, without plotting: means per (model, L), Welch's t-test, and per
-model the comparison of L = 0 with the L chosen on validation (pipeline.learning.selection). A run's identity is
-its record (family, architecture, frequencies, search L), never parsed back from its display name."""
+"""The study's numbers from train's runs, without plotting: means per (model, L), the paired t-test over
+repeats (repeat i of every L shares its seed and training rows), Welch's for independent samples, Holm's
+correction, and per model the comparison of L = 0 with the L chosen on validation
+(pipeline.learning.selection). A run's identity is its record (family, architecture, frequencies, search
+L), never parsed back from its display name."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from pipeline.learning.families import FAMILIES
 from pipeline.learning.names import IDENTITY, model_name
 
 REPEATS_IDENTICAL = "n/a (repeats identical)"  # Welch's p text where no repeat differs
+DIFFERENCES_IDENTICAL = "n/a (every paired difference equal)"  # the paired test's where its differences have no spread
 
 
 def search_L(value) -> int | None:
@@ -75,6 +78,22 @@ def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, str]:
     return p, f"{p:.2g}"
 
 
+def paired(a: pd.Series, b: pd.Series, confidence: float = 0.95) -> tuple[float, float, float, str]:
+    """Two-sided paired t-test of a against b, matched on their index (the repeat): (p, low, high, text),
+    low and high the `confidence` t-interval of the mean difference a - b. NaN with the reason where it is
+    undefined: fewer than 2 pairs, or differences without spread (a constant difference, 0 included,
+    has no standard error to test it with)."""
+    d = (a - b).dropna().to_numpy(float)
+    if len(d) < 2:
+        return float("nan"), float("nan"), float("nan"), "n/a (1 repeat)"
+    if np.ptp(d) == 0:  # exact: the float variance of equal values is round-off, not spread
+        return float("nan"), float("nan"), float("nan"), DIFFERENCES_IDENTICAL
+    se = float(d.std(ddof=1)) / np.sqrt(len(d))
+    p = float(2 * stats.t.sf(abs(d.mean()) / se, len(d) - 1))
+    half = float(stats.t.ppf(0.5 + confidence / 2, len(d) - 1)) * se
+    return p, float(d.mean()) - half, float(d.mean()) + half, f"{p:.2g}"
+
+
 def contrast_interval(
     plus: list[np.ndarray], minus: list[np.ndarray], confidence: float = 0.95
 ) -> tuple[float, float, float]:
@@ -120,8 +139,8 @@ def corrected(cmp: pd.DataFrame, alpha: float) -> pd.DataFrame:
 
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
     """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation (selection.select), with its mean
-    test accuracy, its gain in points with a 95 % Welch interval, and Welch's t-test of its test repeats
-    against L = 0's (uncorrected: `corrected` applies Holm within a table); the paper's way
+    test accuracy, its gain in points with the 95 % paired t-interval, and the paired t-test of its test
+    repeats against L = 0's, repeat i with repeat i (uncorrected: `corrected` applies Holm within a table); the paper's way
     beside it (the L > 0 of best mean test accuracy); and the operating L over the whole grid (L = 0
     included) chosen on validation, with its test accuracy and error rates."""
     summary = summarise(runs)
@@ -135,11 +154,8 @@ def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
         test_best = enc.loc[enc.accuracy_mean.idxmax()]  # the paper's way, shown beside ours, never used
         operating = s[s.L == picked.loc[model, "operating_L"]].iloc[0]
         of = runs[runs.model == model]
-        with_, without = of[of.L == chosen.L].test_accuracy, of[of.L == 0].test_accuracy
-        p, p_text = welch(with_, without)
-        low, high = welch_interval(with_, without)
-        if p_text == REPEATS_IDENTICAL and not FAMILIES[base.family].seeded:
-            p_text = "n/a (repeats identical: the model ignores the seed)"
+        with_, without = (of[of.L == L].set_index("repeat").test_accuracy for L in (chosen.L, 0))
+        p, low, high, p_text = paired(with_, without)
         rows.append(
             {
                 "model": model,
