@@ -100,13 +100,15 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
   learning_rate: 0.001    # Adam's step
 
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
-  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; 100k is what 2 cores afford here)
+  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M)
   trials: 3               # trainings per (size, L), differing in seed (the paper: 5)
   net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); its best L is train's for MLP1 (paper), so it must be in train.paper_architectures
   batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's
   learning_rate: 0.001    # Adam's step, as train.net_learning_rate
   seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
-  extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M)
+  extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M); where a size reaches it, the report gives the measurement
+  scale_models: [XGB3, MLP3 (paper), MLP12 (paper)]  # the gain at the paper's scale: each retrained on the whole pool at L = 0 and at its best encoded L (train's names; MLP12: the paper's best MLP)
+  scale_repeats: 3        # paired repeats of each (seed i at both L), for the paired t-test
 
 cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
   joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3), or the first pair whose grid holds collisions where theirs holds none
@@ -146,7 +148,7 @@ execution:
   device: auto            # where the PyTorch trainings run: auto (CUDA when torch sees it, else the CPU, one thread per worker) | cpu | cuda
 
 report:
-  alpha: 0.05             # significance level of Welch's t-test, best L against L = 0 over the repeats
+  alpha: 0.05             # significance level of the paired t-test, best encoded L against L = 0 over the repeats, after Holm's correction within each table
   loss_L: 2               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
 
 profiles:
@@ -189,6 +191,8 @@ profiles:
       sizes: [200, 500, 1000]
       trials: 2
       net_mlp: 3
+      scale_models: [MLP3 (paper), KNN1]
+      scale_repeats: 2
     cspace:
       resolution: 12
       models: [KNN1, MLP1, NeRF_MLP+BN]
@@ -216,6 +220,7 @@ profiles:
       mlp_patience: 32
     train:
       repeats: 10
+      paper_architectures: [0, 1, 3, 6, 9, 12, 16]
       other_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
       max_samples: {}
       convergence: {holdout: 0.1, eval_every: 1000, patience: 20000, max_updates: 400000}  # 1M rows: 5,000 updates an epoch at batch 200

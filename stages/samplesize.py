@@ -2,23 +2,30 @@
 (seed `samplesize.seed`, the main dataset's allowed-collision matrix); the paper's MLP of
 `samplesize.net_mlp` (PyTorch, stopped by train.convergence as the train stage's trainings) trained `trials` times on the first n rows for each size,
 at L = 0 and at the L the train stage chose on validation for that MLP (MLP<net_mlp> (paper)); scored on
-the main dataset's test and validation splits, so every size is judged on the same rows.
+the main dataset's test and validation splits, so every size is judged on the same rows. Then the gain at
+the paper's scale, measured: each of `scale_models` retrained on the whole pool (its train task, every
+row) at L = 0 and at its best encoded L, `scale_repeats` paired repeats (seed i at both L).
 
 Writes runs.csv (n_train, L, trial, updates run, whether they hit the cap, train / test / validation accuracy, fit seconds), summary.csv
-(per size and L: mean and std of train and test accuracy and of their gap) and fit.json (per L, the
-power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapolate_to` rows).
+(per size and L: mean and std of train and test accuracy and of their gap), fit.json (per L, the
+power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapolate_to` rows) and
+scale.csv (one row per scale model, L and repeat, as train's runs.csv).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from typing import TYPE_CHECKING
+
+import pandas as pd
 
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
-from pipeline.learning import names, selection
-from pipeline.studies import sample_size
+from pipeline.learning import names, selection, train
+from pipeline.studies import sample_size, statistics
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -29,12 +36,32 @@ PARAMS = (
     "generate.chunk_size",
     "generate.max_draws",
     "robot",
-    "train.paper_architectures",
-    "train.convergence",
+    "train",  # the scale models' tasks are train's (configuration, engine, repeats)
+    "report.alpha",
 )
-DEPS = ("generate", "train")
-PACKAGES = ("numpy", "scipy", "python-fcl", "torch")
-OUTPUTS = {"runs": "runs.csv", "summary": "summary.csv", "fit": "fit.json"}
+DEPS = ("generate", "encode", "search", "train")
+PACKAGES = ("numpy", "scipy", "python-fcl", "scikit-learn", "xgboost-cpu", "torch")
+OUTPUTS = {"runs": "runs.csv", "summary": "summary.csv", "fit": "fit.json", "scale": "scale.csv"}
+
+
+def _scale_tasks(ctx: Context, cmp: pd.DataFrame) -> list[train.Task]:
+    """Train's tasks of `scale_models` at L = 0 and their best encoded L, repeats 0..scale_repeats - 1,
+    on every row they are given (no row cap, no subsample)."""
+    p = ctx.params.samplesize
+    unknown = [m for m in p.scale_models if m not in cmp.index]
+    if unknown:
+        raise ConfigError(f"samplesize.scale_models: {unknown} were not trained; choose from {sorted(cmp.index)}")
+    if p.scale_repeats > ctx.params.train.repeats:
+        raise ConfigError(
+            f"samplesize.scale_repeats ({p.scale_repeats}) exceeds train.repeats ({ctx.params.train.repeats})"
+        )
+    grid = json.loads(ctx.input("encode", "encoding").read_text())["L"]
+    incumbents = json.loads(ctx.input("search", "incumbents").read_text())
+    return [
+        dataclasses.replace(t, max_samples=None, subsample=1.0)
+        for t in train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device)
+        if t.model in p.scale_models and t.L in (0, cmp.loc[t.model].chosen_L) and t.repeat < p.scale_repeats
+    ]
 
 
 def run(ctx: Context) -> dict:
@@ -49,6 +76,7 @@ def run(ctx: Context) -> dict:
             f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}"
         )
     best_L = int(cmp.loc[reference].chosen_L)
+    scale = _scale_tasks(ctx, cmp)
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         pool_q, pool_y, draws = dataset.labelled_pool(
@@ -72,10 +100,15 @@ def run(ctx: Context) -> dict:
     }
     tasks = sample_size.tasks(p.sizes, (0, best_L), p.trials, common)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    big = dataclasses.replace(splits, theta={**splits.theta, "train": pool_q}, y={**splits.y, "train": pool_y})
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         rows = list(
             parallel.imap(sample_size.train_once, tasks, n_jobs, "samplesize", pool_q, pool_y, splits)
         )
+        scaled = list(parallel.imap(train.run_task, scale, n_jobs, "samplesize at scale", big))
+    scale_runs = pd.DataFrame([{k: v for k, v in r.items() if k not in ("fitted", "curves")} for r in scaled])
+    scale_runs.sort_values(["model", "L", "repeat"]).to_csv(ctx.output("scale"), index=False)
+    at_scale = statistics.compare(scale_runs, ctx.params.report.alpha)
     runs = sample_size.runs_table(rows)
     runs.to_csv(ctx.output("runs"), index=False)
     summary = sample_size.summarise(runs)
@@ -97,4 +130,5 @@ def run(ctx: Context) -> dict:
         "extrapolated test accuracy": {
             L: None if f is None else round(f["at_target"], 4) for L, f in fits.items()
         },
+        f"gain at {len(pool_q):,} rows [points]": dict(zip(at_scale.model, at_scale.gain_points.round(2))),
     }

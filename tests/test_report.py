@@ -495,10 +495,40 @@ def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
             f"They {verdict}: their difference" in text
             and f"{100 * study_gain:+.2f} points at L = 1 with 90 rows" in text
         )
-        # the interval, by hand: four independent samples, Welch-Satterthwaite degrees of freedom
+        # the interval, by hand: the table's paired differences (one sample: runs are in repeat order) and
+        # the study's two independent samples, Welch-Satterthwaite degrees of freedom
         c, d = 0.9 + study_gain + spread, 0.9 + spread
-        v = [x.var(ddof=1) / len(x) for x in (a, d, b, c)]
-        df = sum(v) ** 2 / sum(vi**2 / (len(x) - 1) for vi, x in zip(v, (a, d, b, c)))
-        diff = a.mean() + d.mean() - b.mean() - c.mean()
+        v = [x.var(ddof=1) / len(x) for x in (a - b, d, c)]
+        df = sum(v) ** 2 / sum(vi**2 / (len(x) - 1) for vi, x in zip(v, (a - b, d, c)))
+        diff = (a - b).mean() + d.mean() - c.mean()
         half = stats.t.ppf(0.975, df) * np.sqrt(sum(v))
         assert f"[{100 * (diff - half):+.2f}, {100 * (diff + half):+.2f}]" in text
+
+
+def test_the_gain_at_scale_is_the_paired_test_of_the_scale_runs_with_holm_over_the_table(runs):
+    """scale_table on scale runs (the fixture's runs at L = 0 and the chosen L, 2000 rows, as the samplesize
+    stage writes them): the gain and its p are scipy's paired t-test of repeat i against repeat i, Holm's
+    correction by hand over the table's tests, and the tables' own gain beside it."""
+    cmp = statistics.compare(runs, alpha=0.05)
+    chosen = cmp.set_index("model").chosen_L
+    scale_runs = runs[runs.L == 0].assign(test_accuracy=lambda d: d.test_accuracy - 0.01)
+    scale_runs = pd.concat([scale_runs, runs[runs.L == runs.model.map(chosen)]]).assign(n_train_rows=2000)
+    table = samplesize.scale_table(scale_runs, cmp, 0.05)
+    assert list(table.columns) == ["GB3", "MLP3", "MLP3 (paper)"]
+    p = {}
+    for model in table.columns:
+        of = scale_runs[scale_runs.model == model]
+        with_, without = (of[of.L == L].set_index("repeat").test_accuracy for L in (chosen[model], 0))
+        test = stats.ttest_rel(with_, without.loc[with_.index])
+        p[model] = test.pvalue
+        col = table[model]
+        assert col["training rows"] == 2000 and col[common.BEST_ENCODED_L] == chosen[model]
+        assert col["gain [points]"] == round(100 * (with_.mean() - without.mean()), 2)
+        assert col["p (paired t)"] == f"{test.pvalue:.2g}"
+        assert col[samplesize.TABLES_GAIN] == round(cmp.set_index("model").gain_points[model], 2)
+    order = sorted(p, key=p.get)
+    holm = np.maximum.accumulate([min(1, (3 - k) * p[m]) for k, m in enumerate(order)])
+    for m, q in zip(order, holm):
+        assert table[m]["p (Holm, within this table)"].removesuffix(" *") == f"{q:.2g}"
+    sentence = samplesize.scale_sentence(table)
+    assert sentence.startswith("Measured at 2,000 training rows") and all(m in sentence for m in table.columns)

@@ -278,7 +278,7 @@ class TimingParams(_Section):
 
 
 class ReportParams(_Section):
-    """`report`: significance level of Welch's t-tests and the L of the loss-curve panel."""
+    """`report`: significance level of the tables' tests (after Holm's correction) and the L of the loss-curve panel."""
 
     alpha: float = Field(gt=0, lt=1)
     loss_L: int = Field(gt=0)  # L of the robot's loss-curve panel (PT-MLP, raw against encoded)
@@ -320,6 +320,8 @@ class SampleSizeParams(_Section):
     learning_rate: float = Field(gt=0)
     seed: int
     extrapolate_to: int = Field(gt=1)
+    scale_models: list[str] = Field(min_length=1)  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L
+    scale_repeats: int = Field(gt=0)  # paired repeats of each (seeds 0, 1, ...; at most train.repeats)
 
     @field_validator("sizes")
     @classmethod

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import Render, Study, engine_rule
+from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule
 from pipeline.studies import statistics
 
 
@@ -31,7 +31,14 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
             f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run."
         )
     for L, f in fit["fits"].items():
-        if f is None:
+        if fit["target"] in s[int(L)].index:  # measured: the report gives it, not an extrapolation
+            m = s[int(L)].loc[fit["target"]]
+            out.append(
+                f"L = {L}: measured {m.test_mean:.4f} (std {m.test_std:.4f}) mean test accuracy at {fit['target']:,} rows"
+                + ("" if f is None else f"; the power law {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} fitted through it (RMSE {f['rmse']:.4f})")
+                + "."
+            )
+        elif f is None:
             out.append(f"L = {L}: the power law did not converge; no extrapolation.")
         else:
             out.append(
@@ -53,21 +60,70 @@ def consistency_sentence(
     if Lb == 0 or Lb not in set(ss_runs.L):
         return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
     mine = runs[runs.model == ref.name]
-    a, b = (mine[mine.L == L].test_accuracy.to_numpy() for L in (ref.chosen_L, 0))
+    a, b = (mine[mine.L == L].set_index("repeat").test_accuracy for L in (ref.chosen_L, 0))
     at_n = ss_runs[ss_runs.n_train == n]
     c, d = (at_n[at_n.L == L].test_accuracy.to_numpy() for L in (Lb, 0))
     table_gain, study_gain = 100 * (a.mean() - b.mean()), 100 * (c.mean() - d.mean())
-    diff, low, high = (100 * v for v in statistics.contrast_interval([a, d], [b, c]))
+    # the table's gain is a mean of paired differences (one sample); the study's trials are independent samples
+    diff, low, high = (100 * v for v in statistics.contrast_interval([(a - b).to_numpy(), d], [c]))
     if np.isnan(low):
         verdict = "cannot be compared (no spread in the repeats)"
     else:
         verdict = "agree" if low <= 0 <= high else "disagree"
-        verdict += f": their difference, {diff:+.2f} points, has the 95 % interval [{low:+.2f}, {high:+.2f}] (Welch), which {'holds' if low <= 0 <= high else 'excludes'} 0"
+        verdict += f": their difference, {diff:+.2f} points, has the 95 % interval [{low:+.2f}, {high:+.2f}] (Welch-Satterthwaite over the table's paired differences and the study's trials), which {'holds' if low <= 0 <= high else 'excludes'} 0"
     return (
         f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
-        f"{len(a)} repeats, Welch p = {ref.p_text.removesuffix(' *')}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
+        f"{len(a)} paired repeats, p = {ref.p_text.removesuffix(' *')}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
         f"at L = {Lb} with {n:,} rows ({len(c)} trials). They {verdict}."
     )
+
+
+TABLES_GAIN = "the tables' gain [points] (their rows)"
+
+
+def _interval(low: float, high: float) -> str:
+    return "n/a" if pd.isna(low) else f"[{low:+.2f}, {high:+.2f}]"
+
+
+def scale_table(scale_runs: pd.DataFrame, cmp: pd.DataFrame, alpha: float) -> pd.DataFrame:
+    """The gain at the paper's scale, measured: per scale model (the samplesize stage's scale.csv, rows
+    as train's runs), L = 0 against its best encoded L over the paired repeats on the whole pool, Holm
+    within this table; beside it, the same model's gain in the tables (`cmp`, at their rows)."""
+    at = statistics.corrected(statistics.compare(scale_runs, alpha), alpha)
+    tables = cmp.set_index("model")
+    cols = {}
+    for r in at.itertuples():
+        t = tables.loc[r.model]
+        cols[r.model] = {
+            "training rows": int(scale_runs[scale_runs.model == r.model].n_train_rows.iloc[0]),
+            "paired repeats": r.repeats,
+            BEST_ENCODED_L: r.chosen_L,
+            "without pos. enc. (mean test accuracy)": round(r.acc_L0, 4),
+            "with pos. enc. (mean test accuracy)": round(r.acc_chosen, 4),
+            "gain [points]": round(r.gain_points, 2),
+            "gain 95% CI [points] (paired t)": _interval(r.ci_low_points, r.ci_high_points),
+            "p (paired t)": r.p_text.removesuffix(" *"),
+            "p (Holm, within this table)": "n/a"
+            if pd.isna(r.p_holm)
+            else f"{r.p_holm:.2g}" + (" *" if r.significant_holm else ""),
+            TABLES_GAIN: round(t.gain_points, 2),
+            "the tables' 95% CI [points]": _interval(t.ci_low_points, t.ci_high_points),
+        }
+    return pd.DataFrame(cols)
+
+
+def scale_sentence(table: pd.DataFrame) -> str:
+    """The measured gain at scale in words: which models it helps or hurts after Holm's correction."""
+    rows = int(table.loc["training rows"].max())
+    parts = []
+    for model, c in table.items():
+        significant = str(c["p (Holm, within this table)"]).endswith("*")
+        verdict = ("raises" if c["gain [points]"] > 0 else "lowers") if significant else "does not significantly change"
+        parts.append(
+            f"{model} {verdict} ({c['gain [points]']:+.2f} points at L = {c[BEST_ENCODED_L]}, CI {c['gain 95% CI [points] (paired t)']}, "
+            f"Holm p = {str(c['p (Holm, within this table)']).removesuffix(' *')}; {c[TABLES_GAIN]:+.2f} at the tables' rows)"
+        )
+    return f"Measured at {rows:,} training rows, positional encoding: " + "; ".join(parts) + "."
 
 
 def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float], path) -> None:
@@ -141,6 +197,8 @@ def section(study: Study) -> Render:
     md = study.table(wide.round(4), "samplesize", "Train and test accuracy against training rows")
     sentences = sample_size_sentences(summary, fit)
     one_answer = consistency_sentence(study.runs, study.cmp, ss_runs, fit, study.train_rows())
+    scale = scale_table(pd.read_csv(ctx.input("samplesize", "scale")), study.cmp, study.alpha)
+    scale_md = study.table(scale, "scale", "The gain at the paper's scale, measured")
     rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
 
     def render(prefix: str) -> list[str]:
@@ -151,11 +209,21 @@ def section(study: Study) -> Render:
             f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
             f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
             f"Each training stops by the train stage's rule ({rule}); the median run took {summary.updates.median():,.0f} updates. "
-            f"The sizes stop at {summary.n_train.max():,} rows: what this machine affords in this profile; the `paper` profile runs the paper's 100k to 5M.",
+            f"The sizes run to {summary.n_train.max():,} rows (the paper: 100k to 5M; the `paper` profile runs those).",
             "",
         ]
         lines += [f"- {t}" for t in sentences]
         lines += [f"- **One answer.** {one_answer}"]
-        return lines + ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]
+        lines += ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]
+        return lines + [
+            "",
+            "### The gain at the paper's scale, measured",
+            "",
+            f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
+            f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
+            + scale_sentence(scale),
+            "",
+            scale_md,
+        ]
 
     return render
