@@ -16,11 +16,11 @@ params:                    # shared by every robot: the same rows, grid, repeats
     families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
     n_trials: 12
   train:
-    repeats: 3
+    repeats: 10             # the paper's 10, paired (repeat i: seed i and the same rows at every L)
     paper_architectures: [3]  # the paper's MLP3 (3 x 51, ReLU) in the PyTorch engine
     other_L: [0, 1, 2, 3, 5]
     nets: {nerf_mlp: [fixed]}  # the paper's NeRF_MLP
     net_L: [0, 1]          # NeRF_MLP is most of the cost (~90 s a fit): raw against its best L on the bundled robot
   report: {loss_L: 1}      # must be one of train.net_L (the robots study uses none of the report)
 models: [XGB0, MLP3 (paper), NeRF_MLP]  # compared per robot: L = 0 against the L chosen on validation
-alpha: 0.05                # Welch's significance level
+alpha: 0.05                # significance level of the paired t-tests after Holm's correction over the study's table

@@ -1,10 +1,11 @@
 import os
 import sys
 
-from pipeline import HASH_SEED
+from pipeline.engine.kernels import pinned_environment
 
-if os.environ.get("PYTHONHASHSEED") != HASH_SEED:  # see pipeline/__init__.py
-    os.environ["PYTHONHASHSEED"] = HASH_SEED
+PINNED = pinned_environment()
+if any(os.environ.get(k) != v for k, v in PINNED.items()):  # they must be set before Python and torch start
+    os.environ.update(PINNED)
     os.execv(sys.executable, [sys.executable, "-m", "pipeline", *sys.argv[1:]])
 
 from pipeline.cli import main

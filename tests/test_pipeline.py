@@ -524,3 +524,25 @@ def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
     assert states == {**dict.fromkeys(runner.STAGE_ORDER, "fresh"), "report": "stale"}, (
         out.stdout + out.stderr
     )
+
+
+def test_the_kernel_pins_are_in_the_keys_of_the_stages_that_run_torch(monkeypatch):
+    """Results built under other CPU kernels are stale: changing ATEN_CPU_CAPABILITY or MKL_CBWR changes
+    the key of every stage that declares torch (and so of its downstream stages), and of no other."""
+    params, resolved = load_params(ROOT / "params.yaml", "smoke")
+    for k in ("ATEN_CPU_CAPABILITY", "MKL_CBWR"):
+        monkeypatch.delenv(k, raising=False)
+    unpinned = runner.stage_parts(resolved, params)
+    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "avx2")
+    monkeypatch.setenv("MKL_CBWR", "AVX")
+    pinned = runner.stage_parts(resolved, params)
+    torch_stages = {s for s in pinned if "torch" in runner.declaration(s).packages}
+    assert {"train", "samplesize", "synthetic"} <= torch_stages and "search" not in torch_stages
+    assert pinned["train"]["packages"]["MKL_CBWR"] == "AVX"
+    assert unpinned["train"]["packages"]["ATEN_CPU_CAPABILITY"] == "unpinned"
+    affected = set(torch_stages)
+    for s in runner.STAGE_ORDER:  # upstream first: a stage is affected when any of its deps is
+        if any(d in affected for d in runner.declaration(s).deps):
+            affected.add(s)
+    changed = {s for s in pinned if pinned[s]["key"] != unpinned[s]["key"]}
+    assert changed == affected and {"generate", "encode", "search", "geometry"}.isdisjoint(changed)

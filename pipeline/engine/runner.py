@@ -40,6 +40,7 @@ import yaml
 from pipeline.engine.atomic import write_json
 from pipeline.engine.config import Params, load_resolved, params_slice
 from pipeline.engine.errors import PipelineError
+from pipeline.engine import kernels
 from pipeline.engine.versions import package_versions
 
 STAGE_FILE = "stage.json"
@@ -316,7 +317,8 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
             "params": params_slice(resolved, dec.params),
             "deps": {d: parts[d]["key"] for d in dec.deps},
             "code": code_closure(f"stages.{name}"),
-            "packages": package_versions(dec.packages),
+            "packages": package_versions(dec.packages)
+            | (kernels.torch_kernels() if "torch" in dec.packages else {}),
             "inputs": stage_module(name).fingerprint(params) if dec.fingerprints else {},
         }
         part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()

@@ -1,0 +1,33 @@
+"""The environment the CLI runs with, and the CPU kernel pins a stage that runs PyTorch records in its key.
+
+A fixed-seed training repeats bit for bit only where the same kernels run: on one machine it does
+(under load, run after run, with or without torch's deterministic algorithms), but PyTorch picks its CPU
+kernels by instruction set (AVX2, AVX-512) and MKL its code path by CPU vendor and generation, and a
+last-bit difference sends a network's training elsewhere (docs/architecture.md, "Deterministic"). On
+x86 the CLI pins both to what they pick on this project's AMD machines (AVX2 kernels, MKL's AVX path),
+so nothing changes or slows there and an AVX-512 or Intel machine runs the same kernels. A module of its
+own, so that the runner and the CLI share it while no stage's code key includes it."""
+
+from __future__ import annotations
+
+import os
+import platform
+
+from pipeline import HASH_SEED
+
+TORCH_KERNELS = ("ATEN_CPU_CAPABILITY", "MKL_CBWR")
+
+
+def pinned_environment() -> dict[str, str]:
+    """What the CLI sets (re-executing itself when one differs): the string-hashing salt (pipeline/__init__.py)
+    and, on x86, the kernel pins."""
+    env = {"PYTHONHASHSEED": HASH_SEED}
+    if platform.machine().lower() in ("x86_64", "amd64"):
+        env |= {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX"}
+    return env
+
+
+def torch_kernels() -> dict[str, str]:
+    """The kernel pins in effect ('unpinned' where unset), as a stage that runs PyTorch records them beside
+    its package versions: results built under other kernels are stale."""
+    return {k: os.environ.get(k, "unpinned") for k in TORCH_KERNELS}
