@@ -68,7 +68,7 @@ train:
     nerf_mlp_bn: [fixed]  # NeRF_MLP with batch norm before each ReLU (learned frequencies: the paper's future work, left to PT-MLP3 here for time)
     mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
-  net_L: [0, 1, 2, 5]     # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5)
+  net_L: [0, 1, 2]        # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 5 left out to afford 10 repeats: it lost to L <= 2 for every network at d818a58
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
