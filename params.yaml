@@ -108,7 +108,7 @@ samplesize:               # the paper's Fig. "acc_vs_datano": train and test acc
   seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
   extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M); where a size reaches it, the report gives the measurement
   scale_models: [XGB3, MLP3 (paper), MLP12 (paper)]  # the gain at the paper's scale: each retrained on the whole pool at L = 0 and at its best encoded L (train's names; MLP12: the paper's best MLP)
-  scale_repeats: 3        # paired repeats of each (seed i at both L), for the paired t-test
+  scale_repeats: 3        # paired repeats of each (seed i at both L), for the paired t-test; every repeat fits the whole pool, so only seeded models (MLPs, XGBoost) vary
 
 cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
   joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3), or the first pair whose grid holds collisions where theirs holds none

@@ -61,6 +61,10 @@ def test_paired_na_cases():
     p, *_, text = statistics.paired(pd.Series([0.9]), pd.Series([0.8]))
     assert np.isnan(p) and text == "n/a (1 repeat)"
     a = pd.Series([5421 / 5714, 5400 / 5714, 5433 / 5714])
+    counts = pd.Series([281, 285, 290]) / 400, pd.Series([272, 276, 281]) / 400  # 9 of 400 test rows each
+    assert np.ptp(counts[0] - counts[1]) > 0  # in floats the equal differences differ in a last bit
+    p, *_, text = statistics.paired(*counts)
+    assert np.isnan(p) and text == statistics.DIFFERENCES_IDENTICAL
     for b in (a, a - 0.01):  # equal, and a constant shift: float round-off would fake a tiny p
         p, low, high, text = statistics.paired(a, b)
         assert np.isnan([p, low, high]).all() and text == statistics.DIFFERENCES_IDENTICAL

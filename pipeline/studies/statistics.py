@@ -86,7 +86,7 @@ def paired(a: pd.Series, b: pd.Series, confidence: float = 0.95) -> tuple[float,
     d = (a - b).dropna().to_numpy(float)
     if len(d) < 2:
         return float("nan"), float("nan"), float("nan"), "n/a (1 repeat)"
-    if np.ptp(d) == 0:  # exact: the float variance of equal values is round-off, not spread
+    if np.ptp(d) < 1e-12:  # accuracies are counts over the test rows: equal differences, up to round-off
         return float("nan"), float("nan"), float("nan"), DIFFERENCES_IDENTICAL
     se = float(d.std(ddof=1)) / np.sqrt(len(d))
     p = float(2 * stats.t.sf(abs(d.mean()) / se, len(d) - 1))
