@@ -1,7 +1,7 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`, under an hour). `profiles:` at the bottom override only the keys that differ.
+# (`make reproduce`: 10 paired repeats, about 4-5 hours on 2 cores, resumable run by run). `profiles:` at the bottom override only the keys that differ.
 
 robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
