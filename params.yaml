@@ -1,7 +1,8 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`: 10 paired repeats, about 4-5 hours on 2 cores, resumable run by run). `profiles:` at the bottom override only the keys that differ.
+# (`make reproduce`: 10 paired repeats, breadth cut to fit about 2 hours on 2 cores; resumable run by run).
+# `profiles:` at the bottom override only the keys that differ.
 
 robot:
   urdf: null              # URDF path (relative to this file); null = bundled mobile UR5e + Robotiq 2F-85 on a KELO base, like the paper's robot
@@ -24,7 +25,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 5, 8]  # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). Dense where the paper's best L lie (1-5), sparse beyond; 16 left out to afford 10 repeats (it lost to L <= 8 for every model at d818a58)
+  L: [0, 1, 2, 3, 5]     # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). The paper's best L lie in 1-5; 8 and 16 left out to afford 10 repeats (each lost to L <= 5 for every model at d818a58)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -51,8 +52,8 @@ search:
 train:
   repeats: 10             # trainings per (model, L), paired across L: repeat i of every L has seed i and the same rows (the paper's 10)
   subsample: 0.9          # share of the training split each repeat draws without replacement, with its seed (then train.max_samples caps it), so that deterministic models vary between repeats too (paper: every row, 10 seeds)
-  paper_architectures: [1, 3, 12]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. Three of its seven to afford 10 repeats: MLP1 (the sample-size network), MLP3 (PT-MLP3's), MLP12 (its best)
-  other_L: [0, 1, 2, 3]   # L values the classical families (Table 4) train at, a part of encode.L with 0: 50k-row forests and boosters at L = 16 cost minutes a fit
+  paper_architectures: [3, 12]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. Two of its seven to afford 10 repeats: MLP3 (PT-MLP3's and the sample-size network), MLP12 (its best)
+  other_L: [0, 1, 3]      # L values the classical families (Table 4) train at, a part of encode.L with 0: no encoding, the smallest, and the search's (a forest's fit grows with L: 14 s at L = 0, 62 s at L = 3)
   max_samples:            # training rows cap per family (missing: the whole training split)
     libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time
     k_nearest_neighbors: 20000  # predicting costs rows x queries; 20k keeps a prediction of 24k rows near 10 s
@@ -63,9 +64,7 @@ train:
     max_updates: 25000    # cap (the report gives the share of runs that reach it)
   mlp_batch_size: null    # mini-batch of the scikit-learn MLP configurations; null = their own (auto-sklearn's min(200, rows))
   nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned
-    nerf: [fixed]         # the original NeRF: 8 x 256 ReLU, input concatenated to the 6th layer's input (the paper's Table 3)
-    nerf_mlp: [fixed]     # the paper's NeRF_MLP: 9 x 256 + 128, linear 8th layer, sigmoid 10th
-    nerf_mlp_bn: [fixed]  # NeRF_MLP with batch norm before each ReLU (learned frequencies: the paper's future work, left to PT-MLP3 here for time)
+    nerf_mlp_bn: [fixed]  # the paper's best network, NeRF_MLP with batch norm before each ReLU. The original NeRF (nerf: 8 x 256 ReLU) and NeRF_MLP (nerf_mlp: 9 x 256 + 128) are in the paper profile only: 10 repeats of all three cost ~3 hours on 2 cores
     mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
   net_L: [0, 1, 2]        # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 5 left out to afford 10 repeats: it lost to L <= 2 for every network at d818a58
@@ -102,7 +101,7 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
   sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M)
   trials: 3               # trainings per (size, L), differing in seed (the paper: 5)
-  net_mlp: 1              # architecture: the paper's Table 1 MLP1, 3 x 176 ReLU (the paper's sample-size network); its best L is train's for MLP1 (paper), so it must be in train.paper_architectures
+  net_mlp: 3              # architecture: the paper's Table 1 MLP3, 3 x 51 ReLU (the paper's: MLP1, 3 x 176, about 3x slower a fit at 1M rows); its best L is train's for MLP3 (paper), so it must be in train.paper_architectures
   batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's
   learning_rate: 0.001    # Adam's step, as train.net_learning_rate
   seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
@@ -232,6 +231,7 @@ profiles:
     samplesize:
       sizes: [100000, 200000, 500000, 1000000, 2000000, 5000000]
       trials: 5
+      net_mlp: 1          # the paper's sample-size network, 3 x 176 ReLU
     cspace:
       resolution: 300
     execution:
