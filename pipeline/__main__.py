@@ -8,6 +8,6 @@ if any(os.environ.get(k) != v for k, v in PINNED.items()):  # they must be set b
     os.environ.update(PINNED)
     os.execv(sys.executable, [sys.executable, "-m", "pipeline", *sys.argv[1:]])
 
-from pipeline.cli import main
+from pipeline.cli import main  # noqa: E402  (after the re-exec: the pins must precede the imports)
 
 sys.exit(main())

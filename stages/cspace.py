@@ -19,8 +19,8 @@ from pipeline.engine import parallel
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
-from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.decide import collides
+from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.metrics import rates
 from pipeline.studies import cspace_map
 

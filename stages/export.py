@@ -89,7 +89,9 @@ def _pool(ctx: Context, scaled: list[train.Task], splits: dataset.Splits) -> tup
         big = dataclasses.replace(
             splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision}
         )
-        jobs = [(dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled]  # fitted here, on the whole pool
+        jobs = [
+            (dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled
+        ]  # fitted here, on the whole pool
         return _export(ctx, jobs, big, n_jobs, "export at scale", checker.POOL_SUFFIX), draws
 
 

@@ -50,7 +50,9 @@ def _scale_tasks(ctx: Context, cmp: pd.DataFrame) -> list[train.Task]:
     p = ctx.params.samplesize
     unknown = [m for m in p.scale_models if m not in cmp.index]
     if unknown:
-        raise ConfigError(f"samplesize.scale_models: {unknown} were not trained; choose from {sorted(cmp.index)}")
+        raise ConfigError(
+            f"samplesize.scale_models: {unknown} were not trained; choose from {sorted(cmp.index)}"
+        )
     if p.scale_repeats > ctx.params.train.repeats:
         raise ConfigError(
             f"samplesize.scale_repeats ({p.scale_repeats}) exceeds train.repeats ({ctx.params.train.repeats})"
@@ -100,7 +102,9 @@ def run(ctx: Context) -> dict:
     }
     tasks = sample_size.tasks(p.sizes, (0, best_L), p.trials, common)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
-    big = dataclasses.replace(splits, theta={**splits.theta, "train": pool_q}, y={**splits.y, "train": pool_y})
+    big = dataclasses.replace(
+        splits, theta={**splits.theta, "train": pool_q}, y={**splits.y, "train": pool_y}
+    )
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         rows = list(
             parallel.imap(sample_size.train_once, tasks, n_jobs, "samplesize", pool_q, pool_y, splits)

@@ -22,6 +22,7 @@ from pipeline.engine.atomic import link_or_copy, replacing, write_json
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
 from pipeline.learning.families import FAMILIES
+from pipeline.learning.names import run_key
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -64,7 +65,7 @@ def run(ctx: Context) -> dict:
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         by_key = {t.key: t for t in todo}
         for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):  # in any order
-            task = by_key[train.Task.key_of(row["model"], row["L"], row["repeat"])]
+            task = by_key[run_key(row["model"], row["L"], row["repeat"])]
             if "fitted" in row:
                 with replacing(unit[task.key].with_suffix(".joblib")) as tmp:
                     joblib.dump(row.pop("fitted"), tmp)

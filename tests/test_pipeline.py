@@ -15,6 +15,7 @@ import yaml
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import PipelineError
+from pipeline.engine.kernels import pinned_environment
 from pipeline.engine.parallel import check_scheduler
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.learning import train
@@ -273,7 +274,8 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
     for folder in ("pipeline", "stages"):
         shutil.copytree(ROOT / folder, project / folder, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "params.yaml", project / "params.yaml")
-    env = {**os.environ, "PYTHONPATH": str(project)}
+    # the CLI's kernel pins (pipeline/__main__.py) are in the keys of the stages that run torch
+    env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(project)}
     script = (
         f"from pipeline.engine import runner; from pipeline.engine.config import load_params; import json, pathlib, yaml\n"
         f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"

@@ -469,7 +469,7 @@ def test_convergence_table_counts_updates_and_the_capped_share(runs):
 
 def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
     """MLP3 (paper) gains about +1.2 points at its chosen L (1) in the fixture; a sample-size study that
-    loses 0.5 points at the size nearest the tables' rows disagrees, one that gains agrees; the size used
+    loses 0.5 points at the size nearest the tables' rows disagrees, one that gains as much is consistent; the size used
     is the nearest to the tables' training rows."""
     cmp = statistics.compare(runs, alpha=0.05)
     fit = {"reference_model": "MLP3 (paper)", "best_L": 1}
@@ -489,7 +489,8 @@ def test_one_answer_compares_the_tables_with_the_sample_size_study(runs):
     mine = runs[runs.model == "MLP3 (paper)"]
     a, b = (mine[mine.L == L].test_accuracy.to_numpy() for L in (1, 0))
     table_gain = 100 * (a.mean() - b.mean())
-    for study_gain, verdict in ((table_gain / 100, "agree"), (-0.05, "disagree")):
+    consistent = "are consistent (the data cannot tell them apart)"
+    for study_gain, verdict in ((table_gain / 100, consistent), (-0.05, "disagree")):
         text = samplesize.consistency_sentence(runs, cmp, study(study_gain), fit, train_rows=100)
         assert (
             f"They {verdict}: their difference" in text
@@ -531,4 +532,28 @@ def test_the_gain_at_scale_is_the_paired_test_of_the_scale_runs_with_holm_over_t
     for m, q in zip(order, holm):
         assert table[m]["p (Holm, within this table)"].removesuffix(" *") == f"{q:.2g}"
     sentence = samplesize.scale_sentence(table)
-    assert sentence.startswith("Measured at 2,000 training rows") and all(m in sentence for m in table.columns)
+    assert sentence.startswith("Measured at 2,000 training rows") and all(
+        m in sentence for m in table.columns
+    )
+
+
+def test_map_verdicts_are_mcnemar_tests_with_holm_over_the_models():
+    from pipeline.report import cspace
+
+    truth = np.zeros(100, bool)
+    raw = truth.copy()
+    raw[:10] = True  # raw wrong on cells 0-9
+    enc = truth.copy()
+    enc[8:10] = True  # encoded wrong on 8, 9 only, and on 10-11 where raw is right
+    enc[10:12] = True
+    gained, lost, p = cspace.mcnemar(truth, raw, enc)
+    # 8 cells only the encoded map gets right, 2 only the raw: exact two-sided p = 2 (1 + 10 + 45) / 2^10
+    assert (gained, lost) == (8, 2)
+    assert p == pytest.approx(112 / 1024, rel=1e-12)
+    assert cspace.mcnemar(truth, raw, raw) == (0, 0, 1.0)
+    # Holm over three models: A 0.004 x 3 = 0.012 stays significant ...
+    text = cspace.map_verdicts({"A": (40, 10, 0.004), "B": (3, 20, 0.03), "C": (5, 5, 1.0)}, 0.05)
+    assert "raises for A" in text and "lowers for B" not in text  # ... B: 0.03 x 2 = 0.06 does not
+    assert "does not significantly change for B, C" in text
+    text = cspace.map_verdicts({"A": (40, 10, 0.004), "B": (3, 20, 0.01)}, 0.05)
+    assert "raises for A; it lowers for B" in text

@@ -5,10 +5,10 @@ robots did not train is named."""
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.container import BarContainer
 import pandas as pd
 import pytest
 import yaml
+from matplotlib.container import BarContainer
 
 from pipeline.engine import runner
 from pipeline.engine.errors import ConfigError

@@ -45,7 +45,9 @@ def test_a_model_that_ignores_the_seed_varies_between_repeats_and_not_within_one
     """LDA ignores its seed: its repeats differ only through their rows, and the same repeat refits the
     same model."""
     rng = np.random.default_rng(0)
-    theta = {s: rng.uniform(-np.pi, np.pi, (n, 6)) for s, n in (("train", 400), ("validation", 50), ("test", 50))}
+    theta = {
+        s: rng.uniform(-np.pi, np.pi, (n, 6)) for s, n in (("train", 400), ("validation", 50), ("test", 50))
+    }
     splits = Splits(theta, {s: t[:, 0] + 0.3 * t[:, 1] > 0 for s, t in theta.items()})
     coef = [train.fit_task(splits, task(repeat=r))[0][-1].coef_ for r in (0, 0, 1)]
     np.testing.assert_array_equal(coef[0], coef[1])

@@ -199,7 +199,9 @@ class TrainParams(_Section):
     classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
 
     repeats: int = Field(gt=0)
-    subsample: float = Field(gt=0, le=1)  # share of the training split each repeat draws (its seed's rows, the same at every L)
+    subsample: float = Field(
+        gt=0, le=1
+    )  # share of the training split each repeat draws (its seed's rows, the same at every L)
     paper_architectures: list[
         TableOneL
     ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
@@ -320,7 +322,9 @@ class SampleSizeParams(_Section):
     learning_rate: float = Field(gt=0)
     seed: int
     extrapolate_to: int = Field(gt=1)
-    scale_models: list[str] = Field(min_length=1)  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L
+    scale_models: list[str] = Field(
+        min_length=1
+    )  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L
     scale_repeats: int = Field(gt=0)  # paired repeats of each (seeds 0, 1, ...; at most train.repeats)
 
     @field_validator("sizes")

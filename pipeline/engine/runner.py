@@ -37,10 +37,10 @@ from typing import Iterator
 
 import yaml
 
+from pipeline.engine import kernels
 from pipeline.engine.atomic import write_json
 from pipeline.engine.config import Params, load_resolved, params_slice
 from pipeline.engine.errors import PipelineError
-from pipeline.engine import kernels
 from pipeline.engine.versions import package_versions
 
 STAGE_FILE = "stage.json"

@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pipeline.labelling.dataset import Splits
+from pipeline.learning.decide import collides
 from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.families import FAMILIES, Engine
 from pipeline.learning.families import family as family_of
-from pipeline.learning.decide import collides
 from pipeline.learning.metrics import rates
 from pipeline.learning.names import model_name, run_key, slug  # noqa: F401  (slug: train.slug for the stages)
 from pipeline.learning.search.builder import build_estimator
@@ -48,10 +48,8 @@ class Task:
 
     @property
     def key(self) -> str:
-        """File-name key of this run (see `key_of`)."""
-        return self.key_of(self.model, self.L, self.repeat)
-
-    key_of = staticmethod(run_key)  # file-name key of a run (names.run_key)
+        """File-name key of this run (names.run_key)."""
+        return run_key(self.model, self.L, self.repeat)
 
 
 def engine(p: TrainParams, device: str = "cpu") -> Engine:
@@ -203,7 +201,7 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
 
 def model_path(models: Path, model: str, L: int) -> Path:
     """Where in `models` (the train stage's output of that name) repeat 0's fitted `model` at `L` is kept."""
-    return models / f"{Task.key_of(model, L, 0)}.joblib"
+    return models / f"{run_key(model, L, 0)}.joblib"
 
 
 def load_model(models: Path, model: str, L: int):

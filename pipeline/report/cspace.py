@@ -6,8 +6,10 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.studies import statistics
 
 
 def plot_cspace(
@@ -64,6 +66,34 @@ def plot_cspace(
     plt.close(fig)
 
 
+def mcnemar(truth: np.ndarray, raw: np.ndarray, encoded: np.ndarray) -> tuple[int, int, float]:
+    """McNemar's exact test of two maps of the same grid: the cells only the encoded map gets right, the
+    cells only the raw map gets right, and the two-sided binomial p of that split (1.0 when none differ)."""
+    right_raw, right_enc = raw == truth, encoded == truth
+    gained, lost = int(np.sum(right_enc & ~right_raw)), int(np.sum(right_raw & ~right_enc))
+    p = stats.binomtest(gained, gained + lost, 0.5).pvalue if gained + lost else 1.0
+    return gained, lost, float(p)
+
+
+def map_verdicts(tests: dict[str, tuple[int, int, float]], alpha: float) -> str:
+    """The encoding's effect on each model's map in words, after Holm's correction over the models."""
+    models = list(tests)
+    p_holm = statistics.holm(np.array([tests[m][2] for m in models]))
+    raised = [m for m, q in zip(models, p_holm) if q < alpha and tests[m][0] > tests[m][1]]
+    lowered = [m for m, q in zip(models, p_holm) if q < alpha and tests[m][0] < tests[m][1]]
+    same = [m for m in models if m not in raised + lowered]
+    parts = [
+        f"{label} for {', '.join(names)}"
+        for label, names in (("raises", raised), ("lowers", lowered), ("does not significantly change", same))
+        if names
+    ]
+    return (
+        f"On this slice, encoding {'; it '.join(parts)} (McNemar's exact test on the grid cells the two maps "
+        f"classify differently, Holm's correction over the {len(models)} models, alpha {alpha:g}). One fitted "
+        "model on one 2-D slice: the maps show where the errors lie; Tables 2-4 test the gain over repeats."
+    )
+
+
 def section(study: Study) -> Render:
     """From the cspace stage's cspace.csv and maps.npz: table cspace (each model's agreement with FCL on
     the grid), figure cspace (truth and raw/encoded outcome maps) and their section."""
@@ -80,13 +110,16 @@ def section(study: Study) -> Render:
         ]
         plot_cspace(z["x"], z["y"], z["truth"], rows, joints, study.figure("cspace"))
         truth_rate = float(z["truth"].mean())
+        raw_L = {r.model: r.L for r in cs[cs.variant == "raw"].itertuples()}
+        tests = {
+            r.model: mcnemar(z["truth"], z[f"{r.model}|{raw_L[r.model]}"], z[f"{r.model}|{r.L}"])
+            for r in cs[cs.variant == "encoded"].itertuples()
+        }
     md = study.table(
         cs.set_index("model").round(4),
         "cspace",
         "Agreement of each model with FCL on the configuration-space grid",
     )
-    enc = cs[cs.variant == "encoded"].set_index("model").accuracy
-    better = [m for m in enc.index if enc[m] > cs[(cs.variant == "raw") & (cs.model == m)].accuracy.iloc[0]]
     resolution = ctx.params.cspace.resolution
     return lambda prefix: [
         "",
@@ -94,8 +127,7 @@ def section(study: Study) -> Render:
         "",
         f"A {resolution} x {resolution} grid over {joints[0]} x {joints[1]} across their sampling ranges, every other joint at the default configuration; "
         f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). Each model is repeat 0's, as train kept it, raw (top row) and encoded at its L chosen on validation (bottom row). "
-        f"Encoding raises the agreement with FCL for {len(better)} of {len(enc)} models"
-        + (f" ({', '.join(better)})." if better else "."),
+        + map_verdicts(tests, ctx.params.report.alpha),
         "",
         md,
         "",

@@ -87,7 +87,11 @@ def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
             )
         parts.append(f"{model}: learned frequencies are " + "; ".join(bits))
     head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
-    return f"{head} (paired t-test over the repeats, Holm-corrected within the table, p < {alpha}): " + "; ".join(parts) + "."
+    return (
+        f"{head} (paired t-test over the repeats, Holm-corrected within the table, p < {alpha}): "
+        + "; ".join(parts)
+        + "."
+    )
 
 
 def plot_frequencies(cmp: pd.DataFrame, runs: pd.DataFrame, curves: dict, joints: list[str], path) -> None:

@@ -35,7 +35,11 @@ def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
             m = s[int(L)].loc[fit["target"]]
             out.append(
                 f"L = {L}: measured {m.test_mean:.4f} (std {m.test_std:.4f}) mean test accuracy at {fit['target']:,} rows"
-                + ("" if f is None else f"; the power law {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} fitted through it (RMSE {f['rmse']:.4f})")
+                + (
+                    ""
+                    if f is None
+                    else f"; the power law {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} fitted through it (RMSE {f['rmse']:.4f})"
+                )
                 + "."
             )
         elif f is None:
@@ -52,8 +56,9 @@ def consistency_sentence(
     runs: pd.DataFrame, cmp: pd.DataFrame, ss_runs: pd.DataFrame, ss_fit: dict, train_rows: int
 ) -> str:
     """Table 2's gain for the sample-size study's architecture beside that study's at the size nearest
-    the tables' training rows (the same model, engine and stopping rule, on different rows). They agree
-    when the 95 % interval of the difference of the two gains holds 0, and disagree when it does not."""
+    the tables' training rows (the same model, engine and stopping rule, on different rows). They are
+    consistent when the 95 % interval of the difference of the two gains holds 0 (not "agree": a wide
+    interval holds 0 too, so the sentence gives it), and disagree when it does not."""
     ref = cmp.set_index("model").loc[ss_fit["reference_model"]]
     n = min(ss_runs.n_train.unique(), key=lambda v: abs(v - train_rows))
     Lb = ss_fit["best_L"]
@@ -69,7 +74,7 @@ def consistency_sentence(
     if np.isnan(low):
         verdict = "cannot be compared (no spread in the repeats)"
     else:
-        verdict = "agree" if low <= 0 <= high else "disagree"
+        verdict = "are consistent (the data cannot tell them apart)" if low <= 0 <= high else "disagree"
         verdict += f": their difference, {diff:+.2f} points, has the 95 % interval [{low:+.2f}, {high:+.2f}] (Welch-Satterthwaite over the table's paired differences and the study's trials), which {'holds' if low <= 0 <= high else 'excludes'} 0"
     return (
         f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
@@ -118,7 +123,11 @@ def scale_sentence(table: pd.DataFrame) -> str:
     parts = []
     for model, c in table.items():
         significant = str(c["p (Holm, within this table)"]).endswith("*")
-        verdict = ("raises" if c["gain [points]"] > 0 else "lowers") if significant else "does not significantly change"
+        verdict = (
+            ("raises" if c["gain [points]"] > 0 else "lowers")
+            if significant
+            else "does not significantly change"
+        )
         parts.append(
             f"{model} {verdict} ({c['gain [points]']:+.2f} points at L = {c[BEST_ENCODED_L]}, CI {c['gain 95% CI [points] (paired t)']}, "
             f"Holm p = {str(c['p (Holm, within this table)']).removesuffix(' *')}; {c[TABLES_GAIN]:+.2f} at the tables' rows)"

@@ -45,7 +45,9 @@ class StudyConfig(BaseModel):
     ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
-    alpha: float = 0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
+    alpha: float = (
+        0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
+    )
 
 
 def load_study(path: Path) -> StudyConfig:
