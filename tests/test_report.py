@@ -557,3 +557,16 @@ def test_map_verdicts_are_mcnemar_tests_with_holm_over_the_models():
     assert "does not significantly change for B, C" in text
     text = cspace.map_verdicts({"A": (40, 10, 0.004), "B": (3, 20, 0.01)}, 0.05)
     assert "raises for A; it lowers for B" in text
+
+
+def test_fidelity_names_the_exports_that_differ_from_their_model_and_why():
+    from pipeline.report import export
+
+    table = pd.DataFrame(
+        {"max |ONNX - model|": [3e-7, 0.0344, 2e-6], "rows > 1e-4": [0.0, 0.988, 0.004]},
+        index=["MLP3", "KNN3", "RF3"],
+    )
+    text = export._fidelity(table)
+    assert text.startswith("KNN3 differs by up to 0.034 on 98.8% of the test rows (skl2onnx")
+    assert "The other 2 ONNX graphs answer as the models they were exported from to within 2e-06" in text
+    assert export._fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")

@@ -3,9 +3,18 @@ retrained at the paper's scale."""
 
 from __future__ import annotations
 
+import re
+
 import pandas as pd
 
+from pipeline.learning.families import FAMILIES
 from pipeline.report.common import DEPLOYED_L, Render, Study
+
+# Why an exported model answers otherwise than the model it came from, per family (found by hand: the
+# ONNX graph matched a uniform-vote KNN to 3e-8 and the fitted distance-weighted one only to 0.03)
+CONVERSION_CAVEATS = {
+    "k_nearest_neighbors": "skl2onnx 1.20 converts scikit-learn's distance-weighted vote as a uniform one",
+}
 
 POOL_COLUMNS = [
     "model",
@@ -42,6 +51,34 @@ def _thresholds(exports: pd.DataFrame, exported: pd.DataFrame, dof: int, p) -> s
     )
 
 
+def _fidelity(exported: pd.DataFrame) -> str:
+    """Whether each ONNX graph answers as the model it was exported from: the ones that differ on more
+    than 1 % of the test rows are named, with the reason where it is known (CONVERSION_CAVEATS)."""
+    differ = exported[exported["rows > 1e-4"] > 0.01]
+    family = {f.short: name for name, f in FAMILIES.items()}
+    same = exported.drop(differ.index)["max |ONNX - model|"]
+    text = (
+        f"The other {len(same)} ONNX graphs answer as the models they were exported from to within {same.max():.1g} (the largest |ONNX - model| over the test rows)"
+        if len(same)
+        else "No ONNX graph answers as the model it was exported from"
+    )
+    if differ.empty:
+        return text.replace("The other ", "All ", 1) + "."
+    named = []
+    for model, r in differ.iterrows():
+        caveat = CONVERSION_CAVEATS.get(family.get(re.match(r"[A-Za-z_]+", model).group(), ""))
+        named.append(
+            f"{model} differs by up to {r['max |ONNX - model|']:.3f} on {r['rows > 1e-4']:.1%} of the test rows"
+            + (f" ({caveat})" if caveat else "")
+        )
+    return (
+        "; ".join(named)
+        + ": its row scores the exported graph, not the model the accuracy tables score. "
+        + text
+        + "."
+    )
+
+
 def _at_scale(pool: pd.DataFrame) -> str:
     """The paragraph on the checkers retrained at the paper's scale (pool.csv)."""
     best = pool.loc[pool["test accuracy (0.5)"].idxmax()]
@@ -68,7 +105,9 @@ def section(study: Study) -> Render:
         "",
         "## Exported checkers",
         "",
-        _thresholds(exports, exported, len(study.manifest["joints"]), ctx.params.export),
+        _thresholds(exports, exported, len(study.manifest["joints"]), ctx.params.export)
+        + " "
+        + _fidelity(exported),
         "",
         md,
     ]
