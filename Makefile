@@ -63,6 +63,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py
 	$(PY) benchmarks/bench_stages.py
 	$(PY) benchmarks/bench_training.py
+	$(PY) benchmarks/bench_batched.py
 	$(PY) benchmarks/bench_exact.py
 	$(PY) benchmarks/bench_spheres.py
 
