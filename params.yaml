@@ -75,7 +75,7 @@ export:
   target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate has a one-sided upper confidence bound (Clopper-Pearson) at most this (0.5% of collisions predicted free)
   confidence: 0.95        # confidence of that bound (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
-    rows: 1000000         # balanced training rows (the paper's dataset; labelling takes ~1.7M draws, ~3 min here); 0 = none
+    rows: 0               # balanced training rows (the paper profile: 1,000,000, ~1.7M draws to label, ~9 min on 2 cores); 0 = none: the default profile measures the paper's scale in samplesize's scale arm instead
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
 
 timing:
@@ -99,8 +99,8 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
   learning_rate: 0.001    # Adam's step
 
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
-  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M)
-  trials: 3               # trainings per (size, L), differing in seed (the paper: 5)
+  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 1000000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M)
+  trials: 2               # trainings per (size, L), differing in seed (the paper: 5; 2 to afford the 1M-row sizes and scale arm on 2 cores)
   net_mlp: 3              # architecture: the paper's Table 1 MLP3, 3 x 51 ReLU (the paper's: MLP1, 3 x 176, about 3x slower a fit at 1M rows); its best L is train's for MLP3 (paper), so it must be in train.paper_architectures
   batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's
   learning_rate: 0.001    # Adam's step, as train.net_learning_rate
@@ -225,6 +225,10 @@ profiles:
       convergence: {holdout: 0.1, eval_every: 1000, patience: 20000, max_updates: 400000}  # 1M rows: 5,000 updates an epoch at batch 200
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed, learned], mlp_torch: [fixed, learned]}
       net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    export:
+      target_fnr: 0.005
+      confidence: 0.95
+      pool: {rows: 1000000, seed: 2}  # checkers at the paper's scale, retrained on 1M fresh rows
     synthetic:
       repeats: 10
       epochs: 200
