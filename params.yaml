@@ -75,7 +75,7 @@ export:
   target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate has a one-sided upper confidence bound (Clopper-Pearson) at most this (0.5% of collisions predicted free)
   confidence: 0.95        # confidence of that bound (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
-    rows: 0               # balanced training rows (the paper profile: 1,000,000, ~1.7M draws to label, ~9 min on 2 cores); 0 = none: the default profile measures the paper's scale in samplesize's scale arm instead
+    rows: 1000000         # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
 
 timing:
@@ -225,10 +225,6 @@ profiles:
       convergence: {holdout: 0.1, eval_every: 1000, patience: 20000, max_updates: 400000}  # 1M rows: 5,000 updates an epoch at batch 200
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed, learned], mlp_torch: [fixed, learned]}
       net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
-    export:
-      target_fnr: 0.005
-      confidence: 0.95
-      pool: {rows: 1000000, seed: 2}  # checkers at the paper's scale, retrained on 1M fresh rows
     synthetic:
       repeats: 10
       epochs: 200
