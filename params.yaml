@@ -173,6 +173,7 @@ profiles:
       other_L: [0, 1]
       max_samples: {}
       convergence: {holdout: 0.1, eval_every: 20, patience: 60, max_updates: 200}
+      nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed], mlp_torch: [fixed, learned]}  # every network, so the tests train each
       net_L: [0, 1]
     export:
       target_fnr: 0.005

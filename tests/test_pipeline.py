@@ -180,6 +180,37 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
 
 
+WORKER_PROBE = """
+import json
+from dask.distributed import Client, LocalCluster
+from pipeline.engine.errors import PipelineError
+from pipeline.engine.parallel import refuse_unlike_workers
+if __name__ == "__main__":
+    out = {}
+    for name, env in {"same": {}, "other kernels": {"ATEN_CPU_CAPABILITY": "default"}}.items():
+        with LocalCluster(n_workers=1, processes=True, dashboard_address=None, env=env) as c, Client(c) as client:
+            try:
+                out[name] = refuse_unlike_workers(client)
+            except PipelineError as exc:
+                out[name] = str(exc)
+    print(json.dumps(out))
+"""
+
+
+def test_dask_workers_on_other_kernels_are_refused(tmp_path):
+    """A cluster's workers started without the CLI's pins would train other networks: refused, naming the
+    setting and what to start them with; workers started like the CLI pass."""
+    script = tmp_path / "probe.py"
+    script.write_text(WORKER_PROBE)
+    env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["same"] is None
+    assert "'ATEN_CPU_CAPABILITY': 'default'" in out["other kernels"]
+    assert f"ATEN_CPU_CAPABILITY={pinned_environment()['ATEN_CPU_CAPABILITY']}" in out["other kernels"]
+
+
 def test_unreachable_dask_scheduler_fails_fast(tmp_path):
     start = time.time()
     with pytest.raises(PipelineError, match="tcp://127.0.0.1:9"):

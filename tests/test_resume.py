@@ -37,6 +37,7 @@ SECTIONS = {
         "nets": {},
     },
     "cspace": {"models": ["MLP1", "LDA1"]},  # models this search trains
+    "samplesize": {"scale_models": ["MLP3 (paper)", "LDA1"]},  # likewise
 }
 
 

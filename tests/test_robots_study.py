@@ -108,7 +108,7 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
     assert (
         list(table.joints) == [2, 2, 3, 3]
         and (table.repeats == 2).all()
-        and (table["training rows"] == 400).all()
+        and (table["training rows"] == 360).all()  # train.subsample 0.9 of the 400 training rows
     )
     for r in table.to_dict("records"):
         runs = pd.read_csv(runner.artefact(root / r["robot"], "train", "runs"))

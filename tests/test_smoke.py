@@ -29,6 +29,7 @@ from pipeline.deployment import checker, motion_planning
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
+from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning import train
@@ -303,7 +304,8 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
         assert card["joints"] == manifest["joints"] and card["ranges"] == manifest["sampling_ranges"]
         assert card["urdf_sha256"] == manifest["urdf_sha256"]
         assert card["allowed_collision_matrix"] == manifest["allowed_collision_matrix"]["precise"]
-        assert card["training_rows"] == len(splits.y["train"])  # smoke: train.max_samples {}
+        # smoke: train.max_samples {}, so repeat 0's share of the training split
+        assert card["training_rows"] == round(params.train.subsample * len(splits.y["train"]))
         assert card["gradient"] == runner.artefact(root, "export", "logit", train.slug(model)).exists()
         if card["frequencies_mode"] == "fixed":
             schedule = [[2.0**k * math.pi] * len(card["joints"]) for k in range(card["L"])]
@@ -427,7 +429,8 @@ def dask_cluster(tmp_path):
     info = tmp_path / "scheduler.json"
     bin_dir = Path(sys.executable).parent
     # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # and they start as the CLI does (its salt and kernel pins): the pipeline refuses workers that do not
+    env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(ROOT)}
     log = open(tmp_path / "dask.log", "w")
     scheduler = [
         str(bin_dir / "dask"),

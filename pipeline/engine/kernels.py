@@ -7,7 +7,7 @@ last-bit difference sends a network's training elsewhere (docs/architecture.md, 
 x86 the CLI pins both to the paths they take on this project's AMD machines (AVX2 kernels, MKL's AVX
 path, in MKL's reproducible mode), at no measured cost there, so that an AVX-512 or Intel machine runs the
 same kernels. A module of its
-own, so that the runner and the CLI share it while no stage's code key includes it."""
+own, shared by the CLI, the runner and the Dask fan-out (which refuses workers pinned otherwise)."""
 
 from __future__ import annotations
 
