@@ -182,15 +182,15 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
 
 WORKER_PROBE = """
 import json
-from dask.distributed import Client, LocalCluster
+from dask.distributed import LocalCluster
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.parallel import refuse_unlike_workers
+from pipeline.engine.kernels import check_workers
 if __name__ == "__main__":
     out = {}
     for name, env in {"same": {}, "other kernels": {"ATEN_CPU_CAPABILITY": "default"}}.items():
-        with LocalCluster(n_workers=1, processes=True, dashboard_address=None, env=env) as c, Client(c) as client:
+        with LocalCluster(n_workers=1, processes=True, dashboard_address=None, env=env) as cluster:
             try:
-                out[name] = refuse_unlike_workers(client)
+                out[name] = check_workers(cluster.scheduler_address, 5)
             except PipelineError as exc:
                 out[name] = str(exc)
     print(json.dumps(out))

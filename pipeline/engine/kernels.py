@@ -7,7 +7,7 @@ last-bit difference sends a network's training elsewhere (docs/architecture.md, 
 x86 the CLI pins both to the paths they take on this project's AMD machines (AVX2 kernels, MKL's AVX
 path, in MKL's reproducible mode), at no measured cost there, so that an AVX-512 or Intel machine runs the
 same kernels. A module of its
-own, shared by the CLI, the runner and the Dask fan-out (which refuses workers pinned otherwise)."""
+own, so that the runner and the CLI share it while no stage's code key includes it."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import os
 import platform
 
 from pipeline import HASH_SEED
+from pipeline.engine.errors import PipelineError
 
 TORCH_KERNELS = ("ATEN_CPU_CAPABILITY", "MKL_CBWR")
 
@@ -32,3 +33,20 @@ def torch_kernels() -> dict[str, str]:
     """The kernel pins in effect ('unpinned' where unset), as a stage that runs PyTorch records them beside
     its package versions: results built under other kernels are stale."""
     return {k: os.environ.get(k, "unpinned") for k in TORCH_KERNELS}
+
+
+def check_workers(address: str, timeout_s: float) -> None:
+    """Fail, naming the workers and the values to start them with, when the Dask workers at `address` run
+    other kernel pins than this process: their networks would train elsewhere, and only their starter can
+    pin them (before their torch starts)."""
+    from dask.distributed import Client
+
+    ours = torch_kernels()
+    with Client(address, timeout=f"{timeout_s}s") as client:
+        unlike = {w: k for w, k in client.run(torch_kernels).items() if k != ours}
+    if unlike:
+        pins = " ".join(f"{k}={v}" for k, v in ours.items() if v != "unpinned") or "those variables unset"
+        raise PipelineError(
+            f"Dask workers {sorted(unlike)} run other CPU kernels ({next(iter(unlike.values()))}) than this process "
+            f"({ours}): start them with {pins}, or their networks will differ from a local run's"
+        )

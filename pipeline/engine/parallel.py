@@ -13,7 +13,6 @@ from tqdm.auto import tqdm
 
 from pipeline import HASH_SEED
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.kernels import torch_kernels
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.config import ExecutionParams
@@ -38,25 +37,6 @@ def check_scheduler(address: str) -> None:
         ) from None
 
 
-def refuse_unlike_workers(client: Any) -> None:
-    """Fail, naming the workers and the setting, when a cluster's workers run otherwise than this process:
-    another string-hashing salt changes the searches, other CPU kernels the networks (kernels.py)."""
-    probe = "string hashing probe"  # this process runs with HASH_SEED (the CLI re-executes with it)
-    salted = sorted(w for w, h in client.run(hash, probe).items() if h != hash(probe))
-    if salted:  # Dask's nanny gives workers HASH_SEED unless its pre-spawn-environ config says otherwise
-        raise PipelineError(
-            f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
-        )
-    ours = torch_kernels()
-    unlike = {w: k for w, k in client.run(torch_kernels).items() if k != ours}
-    if unlike:  # a worker's environment is fixed before its torch starts: only its starter can pin it
-        pins = " ".join(f"{k}={v}" for k, v in ours.items() if v != "unpinned")
-        raise PipelineError(
-            f"Dask workers {sorted(unlike)} run other CPU kernels ({next(iter(unlike.values()))}) than this process "
-            f"({ours}): start them with {pins or 'those variables unset'}, or their networks will differ from a local run's"
-        )
-
-
 @contextmanager
 def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
     """Enter the configured joblib backend; yields the n_jobs to give joblib.Parallel."""
@@ -69,11 +49,13 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
         check_scheduler(execution.scheduler_address)
         client = Client(execution.scheduler_address, timeout=f"{CONNECT_TIMEOUT_S}s")
         cluster = None
-        try:
-            refuse_unlike_workers(client)
-        except PipelineError:
+        probe = "string hashing probe"  # this process runs with HASH_SEED (the CLI re-executes with it)
+        salted = [w for w, h in client.run(hash, probe).items() if h != hash(probe)]
+        if salted:  # Dask's nanny gives workers HASH_SEED unless its pre-spawn-environ config says otherwise
             client.close()
-            raise
+            raise PipelineError(
+                f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
+            )
     else:
         cluster = LocalCluster(
             n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None
