@@ -5,9 +5,9 @@ A fixed-seed training repeats bit for bit only where the same kernels run: on on
 kernels by instruction set (AVX2, AVX-512) and MKL its code path by CPU vendor and generation, and a
 last-bit difference sends a network's training elsewhere (docs/architecture.md, "Deterministic"). On
 x86 the CLI pins both to the paths they take on this project's AMD machines (AVX2 kernels, MKL's AVX
-path, in MKL's reproducible mode), at no measured cost there, so that an AVX-512 or Intel machine runs the
-same kernels. A module of its
-own, so that the runner and the CLI share it while no stage's code key includes it."""
+path, in MKL's reproducible mode), at no measured cost there. That is not enough across CPUs: on an Intel
+Xeon with AVX-512 the same commit's networks trained otherwise (docs/architecture.md, "Across machines").
+A module of its own, so that the runner and the CLI share it while no stage's code key includes it."""
 
 from __future__ import annotations
 
