@@ -2,12 +2,33 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_to_end(cmd: list[str], timeout: float, **kwargs) -> subprocess.CompletedProcess:
+    """subprocess.run(cmd, capture_output=True, text=True) in a session of its own: past `timeout` the whole
+    group (the CLI and its loky workers, which outlive a killed parent) is killed and the test fails,
+    so no worker of a timed-out run shares the machine with the tests after it."""
+    with subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kwargs
+    ) as proc:
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+            pytest.fail(
+                f"{' '.join(cmd[1:4])} ran past {timeout} s; its process group was killed\n{err[-2000:]}"
+            )
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
 
 
 def box_link(name: str, size: tuple[float, float, float] | None, xyz=(0.0, 0.0, 0.0)) -> str:

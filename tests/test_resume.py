@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from pipeline.engine import runner
-from tests.conftest import ROOT, write_params
+from tests.conftest import ROOT, run_to_end, write_params
 
 SECTIONS = {
     "robot": {"acm_samples": 200},
@@ -76,7 +76,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         write_params(clean_dir, "smoke", **SECTIONS),
         write_params(killed_dir, "smoke", **SECTIONS),
     )
-    done = subprocess.run(cli(clean), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = run_to_end(cli(clean), 600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
 
     # Patterns skip dot-files: an atomic write in flight is `.<name>.<pid>.tmp<suffix>`, not a finished unit.
@@ -85,7 +85,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
     kill_when(killed, ".units/train/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
-    final = subprocess.run(cli(killed), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    final = run_to_end(cli(killed), 600, cwd=ROOT)
     assert final.returncode == 0, final.stderr[-3000:]
     assert summary(killed_dir / "results", "train")["reused"] >= 3
 
@@ -113,3 +113,30 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
         pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
     )
+
+
+def _running(pid: int) -> bool:
+    """Whether pid is a live process (a zombie left for a parent that never reaps it counts as dead)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_run_past_its_timeout_dies_with_its_children(tmp_path):
+    """The long CLI tests run through run_to_end: past its timeout the test fails, and the run's own child
+    (as the CLI's loky workers) is killed with it instead of living on."""
+    pid_file = tmp_path / "child.pid"
+    script = (
+        "import pathlib, subprocess, time; child = subprocess.Popen(['sleep', '60']); "
+        f"pathlib.Path({str(pid_file)!r}).write_text(str(child.pid)); time.sleep(60)"
+    )
+    start = time.time()
+    with pytest.raises(pytest.fail.Exception, match="ran past 3 s"):
+        run_to_end([sys.executable, "-c", script], 3)
+    assert time.time() - start < 20  # a child left alive would hold the output pipes open for its 60 s
+    child = int(pid_file.read_text())
+    deadline = time.time() + 5
+    while _running(child) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not _running(child)

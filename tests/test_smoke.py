@@ -33,7 +33,7 @@ from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning import train
-from tests.conftest import ROOT
+from tests.conftest import ROOT, run_to_end
 
 # The end-to-end floors (2,000 training rows, engines capped at 200 updates). A model that learned nothing,
 # or was scored on shuffled labels, sits at the majority class (0.5, balanced): every (model, L) must beat
@@ -88,7 +88,7 @@ def env(folder: Path) -> dict:
 def built(tmp_path_factory) -> Built:
     folder = tmp_path_factory.mktemp("smoke")
     b = Built(folder, smoke_params(folder), folder / "results" / "smoke")
-    first = subprocess.run(b.cmd(), capture_output=True, text=True, cwd=ROOT, timeout=900, env=env(folder))
+    first = run_to_end(b.cmd(), 900, cwd=ROOT, env=env(folder))
     assert first.returncode == 0, first.stderr[-3000:]
     return b
 
@@ -479,9 +479,7 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     """A second run from scratch, in another folder, on a Dask scheduler and workers running as separate
     processes (as on a cluster: nothing shared but the network): the same searches and accuracies."""
     params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
-    again = subprocess.run(
-        built.cmd(params), capture_output=True, text=True, cwd=ROOT, timeout=900, env=env(tmp_path)
-    )
+    again = run_to_end(built.cmd(params), 900, cwd=ROOT, env=env(tmp_path))
     assert again.returncode == 0, again.stderr[-3000:]
     other = tmp_path / "results" / "smoke"
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
