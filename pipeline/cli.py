@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.engine import kernels, parallel, runner
+from pipeline.engine import runner
 from pipeline.engine.config import DEFAULT_PROFILE, load_params
 from pipeline.engine.errors import PipelineError
 
@@ -139,9 +139,6 @@ def _stages(args) -> int:
     unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
     if unknown:
         raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
-    if params.execution.backend == "dask" and params.execution.scheduler_address:
-        parallel.check_scheduler(params.execution.scheduler_address)  # before any stage starts
-        kernels.check_workers(params.execution.scheduler_address, parallel.CONNECT_TIMEOUT_S)
     did = runner.run(root, params, resolved, args.stages or None, args.jobs)
     if not any(did.values()):
         print("everything is fresh: no work done")

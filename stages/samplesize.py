@@ -66,22 +66,23 @@ def _scale_tasks(ctx: Context, cmp: pd.DataFrame) -> list[train.Task]:
     ]
 
 
-def run(ctx: Context) -> dict:
-    """Train the paper's MLP on the first n rows of a fresh labelled pool for each size, raw and at
-    its chosen L, and fit the learning curve; returns the stage summary for stage.json."""
-    p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
-    cmp = selection.read(ctx.input("train", "selection"))
-    reference = names.model_name("mlp", p.net_mlp, "paper")
+def _reference_L(ctx: Context, cmp: pd.DataFrame) -> tuple[str, int]:
+    """The paper's MLP of `net_mlp` and the L the train stage chose for it on validation."""
+    reference = names.model_name("mlp", ctx.params.samplesize.net_mlp, "paper")
     if reference not in cmp.index:  # before any work
         raise ConfigError(
             f"samplesize.net_mlp: its best L is the train stage's choice for {reference}, which was not trained; "
-            f"add {p.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}"
+            f"add {ctx.params.samplesize.net_mlp} to train.paper_architectures {ctx.params.train.paper_architectures}"
         )
-    best_L = int(cmp.loc[reference].chosen_L)
-    scale = _scale_tasks(ctx, cmp)
+    return reference, int(cmp.loc[reference].chosen_L)
+
+
+def _pool(ctx: Context):
+    """The fresh FCL-labelled pool: joint angles, labels and the draws it took."""
+    p, g, pr = ctx.params.samplesize, ctx.params.generate, ctx.params.robot
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        pool_q, pool_y, draws = dataset.labelled_pool(
+        return dataset.labelled_pool(
             ctx.input("generate", "manifest"),
             bot,
             max(p.sizes),
@@ -92,6 +93,15 @@ def run(ctx: Context) -> dict:
             g.max_draws,
         )
 
+
+def run(ctx: Context) -> dict:
+    """Train the paper's MLP on the first n rows of a fresh labelled pool for each size, raw and at
+    its chosen L, and fit the learning curve; returns the stage summary for stage.json."""
+    p = ctx.params.samplesize
+    cmp = selection.read(ctx.input("train", "selection"))
+    reference, best_L = _reference_L(ctx, cmp)
+    scale = _scale_tasks(ctx, cmp)
+    pool_q, pool_y, draws = _pool(ctx)
     net = f"mlp{p.net_mlp}"
     common = {
         "net": net,
@@ -113,10 +123,7 @@ def run(ctx: Context) -> dict:
     scale_runs = pd.DataFrame([{k: v for k, v in r.items() if k not in ("fitted", "curves")} for r in scaled])
     scale_runs.sort_values(["model", "L", "repeat"]).to_csv(ctx.output("scale"), index=False)
     at_scale = statistics.compare(scale_runs, ctx.params.report.alpha)
-    runs = sample_size.runs_table(rows)
-    runs.to_csv(ctx.output("runs"), index=False)
-    summary = sample_size.summarise(runs)
-    summary.to_csv(ctx.output("summary"), index=False)
+    summary = _write_curve(ctx, sample_size.runs_table(rows))
     fits = sample_size.fits(summary, p.extrapolate_to)
     write_json(
         ctx.output("fit"),
@@ -136,3 +143,11 @@ def run(ctx: Context) -> dict:
         },
         f"gain at {len(pool_q):,} rows [points]": dict(zip(at_scale.model, at_scale.gain_points.round(2))),
     }
+
+
+def _write_curve(ctx: Context, runs: pd.DataFrame) -> pd.DataFrame:
+    """Write runs.csv and summary.csv; returns the summary."""
+    runs.to_csv(ctx.output("runs"), index=False)
+    summary = sample_size.summarise(runs)
+    summary.to_csv(ctx.output("summary"), index=False)
+    return summary

@@ -15,8 +15,7 @@ import yaml
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.kernels import pinned_environment
-from pipeline.engine.parallel import check_scheduler
+from pipeline.engine.kernels import check_cluster, pinned_environment
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.learning import train
 from tests.conftest import ROOT, write_params
@@ -181,25 +180,38 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
 
 
 WORKER_PROBE = """
-import json
-from dask.distributed import LocalCluster
+import json, os, subprocess, sys
+from dask.distributed import Client, LocalCluster
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.kernels import check_workers
+from pipeline.engine.kernels import check_cluster
+
+def refusal(address):
+    try:
+        return check_cluster(address)
+    except PipelineError as exc:
+        return str(exc)
+
 if __name__ == "__main__":
     out = {}
     for name, env in {"same": {}, "other kernels": {"ATEN_CPU_CAPABILITY": "default"}}.items():
         with LocalCluster(n_workers=1, processes=True, dashboard_address=None, env=env) as cluster:
-            try:
-                out[name] = check_workers(cluster.scheduler_address, 5)
-            except PipelineError as exc:
-                out[name] = str(exc)
+            out[name] = refusal(cluster.scheduler_address)
+    # a nanny gives its worker dask's salt; a worker without one keeps its starter's
+    with LocalCluster(n_workers=0, dashboard_address=None) as cluster, Client(cluster) as client:
+        cmd = [sys.executable, "-m", "dask", "worker", cluster.scheduler_address, "--nthreads", "1", "--no-nanny"]
+        worker = subprocess.Popen(cmd, env={**os.environ, "PYTHONHASHSEED": "1"}, stderr=subprocess.DEVNULL)
+        client.wait_for_workers(1, timeout=60)
+        out["salted"] = refusal(cluster.scheduler_address)
+        worker.terminate()
+        worker.wait()
     print(json.dumps(out))
 """
 
 
-def test_dask_workers_on_other_kernels_are_refused(tmp_path):
-    """A cluster's workers started without the CLI's pins would train other networks: refused, naming the
-    setting and what to start them with; workers started like the CLI pass."""
+def test_dask_workers_started_unlike_the_cli_are_refused(tmp_path):
+    """A cluster's workers started without the CLI's pins would train other networks, and without its
+    hashing salt would search otherwise: refused, naming the setting and what to start them with; workers
+    started like the CLI pass."""
     script = tmp_path / "probe.py"
     script.write_text(WORKER_PROBE)
     env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(ROOT)}
@@ -209,12 +221,13 @@ def test_dask_workers_on_other_kernels_are_refused(tmp_path):
     assert out["same"] is None
     assert "'ATEN_CPU_CAPABILITY': 'default'" in out["other kernels"]
     assert f"ATEN_CPU_CAPABILITY={pinned_environment()['ATEN_CPU_CAPABILITY']}" in out["other kernels"]
+    assert f"without PYTHONHASHSEED={pinned_environment()['PYTHONHASHSEED']}" in out["salted"]
 
 
 def test_unreachable_dask_scheduler_fails_fast(tmp_path):
     start = time.time()
     with pytest.raises(PipelineError, match="tcp://127.0.0.1:9"):
-        check_scheduler("tcp://127.0.0.1:9")
+        check_cluster("tcp://127.0.0.1:9")
     assert time.time() - start < 15
     path = write_params(
         tmp_path,

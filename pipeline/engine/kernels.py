@@ -35,15 +35,31 @@ def torch_kernels() -> dict[str, str]:
     return {k: os.environ.get(k, "unpinned") for k in TORCH_KERNELS}
 
 
-def check_workers(address: str, timeout_s: float) -> None:
-    """Fail, naming the workers and the values to start them with, when the Dask workers at `address` run
-    other kernel pins than this process: their networks would train elsewhere, and only their starter can
-    pin them (before their torch starts)."""
+CONNECT_TIMEOUT_S = 5
+
+
+def check_cluster(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Fail fast, naming what to change, before any stage runs on the Dask scheduler at `address`: when no
+    scheduler answers there; when its workers run without this process's string-hashing salt (their
+    searches would not repeat); when they run other kernel pins (their networks would train elsewhere).
+    Only the workers' starter can fix the last two, before their Python starts."""
     from dask.distributed import Client
 
-    ours = torch_kernels()
-    with Client(address, timeout=f"{timeout_s}s") as client:
+    try:
+        client = Client(address, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError) as exc:
+        raise PipelineError(
+            f"execution.scheduler_address: no Dask scheduler answers at {address} within {timeout_s} s ({exc})"
+        ) from None
+    probe = "string hashing probe"
+    with client:
+        salted = sorted(w for w, h in client.run(hash, probe).items() if h != hash(probe))
+        ours = torch_kernels()
         unlike = {w: k for w, k in client.run(torch_kernels).items() if k != ours}
+    if salted:  # a nanny gives its worker HASH_SEED (dask's own) unless pre-spawn-environ says otherwise
+        raise PipelineError(
+            f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
+        )
     if unlike:
         pins = " ".join(f"{k}={v}" for k, v in ours.items() if v != "unpinned") or "those variables unset"
         raise PipelineError(

@@ -11,30 +11,13 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator
 import joblib
 from tqdm.auto import tqdm
 
-from pipeline import HASH_SEED
-from pipeline.engine.errors import PipelineError
-
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.config import ExecutionParams
-
-CONNECT_TIMEOUT_S = 5
 
 
 def n_workers(n_jobs: int) -> int:
     """Worker processes for `n_jobs`: the machine's cores for -1, else n_jobs itself."""
     return (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
-
-
-def check_scheduler(address: str) -> None:
-    """Fail fast, naming the address, when no Dask scheduler answers there."""
-    from dask.distributed import Client
-
-    try:
-        Client(address, timeout=f"{CONNECT_TIMEOUT_S}s").close()
-    except (OSError, TimeoutError) as exc:
-        raise PipelineError(
-            f"execution.scheduler_address: no Dask scheduler answers at {address} within {CONNECT_TIMEOUT_S} s ({exc})"
-        ) from None
 
 
 @contextmanager
@@ -45,17 +28,9 @@ def backend(execution: ExecutionParams, n_jobs: int) -> Iterator[int]:
         return
     from dask.distributed import Client, LocalCluster
 
-    if execution.scheduler_address:
-        check_scheduler(execution.scheduler_address)
-        client = Client(execution.scheduler_address, timeout=f"{CONNECT_TIMEOUT_S}s")
+    if execution.scheduler_address:  # its workers were checked before any stage (runner.run)
+        client = Client(execution.scheduler_address)
         cluster = None
-        probe = "string hashing probe"  # this process runs with HASH_SEED (the CLI re-executes with it)
-        salted = [w for w, h in client.run(hash, probe).items() if h != hash(probe)]
-        if salted:  # Dask's nanny gives workers HASH_SEED unless its pre-spawn-environ config says otherwise
-            client.close()
-            raise PipelineError(
-                f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
-            )
     else:
         cluster = LocalCluster(
             n_workers=n_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None

@@ -482,6 +482,8 @@ def run(
     """Run `targets` (default all) and whatever stale stages they depend on, holding the results
     folder's lock. Returns stage -> did work."""
     parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
+    if params.execution.backend == "dask" and params.execution.scheduler_address:
+        kernels.check_cluster(params.execution.scheduler_address)  # before any stage starts
     with results_lock(root, log):
         did: dict[str, bool] = {}
         for name in _with_upstream(list(targets or STAGE_ORDER)):

@@ -17,9 +17,8 @@ import numpy as np
 import trimesh
 from joblib import Parallel, delayed
 
-from pipeline.engine.errors import RobotError
 from pipeline.engine.parallel import n_workers
-from pipeline.labelling.robot import GEOMETRIES, Element, Geometry, Robot, load_robot
+from pipeline.labelling.robot import Element, Geometry, Robot, load_robot
 
 Pair = tuple[str, str]
 
@@ -113,11 +112,9 @@ class SelfCollisionChecker:
         acm: AllowedCollisionMatrix | None = None,
         **acm_options,
     ):
-        if geometry not in GEOMETRIES:
-            raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
+        elements = robot.link_elements(geometry)  # raises RobotError for an unknown geometry
         self.robot = robot
         self.geometry = geometry
-        elements = robot.link_elements(geometry)
         self.links = tuple(l for l in robot.link_names if l in elements)
         self.n_triangles = sum(
             len(e.mesh.faces) for els in elements.values() for e in els if e.kind == "mesh"

@@ -21,9 +21,8 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
-from pipeline.engine.errors import RobotError
 from pipeline.labelling.collision import AllowedCollisionMatrix, _fcl_objects, compute_acm
-from pipeline.labelling.robot import GEOMETRIES, Element, Geometry, Robot
+from pipeline.labelling.robot import Element, Geometry, Robot
 
 # coal calls two triangles (or a triangle and a primitive) touching when GJK's distance is under 1e-12 m,
 # but GJK stops once it knows that distance to its tolerance, 1e-6 m by default: pairs under a micrometre
@@ -63,8 +62,7 @@ class FastChecker:
         acm: AllowedCollisionMatrix | None = None,
         **acm_options,
     ):
-        if geometry not in GEOMETRIES:
-            raise RobotError(f"unknown geometry {geometry!r}; choose one of {list(GEOMETRIES)}")
+        elements = robot.link_elements(geometry)  # raises RobotError for an unknown geometry
         self.robot = robot
         self.geometry = geometry
         self.acm = acm if acm is not None else compute_acm(robot, geometry, **acm_options)
@@ -72,7 +70,6 @@ class FastChecker:
         # q's columns in Pinocchio's joint order; None where they already are (saves a copy per call)
         self._columns = None if np.array_equal(columns, np.arange(robot.dof)) else columns
         link_index = {l: i for i, l in enumerate(robot.link_names)}
-        elements = robot.link_elements(geometry)
         self.geometry_model = pin.GeometryModel()
         objects: dict[str, list[int]] = {}
         for link, link_elements in elements.items():

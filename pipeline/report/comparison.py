@@ -173,6 +173,13 @@ def mlp(study: Study) -> Render:
     )
 
 
+NETWORKS = {  # the paper's Table 3 networks, as the report names them
+    "NeRF": "8 x 256, ReLU, the input concatenated to the 6th layer's input",
+    "NeRF_MLP": "9 x 256 + 128, linear 8th layer, sigmoid 10th",
+    "NeRF_MLP+BN": "NeRF_MLP with batch norm before each ReLU",
+}
+
+
 def nets(study: Study) -> Render:
     """From train's runs: table comparison-nets (the paper's Table 3 networks, fixed frequencies), figure
     accuracy-nets (with the learned-frequency variants) and their section."""
@@ -180,12 +187,16 @@ def nets(study: Study) -> Render:
     fixed = (
         statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
     )  # the paper's Table 3 networks
+    trained = [m for m in NETWORKS if m in set(cmp.model[fixed])]
+    left_out = [m for m in NETWORKS if m not in trained]
     heading = [
         "",
         "## NeRF-like networks with and without positional encoding (paper Table 3)",
         "",
-        "The paper's three networks (its Fig. architectures b-d) in PyTorch, not searched: NeRF (8 x 256, ReLU, the input concatenated to the 6th layer's input), "
-        "NeRF_MLP (9 x 256 + 128, linear 8th layer, sigmoid 10th) and NeRF_MLP+BN (batch norm before each ReLU). The encoding is the network's first layer.",
+        f"Of the paper's three networks (its Fig. architectures b-d), {len(trained)} in PyTorch, not searched: "
+        + "; ".join(f"{m} ({NETWORKS[m]})" for m in trained)
+        + (f" ({', '.join(left_out)}: not in this profile's `train.nets`)" if left_out else "")
+        + ". The encoding is the network's first layer.",
         "",
     ]
     return _section(

@@ -12,6 +12,7 @@ import pandas as pd
 from scipy.optimize import curve_fit
 
 from pipeline.labelling.dataset import Splits
+from pipeline.learning.decide import collides
 from pipeline.learning.nets import NetClassifier
 
 
@@ -76,8 +77,8 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
     t = time.perf_counter()
     clf.fit(pool_q[:n], pool_y[:n])
     fit_s = time.perf_counter() - t
-    acc = {"train": float((clf.predict(pool_q[:n]) == pool_y[:n]).mean())}
-    acc |= {s: float((clf.predict(splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
+    acc = {"train": float((collides(clf, pool_q[:n]) == pool_y[:n]).mean())}
+    acc |= {s: float((collides(clf, splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
     return (
         {k: task[k] for k in ("n_train", "L", "trial")}
         | {"n_updates": clf.n_updates_, "capped": clf.capped_}

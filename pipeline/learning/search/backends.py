@@ -24,6 +24,7 @@ import pandas as pd
 from sklearn.model_selection import StratifiedShuffleSplit
 
 from pipeline.engine.errors import PipelineError
+from pipeline.learning.decide import collides
 from pipeline.learning.families import family as family_of
 from pipeline.learning.search import autosklearn_worker
 from pipeline.learning.search.builder import build_estimator
@@ -94,14 +95,15 @@ def holdout(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
 def holdout_accuracy(
     family: str, config: dict, X: np.ndarray, y: np.ndarray, mlp: MLPSchedule, seed: int
 ) -> float:
-    """Accuracy on holdout()'s 33% of (X, y) of `family` with `config`, fitted on the other 67%."""
+    """Accuracy on holdout()'s 33% of (X, y) of `family` with `config`, fitted on the other 67%, with
+    the rule every scored model is scored by (decide.collides)."""
     X_tr, y_tr, X_va, y_va = holdout(X, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # convergence warnings are expected inside a budgeted search
         model = build_estimator(family, config, X.shape[1], mlp.max_epochs, mlp.patience, seed).fit(
             X_tr, y_tr
         )
-    return float((model.predict(X_va) == y_va).mean())
+    return float((collides(model, X_va) == y_va).mean())
 
 
 def _trial_key(config: dict, seed: int) -> str:
