@@ -10,4 +10,8 @@ if any(os.environ.get(k) != v for k, v in PINNED.items()):  # they must be set b
 
 from pipeline.cli import main  # noqa: E402  (after the re-exec: the pins must precede the imports)
 
-sys.exit(main())
+try:
+    sys.exit(main())
+except BrokenPipeError:  # `... | head`: the reader left; Python's documented way to exit quietly
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    sys.exit(1)

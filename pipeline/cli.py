@@ -1,6 +1,7 @@
 """Command line: `python -m pipeline run [STAGE...]`, `python -m pipeline status`,
 `python -m pipeline check --model PATH q1 ... qn` (an exported learned checker) and
-`python -m pipeline robots` (the study across robots of robots.yaml)."""
+`python -m pipeline robots` (the study across robots of robots.yaml) and `python -m pipeline compare A B`
+(two runs' report tables, cell by cell and verdict by verdict)."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ def parser() -> argparse.ArgumentParser:
     _add_stage_commands(sub)
     _add_check(sub)
     _add_robots(sub)
+    _add_compare(sub)
     return ap
 
 
@@ -102,6 +104,29 @@ def _add_robots(sub) -> None:
     r.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
 
 
+def _add_compare(sub) -> None:
+    c = sub.add_parser(
+        "compare",
+        help="two report folders (two runs): equal cells per table and the corrected verdicts; exit 1 when a verdict differs",
+    )
+    c.add_argument("a", type=Path, help="a report folder (e.g. results/report)")
+    c.add_argument("b", type=Path, help="the other")
+    c.add_argument(
+        "--show", type=int, default=5, help="differing cells listed per table (default: %(default)s)"
+    )
+
+
+def _compare(args) -> int:
+    from pipeline.report import two_reports
+
+    for folder in (args.a, args.b):
+        if not any(folder.glob("*.csv")):
+            raise PipelineError(f"{folder}: no report tables (*.csv) there")
+    text, same = two_reports.render(args.a, args.b, args.show)
+    print(text)
+    return 0 if same else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, or 2
     after printing a PipelineError to stderr."""
@@ -109,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "check":
             return _check(args)
+        if args.command == "compare":
+            return _compare(args)
         if args.command == "robots":
             from pipeline.studies import robots_study
 

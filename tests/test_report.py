@@ -1,6 +1,9 @@
 """The report built from a small fixture of metrics (no training), checked against scipy and by hand:
 choices on the validation split, accuracies from the test split, the p-value guard."""
 
+import subprocess
+import sys
+
 import matplotlib.colors
 import numpy as np
 import pandas as pd
@@ -8,10 +11,20 @@ import pytest
 from scipy import stats
 
 from pipeline.learning import paper_results
-from pipeline.report import architectures, common, comparison, convergence, frequencies, samplesize, synthetic
+from pipeline.report import (
+    architectures,
+    common,
+    comparison,
+    convergence,
+    frequencies,
+    samplesize,
+    synthetic,
+    two_reports,
+)
 from pipeline.report import safety as safety_section
 from pipeline.report import timing as timing_section
 from pipeline.studies import statistics
+from tests.conftest import ROOT
 from tests.figures import closed_figures, colour_pixels, png_pixels
 
 # per model: (family, architecture, search L) -> validation means and test means at L = 0, 1, 2.
@@ -570,3 +583,44 @@ def test_fidelity_names_the_exports_that_differ_from_their_model_and_why():
     assert text.startswith("KNN3 differs by up to 0.034 on 98.8% of the test rows (skl2onnx")
     assert "The other 2 ONNX graphs answer as the models they were exported from to within 2e-06" in text
     assert export._fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")
+
+
+def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
+    """Two runs' tables as the report writes them: the same runs give every cell equal; a moved cell is
+    counted and measured, not a verdict; a flipped correction is a changed verdict, and `compare` exits 1
+    naming the table, model and row."""
+    cmp = statistics.corrected(statistics.compare(runs, 0.05), 0.05)
+    table = comparison.comparison_table(cmp[statistics.in_table(cmp, "mlp")], paper_results.COMPARISON_MLP)
+    a, b = tmp_path / "a", tmp_path / "b"
+    for folder in (a, b):
+        folder.mkdir()
+        common.write_table(table, folder, "comparison-mlp", "caption")
+    diffs, found, alone = two_reports.compare(a, b)
+    assert [d.equal for d in diffs] == [d.cells for d in diffs] == [table.size] and not alone
+    expected = {
+        m: ("up" if g > 0 else "down") if s else "n.s."
+        for m, g, s in zip(cmp.model, cmp.gain_points, cmp.significant_holm)
+        if m in table.columns
+    }
+    assert {v.column: v.a for v in found} == expected and all(v.a == v.b for v in found)
+
+    moved = table.copy()
+    moved.loc["FNR with", "MLP3"] = float(moved.loc["FNR with", "MLP3"]) + 0.25
+    common.write_table(moved, b, "comparison-mlp", "caption")
+    (diff,), found, _ = two_reports.compare(a, b)
+    assert diff.equal == table.size - 1 and diff.largest == pytest.approx(0.25, abs=1e-4)
+    assert all(v.a == v.b for v in found)
+
+    holm = next(r for r in table.index if r.startswith("p (Holm"))
+    flipped = table.copy()
+    target = next(m for m, v in expected.items() if v != "n.s.")
+    flipped.loc[holm, target] = str(flipped.loc[holm, target]).replace("*", "").strip()
+    common.write_table(flipped, b, "comparison-mlp", "caption")
+    done = subprocess.run(
+        [sys.executable, "-m", "pipeline", "compare", str(a), str(b)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert done.returncode == 1, done.stderr
+    assert f"comparison-mlp | {target} | {holm}: {expected[target]} -> n.s." in done.stdout
