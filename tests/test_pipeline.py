@@ -332,8 +332,9 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
 
 
 def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
-    """A copy of the project: editing pipeline/engine/errors.py's code (no stage imports it directly) makes every
-    stage stale, and `status` names the file; editing its docstring or a comment leaves all fresh."""
+    """A copy of the project: editing pipeline/engine/errors.py's code (encode imports it only indirectly) makes
+    exactly the stages whose imports reach it stale, and `status` names the file; editing its docstring or a
+    comment leaves all fresh."""
     assert "errors" not in (
         ROOT / "stages" / "encode.py"
     ).read_text() and "pipeline/engine/errors.py" in runner.code_closure("stages.encode")
@@ -350,9 +351,13 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     assert again.stdout.count("fresh") == len(runner.STAGE_ORDER), again.stdout
     errors.write_text(source + "\nEDITED = 1\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
-    assert len(stale) == len(runner.STAGE_ORDER) and all(
-        " stale " in line and "code changed: pipeline/engine/errors.py" in line for line in stale
-    ), stale
+    importers = {
+        s for s in runner.STAGE_ORDER if "pipeline/engine/errors.py" in runner.code_closure(f"stages.{s}")
+    }
+    assert len(stale) == len(runner.STAGE_ORDER), stale
+    for name, line in zip(runner.STAGE_ORDER, stale):  # status lists the stages in order
+        changed = " stale " in line and "code changed: pipeline/engine/errors.py" in line
+        assert changed == (name in importers), line
 
 
 @pytest.mark.parametrize(
