@@ -11,16 +11,16 @@ robots:                    # name -> its `robot` section (package:// URDFs resol
     joints: [arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, arm_7_joint]
 params:                    # shared by every robot: the same rows, grid, repeats and models
   generate: {n_train: 56000}  # training rows per robot (70:20:10 as usual), the tables' count: the bundled robot's gain appears near 50,000 (samplesize)
-  encode: {L: [0, 1, 2, 3, 5]}  # dense where the best L lie on the bundled robot
+  encode: {L: [0, 1, 3]}  # the main tables' classical grid: no encoding, the smallest, the search's (every best L on the bundled robot is 1); 10 paired repeats of L 0-5 on five robots do not fit a session on 2 cores
   search:
     families: {xgboost: [0]}  # the booster, searched once at L = 0 and trained at every L of train.other_L
     n_trials: 12
   train:
     repeats: 10             # the paper's 10, paired (repeat i: seed i and the same rows at every L)
     paper_architectures: [3]  # the paper's MLP3 (3 x 51, ReLU) in the PyTorch engine
-    other_L: [0, 1, 2, 3, 5]
-    nets: {nerf_mlp: [fixed]}  # the paper's NeRF_MLP
-    net_L: [0, 1]          # NeRF_MLP is most of the cost (~90 s a fit): raw against its best L on the bundled robot
+    other_L: [0, 1, 3]
+    nets: {}               # none: NeRF_MLP (~90 s a fit) was most of the cost, and 10 paired repeats of it on five robots do not fit a session on 2 cores; the main tables test the networks
+    net_L: [0, 1]          # (no network trains; report.loss_L must be one of these)
   report: {loss_L: 1}      # must be one of train.net_L (the robots study uses none of the report)
-models: [XGB0, MLP3 (paper), NeRF_MLP]  # compared per robot: L = 0 against the L chosen on validation
+models: [XGB0, MLP3 (paper)]  # compared per robot: L = 0 against the L chosen on validation
 alpha: 0.05                # significance level of the paired t-tests after Holm's correction over the study's table
