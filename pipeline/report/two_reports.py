@@ -42,7 +42,7 @@ class Verdict:
 
 def read_table(path: Path) -> pd.DataFrame:
     """A report CSV as strings, its first column as the row labels (a label's later occurrences as
-    'label #2', ... and likewise columns, so that every cell has one address)."""
+    'label #2', ...; pandas already renames repeated columns), so that every cell has one address."""
     table = pd.read_csv(path, dtype=str, keep_default_na=False)
     labels = table.iloc[:, 0]
     count = labels.groupby(labels).cumcount()
@@ -55,8 +55,8 @@ def _numbers(cell: str) -> list[float]:
 
 
 def diff_table(name: str, a: pd.DataFrame, b: pd.DataFrame) -> TableDiff:
-    """Cell by cell over the rows and columns both tables have (a row or column in one only counts as
-    differing cells)."""
+    """Cell by cell over the rows and columns of either table (a cell that one table lacks reads
+    '(absent)' and differs)."""
     rows = list(dict.fromkeys([*a.index, *b.index]))
     cols = list(dict.fromkeys([*a.columns, *b.columns]))
     equal, largest, differing = 0, 0.0, []
