@@ -45,10 +45,9 @@ lock:
 reproduce: $(STAMP)
 	$(PY) -m pipeline run --profile $(PROFILE)
 
-# The study across robots (robots.yaml): the other robots' URDFs and meshes come from example-robot-data's wheel,
-# whose ament index lies in cmeel's prefix inside site-packages.
+# The study across robots (robots.yaml): the other robots' URDFs and meshes come from example-robot-data's wheel
+# (in the lock file), whose ament index lies in cmeel's prefix inside site-packages.
 robots: $(STAMP)
-	$(PY) -m pip install --quiet "example-robot-data==6.0.0"
 	AMENT_PREFIX_PATH="$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cmeel.prefix$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" $(PY) -m pipeline robots
 
 status: $(STAMP)

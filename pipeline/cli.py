@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.engine import runner
+from pipeline.engine import runner, signals
 from pipeline.engine.config import DEFAULT_PROFILE, load_params
 from pipeline.engine.errors import PipelineError
 
@@ -127,24 +127,39 @@ def _compare(args) -> int:
     return 0 if same else 1
 
 
+# A loky worker whose memory grew 300 MB past its start (PyTorch's and numpy's allocators keep what a fit
+# used) exits after its task and loky starts another: no task is lost, but the warning reads as a failure.
+warnings.filterwarnings("ignore", "A worker stopped while some jobs were given to the executor", UserWarning)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, or 2
-    after printing a PipelineError to stderr."""
+    """Parse `argv` (None: sys.argv[1:]) and run its command; returns the exit status: 0, 2 after printing a
+    PipelineError to stderr, or 128 + the signal's number after a stop signal (pipeline.engine.signals)."""
     args = parser().parse_args(argv)
     try:
-        if args.command == "check":
-            return _check(args)
-        if args.command == "compare":
-            return _compare(args)
-        if args.command == "robots":
-            from pipeline.studies import robots_study
-
-            robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
-            return 0
-        return _stages(args)
+        with signals.stop_on_signals():
+            return _command(args)
     except PipelineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except signals.Stopped as stop:
+        signals.end_children()
+        print(f"stopped by {stop}: finished stages and units are kept; run again to resume", file=sys.stderr)
+        return 128 + stop.signum
+
+
+def _command(args) -> int:
+    """The parsed command, run."""
+    if args.command == "check":
+        return _check(args)
+    if args.command == "compare":
+        return _compare(args)
+    if args.command == "robots":
+        from pipeline.studies import robots_study
+
+        robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
+        return 0
+    return _stages(args)
 
 
 def _stages(args) -> int:

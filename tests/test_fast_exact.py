@@ -1,13 +1,18 @@
 """pipeline.labelling.fast_exact: the compiled checker gives SelfCollisionChecker's labels, configuration by
-configuration, on the default robot's two models and on hand-made robots."""
+configuration, on the default robot's two models, on hand-made robots, and over long call sequences on
+robots of example-robot-data."""
 
 from __future__ import annotations
+
+import sysconfig
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from pipeline.engine.errors import RobotError
+from pipeline.labelling import fast_exact
 from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker, compute_acm
 from pipeline.labelling.fast_exact import FastChecker
 from pipeline.labelling.robot import load_robot
@@ -145,3 +150,45 @@ def test_bad_input_is_refused(toy_urdf):
         FastChecker(toy, "coarse")
     with pytest.raises(RobotError, match="shape"):
         FastChecker(toy, "precise", n_samples=20).check(np.zeros((3, 5)))
+
+
+ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data"  # the wheel
+LONG_RUN = 20_000  # calls on one checker object: coal's incremental broad phase went wrong after thousands
+
+
+def stateless(fast: FastChecker, q: np.ndarray) -> np.ndarray:
+    """Every enabled pair tested in turn with no broad phase at all (Pinocchio's computeCollisions on fresh
+    GeometryData): nothing a call sequence could corrupt."""
+    data = pin.GeometryData(fast.geometry_model)
+    for request in data.collisionRequests:
+        request.gjk_tolerance = fast_exact.GJK_TOLERANCE
+    q = q if fast._columns is None else q[:, fast._columns]
+    return np.array(
+        [pin.computeCollisions(fast.model, fast.data, fast.geometry_model, data, x, True) for x in q]
+    )
+
+
+@pytest.mark.parametrize(
+    "urdf, geometry",
+    [
+        (None, "precise"),  # the default robot
+        ("baxter_description/urdf/baxter.urdf", "precise"),  # two arms, 15 joints
+        ("baxter_description/urdf/baxter.urdf", "simplified"),  # cylinders and boxes
+        ("tiago_description/robots/tiago.urdf", "simplified"),  # 47 joints (wheels, torso, arm, head, hand)
+    ],
+)
+def test_long_call_sequences_keep_the_labels(urdf, geometry):
+    """With coal's DynamicAABBTreeArray manager, Baxter's simplified model called 84 % of these colliding
+    where 99 % are, and TIAGo's 33 % where 90 % are: the last calls of 20,000 answered otherwise than a
+    checker with no broad phase on 1,035 and 1,002 of 2,000."""
+    bot = load_robot(urdf and ERD / "robots" / urdf, packages={"example-robot-data": str(ERD)})
+    acm = compute_acm(bot, geometry, n_samples=300)
+    fast = FastChecker(bot, geometry, acm)
+    q = bot.sample(LONG_RUN, np.random.default_rng(11))
+    labels = fast.check(q)  # one C++ call per configuration, all on this one object
+    tail = slice(LONG_RUN - 1000, None)
+    np.testing.assert_array_equal(labels[tail], stateless(fast, q[tail]))
+    last = slice(LONG_RUN - 200, None)
+    truth = SelfCollisionChecker(bot, geometry, acm).check(q[last], n_jobs=1)
+    assert 0 < truth.mean() < 1
+    np.testing.assert_array_equal(labels[last], truth)

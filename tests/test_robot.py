@@ -142,10 +142,14 @@ def test_idle_joints_are_found_by_kinematics_and_by_labels(tmp_path):
     assert bot.joint_names == ("j1", "j2", "wheel_joint", "sensor_joint")
     checker = SelfCollisionChecker(bot, "precise", n_samples=200, seed=0)
     idle = idle_joints.idle_joints(checker, 400, 0)
-    assert idle == {
-        "wheel_joint": "re-drawing it changed none of 400 random configurations' labels",
-        "sensor_joint": "moves no link of a checked pair relative to the other",
-    }
+    assert (
+        idle
+        == {
+            "wheel_joint": "re-drawing it changed none of 400 random configurations' labels: it changes fewer "
+            "than 0.75% of them (95 % upper bound); name the joints in robot.joints to keep it",  # 1 - 0.05^(1/400)
+            "sensor_joint": "moves no link of a checked pair relative to the other",
+        }
+    )
     rng = np.random.default_rng(1)
     q = bot.sample(300, rng)
     base = checker.check(q)

@@ -317,8 +317,7 @@ def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
             "params": params_slice(resolved, dec.params),
             "deps": {d: parts[d]["key"] for d in dec.deps},
             "code": code_closure(f"stages.{name}"),
-            "packages": package_versions(dec.packages)
-            | (kernels.torch_kernels() if "torch" in dec.packages else {}),
+            "packages": package_versions(dec.packages) | kernels.kernel_pins(),
             "inputs": stage_module(name).fingerprint(params) if dec.fingerprints else {},
         }
         part["key"] = hashlib.sha256(json.dumps({"stage": name, **part}, sort_keys=True).encode()).hexdigest()

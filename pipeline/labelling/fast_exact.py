@@ -1,5 +1,5 @@
 """The exact self-collision checker in compiled code: Pinocchio's forward kinematics and coal's (an FCL
-fork) broad phase and narrow phase, one C++ call per configuration, on the meshes, primitives and
+fork) stateless broad phase and narrow phase, one C++ call per configuration, on the meshes, primitives and
 allowed-collision matrix of `pipeline.labelling.collision.SelfCollisionChecker`, whose labels it gives.
 
 Same geometry: a link's meshes merged into one OBBRSS BVH of the same triangles, each box, cylinder and
@@ -92,8 +92,12 @@ class FastChecker:
         self.geometry_data = pin.GeometryData(self.geometry_model)
         for request in self.geometry_data.collisionRequests:
             request.gjk_tolerance = GJK_TOLERANCE
-        # the broad phase that measured fastest on the default robot's two models (mean and median)
-        self._manager = pin.BroadPhaseManager_DynamicAABBTreeArrayCollisionManager(
+        # A broad phase whose only state is each object's box, recomputed every call, so no call sequence can
+        # change an answer. coal's incremental DynamicAABBTreeArray manager missed collisions on Baxter and
+        # TIAGo (2,267 of 20,000 answers differed from a fresh checker's after 20,000 calls, all missed
+        # collisions); the naive one agrees with the manager-free computeCollisions over long sequences on
+        # four robots (tests/test_fast_exact.py) at no measured cost (benchmarks/bench_exact.py).
+        self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geometry_model, self.geometry_data
         )
 

@@ -1,6 +1,8 @@
 """Configuration joints that change nothing, left out of a robot's inputs when `robot.joints` is null:
 a joint that moves no link of a checked pair relative to the other, or whose re-randomisation changes
-no label of random configurations (TIAGo's wheels, each turning about its own axis)."""
+no label of random configurations (TIAGo's wheels, each turning about its own axis). The second can only
+promise a bound: a joint that changes 1 label in 2,000 passes 2,000 samples about a third of the time, so
+its reason gives the 95 % upper bound on what it changes, and a joint that changes any label is kept."""
 
 from __future__ import annotations
 
@@ -29,8 +31,17 @@ def idle_joints(checker: SelfCollisionChecker, n: int, seed: int) -> dict[str, s
         redrawn = q.copy()
         redrawn[:, i] = rng.uniform(robot.lower[i], robot.upper[i], n)
         if np.array_equal(checker.check(redrawn), labels):
-            idle[joint] = f"re-drawing it changed none of {n} random configurations' labels"
+            idle[joint] = (
+                f"re-drawing it changed none of {n} random configurations' labels: it changes fewer than "
+                f"{change_bound(n):.2%} of them (95 % upper bound); name the joints in robot.joints to keep it"
+            )
     return idle
+
+
+def change_bound(n: int, confidence: float = 0.95) -> float:
+    """The one-sided Clopper-Pearson upper bound on the share of labels a joint changes when re-drawing it
+    changed none of `n`: 1 - (1 - confidence)^(1/n) (about 3/n at 95 %)."""
+    return 1.0 - (1.0 - confidence) ** (1.0 / n)
 
 
 def active_robot(

@@ -7,6 +7,7 @@ import functools
 
 import pandas as pd
 
+from pipeline.engine import kernels
 from pipeline.learning import paper_results
 from pipeline.learning.families import FAMILIES, RF_TREES
 from pipeline.report.common import Render, Study, engine_rule
@@ -129,6 +130,9 @@ def _header(study: Study) -> dict:
             resolved, study.stages["train"]["packages"].get("torch", "not installed")
         ),
         "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
+        "kernel and thread pins": ", ".join(
+            f"{k}={study.stages['train']['packages'].get(k, 'unpinned')}" for k in kernels.PINS
+        ),
         "timed on": _machine(study.stages["timing"]["summary"].get("machine")),
         "compute time per stage [s]": ", ".join(f"{s} {st['seconds']:.0f}" for s, st in study.stages.items()),
     }
