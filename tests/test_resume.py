@@ -1,6 +1,7 @@
 """Resume after a real SIGKILL: the CLI runs as a subprocess on the default robot, is killed in the middle
 of generate, then of search, then of train; each rerun reuses the finished units, and the final results
-equal those of a run that was never interrupted."""
+equal those of a run that was never interrupted. Then a damaged unit cache heals, and a SIGTERM to the
+CLI alone ends its workers."""
 
 import json
 import os
@@ -11,6 +12,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import psutil
 import pytest
 
 from pipeline.engine import runner
@@ -113,6 +115,70 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
         pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
     )
+
+    # A damaged cache: one unit truncated (a full disk), one artefact edited. status names both; the next
+    # run fits that unit alone again, and the tables are the undamaged run's.
+    unit = sorted((b / ".units" / "train").glob("[!.]*.json"))[1]
+    unit.write_text(unit.read_text()[:40])
+    runs = runner.artefact(b, "train", "runs")
+    runs.write_text(runs.read_text().replace("0.", "1.", 1))
+    status = run_to_end([*cli(killed)[:3], "status", "--params", str(killed)], 120, cwd=ROOT)
+    train = next(line for line in status.stdout.splitlines() if line.startswith("train "))
+    assert (
+        "stale" in train
+        and "runs.csv edited" in train
+        and f"damaged units in .units/train/: {unit.name}" in train
+    )
+    healed = run_to_end(cli(killed), 600, cwd=ROOT)
+    assert healed.returncode == 0, healed.stderr[-3000:]
+    assert f"[train] rebuilding 1 damaged unit(s): {unit.stem}" in healed.stdout
+    assert summary(b, "train")["fitted"] == 1
+    pd.testing.assert_frame_equal(
+        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+    )
+    assert "[report] fresh" in healed.stdout  # train's key is unchanged: nothing downstream reruns
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+@pytest.mark.slow
+def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path):
+    """`kill PID` (what timeout, Slurm, systemd and CI send) during train with 2 loky workers: the CLI exits
+    143 within 10 s, none of its processes outlives it, no joblib memory-map folder is left in /dev/shm,
+    and the next run resumes from the finished units."""
+    params = write_params(tmp_path, "smoke", **SECTIONS)
+    root = tmp_path / "results"
+    cmd = [*cli(params)[:-1], "2"]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
+    try:
+        deadline = time.time() + 300
+        while not list(root.glob(".units/train/[!.]*.json")) or len(_descendants(proc.pid)) < 2:
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            assert time.time() < deadline, "train never started its workers"
+            time.sleep(0.05)
+        children = _descendants(proc.pid)
+        proc.send_signal(signal.SIGTERM)  # to the CLI alone, not its group
+        err = proc.communicate(timeout=10)[1].decode()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
+    assert "stopped by SIGTERM" in err
+    _, alive = psutil.wait_procs(children, timeout=2)
+    assert not alive, [p.cmdline() for p in alive]
+    assert not list(Path("/dev/shm").glob(f"joblib_memmapping_folder_{proc.pid}_*"))
+    assert not (root / "train" / "stage.json").exists() and not list((root / ".tmp").glob("train-*"))
+    resumed = run_to_end([*cmd, "train"], 600, cwd=ROOT)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert summary(root, "train")["reused"] >= 1
 
 
 def _running(pid: int) -> bool:

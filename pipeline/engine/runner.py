@@ -7,8 +7,9 @@ an artefact's file name is spelt once, and a stage that writes anything undeclar
 of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
 source of every project module it imports directly or not (imports for type checking aside, so the
 runner and the config are in no key), the package versions and the fingerprint;
-stage.json records each part, so `status` can say which one changed, and the hash of every output, so
-`status` names an artefact edited or deleted since. The run order comes from the DEPS (topological).
+stage.json records each part, so `status` can say which one changed, and the hash of every output and
+unit file, so `status` names an artefact edited or deleted since, or a unit damaged (and the next run
+fits that unit again, reusing the rest). The run order comes from the DEPS (topological).
 Work happens in a temporary folder renamed into place on success, so a killed run leaves nothing a
 later run would trust. Long stages keep finished units in <root>/.work/<stage>-<key>/ and a rerun after
 a kill continues from them; a stage whose units should survive a params edit keys each by its own inputs
@@ -352,8 +353,10 @@ def read_stage(root: Path, name: str) -> dict | None:
 
 def output_files(folder: Path) -> dict[str, list]:
     """[size, mtime_ns, sha256] of every file a stage wrote, by path relative to its folder (its record
-    and resolved params aside): what `status` checks an artefact against."""
+    and resolved params aside): what `status` checks an artefact (or a unit) against."""
     out = {}
+    if not folder.is_dir():
+        return out
     for f in sorted(folder.rglob("*")):
         if f.is_file() and f.name not in (STAGE_FILE, RESOLVED_PARAMS):
             st = f.stat()
@@ -369,19 +372,58 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def tampered(folder: Path, recorded: dict[str, list]) -> list[str]:
-    """The recorded outputs of a stage that are now missing or whose content changed (size and mtime
+def _changed(folder: Path, recorded: dict[str, list]) -> dict[str, str]:
+    """Recorded file -> 'deleted' or 'edited' where it is now missing or its content changed (size and mtime
     unchanged is trusted; otherwise the file is hashed, so a touch alone changes nothing)."""
-    bad = []
+    bad = {}
     for rel, (size, mtime_ns, sha) in recorded.items():
         f = folder / rel
         if not f.is_file():
-            bad.append(f"{rel} deleted")
+            bad[rel] = "deleted"
             continue
         st = f.stat()
         if (st.st_size, st.st_mtime_ns) != (size, mtime_ns) and _sha256(f) != sha:
-            bad.append(f"{rel} edited")
+            bad[rel] = "edited"
     return bad
+
+
+def tampered(folder: Path, recorded: dict[str, list]) -> list[str]:
+    """The recorded outputs of a stage that are now missing or whose content changed."""
+    return [f"{rel} {what}" for rel, what in _changed(folder, recorded).items()]
+
+
+def _parses(path: Path) -> bool:
+    try:
+        json.loads(path.read_text())
+        return True
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False
+
+
+def damaged_units(units: Path, recorded: dict[str, list]) -> list[str]:
+    """The unit files of a stage's <root>/.units/<stage>/ that would feed it bad data: a file whose content
+    differs from what the stage's last finished run recorded, or a JSON file that does not parse (a unit
+    written since, by a run that was killed, has no record). A deleted unit is not damaged: it is refit."""
+    if not units.is_dir():
+        return []
+    edited = {rel for rel, what in _changed(units, recorded).items() if what == "edited"}
+    fresh = {rel for rel in recorded if rel not in edited}
+    unparsed = {
+        str(f.relative_to(units))
+        for f in units.glob("[!.]*.json")  # a dot-file is an atomic write in flight, not a unit
+        if str(f.relative_to(units)) not in fresh and not _parses(f)
+    }
+    return sorted(edited | unparsed)
+
+
+def _heal(units: Path, damaged: list[str], log) -> None:
+    """Remove every file of each damaged unit (a unit is the files of one stem, as key.json and key.joblib),
+    so that the stage fits that unit again and reuses the rest."""
+    stems = {Path(rel).stem for rel in damaged}
+    for f in units.iterdir():
+        if f.stem in stems:
+            f.unlink()
+    log(f"rebuilding {len(stems)} damaged unit(s): {', '.join(sorted(stems))}")
 
 
 def _changes(old: dict, new: dict) -> list[str]:
@@ -411,11 +453,15 @@ def staleness(root: Path, name: str, part: dict) -> tuple[str, str]:
     done = read_stage(root, name)
     if done is None:
         return "missing", "never run (or its last run did not finish)"
+    units = damaged_units(root / UNITS_DIR / name, done.get("units", {}))
+    damaged = f"damaged units in {UNITS_DIR}/{name}/: {', '.join(units)}" if units else ""
     if done["key"] != part["key"]:
-        return "stale", why_stale(done, part)
-    damaged = tampered(root / name, done.get("outputs", {}))
-    if damaged:
-        return "stale", "outputs changed since the run: " + ", ".join(damaged)
+        return "stale", "; ".join(filter(None, (why_stale(done, part), damaged)))
+    changed = tampered(root / name, done.get("outputs", {}))
+    if changed or units:
+        return "stale", "; ".join(
+            filter(None, (changed and "outputs changed since the run: " + ", ".join(changed), damaged))
+        )
     return "fresh", f"key {part['key'][:12]}, built {done['finished']}"
 
 
@@ -500,6 +546,10 @@ def _run_stage(
         return False
     mod = stage_module(name)  # only now: a fresh stage's heavy imports (torch, ONNX) are never needed
     log(f"[{name}] running (key {key[:12]})" + (f": {why}" if state == "stale" else ""))
+    units = root / UNITS_DIR / name
+    damaged = damaged_units(units, (read_stage(root, name) or {}).get("units", {}))
+    if damaged:
+        _heal(units, damaged, lambda text: log(f"[{name}] {text}"))
     tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -528,7 +578,8 @@ def _run_stage(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     seconds = round(time.time() - start, 3)
-    _commit(root, name, tmp, resolved, {"stage": name, **part, "seconds": seconds, "summary": summary})
+    record = {"stage": name, **part, "seconds": seconds, "summary": summary, "units": output_files(ctx.units)}
+    _commit(root, name, tmp, resolved, record)
     shutil.rmtree(work, ignore_errors=True)
     log(f"[{name}] done in {seconds:.1f} s")
     return True
