@@ -64,6 +64,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_training.py
 	$(PY) benchmarks/bench_batched.py
 	$(PY) benchmarks/bench_exact.py
+	$(PY) benchmarks/bench_broad_phase.py
 	$(PY) benchmarks/bench_spheres.py
 
 autosklearn-env: $(ASKL)/.installed

@@ -146,6 +146,16 @@ def main(argv: list[str] | None = None) -> int:
         signals.end_children()
         print(f"stopped by {stop}: finished stages and units are kept; run again to resume", file=sys.stderr)
         return 128 + stop.signum
+    except Exception as exc:
+        distributed = sys.modules.get("distributed")  # loaded only where a stage ran on Dask
+        if distributed is None or not isinstance(exc, distributed.KilledWorker):
+            raise
+        print(
+            f"error: Dask lost every worker it gave one task to ({exc}); finished stages and units are kept: "
+            "start workers and run again to resume",
+            file=sys.stderr,
+        )
+        return 2
 
 
 def _command(args) -> int:

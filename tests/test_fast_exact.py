@@ -178,9 +178,8 @@ def stateless(fast: FastChecker, q: np.ndarray) -> np.ndarray:
     ],
 )
 def test_long_call_sequences_keep_the_labels(urdf, geometry):
-    """With coal's DynamicAABBTreeArray manager, Baxter's simplified model called 84 % of these colliding
-    where 99 % are, and TIAGo's 33 % where 90 % are: the last calls of 20,000 answered otherwise than a
-    checker with no broad phase on 1,035 and 1,002 of 2,000."""
+    """With coal's DynamicAABBTreeArray manager, the last 1,000 of these 20,000 calls answered otherwise
+    than a checker with no broad phase on 109 (Baxter precise), 1 (Baxter simplified) and 607 (TIAGo)."""
     bot = load_robot(urdf and ERD / "robots" / urdf, packages={"example-robot-data": str(ERD)})
     acm = compute_acm(bot, geometry, n_samples=300)
     fast = FastChecker(bot, geometry, acm)

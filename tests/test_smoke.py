@@ -13,6 +13,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -477,11 +478,37 @@ def dask_cluster(tmp_path):
 @pytest.mark.slow
 def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     """A second run from scratch, in another folder, on a Dask scheduler and workers running as separate
-    processes (as on a cluster: nothing shared but the network): the same searches and accuracies."""
+    processes (as on a cluster: nothing shared but the network), one worker killed in the middle of train
+    (its nanny starts another, the scheduler gives its task to a live one): the same searches and
+    accuracies."""
+    from dask.distributed import Client
+
     params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
-    again = run_to_end(built.cmd(params), 900, cwd=ROOT, env=env(tmp_path))
-    assert again.returncode == 0, again.stderr[-3000:]
     other = tmp_path / "results" / "smoke"
+    run = subprocess.Popen(
+        built.cmd(params),
+        cwd=ROOT,
+        env=env(tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.time() + 600
+        while not list(other.glob(".units/train/[!.]*.json")):
+            assert run.poll() is None, run.stderr.read()[-3000:]
+            assert time.time() < deadline, "train never finished a unit"
+            time.sleep(0.1)
+        with Client(dask_cluster, timeout="30s") as client:
+            lost = next(iter(client.run(os.getpid).values()))
+            os.kill(lost, signal.SIGKILL)  # mid-train: the other worker is busy, this one held a task too
+            _, err = run.communicate(timeout=900)
+            assert lost not in client.run(os.getpid).values()
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+    assert run.returncode == 0, err[-3000:]
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
     for_both = [
         json.loads(runner.artefact(r, "search", "incumbents").read_text()) for r in (built.root, other)
