@@ -3,15 +3,14 @@
 Every choice (each model's L, the best models) is made on the validation split; accuracies are the test
 split's. The report is the ordered list of its sections (`pipeline.report.sections`; one module each in
 `pipeline.report`, holding its tables, figure and text). Writes into its folder: report.md, every
-section's tables (.csv, .tex) and figures (.png), summary.csv (mean/std per model and L); and
-<results>/report.md, the same text with links into report/.
+section's tables (.csv, .tex) and figures (.png), summary.csv (mean/std per model and L), and
+report-linked.md, the same text with links into report/, which the runner publishes as <results>/report.md.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from pipeline.engine import atomic
 from pipeline.report.common import Study
 from pipeline.report.sections import SECTIONS
 
@@ -45,10 +44,12 @@ DEPS = (
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")  # distributions whose versions its results depend on
 OUTPUTS = {
     "report": "report.md",
+    "linked": "report-linked.md",  # the same text with links into report/, for <results>/report.md
     "table_csv": "{}.csv",
     "table_tex": "{}.tex",
     "figure": "{}.png",
-}  # and <results>/report.md, the same text with links into report/
+}
+PUBLISH = {"linked": "report"}  # the runner copies it into <results>/ under report's name after the commit
 
 
 def run(ctx: Context) -> dict:
@@ -62,7 +63,6 @@ def run(ctx: Context) -> dict:
         return "\n".join(line for r in renderers for line in r(prefix))
 
     ctx.output("report").write_text(render(""))
-    top = ctx.inputs["generate"].parent / ctx.output("report").name  # <results>/report.md, links into report/
-    atomic.write_text(top, render("report/"))
+    ctx.output("linked").write_text(render("report/"))
     best = study.cmp.sort_values("val_operating").iloc[-1]
     return {"models": len(study.cmp), "best (validation)": best.model, "best L": int(best.operating_L)}

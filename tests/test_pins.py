@@ -39,7 +39,7 @@ def test_a_search_repeats_under_any_outer_blas_threads(tmp_path):
         done = run_to_end(cmd, 600, cwd=ROOT, env={**os.environ, **outer})
         assert done.returncode == 0, done.stderr[-3000:]
         root = folder / "results"
-        for stage in ("generate", "encode", "search"):
+        for stage in ("generate", "search"):
             recorded = json.loads((root / stage / runner.STAGE_FILE).read_text())["packages"]
             assert {k: recorded[k] for k in kernels.THREAD_PINS} == kernels.THREAD_PINS
         history = pd.read_csv(runner.artefact(root, "search", "history", "mlp-L1"))

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.engine import runner
+from pipeline.engine import kernels, runner
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import PipelineError
 from pipeline.engine.kernels import check_cluster, pinned_environment
@@ -577,23 +577,22 @@ def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
     )
 
 
-def test_the_kernel_pins_are_in_the_keys_of_the_stages_that_run_torch(monkeypatch):
-    """Results built under other CPU kernels are stale: changing ATEN_CPU_CAPABILITY or MKL_CBWR changes
-    the key of every stage that declares torch (and so of its downstream stages), and of no other."""
+def test_the_kernel_and_thread_pins_are_in_every_stage_key(monkeypatch):
+    """Results built under other pins are stale: every stage computes with numpy (OpenBLAS) at least, so
+    changing any one pin changes the key of every stage."""
     params, resolved = load_params(ROOT / "params.yaml", "smoke")
-    for k in ("ATEN_CPU_CAPABILITY", "MKL_CBWR"):
+    for k in kernels.PINS:
         monkeypatch.delenv(k, raising=False)
     unpinned = runner.stage_parts(resolved, params)
-    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "avx2")
-    monkeypatch.setenv("MKL_CBWR", "AVX")
+    pins = {**kernels.X86_KERNEL_PINS, **kernels.THREAD_PINS}
+    for k, v in pins.items():
+        monkeypatch.setenv(k, v)
     pinned = runner.stage_parts(resolved, params)
-    torch_stages = {s for s in pinned if "torch" in runner.declaration(s).packages}
-    assert {"train", "samplesize", "synthetic"} <= torch_stages and "search" not in torch_stages
+    assert pinned["search"]["packages"]["OPENBLAS_NUM_THREADS"] == "1"
     assert pinned["train"]["packages"]["MKL_CBWR"] == "AVX"
-    assert unpinned["train"]["packages"]["ATEN_CPU_CAPABILITY"] == "unpinned"
-    affected = set(torch_stages)
-    for s in runner.STAGE_ORDER:  # upstream first: a stage is affected when any of its deps is
-        if any(d in affected for d in runner.declaration(s).deps):
-            affected.add(s)
-    changed = {s for s in pinned if pinned[s]["key"] != unpinned[s]["key"]}
-    assert changed == affected and {"generate", "encode", "search", "geometry"}.isdisjoint(changed)
+    assert unpinned["generate"]["packages"]["OPENBLAS_CORETYPE"] == "unpinned"
+    for k, v in pins.items():
+        monkeypatch.setenv(k, "2" if v == "1" else "other")
+        other = runner.stage_parts(resolved, params)
+        assert [s for s in runner.STAGE_ORDER if other[s]["key"] == pinned[s]["key"]] == [], k
+        monkeypatch.setenv(k, v)

@@ -39,7 +39,7 @@ from typing import Iterator
 import yaml
 
 from pipeline.engine import kernels
-from pipeline.engine.atomic import write_json
+from pipeline.engine.atomic import replacing, write_json
 from pipeline.engine.config import Params, load_resolved, params_slice
 from pipeline.engine.errors import PipelineError
 from pipeline.engine.versions import package_versions
@@ -166,13 +166,16 @@ def _undeclared(stage: str, folder: Path) -> list[str]:
 class Declaration:
     """What a stage module declares at its top level, read from its source without importing it (so
     `status` and a no-op `run` import neither torch nor ONNX): the params keys it reads, its upstream
-    stages, the distributions its results depend on, and whether it fingerprints input files."""
+    stages, the distributions its results depend on, whether it fingerprints input files, and which of
+    its outputs the runner publishes into the results root after the commit (PUBLISH, optional: output
+    name -> the output whose file name it takes there, as report's linked text becomes <root>/report.md)."""
 
     name: str
     params: tuple[str, ...]
     deps: tuple[str, ...]
     packages: tuple[str, ...]
     fingerprints: bool
+    publish: tuple[tuple[str, str], ...] = ()
 
 
 @lru_cache(maxsize=None)
@@ -186,14 +189,20 @@ def declaration(name: str) -> Declaration:
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value is not None:
             values[node.target.id] = node.value
         fingerprints |= isinstance(node, ast.FunctionDef) and node.name == "fingerprint"
+    values.setdefault("PUBLISH", ast.Dict(keys=[], values=[]))
     try:
-        get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES")}
+        get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES", "PUBLISH")}
     except (KeyError, ValueError) as exc:
         raise PipelineError(
-            f"{path}: NAME, PARAMS, DEPS and PACKAGES must be literal top-level assignments ({exc})"
+            f"{path}: NAME, PARAMS, DEPS, PACKAGES (and PUBLISH) must be literal top-level assignments ({exc})"
         ) from None
     return Declaration(
-        get["NAME"], tuple(get["PARAMS"]), tuple(get["DEPS"]), tuple(get["PACKAGES"]), fingerprints
+        get["NAME"],
+        tuple(get["PARAMS"]),
+        tuple(get["DEPS"]),
+        tuple(get["PACKAGES"]),
+        fingerprints,
+        tuple(get["PUBLISH"].items()),
     )
 
 
@@ -543,6 +552,7 @@ def _run_stage(
     state, why = staleness(root, name, part)
     if state == "fresh":
         log(f"[{name}] fresh (key {key[:12]}): nothing to do")
+        _publish(root, name, read_stage(root, name).get("published", {}), log)
         return False
     mod = stage_module(name)  # only now: a fresh stage's heavy imports (torch, ONNX) are never needed
     log(f"[{name}] running (key {key[:12]})" + (f": {why}" if state == "stale" else ""))
@@ -578,11 +588,28 @@ def _run_stage(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     seconds = round(time.time() - start, 3)
+    published = {
+        artefact_name(name, under): artefact_name(name, out) for out, under in declaration(name).publish
+    }
     record = {"stage": name, **part, "seconds": seconds, "summary": summary, "units": output_files(ctx.units)}
-    _commit(root, name, tmp, resolved, record)
+    _commit(root, name, tmp, resolved, record | {"published": published})
+    _publish(root, name, published, log)
     shutil.rmtree(work, ignore_errors=True)
     log(f"[{name}] done in {seconds:.1f} s")
     return True
+
+
+def _publish(root: Path, name: str, published: dict[str, str], log) -> None:
+    """Copy each published output (file in the results root -> the committed, hashed output in the stage's
+    folder, as its stage.json records them) into the root atomically, where the copy is missing or differs
+    (edited, or left by an older run)."""
+    for target, output in published.items():
+        source, dest = root / name / output, root / target
+        if dest.is_file() and dest.read_bytes() == source.read_bytes():
+            continue
+        with replacing(dest) as tmp:
+            shutil.copyfile(source, tmp)
+        log(f"[{name}] published {target}")
 
 
 def _commit(root: Path, name: str, tmp: Path, resolved: dict, record: dict) -> None:
