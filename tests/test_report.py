@@ -624,3 +624,24 @@ def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
     )
     assert done.returncode == 1, done.stderr
     assert f"comparison-mlp | {target} | {holm}: {expected[target]} -> n.s." in done.stdout
+
+
+@pytest.mark.parametrize("finest_fp, says", [(1.0, "cannot resolve"), (0.12, "is the one to set against")])
+def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
+    """The sentence that no cover resolves the kept pairs is printed only when even the finest cover calls
+    nearly every free configuration colliding; a cover that does resolve them is named instead."""
+    base = [
+        ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
+        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+    ]
+    covers = [
+        ("spheres (8 per link)", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        ("spheres (64 per link)", "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
+    ]
+    sentence = timing_section.timing_sentences(_timing(base + covers))[0]
+    assert says in sentence and f"call {finest_fp:.0%} to 100% of free configurations colliding" in sentence
+    if finest_fp < 1:
+        assert "cannot resolve" not in sentence and "spheres (64 per link)" in sentence

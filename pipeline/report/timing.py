@@ -11,6 +11,11 @@ from pipeline.learning.families import FAMILIES
 from pipeline.report.common import DEPLOYED_L, Render, Study
 
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
+TARGET_VS_FCL = 10  # x: a learned checker's single call against FCL precise's (the paper's MLP9: 6.6x)
+TARGET_BATCH_GAIN = 40  # x: batches of 100 against one call at a time (the paper: about 38x)
+SPHERES_USELESS_FPR = (
+    0.95  # a sphere cover calling at least this share of free configurations colliding resolves nothing
+)
 BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocchio FK + coal (pipeline.labelling.fast_exact)
 
 
@@ -75,23 +80,33 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
         return f"{100 * (1 - ratio):.0f}% faster" if ratio <= 1 else f"{100 * (ratio - 1):.0f}% slower"
 
     hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
-    covers = timing[timing.kind == "spheres"].sort_values("fpr")
-    spheres = (
-        []
-        if covers.empty
-        else [
-            f"The conservative sphere covers miss {covers.fnr.max():.0%} of collisions and call {covers.fpr.iloc[0]:.0%} to {covers.fpr.iloc[-1]:.0%} of free configurations "
-            f"colliding ({', '.join(covers.checker)}): a cover that holds every triangle of the precise meshes cannot resolve the pairs the allowed-collision "
-            "matrix must keep although they pass within centimetres of each other."
-        ]
-    )
-    return spheres + [
+    return _sphere_sentences(timing[timing.kind == "spheres"]) + [
         f"The fastest MLP or network, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} µs: {vs_fcl:.1f}x faster than FCL precise through the labels' Python path "
-        f"({precise.single_us_mean:.0f} µs, std {precise.single_us_std:.0f} µs; target at least 10x: {hit(vs_fcl >= 10)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9), "
+        f"({precise.single_us_mean:.0f} µs, std {precise.single_us_std:.0f} µs; target at least {TARGET_VS_FCL}x: {hit(vs_fcl >= TARGET_VS_FCL)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9), "
         f"and {_ratio(vs_best)} the same meshes and matrix through Pinocchio's FK and coal, compiled ({best.single_us_mean:.0f} µs), the exact checker at its best.",
-        f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least 40x: {hit(batch >= 40)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
+        f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least {TARGET_BATCH_GAIN}x: {hit(batch >= TARGET_BATCH_GAIN)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
         f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call through the Python path "
         f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(by.loc['coal simplified (compiled)'].single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
+    ]
+
+
+def _sphere_sentences(covers: pd.DataFrame) -> list[str]:
+    """What the sphere covers' rows say: their FN and FP range, and, only where even the best cover calls
+    nearly every free configuration colliding, that no cover resolves the pairs the matrix keeps."""
+    if covers.empty:
+        return []
+    covers = covers.sort_values("fpr")
+    rates = (
+        f"The conservative sphere covers miss {covers.fnr.max():.0%} of collisions and call {covers.fpr.iloc[0]:.0%} to "
+        f"{covers.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(covers.checker)})"
+    )
+    if covers.fpr.iloc[0] < SPHERES_USELESS_FPR:
+        return [
+            f"{rates}; the best, {covers.checker.iloc[0]}, is the one to set against the learned checkers."
+        ]
+    return [
+        f"{rates}: even the finest cover calls at least {SPHERES_USELESS_FPR:.0%} of free configurations colliding, so spheres that hold "
+        "every triangle of the precise meshes cannot resolve the pairs the allowed-collision matrix keeps, which pass within centimetres."
     ]
 
 
