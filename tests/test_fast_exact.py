@@ -175,6 +175,7 @@ def stateless(fast: FastChecker, q: np.ndarray) -> np.ndarray:
         ("baxter_description/urdf/baxter.urdf", "precise"),  # two arms, 15 joints
         ("baxter_description/urdf/baxter.urdf", "simplified"),  # cylinders and boxes
         ("tiago_description/robots/tiago.urdf", "simplified"),  # 47 joints (wheels, torso, arm, head, hand)
+        ("panda_description/urdf/panda.urdf", "precise"),  # a 7-joint arm with a hand
     ],
 )
 def test_long_call_sequences_keep_the_labels(urdf, geometry):
