@@ -96,7 +96,8 @@ class FastChecker:
         # change an answer. coal's incremental DynamicAABBTreeArray manager missed collisions on Baxter and
         # TIAGo (2,267 of 20,000 answers differed from a fresh checker's after 20,000 calls, all missed
         # collisions); the naive one agrees with the manager-free computeCollisions over long sequences on
-        # four robots (tests/test_fast_exact.py) at no measured cost (benchmarks/bench_exact.py).
+        # four robots (tests/test_fast_exact.py), at 0.85x to 1.85x the broken one's time a call
+        # (benchmarks/bench_broad_phase.py: faster on the default robot's simplified model).
         self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geometry_model, self.geometry_data
         )
