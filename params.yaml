@@ -73,7 +73,8 @@ train:
 
 export:
   target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate has a one-sided upper confidence bound (Clopper-Pearson) at most this (0.5% of collisions predicted free)
-  confidence: 0.95        # confidence of that bound (on validation, where the threshold is chosen; the same bound is reported on test)
+  cascade_fpr: 0.01       # the cascade's high threshold: the smallest whose validation false-positive rate has a one-sided upper bound at most this (above it the model answers "collision" without asking the exact checker)
+  confidence: 0.95        # confidence of both bounds (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
     rows: 1000000         # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)

@@ -75,9 +75,11 @@ def _add_check(sub) -> None:
     )
     c.add_argument(
         "--mode",
-        choices=("model", "verified"),
+        choices=("model", "cascade", "verified"),
         default="model",
-        help="verified: FCL confirms every configuration the model calls free (needs the robot)",
+        help="cascade: the model answers below its safe threshold (free) and above the card's cascade_high "
+        "(collision), the compiled exact checker (coal) in between; verified: coal confirms every "
+        "configuration the model does not call colliding (both need the robot)",
     )
 
 
@@ -218,7 +220,7 @@ def _check(args) -> int:
     for w in caught[:1]:
         print(f"warning: {w.message}", file=sys.stderr)
     print(
-        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}; joints {', '.join(lc.joints)}"
+        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}, engine {lc.engine}; joints {', '.join(lc.joints)}"
     )
     for pi, h in zip(p, hit):
         print(f"{'collision' if h else 'free':<9} p={pi:.4f}")

@@ -1,10 +1,12 @@
 """export: every trained model with probabilities, at its L chosen on validation (over the whole grid):
 repeat 0's fitted model as train kept it (the model train scored), to ONNX with the encoding inside: it reads
 raw joint angles. Beside each, a card (robot, joints, ranges, L, frequencies, test metrics at 0.5 and at
-the safe threshold) and, for the MLPs and PyTorch networks, a TorchScript logit for gradients.
+the safe threshold, the cascade's high threshold) and, for the MLPs and PyTorch networks, a TorchScript
+logit for gradients and the compiled forward pass's program (pipeline.deployment.compiled).
 
-Writes <model>.onnx, <model>.card.json, <model>.pt and exports.csv (one row per model: L, agreement of
-the ONNX model with the in-memory one, safe threshold, its test FN / FP rates and FN upper bound).
+Writes <model>.onnx, <model>.card.json, <model>.pt, <model>.layers.npz and exports.csv (one row per model:
+L, agreement of the ONNX model with the in-memory one and of the compiled program with the ONNX model, safe
+threshold, its test FN / FP rates and FN upper bound, the cascade's high threshold and its test FP rate).
 
 At the paper's scale (`export.pool`): XGBoost's incumbent and the MLP with the fewest weights (the
 fastest to query) are retrained at the same L on a fresh pool of FCL-labelled rows and exported as
@@ -20,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from pipeline.deployment import checker, packaging
+from pipeline.deployment import checker, compiled, packaging
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.engine.versions import package_versions
@@ -43,6 +45,7 @@ PACKAGES = (
     "onnxmltools",
     "onnxruntime",
     "python-fcl",
+    "numba",
 )
 OUTPUTS = {
     "exports": "exports.csv",
@@ -50,6 +53,7 @@ OUTPUTS = {
     "checker": "{}.onnx",
     "card": "{}" + checker.CARD_SUFFIX,
     "logit": "{}.pt",
+    "program": "{}" + compiled.SUFFIX,
 }  # pool.csv when export.pool.rows > 0
 
 
@@ -73,6 +77,7 @@ def _export(
         ctx.output("checker", stem).write_bytes(res["onnx"])
         if res["logit"] is not None:
             ctx.output("logit", stem).write_bytes(res["logit"])
+            ctx.output("program", stem).write_bytes(res["program"])
         write_json(ctx.output("card", stem), card)
         rows.append(row)
     return rows

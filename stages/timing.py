@@ -3,9 +3,13 @@ per exported model (ONNX Runtime, one thread) the time per configuration at one 
 and in batches; FCL on the precise and the simplified model at one configuration per call (forward
 kinematics included, as a planner asks) and amortised over a large batch on one core.
 
-Beyond the paper, the verified mode (pipeline.deployment.checker: FCL confirms every configuration the model calls
-free, so no collision is reported free) against FCL alone, one configuration per call, on the test split
-and on a planner-like workload: configurations along straight joint-space segments.
+Beyond the paper: the MLPs and networks also through their compiled forward pass, and each of those in
+front of the compiled exact checker (Pinocchio + coal, precise): a cascade (free below the card's safe
+threshold, collision above its high one, coal in between) and the verified mode (coal confirms every
+configuration the model does not call colliding, so no collision is reported free). verified.csv sets the
+verified mode of the compiled model of best validation accuracy against coal alone, one configuration per
+call, on the test split and on a planner-like workload: configurations along straight joint-space
+segments.
 
 Every checker is also scored on the whole test split at its operating point (a learned checker at its
 card's safe threshold; the exact and sphere checkers against the labels, FCL on the precise model), so
@@ -16,10 +20,11 @@ meshes and matrix through Pinocchio's FK and coal, an FCL fork (compiled broad a
 early exit: pipeline.labelling.fast_exact), and conservative sphere
 covers of the precise model (pipeline.deployment.spheres) at each of decision.SPHERES_PER_LINK spheres per link.
 
-Writes verified.csv (per workload: configurations, collision rate, share sent to FCL, microseconds per
-configuration verified and FCL alone, speed-up, false negatives) and timing.csv: checker, kind (model /
-model at scale / exact / spheres), L, training rows, test accuracy, FN and FP rates at the operating
-point, mean and std microseconds per single call, microseconds per configuration in batches of `batch`,
+Writes verified.csv (per workload: configurations, collision rate, share sent to coal, microseconds per
+configuration verified and coal alone, speed-up, false negatives) and timing.csv: checker, kind (model /
+model at scale / cascade / verified / exact / spheres), engine (onnx / compiled / compiled + coal / python
+/ coal / numpy), L, training rows, test accuracy, FN and FP rates at the operating point, the share of
+test configurations sent to coal, mean and std microseconds per single call, microseconds per configuration in batches of `batch`,
 the batch speed-up over single calls, how many single calls were timed (each checker gets at most
 `max_seconds` per measurement), gradient and training data.
 """
@@ -42,7 +47,17 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
 NAME = "timing"
 PARAMS = ("timing", "robot", "generate.seed")
 DEPS = ("generate", "train", "export")
-PACKAGES = ("numpy", "onnxruntime", "python-fcl", "pin", "coal", "scikit-learn", "xgboost-cpu", "torch")
+PACKAGES = (
+    "numpy",
+    "onnxruntime",
+    "numba",
+    "python-fcl",
+    "pin",
+    "coal",
+    "scikit-learn",
+    "xgboost-cpu",
+    "torch",
+)
 OUTPUTS = {"timing": "timing.csv", "verified": "verified.csv"}
 
 
@@ -61,9 +76,10 @@ def run(ctx: Context) -> dict:
     if pool.exists():
         stems += [train.slug(m) + POOL_SUFFIX for m in pd.read_csv(pool).model.unique()]
     rows = decision.model_rows([ctx.input("export", "checker", s) for s in stems], q, q_test, y_test, p)
-    verify = None  # verified mode: the exported model of best validation accuracy
+    verify = None  # verified mode: the compiled model of best validation accuracy (else the best of all)
     if not exported.empty:
-        best = selection.best_by_validation(selection.read(ctx.input("train", "selection")), exported)
+        fast = [m for m in exported if ctx.input("export", "program", train.slug(m)).is_file()]
+        best = selection.best_by_validation(selection.read(ctx.input("train", "selection")), fast or exported)
         verify = ctx.input("export", "checker", train.slug(best))
     exact, verified = decision.exact_rows(
         manifest, bot, q, q_test, y_test, p, verify, ctx.params.generate.seed
@@ -71,7 +87,7 @@ def run(ctx: Context) -> dict:
     verified.to_csv(ctx.output("verified"), index=False)
     table = decision.timing_table(rows + exact)
     table.to_csv(ctx.output("timing"), index=False)
-    models = table[table.kind == "model"]
+    models = table[(table.kind == "model") & (table.engine == "onnx")]
     fastest = models.sort_values("single_us_mean").iloc[0] if len(models) else None
     precise = table[table.checker == "FCL precise"].iloc[0]
     return {

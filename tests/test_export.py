@@ -243,6 +243,32 @@ def test_safe_threshold_against_brute_force(case):
         assert got["test_fnr"] != got["validation_fnr"] or want["validation_misses"] == 0
 
 
+@pytest.mark.parametrize("case", ["some misses", "loose", "zero misses", "ties"])
+def test_cascade_high_threshold_against_brute_force(case):
+    """The cascade's high threshold against a brute force over candidate thresholds (just above each
+    distinct validation p, smallest first): count the validation false alarms (free with p >= t) and take
+    scipy's bound on them; the first t within the target wins. Labels flipped, so free configurations
+    score low and the CASES' counts carry over."""
+    target, confidence, n_val, share, step = CASES[case]
+    rng = np.random.default_rng(sorted(CASES).index(case))
+    p_val, y_val = _scores(rng, n_val, 1 - share, step=step)
+    p_val, y_val = 1 - p_val, ~y_val
+    p_test, y_test = _scores(rng, 3000, 0.5, shift=0.05, step=step)
+    got = checker.high_threshold(p_val, y_val, p_test, y_test, target, confidence)
+    free = p_val[~y_val]
+    upper = _f_upper(len(free), confidence)
+    for t in sorted({float(np.nextafter(p, np.inf)) for p in p_val}):
+        alarms = int(np.count_nonzero(free >= t))
+        if upper[alarms] <= target:
+            break
+    assert got.value == t and got.validation_false_alarms == alarms
+    assert got.validation_free == len(free)
+    assert got.validation_fpr_upper == pytest.approx(upper[alarms], rel=1e-9)
+    assert got.test_fpr == float(np.mean(p_test[~y_test] >= t))
+    if case == "some misses":
+        assert alarms >= 3  # the bound allowed false alarms, and the rule used them
+
+
 @pytest.mark.parametrize("confidence", [0.9, 0.95, 0.99])
 def test_fnr_upper_bound(confidence):
     """Against scipy's exact binomial interval over misses 0..collisions, as is the brute force's F form."""
@@ -387,9 +413,10 @@ def test_no_gradient_for_trees_is_named(exported, tmp_path):
         onnx_export.logit_module(gb, DOF, 0)
 
 
-def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
+def test_verified_and_cascade_modes_ask_coal_between_their_thresholds(toy_urdf, tmp_path):
     """A deliberately poor model (one epoch) on the 2-joint toy arm: alone it misses collisions; verified,
-    every collision FCL finds is reported, and a changed URDF is refused."""
+    every collision FCL finds is reported; the cascade answers FCL's labels between its thresholds and the
+    model's outside them; a changed URDF is refused."""
     from pipeline.labelling.collision import SelfCollisionChecker
     from pipeline.labelling.robot import load_robot
 
@@ -404,7 +431,7 @@ def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
         "model": "toy",
         "joints": list(bot.joint_names),
         "ranges": {j: [-np.pi, np.pi] for j in bot.joint_names},
-        "thresholds": {"safe": 0.5},
+        "thresholds": {"safe": 0.5, "cascade_high": 0.5},
         "urdf": str(toy_urdf),
         "urdf_sha256": bot.source_hashes()["urdf"],
         "packages": {},
@@ -417,6 +444,12 @@ def test_verified_mode_has_no_false_negatives(toy_urdf, tmp_path):
     assert not (y & ~verified).any() and np.array_equal(
         verified, alone | y
     )  # verified: FCL's answer wherever the model said free
+    p = checker.LearnedChecker.load(tmp_path / "toy.onnx").predict_proba(q)
+    low, high = np.quantile(p, [0.3, 0.7])  # a third of the configurations on each side
+    cascade = checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="cascade", threshold=low, high=high)
+    between = (p >= low) & (p < high)
+    assert np.array_equal(cascade.check(q), np.where(between, y, p >= high))
+    assert np.array_equal(cascade.asks_exact(p), between)
     toy_urdf.write_text(toy_urdf.read_text().replace("0.8 0.05 0.05", "0.9 0.05 0.05"))
     with pytest.raises(PipelineError, match="not the URDF the model was trained on"):
         checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified")

@@ -1,11 +1,14 @@
 """A learned self-collision checker a planner can use: an exported ONNX model (encoding inside) and its
-JSON card, with a safe default threshold, input checks, gradients for PyTorch models, and a verified mode
-in which FCL confirms every configuration the model calls free.
+JSON card, with a safe default threshold, input checks, gradients for PyTorch models, a compiled forward
+pass for the MLPs and networks (pipeline.deployment.compiled), and a cascade in front of the compiled
+exact checker (Pinocchio + coal on the labels' precise model): the model answers where it is sure and
+asks coal in between; in verified mode coal confirms every configuration the model calls free.
 
 Card fields (written by the export stage): robot, urdf, urdf_sha256, packages, joints, ranges
 {joint: [lo, hi]}, allowed_collision_matrix (of the labels' precise model), L, frequencies, family,
-model, test metrics, thresholds {safe, default, ...}, versions. Beside `<name>.onnx` and
-`<name>.card.json`, `<name>.pt` (TorchScript, float64 logit) where the model has a gradient.
+model, test metrics, thresholds {safe, default, cascade_high, ...}, versions. Beside `<name>.onnx` and
+`<name>.card.json`, `<name>.pt` (TorchScript, float64 logit) where the model has a gradient, and
+`<name>.layers.npz` (the compiled forward pass's program) for the MLPs and networks.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from pipeline.engine.errors import PipelineError
 
 CARD_SUFFIX = ".card.json"
 POOL_SUFFIX = "-pool"  # file stem suffix of a checker retrained at the paper's scale (export.pool)
-MODES = ("model", "verified")
+MODES = ("model", "cascade", "verified")
+ENGINES = ("auto", "compiled", "onnx")
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,8 @@ class Threshold:
 
 
 def fnr_upper_bound(misses: int, collisions: int, confidence: float) -> float:
-    """One-sided Clopper-Pearson upper bound of a false-negative rate seen as misses / collisions."""
+    """One-sided Clopper-Pearson upper bound of a false-negative rate seen as misses / collisions (and of
+    a false-positive rate as false alarms / free configurations)."""
     if misses >= collisions:
         return 1.0
     return float(stats.beta.ppf(confidence, misses + 1, collisions - misses))
@@ -97,6 +102,56 @@ def safe_threshold(
     )
 
 
+@dataclass(frozen=True)
+class HighThreshold:
+    """The cascade's high threshold (collision without asking the exact checker iff p >= value): the
+    smallest whose one-sided Clopper-Pearson upper bound of the validation false-positive rate is at most
+    the target, with its test rate."""
+
+    value: float
+    target_fpr: float
+    confidence: float
+    validation_free: int
+    validation_false_alarms: int  # free configurations with p >= value
+    validation_fpr_upper: float
+    test_fpr: float
+
+
+def high_threshold(
+    p_val: np.ndarray,
+    y_val: np.ndarray,
+    p_test: np.ndarray,
+    y_test: np.ndarray,
+    target_fpr: float,
+    confidence: float = 0.95,
+) -> HighThreshold:
+    """The smallest threshold above all but k validation free configurations, k the largest whose
+    Clopper-Pearson bound (the safe threshold's rule, on false alarms) is within `target_fpr`: just above
+    the (k + 1)-th largest free probability. With no free validation configuration it is 1 (+ an ulp)."""
+    free = np.sort(np.asarray(p_val, np.float64)[~np.asarray(y_val, bool)])[::-1]
+    n = len(free)
+    allowed = 0
+    hi = n - 1
+    while allowed < hi:
+        mid = (allowed + hi + 1) // 2
+        if fnr_upper_bound(mid, n, confidence) <= target_fpr:
+            allowed = mid
+        else:
+            hi = mid - 1
+    value = float(np.nextafter(free[allowed] if n else 1.0, np.inf))
+    alarms = int(np.sum(free >= value))
+    y_test = np.asarray(y_test, bool)
+    return HighThreshold(
+        value=value,
+        target_fpr=target_fpr,
+        confidence=confidence,
+        validation_free=n,
+        validation_false_alarms=alarms,
+        validation_fpr_upper=fnr_upper_bound(alarms, n, confidence),
+        test_fpr=float(np.mean(np.asarray(p_test)[~y_test] >= value)),
+    )
+
+
 class LearnedChecker:
     """q (n, dof) radians in the card's joint order -> collision probabilities or decisions.
 
@@ -109,18 +164,36 @@ class LearnedChecker:
     path : Path
         The ONNX file; its TorchScript logit `<name>.pt` is looked for beside it.
     threshold : float, optional
-        Collision iff p >= threshold; the card's safe threshold when None.
-    mode : {"model", "verified"}
-        "verified": FCL on the precise model confirms every configuration the model calls free.
+        Collision iff p >= threshold ("model"), or the cascade's low threshold ("cascade": free below
+        it); the card's safe threshold when None.
+    mode : {"model", "cascade", "verified"}
+        "cascade": collision at p >= high, free below threshold, and the compiled exact checker (coal on
+        the labels' precise model) answers in between; "verified": the same with no low threshold, so the
+        exact checker confirms every configuration the model does not call colliding.
+    high : float, optional
+        The cascade's high threshold; the card's `cascade_high` when None.
+    program : pipeline.deployment.compiled.Program, optional
+        The compiled forward pass; the probabilities come from it when given, else from `session`.
     """
 
     def __init__(
-        self, session, card: dict[str, Any], path: Path, threshold: float | None = None, mode: str = "model"
+        self,
+        session,
+        card: dict[str, Any],
+        path: Path,
+        threshold: float | None = None,
+        mode: str = "model",
+        high: float | None = None,
+        program=None,
     ):
         if mode not in MODES:
             raise PipelineError(f"mode must be one of {MODES}, got {mode!r}")
-        self._session, self.card, self.path, self.mode = session, card, path, mode
-        self.threshold = float(card["thresholds"]["safe"] if threshold is None else threshold)
+        self._session, self.card, self.path, self.mode, self._program = session, card, path, mode, program
+        thresholds = card["thresholds"]
+        self.threshold = float(thresholds["safe"] if threshold is None else threshold)
+        if mode == "verified":
+            self.threshold = 0.0
+        self.high = float(thresholds.get("cascade_high", 1.0) if high is None else high)
         self.joints = list(card["joints"])
         self._lo = np.array([card["ranges"][j][0] for j in self.joints])
         self._hi = np.array([card["ranges"][j][1] for j in self.joints])
@@ -128,24 +201,40 @@ class LearnedChecker:
         # (theta + 2 pi is the same pose, but sin(2^k pi theta) is not 2 pi-periodic)
         self.wrapped = (self._hi - self._lo) >= 2 * np.pi - 1e-9
         self._logit = None  # TorchScript module, loaded on the first gradient()
-        self._fcl = self._robot_checker() if mode == "verified" else None
+        self._exact = self._robot_checker() if mode != "model" else None
+
+    @property
+    def engine(self) -> str:
+        """Where the probabilities come from: "compiled" (numba) or "onnx" (ONNX Runtime)."""
+        return "onnx" if self._program is None else "compiled"
 
     @classmethod
     def load(
-        cls, path: str | Path, threshold: float | None = None, mode: str = "model", threads: int = 1
+        cls,
+        path: str | Path,
+        threshold: float | None = None,
+        mode: str = "model",
+        threads: int = 1,
+        engine: str = "auto",
+        high: float | None = None,
     ) -> "LearnedChecker":
-        """Read `<name>.onnx` and `<name>.card.json` beside it; a missing or corrupt file is named.
+        """Read `<name>.onnx` and `<name>.card.json` beside it (and `<name>.layers.npz` for the compiled
+        engine); a missing or corrupt file is named.
 
         Parameters
         ----------
         path : str or Path
             The ONNX file or its card.
         threshold : float, optional
-            Collision iff p >= threshold; the card's safe threshold when None.
-        mode : {"model", "verified"}
-            "verified": FCL on the precise model confirms every configuration the model calls free.
+            Collision iff p >= threshold (the cascade's low threshold); the card's safe one when None.
+        mode : {"model", "cascade", "verified"}
+            See the class.
         threads : int
             ONNX Runtime's intra- and inter-op threads.
+        engine : {"auto", "compiled", "onnx"}
+            "auto": compiled where the program file exists (the MLPs and networks), else ONNX Runtime.
+        high : float, optional
+            The cascade's high threshold; the card's when None.
 
         Returns
         -------
@@ -158,10 +247,16 @@ class LearnedChecker:
         """
         import onnxruntime as ort
 
+        from pipeline.deployment import compiled
+
+        if engine not in ENGINES:
+            raise PipelineError(f"engine must be one of {ENGINES}, got {engine!r}")
         path = Path(path)
         card_path = path.with_suffix("").with_suffix(CARD_SUFFIX) if path.suffix == ".onnx" else path
-        onnx_path = card_path.with_name(card_path.name.removesuffix(CARD_SUFFIX) + ".onnx")
-        for p in (onnx_path, card_path):
+        stem = card_path.name.removesuffix(CARD_SUFFIX)
+        onnx_path, program_path = (card_path.with_name(stem + s) for s in (".onnx", compiled.SUFFIX))
+        needed = (onnx_path, card_path) + ((program_path,) if engine == "compiled" else ())
+        for p in needed:
             if not p.is_file():
                 raise PipelineError(f"model file not found: {p}")
         try:
@@ -174,11 +269,19 @@ class LearnedChecker:
             session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types for a corrupt file
             raise PipelineError(f"{onnx_path}: not a loadable ONNX model ({exc})") from None
-        return cls(session, card, onnx_path, threshold, mode)
+        program = None
+        if engine != "onnx" and program_path.is_file():
+            try:
+                program = compiled.Program.load(program_path)
+            except (OSError, ValueError, KeyError) as exc:
+                raise PipelineError(f"{program_path}: not a readable compiled program ({exc})") from None
+        return cls(session, card, onnx_path, threshold, mode, high, program)
 
     def _robot_checker(self):
-        """FCL on the precise model the labels came from, with the labels' allowed-collision matrix."""
-        from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker
+        """The compiled exact checker (Pinocchio FK + coal) on the precise model the labels came from,
+        with the labels' allowed-collision matrix."""
+        from pipeline.labelling.collision import AllowedCollisionMatrix
+        from pipeline.labelling.fast_exact import FastChecker
         from pipeline.labelling.robot import load_robot
 
         card = self.card
@@ -187,15 +290,13 @@ class LearnedChecker:
         )
         if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
             raise PipelineError(
-                f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); verified mode needs that robot"
+                f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); the {self.mode} mode needs that robot"
             )
-        return SelfCollisionChecker(
-            robot, "precise", acm=AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"])
-        )
+        return FastChecker(robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);
-        raises naming the problem."""
+        raises naming the problem. Kept to a few numpy calls: a planner pays it on every check."""
         q = np.asarray(q, dtype=np.float64)
         if q.ndim == 1:
             q = q[None, :]
@@ -203,16 +304,16 @@ class LearnedChecker:
             raise PipelineError(
                 f"q must have shape (n, {len(self.joints)}) for joints {self.joints}, got {q.shape}"
             )
-        bad = ~np.isfinite(q)
-        if bad.any():
-            row, col = np.argwhere(bad)[0]
+        if not np.isfinite(q).all():
+            row, col = np.argwhere(~np.isfinite(q))[0]
             raise PipelineError(
                 f"q row {row}, joint {self.joints[col]!r}: not a finite number ({q[row, col]})"
             )
-        if self.wrapped.any():
-            w = self.wrapped
-            q = q.copy()
-            q[:, w] = self._lo[w] + np.mod(q[:, w] - self._lo[w], 2 * np.pi)
+        w = self.wrapped
+        if w.all():  # every joint wraps (the UR5e's): nothing can lie outside
+            return self._lo + np.mod(q - self._lo, 2 * np.pi), np.zeros(len(q), bool)
+        if w.any():
+            q = np.where(w, self._lo + np.mod(q - self._lo, 2 * np.pi), q)
         outside = ((q < self._lo) | (q > self._hi)).any(axis=1)
         if outside.any():
             warnings.warn(
@@ -226,14 +327,26 @@ class LearnedChecker:
         there is extrapolation; predict_proba and check warn about them)."""
         return self._validate(q)[1]
 
-    def predict_proba(self, q: Any) -> np.ndarray:
-        """(n,) probability of self-collision."""
-        q, _ = self._validate(q)
+    def _probabilities(self, q: np.ndarray) -> np.ndarray:
+        """(n,) float64 collision probabilities of validated q, by the compiled program or ONNX Runtime."""
+        if self._program is not None:
+            return self._program.probabilities(q)
         return self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
 
+    def predict_proba(self, q: Any) -> np.ndarray:
+        """(n,) probability of self-collision."""
+        return self._probabilities(self._validate(q)[0])
+
+    def asks_exact(self, p: np.ndarray) -> np.ndarray:
+        """(n,) bool: the probabilities `p` for which this mode asks the exact checker."""
+        if self._exact is None:
+            return np.zeros(len(p), bool)
+        return (p >= self.threshold) & (p < self.high)
+
     def check(self, q: Any) -> np.ndarray:
-        """Collision decisions at the threshold. In verified mode every configuration the model calls free
-        is checked by FCL, so no collision is reported free (only false positives remain).
+        """Collision decisions. "model": p >= threshold. "cascade" and "verified": collision at
+        p >= high, free below the low threshold (verified: none), the exact checker in between, so in
+        verified mode no collision is reported free (only false positives remain, at p >= high).
 
         Parameters
         ----------
@@ -243,12 +356,15 @@ class LearnedChecker:
         Returns
         -------
         np.ndarray
-            (n,) bool, True = self-collision (p >= threshold).
+            (n,) bool, True = self-collision.
         """
         q, _ = self._validate(q)
-        hit = self._session.run(None, {"q": q})[0][:, 1] >= self.threshold
-        if self._fcl is not None and (~hit).any():
-            hit[~hit] = self._fcl.check(q[~hit])
+        p = self._probabilities(q)
+        if self._exact is None:
+            return p >= self.threshold
+        hit, ask = p >= self.high, self.asks_exact(p)
+        if ask.any():
+            hit[ask] = self._exact.check(q[ask])
         return hit
 
     def gradient(self, q: Any) -> np.ndarray:

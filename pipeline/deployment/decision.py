@@ -1,6 +1,7 @@
-"""The timing stage's decision table: every checker (exported models, FCL's two paths on both models,
-sphere covers) scored on the test split at its operating point and timed one configuration per call and
-in batches, one process, one thread; and the verified mode against FCL alone."""
+"""The timing stage's decision table: every checker (exported models through ONNX Runtime and, for the
+MLPs and networks, compiled; each of those in a cascade and in verified mode in front of coal; FCL's two
+paths on both models; sphere covers) scored on the test split at its operating point and timed one
+configuration per call and in batches, one process, one thread; and the verified mode against coal alone."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline.deployment import spheres
+from pipeline.deployment import compiled, spheres
 from pipeline.deployment.checker import CARD_SUFFIX, POOL_SUFFIX, LearnedChecker
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset, fast_exact, robot
@@ -80,29 +81,31 @@ def segments(lower: np.ndarray, upper: np.ndarray, n: int, step: float, seed: in
     return np.concatenate(out)[:n]
 
 
-def verified(path: Path | None, q_test: np.ndarray, q_segments: np.ndarray, fcl) -> pd.DataFrame:
-    """verified.csv: the exported model at `path` (None: none was exported) in verified mode against FCL
-    alone, one configuration per call, on the test configurations and along joint-space segments."""
+def verified(path: Path | None, q_test: np.ndarray, q_segments: np.ndarray, exact) -> pd.DataFrame:
+    """verified.csv: the exported model at `path` (None: none was exported) in verified mode against the
+    compiled exact checker `exact` alone (coal, precise), one configuration per call, on the test
+    configurations and along joint-space segments."""
     if path is None:  # the section says so in words
         return pd.DataFrame(columns=["workload", "model"])
-    lc = LearnedChecker.load(path, threshold=0.5, mode="verified")
+    lc = LearnedChecker.load(path, mode="verified")
     rows = []
     for name, q in (("test split", q_test), ("joint-space segments", q_segments)):
-        truth = fcl.check(q, n_jobs=1)
+        truth = exact.check(q)
         answers = lc.check(q)  # row by row the same answers as the single calls timed below
         t_ver = _single(lc.check, q, float("inf")).mean()
-        t_fcl = _single(lambda x: fcl.check(x, n_jobs=1), q, float("inf")).mean()
+        t_exact = _single(exact.check, q, float("inf")).mean()
         rows.append(
             {
                 "workload": name,
                 "model": lc.card["model"],
                 "L": lc.card["L"],
+                "engine": lc.engine,
                 "configurations": len(q),
                 "collision rate": truth.mean(),
-                "sent to FCL": float(np.mean(lc.predict_proba(q) < lc.threshold)),
+                "sent to coal": float(np.mean(lc.asks_exact(lc.predict_proba(q)))),
                 "verified [µs/config]": 1e6 * t_ver,
-                "FCL alone [µs/config]": 1e6 * t_fcl,
-                "speed-up": t_fcl / t_ver,
+                "coal alone [µs/config]": 1e6 * t_exact,
+                "speed-up": t_exact / t_ver,
                 "false negatives": int((truth & ~answers).sum()),
                 "false positives": int((~truth & answers).sum()),
             }
@@ -131,30 +134,36 @@ def _scored(check, q: np.ndarray, truth: np.ndarray) -> dict:
 def model_rows(
     paths: list[Path], q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, p: TimingParams
 ) -> list[dict]:
-    """Every exported model at `paths` (its card beside it; ONNX Runtime, one thread, the bare session
-    timed on q), the tables' and the pool's, scored on the test split at its card's safe threshold."""
-    import onnxruntime as ort
-
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = options.inter_op_num_threads = 1
+    """Every exported model at `paths` (its card beside it), the tables' and the pool's, through
+    LearnedChecker.check as a planner calls it (one thread): through ONNX Runtime and, where it has a
+    compiled program, compiled; then that compiled model in a cascade (its card's safe and high
+    thresholds) and in verified mode in front of coal. Each scored on the test split at its operating
+    point, with the share of test configurations it sends to coal."""
     rows = []
     for path in tqdm(paths, desc="timing models", unit="model"):
         card = json.loads(path.with_name(path.stem + CARD_SUFFIX).read_text())
-        session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        fn = lambda x, s=session: s.run(None, {"q": x})  # noqa: E731
         at_scale = path.stem.endswith(POOL_SUFFIX)
-        rows.append(
-            {
-                "checker": card["model"] + (" (pool)" if at_scale else ""),
-                "kind": "model at scale" if at_scale else "model",
-                "family": card["family"],
-                "L": card["L"],
-                "training_rows": card["training_rows"],
-                **_scored(LearnedChecker.load(path).check, q_test, y_test),
-                **_speed(fn, q, p),
-                "gradient": card["gradient"],
-            }
+        compiled_ = path.with_name(path.stem + compiled.SUFFIX).is_file()
+        setups = [("model", "onnx")] + (
+            [("model", "compiled"), ("cascade", "compiled"), ("verified", "compiled")] if compiled_ else []
         )
+        for mode, engine in setups:
+            lc = LearnedChecker.load(path, mode=mode, engine=engine)
+            kind = ("model at scale" if at_scale else "model") if mode == "model" else mode
+            rows.append(
+                {
+                    "checker": card["model"] + (" (pool)" if at_scale else ""),
+                    "kind": kind,
+                    "engine": engine if mode == "model" else "compiled + coal",
+                    "family": card["family"],
+                    "L": card["L"],
+                    "training_rows": card["training_rows"],
+                    **_scored(lc.check, q_test, y_test),
+                    "sent_to_coal": float(np.mean(lc.asks_exact(lc.predict_proba(q_test)))),
+                    **_speed(lc.check, q, p),
+                    "gradient": card["gradient"],
+                }
+            )
     return rows
 
 
@@ -169,6 +178,7 @@ def _sphere_rows(
             {
                 "checker": f"spheres, {k} per link",
                 "kind": "spheres",
+                "engine": "numpy",
                 "family": "spheres",
                 "L": None,
                 "training_rows": 0,
@@ -191,18 +201,19 @@ def exact_rows(
     seed: int,
 ) -> tuple[list[dict], pd.DataFrame]:
     """FCL on both models (the labels' Python path, and Pinocchio + coal compiled) and the sphere covers,
-    scored against the precise labels; and on the way, with the precise FCL, the verified mode of the
-    model at `verify` (`verified`, on segments drawn with `seed`): (rows, verified.csv)."""
+    scored against the precise labels; and on the way, against coal on the precise model, the verified
+    mode of the model at `verify` (`verified`, on segments drawn with `seed`): (rows, verified.csv)."""
     rows = []
     for geometry in robot.GEOMETRIES:
         fcl = dataset.labels_checker(manifest, bot, geometry)
         fast = fast_exact.FastChecker(bot, geometry, fcl.acm)
-        for name, check in (
-            (f"FCL {geometry}", lambda x, c=fcl: c.check(x, n_jobs=1)),
-            (f"coal {geometry} (compiled)", fast.check),
+        for name, engine, check in (
+            (f"FCL {geometry}", "python", lambda x, c=fcl: c.check(x, n_jobs=1)),
+            (f"coal {geometry} (compiled)", "coal", fast.check),
         ):
             rows.append(
-                {"checker": name, "kind": "exact", "family": "fcl", "L": None, "training_rows": 0}
+                {"checker": name, "kind": "exact", "engine": engine, "family": "fcl", "L": None}
+                | {"training_rows": 0}
                 | _scored(check, q_test, y_test)
                 | _speed(check, q, p, p.n_fcl)
                 | {"gradient": False}
@@ -211,7 +222,7 @@ def exact_rows(
             q_segments = (
                 segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, seed) if verify is not None else None
             )
-            table = verified(verify, q[: p.n_fcl], q_segments, fcl)
+            table = verified(verify, q[: p.n_fcl], q_segments, fast)
             rows += _sphere_rows(bot, fcl, q, q_test, y_test, p)
     return rows, table
 

@@ -1,5 +1,6 @@
-"""The export stage's work on one model: its ONNX graph and TorchScript logit, both scored against the
-in-memory model, its card and its exports.csv row; and which checkers are retrained at the paper's scale."""
+"""The export stage's work on one model: its ONNX graph, TorchScript logit and compiled program, the first
+scored against the in-memory model and the last against the ONNX graph, its card (with the safe and the
+cascade's high threshold) and its exports.csv row; and which checkers are retrained at the paper's scale."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import checker, onnx_export
+from pipeline.deployment import checker, compiled, onnx_export
 from pipeline.labelling import dataset
 from pipeline.learning import encoding, selection, train
 from pipeline.learning.decide import THRESHOLD
@@ -40,15 +41,24 @@ def convert(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
         )
         theirs[split] = model.predict_proba(splits.encoded(split, input_L, dtype=dtype)[0])[:, 1]
     try:
-        logit = onnx_export.torchscript(onnx_export.logit_module(model, dof, task.L), dof)
+        module = onnx_export.logit_module(model, dof, task.L)
     except ValueError:
-        logit = None  # trees, KNN, ...: no gradient
+        module = None  # trees, KNN, ...: no gradient, no compiled program
+    logit = program = compiled_diff = None
+    if module is not None:
+        logit, program = onnx_export.torchscript(module, dof), compiled.program(module, dof)
+        compiled_diff = max(
+            float(np.abs(program.probabilities(splits.theta[s].astype(np.float64)) - ours[s]).max())
+            for s in ours
+        )
     frequencies = getattr(model[-1], "frequencies_", encoding.frequencies(task.L, dof))
     diff = np.abs(ours["test"] - theirs["test"])
     return {
         "task": task,
         "onnx": graph.SerializeToString(),
         "logit": logit,
+        "program": None if program is None else program.to_bytes(),
+        "compiled_max_abs_diff": compiled_diff,
         "p": ours,
         "frequencies": np.asarray(frequencies).tolist(),
         "max_abs_diff": float(diff.max()),
@@ -62,6 +72,7 @@ def card(
     manifest: dict,
     robot: RobotParams,
     safe: checker.Threshold,
+    high: checker.HighThreshold,
     at_half: dict,
     versions: dict,
 ) -> dict[str, Any]:
@@ -88,14 +99,23 @@ def card(
         "input": "q: (n, dof) float64 radians in the joint order above",
         "output": "probabilities: (n, 2) float32 (free, collision)",
         "test_at_0.5": at_half,
-        "thresholds": {"safe": safe.value, "default": THRESHOLD, "safe_rule": asdict(safe)},
+        "thresholds": {
+            "safe": safe.value,
+            "default": THRESHOLD,
+            "cascade_high": high.value,
+            "safe_rule": asdict(safe),
+            "cascade_high_rule": asdict(high),
+        },
         "onnx_vs_model": {"max_abs_diff": res["max_abs_diff"], "test_rows_over_1e-4": res["rows_over_1e-4"]},
+        "compiled_vs_onnx": {"max_abs_diff": res["compiled_max_abs_diff"]},
         "gradient": res["logit"] is not None,
         "versions": versions,
     }
 
 
-def _row(res: dict, rows: int, safe: checker.Threshold, at_half: dict, confidence: float) -> dict:
+def _row(
+    res: dict, rows: int, safe: checker.Threshold, high: checker.HighThreshold, at_half: dict, confidence: float
+) -> dict:
     """exports.csv's row of a `convert` result."""
     percent = int(100 * confidence)
     return {
@@ -111,7 +131,10 @@ def _row(res: dict, rows: int, safe: checker.Threshold, at_half: dict, confidenc
         "FNR (safe, test)": safe.test_fnr,
         f"FNR upper {percent}% (test)": safe.test_fnr_upper,
         "FPR (safe, test)": safe.test_fpr,
+        "cascade high threshold": high.value,
+        "FPR (high, test)": high.test_fpr,
         "max |ONNX - model|": res["max_abs_diff"],
+        "max |compiled - ONNX|": res["compiled_max_abs_diff"],
         "rows > 1e-4": res["rows_over_1e-4"],
         "gradient": res["logit"] is not None,
         "skipped": None,
@@ -127,14 +150,15 @@ def describe(
     p: ExportParams,
     versions: dict,
 ) -> tuple[dict, dict]:
-    """(card, exports.csv row) of a `convert` result: its safe threshold chosen on validation (labels
-    `y` per split) and its test rates at 0.5 and at that threshold."""
+    """(card, exports.csv row) of a `convert` result: its safe and cascade-high thresholds chosen on
+    validation (labels `y` per split) and its test rates at 0.5 and at those thresholds."""
     pv, pt = res["p"]["validation"], res["p"]["test"]
     safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
+    high = checker.high_threshold(pv, y["validation"], pt, y["test"], p.cascade_fpr, p.confidence)
     at_half = rates(y["test"], pt >= THRESHOLD)
     return (
-        card(res, rows, manifest, robot, safe, at_half, versions),
-        _row(res, rows, safe, at_half, p.confidence),
+        card(res, rows, manifest, robot, safe, high, at_half, versions),
+        _row(res, rows, safe, high, at_half, p.confidence),
     )
 
 

@@ -252,10 +252,12 @@ class PoolParams(_Section):
 
 
 class ExportParams(_Section):
-    """`export`: the target validation false-negative rate that picks the safe threshold, the
-    confidence of the test bound on it, and the paper-scale pool."""
+    """`export`: the target validation false-negative rate that picks the safe threshold, the target
+    false-positive rate that picks the cascade's high threshold, the confidence of both bounds, and the
+    paper-scale pool."""
 
     target_fnr: float = Field(ge=0, lt=1)
+    cascade_fpr: float = Field(ge=0, lt=1)  # the cascade's high threshold: its bound on free ones called colliding
     confidence: float = Field(gt=0, lt=1)
     pool: PoolParams  # the checkers at the paper's scale
 
