@@ -123,7 +123,7 @@ planning:                 # beyond the paper: the checkers inside OMPL's RRTConn
   simplify_limit: 0.5     # s cap of OMPL's path simplification, timed apart from planning
   resolution: 0.05        # rad (joint-space distance) between the states checked on an edge: OMPL's state-validity resolution
   recheck_step: 0.01      # rad per joint between the states FCL on the precise model re-checks on every returned path
-  first_threshold: 0.5    # probability at which the learned-first and verified validators call a state colliding (FCL confirms every free answer)
+  first_threshold: 0.5    # probability at which the learned-first edge validator calls an edge colliding (coal confirms every edge it calls free), and the repair's target
   repair:                 # colliding configurations moved to free ones: descent on the logit (fastest MLP; best with a gradient) against rejection sampling
     configs: 50           # colliding test configurations
     margin: 1.0           # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)

@@ -3,15 +3,16 @@
 
 The same queries for every checker (free start and goal by FCL on the precise model, goal near its
 start, the straight edge between them colliding), OMPL's RRTConnect and then its path simplification,
-each timed apart, with eight validators:
+each timed apart, with nine validators:
 - FCL precise one state at a time (OMPL's default), FCL precise with each edge's states in one batched
   call, FCL simplified one state at a time, and the same precise labels compiled (Pinocchio FK + coal,
   pipeline.labelling.fast_exact) one state at a time;
 - learned alone at its safe threshold, edges batched: the lightest exported MLP (fewest weights) and the exported model
   of best validation accuracy;
-- the lightest MLP verified per state (FCL confirms every state it calls free), and learned first on
-  whole edges (the MLP rejects an edge, or FCL confirms all its states in one batched call; single
-  states by FCL).
+- the lightest MLP, compiled, in front of coal: verified per state (coal answers every state short of the
+  card's high threshold), as a cascade per state (the card's safe and high thresholds, coal in between),
+  and learned first on whole edges (the MLP rejects an edge, or coal confirms all its states; single
+  states by coal).
 Every returned path is re-checked by FCL on the precise model every `recheck_step` rad per joint.
 
 Gradients at work: colliding test configurations repaired by descent on the logit of the lightest MLP

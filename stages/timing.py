@@ -81,8 +81,9 @@ def run(ctx: Context) -> dict:
         fast = [m for m in exported if ctx.input("export", "program", train.slug(m)).is_file()]
         best = selection.best_by_validation(selection.read(ctx.input("train", "selection")), fast or exported)
         verify = ctx.input("export", "checker", train.slug(best))
+    free = splits.theta["validation"][~splits.y["validation"].astype(bool)][: decision.SPHERE_FREE_ROWS]
     exact, verified = decision.exact_rows(
-        manifest, bot, q, q_test, y_test, p, verify, ctx.params.generate.seed
+        manifest, bot, q, q_test, y_test, p, verify, ctx.params.generate.seed, free.astype(np.float64)
     )
     verified.to_csv(ctx.output("verified"), index=False)
     table = decision.timing_table(rows + exact)

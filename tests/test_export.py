@@ -4,6 +4,7 @@ and LearnedChecker's handling of bad input and files."""
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import warnings
 
@@ -12,7 +13,7 @@ import onnxruntime as ort
 import pytest
 from scipy import stats
 
-from pipeline.deployment import checker, onnx_export
+from pipeline.deployment import checker, compiled, onnx_export
 from pipeline.engine.errors import PipelineError
 from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.families import Engine
@@ -124,6 +125,52 @@ def test_torch_export_matches_the_model(net, frequencies):
         np.abs(_run(onnx_export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max()
         <= 1e-4
     )
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        "mlp standardize",
+        "mlp minmax",
+        "mlp robust_scaler",
+        "mlp normalize",
+        "mlp none",
+        "nerf_mlp_bn",
+        "nerf",
+        "mlp3 learned",
+    ],
+)
+def test_compiled_program_answers_as_the_onnx_graph(model):
+    """The compiled forward pass against ONNX Runtime on the model's exported graph, 5,000 configurations:
+    scikit-learn MLPs (tanh) behind every rescaling with a gradient (shift and scale; a row norm; none), the PyTorch networks with batch norm folded in and NeRF's skip connection, learned frequencies;
+    probabilities within compiled.TOLERANCE, from the file the export stage writes."""
+    import copy
+
+    q, y = _toy(400)
+    L = 2
+    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=40, mlp_batch_size=None)
+    kind, option = model.split(" ") if " " in model else (model, "fixed")
+    if kind == "mlp":
+        config = dict(configspace("mlp").get_default_configuration()) | {
+            "classifier:activation": "tanh",
+            "rescaling:__choice__": option,
+        }
+        if option == "robust_scaler":
+            config |= {"rescaling:robust_scaler:q_min": 0.25, "rescaling:robust_scaler:q_max": 0.75}
+        fitted = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(
+            positional_encoding(q, L, np.float32), y
+        )
+        graph, module = onnx_export.sklearn_onnx(fitted, DOF, L), onnx_export.logit_module(fitted, DOF, L)
+    else:
+        clf = NetClassifier(kind, L=L, frequencies=option, epochs=2, batch_size=64).fit(q, y)
+        graph = onnx_export.torch_onnx(clf.module_, DOF)
+        module = copy.deepcopy(clf.module_).double().eval()
+    program = compiled.Program.load(io.BytesIO(compiled.program(module, DOF).to_bytes()))
+    x = np.random.default_rng(1).uniform(-np.pi, np.pi, (5000, DOF))
+    ours, theirs = program.probabilities(x), _run(graph, x)[:, 1]
+    assert np.abs(ours - theirs).max() <= compiled.TOLERANCE
+    assert np.abs(program.probabilities(x[:7]) - theirs[:7]).max() <= compiled.TOLERANCE  # a few rows
+    assert theirs.std() > 1e-3  # the models answer differently across configurations
 
 
 def _binomtest_upper(misses, collisions, confidence):

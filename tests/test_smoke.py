@@ -26,7 +26,7 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline.deployment import checker, motion_planning
+from pipeline.deployment import checker, compiled, motion_planning
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
@@ -269,6 +269,30 @@ def test_exports_score_what_the_tables_say(built, splits):
 
 
 @pytest.mark.slow
+def test_compiled_forward_pass_answers_as_the_onnx_graph(built):
+    """Every exported model with a compiled program, on 10,000 uniform configurations in its card's
+    ranges: the probabilities of the compiled pass within TOLERANCE of ONNX Runtime's and the same
+    decisions at the card's safe and high thresholds (but where ONNX's p lies within TOLERANCE of one);
+    the models without a gradient have none."""
+    for model in exported_models(built.root):
+        path = runner.artefact(built.root, "export", "checker", train.slug(model))
+        onnx = LearnedChecker.load(path, engine="onnx")
+        if not runner.artefact(built.root, "export", "program", train.slug(model)).exists():
+            assert not onnx.card["gradient"], model
+            continue
+        fast = LearnedChecker.load(path, engine="compiled")
+        assert fast.engine == "compiled" and onnx.engine == "onnx"
+        lo, hi = np.array([onnx.card["ranges"][j] for j in onnx.joints]).T
+        q = np.random.default_rng(0).uniform(lo, hi, (10_000, len(lo)))
+        p_onnx, p_fast = onnx.predict_proba(q), fast.predict_proba(q)
+        assert np.abs(p_fast - p_onnx).max() <= compiled.TOLERANCE, model
+        for t in (onnx.card["thresholds"]["safe"], onnx.card["thresholds"]["cascade_high"]):
+            clear = np.abs(p_onnx - t) > compiled.TOLERANCE
+            assert np.array_equal((p_fast >= t)[clear], (p_onnx >= t)[clear]), model
+            assert clear.mean() > 0.99, model
+
+
+@pytest.mark.slow
 def test_export_cards_and_thresholds_from_validation(built, splits):
     """The safe threshold recomputed here from the validation probabilities of the exported model equals
     the card's, field by field; computed from the test split instead it would differ. The cards' fields
@@ -341,7 +365,8 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
     """timing.csv's operating points: FCL precise is the labeller (accuracy 1 through both paths), every
     sphere cover is conservative, and each exported model's test FN / FP rates equal the export table's
     (two computations: the export stage's scores, the timing stage's LearnedChecker)."""
-    timing = pd.read_csv(runner.artefact(built.root, "timing", "timing")).set_index("checker")
+    every = pd.read_csv(runner.artefact(built.root, "timing", "timing"))
+    timing = every[every.kind.isin(["exact", "spheres"]) | (every.engine == "onnx")].set_index("checker")
     for name in ("FCL precise", "coal precise (compiled)"):
         assert timing.loc[name, "test_accuracy"] == 1.0
     assert (timing[timing.kind == "spheres"].fnr == 0).all() and (timing.kind == "spheres").sum() >= 1
@@ -351,6 +376,13 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
     for m in models:
         assert timing.loc[m, "fnr"] == pytest.approx(exports.loc[m, "FNR (safe, test)"], abs=1e-12)
         assert timing.loc[m, "fpr"] == pytest.approx(exports.loc[m, "FPR (safe, test)"], abs=1e-12)
+    # every model with a program: compiled with the ONNX row's rates; verified never misses a collision
+    fronted = every[every.engine == "compiled + coal"].set_index(["checker", "kind"])
+    for m in exports.index[exports.gradient.fillna(False).astype(bool)]:
+        row = every[(every.checker == m) & (every.engine == "compiled")].iloc[0]
+        assert (row.fnr, row.fpr) == (timing.loc[m, "fnr"], timing.loc[m, "fpr"]), m
+        assert fronted.loc[(m, "verified"), "fnr"] == 0.0, m
+        assert fronted.loc[(m, "verified"), "sent_to_coal"] >= fronted.loc[(m, "cascade"), "sent_to_coal"]
     # the CLI answers like the checker it loads, on a colliding and a free test configuration
     model = runner.artefact(built.root, "export", "checker", "MLP1")
     lc = LearnedChecker.load(model)

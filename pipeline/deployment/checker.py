@@ -200,6 +200,8 @@ class LearnedChecker:
         # joints sampled over a whole turn: a query is wrapped into that window before the encoding
         # (theta + 2 pi is the same pose, but sin(2^k pi theta) is not 2 pi-periodic)
         self.wrapped = (self._hi - self._lo) >= 2 * np.pi - 1e-9
+        window = np.stack([self._lo, self._hi, self.wrapped.astype(float)])
+        self._call = None if program is None else program.caller(window)  # checks + wrapping + pass
         self._logit = None  # TorchScript module, loaded on the first gradient()
         self._exact = self._robot_checker() if mode != "model" else None
 
@@ -292,7 +294,9 @@ class LearnedChecker:
             raise PipelineError(
                 f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); the {self.mode} mode needs that robot"
             )
-        return FastChecker(robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
+        return FastChecker(
+            robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"])
+        )
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);
@@ -327,15 +331,24 @@ class LearnedChecker:
         there is extrapolation; predict_proba and check warn about them)."""
         return self._validate(q)[1]
 
-    def _probabilities(self, q: np.ndarray) -> np.ndarray:
-        """(n,) float64 collision probabilities of validated q, by the compiled program or ONNX Runtime."""
+    def _answer(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(q validated and wrapped, (n,) float64 collision probabilities): compiled, checks and wrapping
+        included, in one call; else by `_validate` and ONNX Runtime. A problem is named by `_validate`."""
+        if self._call is not None:
+            x = np.asarray(q, dtype=np.float64)
+            x = x[None, :] if x.ndim == 1 else x
+            if x.ndim == 2 and x.shape[1] == len(self.joints) and x.flags.c_contiguous:
+                work, code = self._call(x)
+                if code == -1:
+                    return work[:, :-2], work[:, -2]
+        q, _ = self._validate(q)
         if self._program is not None:
-            return self._program.probabilities(q)
-        return self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
+            return q, self._program.probabilities(q)
+        return q, self._session.run(None, {"q": q})[0][:, 1].astype(np.float64)
 
     def predict_proba(self, q: Any) -> np.ndarray:
         """(n,) probability of self-collision."""
-        return self._probabilities(self._validate(q)[0])
+        return self._answer(q)[1]
 
     def asks_exact(self, p: np.ndarray) -> np.ndarray:
         """(n,) bool: the probabilities `p` for which this mode asks the exact checker."""
@@ -358,8 +371,7 @@ class LearnedChecker:
         np.ndarray
             (n,) bool, True = self-collision.
         """
-        q, _ = self._validate(q)
-        p = self._probabilities(q)
+        q, p = self._answer(q)
         if self._exact is None:
             return p >= self.threshold
         hit, ask = p >= self.high, self.asks_exact(p)

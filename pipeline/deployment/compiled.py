@@ -26,9 +26,12 @@ import numpy as np
 
 ACTIVATIONS = ("identity", "relu", "tanh", "sigmoid")
 SUFFIX = ".layers.npz"
+# how far the compiled probabilities may lie from the ONNX graph's: both compute in float32, in another
+# order; the ONNX graph itself lies up to 3.1e-6 from the same model in float64 on the exported models
+TOLERANCE = 5e-6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Program:
     """The arrays of one model's forward pass (see the module docstring)."""
 
@@ -55,12 +58,33 @@ class Program:
     def probabilities(self, q: np.ndarray) -> np.ndarray:
         """(n,) collision probabilities of q (n, dof) float64 radians (already wrapped into the ranges)."""
         q = np.ascontiguousarray(q, np.float64)
-        out = np.empty(len(q), np.float64)
-        _forward(
-            q, self.frequencies, self.columns, self.shift, self.scale, self.l2, self.weights, self.layout,
-            out,
-        )  # fmt: skip
-        return out
+        return self.caller(np.zeros((3, q.shape[1])))(q)[0][:, -2]  # nothing wrapped, no range
+
+    def caller(self, window: np.ndarray):
+        """A function q (n, dof) float64 -> (work, code) in one compiled call, for the joint `window`
+        (3, dof): low and high ends per joint, and 1 where the joint wraps. work (n, dof + 2): q with the
+        wrapping joints wrapped into [low, low + 2 pi), then each row's probability, then 1 where a row
+        lies outside the ranges. code: the flat index of q's first non-finite entry, else -2 where a row
+        lies outside the ranges, else -1. The arguments are packed into four arrays: the compiled call's
+        cost is mostly its dispatch, per argument."""
+        reals, ints = self._packed(np.asarray(window, np.float64))
+        weights = self.weights
+
+        def call(q: np.ndarray) -> tuple[np.ndarray, int]:
+            work = np.empty((q.shape[0], q.shape[1] + 2))
+            return work, _forward(q, reals, ints, weights, work)
+
+        return call
+
+    def _packed(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(reals: window, frequencies, shift, scale as float64; ints: dof, L, m, l2, layers, then the
+        columns and the layout), the layout `_forward` reads."""
+        L, dof = self.frequencies.shape
+        m = len(self.columns)
+        reals = np.concatenate([window.ravel(), self.frequencies.ravel(), self.shift, self.scale])
+        head = [dof, L, m, int(self.l2), len(self.layout)]
+        ints = np.concatenate([head, self.columns, self.layout.ravel()]).astype(np.int64)
+        return reals.astype(np.float64), ints
 
 
 def program(module, dof: int) -> Program:
@@ -96,7 +120,7 @@ def program(module, dof: int) -> Program:
     weights, layout, offset = [], [], 0
     for i, block in enumerate(blocks, start=1):
         W, b = _folded(block)
-        act = next((_activation(p) for p in block[1:] if not isinstance(p, nn.BatchNorm1d)), 0)
+        act = next((_activation_index(p) for p in block[1:] if not isinstance(p, nn.BatchNorm1d)), 0)
         layout.append([W.shape[1], W.shape[0], offset, offset + W.size, act, int(i == skip)])
         weights += [W.T.ravel(), b]
         offset += W.size + b.size
@@ -124,10 +148,17 @@ def _folded(block: list) -> tuple[np.ndarray, np.ndarray]:
     return W, b
 
 
-def _activation(layer) -> int:
+def _activation_index(layer) -> int:
     """ACTIVATIONS' index of a torch activation layer."""
-    name = {"ReLU": "relu", "Tanh": "tanh", "Sigmoid": "sigmoid", "Identity": "identity"}[type(layer).__name__]
+    name = {"ReLU": "relu", "Tanh": "tanh", "Sigmoid": "sigmoid", "Identity": "identity"}[
+        type(layer).__name__
+    ]
     return ACTIVATIONS.index(name)
+
+
+# reassociation (so sums vectorise) and fused multiply-adds, but no "no NaN / no inf" assumption: the
+# input check below must see a NaN
+FASTMATH = {"reassoc", "contract", "arcp", "nsz"}
 
 
 # tanh as the rational function ONNX Runtime's and Eigen's kernels use (odd degree 13 over even degree 6,
@@ -138,7 +169,7 @@ TANH_NUMERATOR = (-2.76076847742355e-16, 2.00018790482477e-13, -8.60467152213735
 TANH_DENOMINATOR = (1.19825839466702e-06, 1.18534705686654e-04, 2.26843463243900e-03, 4.89352518554385e-03)
 
 
-@numba.njit(cache=True, fastmath=True, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _tanh(x):  # pragma: no cover
     """tanh(x) of a float32 by the rational function above (Horner in y^2)."""
     c = np.float32(TANH_CLAMP)
@@ -153,25 +184,42 @@ def _tanh(x):  # pragma: no cover
     return p * y / d
 
 
-@numba.njit(cache=True, fastmath=True)
-def _forward(q, frequencies, columns, shift, scale, l2, weights, layout, out):  # pragma: no cover
-    """out[r] = sigmoid(logit(q[r])) for every row r (numba-compiled; the layout of Program): the rows
-    encoded into one float32 matrix, then one BLAS product per layer."""
-    n, dof = q.shape
-    L, m = frequencies.shape[0], len(columns)
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _forward(q, reals, ints, weights, work):  # pragma: no cover
+    """The compiled call of Program.caller (its packed layout): the input checks and wrapping, then the
+    rows encoded into one float32 matrix and one BLAS product per layer, the probabilities into work."""
+    n = q.shape[0]
+    dof, L, m, l2, n_layers = ints[0], ints[1], ints[2], ints[3], ints[4]
+    columns, layout = ints[5 : 5 + m], ints[5 + m :].reshape(n_layers, 6)
+    low, high, wraps = reals[:dof], reals[dof : 2 * dof], reals[2 * dof : 3 * dof]
+    frequencies = reals[3 * dof : 3 * dof + L * dof].reshape(L, dof)
+    shift, scale = reals[3 * dof + L * dof : 3 * dof + L * dof + m], reals[3 * dof + L * dof + m :]
+    turn, code = 2 * np.pi, -1
+    for r in range(n):
+        work[r, dof + 1] = 0.0
+        for j in range(dof):
+            v = q[r, j]
+            if not np.isfinite(v):
+                return r * dof + j
+            if wraps[j] > 0:
+                v -= turn * np.floor((v - low[j]) / turn)
+            elif v < low[j] or v > high[j]:
+                work[r, dof + 1] = 1.0
+                code = -2
+            work[r, j] = v
     encoded = np.empty(dof * (1 + 2 * L), np.float64)
     x = np.empty((n, m), np.float32)
     for r in range(n):
         for j in range(dof):
-            encoded[j] = q[r, j]
+            encoded[j] = work[r, j]
         for k in range(L):
             base = dof * (1 + 2 * k)
             for j in range(dof):
-                a = q[r, j] * frequencies[k, j]
+                a = work[r, j] * frequencies[k, j]
                 encoded[base + j] = np.sin(a)
                 encoded[base + dof + j] = np.cos(a)
         for c in range(m):
-            x[r, c] = (np.float32(encoded[columns[c]]) - shift[c]) * scale[c]
+            x[r, c] = (np.float32(encoded[columns[c]]) - np.float32(shift[c])) * np.float32(scale[c])
         if l2:
             norm = 0.0
             for c in range(m):
@@ -179,23 +227,35 @@ def _forward(q, frequencies, columns, shift, scale, l2, weights, layout, out):  
             norm = max(np.sqrt(norm), 1e-300)
             for c in range(m):
                 x[r, c] = x[r, c] / norm
+    _layers(x, layout, weights, work[:, dof])
+    return code
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _activation(v, act):  # pragma: no cover
+    """ACTIVATIONS[act] of a float32."""
+    if act == 1:
+        return max(v, np.float32(0.0))
+    if act == 2:
+        return _tanh(v)
+    if act == 3:
+        return np.float32(1.0) / (np.float32(1.0) + np.exp(-v))
+    return v
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _layers(x, layout, weights, out):  # pragma: no cover
+    """The dense layers: one BLAS product per layer (plain loops, measured, vectorise worse: 3x slower on
+    one row of a 51-wide layer); out[r] the sigmoid of row r's logit."""
     h = x
     for i in range(layout.shape[0]):
         fan_in, fan_out, w0, b0, act, joins = layout[i]
         if joins:
             h = np.concatenate((h, x), axis=1)
         z = np.dot(h, weights[w0 : w0 + fan_in * fan_out].reshape(fan_in, fan_out))
-        b = weights[b0 : b0 + fan_out]
-        for r in range(n):
+        for r in range(h.shape[0]):
             for o in range(fan_out):
-                v = z[r, o] + b[o]
-                if act == 1:
-                    v = max(v, np.float32(0.0))
-                elif act == 2:
-                    v = _tanh(v)
-                elif act == 3:
-                    v = np.float32(1.0) / (np.float32(1.0) + np.exp(-v))
-                z[r, o] = v
+                z[r, o] = _activation(z[r, o] + weights[b0 + o], act)
         h = z
-    for r in range(n):
+    for r in range(h.shape[0]):
         out[r] = 1.0 / (1.0 + np.exp(-np.float64(h[r, 0])))

@@ -27,6 +27,8 @@ if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
 # spheres per link of the sphere covers timed (cuRobo and VAMP fit a handful to tens per link); a module
 # constant rather than a params key for now: a new key changes pipeline/engine/config.py, every stage's code
 SPHERES_PER_LINK = (4, 8, 16)
+SPHERE_FREE_ROWS = 2000  # free validation configurations the tight pairs are measured on
+SPHERES_TARGET_FPR = 0.10  # share of free validation configurations the spheres left to resolve may flag
 
 
 def machine(packages: tuple[str, ...]) -> dict:
@@ -168,25 +170,32 @@ def model_rows(
 
 
 def _sphere_rows(
-    bot, fcl, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, p: TimingParams
+    bot, fcl, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, q_free: np.ndarray, p: TimingParams
 ) -> list[dict]:
-    """The conservative sphere covers of the precise model, SPHERES_PER_LINK spheres per link."""
+    """The conservative sphere covers of the precise model, SPHERES_PER_LINK spheres per link: alone, and
+    with the link pairs they cannot resolve on the validation free configurations `q_free` left to coal
+    (spheres.SpheresWithExact, at most SPHERES_TARGET_FPR of them called colliding by the spheres left)."""
     rows = []
     for k in SPHERES_PER_LINK:
-        cover = spheres.SphereChecker(bot, fcl.acm, k, exact=fcl)
-        rows.append(
-            {
-                "checker": f"spheres, {k} per link",
-                "kind": "spheres",
-                "engine": "numpy",
-                "family": "spheres",
-                "L": None,
-                "training_rows": 0,
-            }
-            | _scored(cover.check, q_test, y_test)
-            | _speed(cover.check, q, p)
-            | {"gradient": False}
-        )
+        refined = spheres.SpheresWithExact(bot, fcl.acm, k, q_free, SPHERES_TARGET_FPR, exact=fcl)
+        for cover, engine in (
+            (spheres.SphereChecker(bot, fcl.acm, k, exact=fcl), "numpy"),
+            (refined, "numpy + coal"),
+        ):
+            rows.append(
+                {
+                    "checker": f"spheres, {k} per link",
+                    "kind": "spheres",
+                    "engine": engine,
+                    "family": "spheres",
+                    "L": None,
+                    "training_rows": 0,
+                    "pairs_to_coal": len(refined.tight) if cover is refined else 0,
+                }
+                | _scored(cover.check, q_test, y_test)
+                | _speed(cover.check, q, p)
+                | {"gradient": False}
+            )
     return rows
 
 
@@ -199,9 +208,11 @@ def exact_rows(
     p: TimingParams,
     verify: Path | None,
     seed: int,
+    q_free: np.ndarray,
 ) -> tuple[list[dict], pd.DataFrame]:
-    """FCL on both models (the labels' Python path, and Pinocchio + coal compiled) and the sphere covers,
-    scored against the precise labels; and on the way, against coal on the precise model, the verified
+    """FCL on both models (the labels' Python path, and Pinocchio + coal compiled) and the sphere covers
+    (their tight pairs found on the validation free configurations `q_free`), scored against the precise
+    labels; and on the way, against coal on the precise model, the verified
     mode of the model at `verify` (`verified`, on segments drawn with `seed`): (rows, verified.csv)."""
     rows = []
     for geometry in robot.GEOMETRIES:
@@ -223,7 +234,7 @@ def exact_rows(
                 segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, seed) if verify is not None else None
             )
             table = verified(verify, q[: p.n_fcl], q_segments, fast)
-            rows += _sphere_rows(bot, fcl, q, q_test, y_test, p)
+            rows += _sphere_rows(bot, fcl, q, q_test, y_test, q_free, p)
     return rows, table
 
 

@@ -109,7 +109,7 @@ class Validator:
             "flagged time share": first.hit_seconds / max(first.seconds, 1e-12),
         }
         if len(self.meters) > 2:
-            out["edges confirmed by FCL"] = self.meters[2].calls
+            out["edges confirmed"] = self.meters[2].calls
         return out
 
     def totals(self) -> tuple[int, int, float]:

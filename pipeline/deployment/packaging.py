@@ -114,7 +114,12 @@ def card(
 
 
 def _row(
-    res: dict, rows: int, safe: checker.Threshold, high: checker.HighThreshold, at_half: dict, confidence: float
+    res: dict,
+    rows: int,
+    safe: checker.Threshold,
+    high: checker.HighThreshold,
+    at_half: dict,
+    confidence: float,
 ) -> dict:
     """exports.csv's row of a `convert` result."""
     percent = int(100 * confidence)

@@ -57,34 +57,36 @@ def validators(
     bot, fcl_precise, fcl_simplified, onnx: Mapping[str, Path], light: str, best: str, first_threshold: float
 ) -> list[tuple[str, motion_planning.Validator]]:
     """(kind, validator) in the report's order: FCL on the labels' precise and simplified models
-    (`fcl_precise`, `fcl_simplified`), the compiled exact checker, the learned `light` and `best` alone at
-    their safe thresholds, and `light` verified and first on edges at `first_threshold`; `onnx` maps each
-    model to its exported file."""
+    (`fcl_precise`, `fcl_simplified`), the compiled exact checker (coal, precise), the learned `light` and
+    `best` alone at their safe thresholds, and `light` in front of coal: verified and as a cascade (its
+    card's thresholds) per state, and first on edges at `first_threshold`; `onnx` maps each model to its
+    exported file (the compiled engine where it has one)."""
     precise = lambda q: fcl_precise.check(q, n_jobs=1)  # noqa: E731
-    compiled = fast_exact.FastChecker(bot, "precise", fcl_precise.acm).check  # the same labels, in C++
+    coal = fast_exact.FastChecker(bot, "precise", fcl_precise.acm).check  # the same labels, in C++
     simplified = lambda q: fcl_simplified.check(q, n_jobs=1)  # noqa: E731
     alone = {
         m: LearnedChecker.load(onnx[m]) for m in dict.fromkeys((light, best))
     }  # the card's safe threshold
     first = LearnedChecker.load(onnx[light], threshold=first_threshold)
-    verified = LearnedChecker.load(onnx[light], threshold=first_threshold, mode="verified")
+    fronted = {mode: LearnedChecker.load(onnx[light], mode=mode) for mode in ("verified", "cascade")}
     V = motion_planning.Validator
     return [
         ("FCL", V.per_state(motion_planning.FCL_STATES, precise)),
         ("FCL", V.per_edge(motion_planning.FCL_EDGES, precise, precise)),
         ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
-        ("coal", V.per_state(motion_planning.COAL_STATES, compiled)),
+        ("coal", V.per_state(motion_planning.COAL_STATES, coal)),
         *[
             ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
             for m, c in alone.items()
         ],
-        ("learned + FCL", V.per_state(f"{light} verified, per state", verified.check)),
-        # single states by FCL, as in FCL's batched validator: the two differ in their edges alone
+        *[
+            ("learned + coal", V.per_state(f"{light} {mode} (coal), per state", c.check))
+            for mode, c in fronted.items()
+        ],
+        # single states by coal, as the coal validator: the two differ in their edges alone
         (
-            "learned + FCL",
-            V.per_edge(
-                f"{light} {motion_planning.FIRST_ON_EDGES}, FCL confirms", precise, first.check, precise
-            ),
+            "learned + coal",
+            V.per_edge(f"{light} {motion_planning.FIRST_ON_EDGES}, coal confirms", coal, first.check, coal),
         ),
     ]
 

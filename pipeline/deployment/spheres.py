@@ -312,3 +312,69 @@ class SphereChecker:
             out[active] = self._pair_hits(centres, bound, active, chunk)
             active, start, size = active[~out[active]], start + size, 2 * size
         return out
+
+
+def tight_pairs(cover: SphereChecker, q_free: np.ndarray, target_fpr: float) -> list[Pair]:
+    """The link pairs the cover cannot resolve: taken greedily, most often overlapping on the free
+    configurations `q_free` first, until the spheres of the pairs left overlap on at most `target_fpr` of
+    them (the share of free configurations the cover alone would call colliding)."""
+    overlaps = cover.pair_overlaps(q_free, cover.pairs)
+    order = np.argsort(-overlaps.mean(axis=0), kind="stable")
+    left = np.ones(len(cover.pairs), bool)
+    for p in order:
+        if overlaps[:, left].any(axis=1).mean() <= target_fpr:
+            break
+        left[p] = False
+    return [pair for pair, keep in zip(cover.pairs, left) if not keep]
+
+
+class SpheresWithExact:
+    """Sphere covers where they resolve, an exact check where they cannot: the pairs `tight_pairs` finds
+    go to the compiled exact checker (Pinocchio + coal on those pairs alone), the rest to the spheres.
+    A configuration the spheres flag collides (conservative); one they pass is asked of coal on the tight
+    pairs. No false negative against FCL on the same geometry (spheres hold every triangle, coal is the
+    labels' checker); false positives only where the resolved pairs' spheres overlap.
+
+    Parameters
+    ----------
+    robot, acm, spheres_per_link, geometry
+        As SphereChecker.
+    q_free : np.ndarray
+        Free configurations the tight pairs are measured on (the labels' own, or drawn and labelled).
+    target_fpr : float
+        The share of `q_free` the spheres left may call colliding.
+    exact : SelfCollisionChecker, optional
+        FCL's checker on this geometry, for the covers' rigid pairs (built when None).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        acm: AllowedCollisionMatrix,
+        spheres_per_link: int,
+        q_free: np.ndarray,
+        target_fpr: float,
+        geometry: Geometry = "precise",
+        exact: SelfCollisionChecker | None = None,
+    ):
+        from pipeline.labelling.fast_exact import FastChecker
+
+        full = SphereChecker(robot, acm, spheres_per_link, geometry, exact)
+        self.tight = tight_pairs(full, q_free, target_fpr)
+        tight = set(self.tight)
+
+        def only(keep) -> AllowedCollisionMatrix:  # the matrix with every other pair disabled
+            others = {p: "left to the other checker" for p in acm.enabled if not keep(p)}
+            return AllowedCollisionMatrix(acm.links, {**acm.disabled, **others}, acm.fractions, acm.n_samples)
+
+        self.spheres = SphereChecker(robot, only(lambda p: p not in tight), spheres_per_link, geometry, exact)
+        self.coal = FastChecker(robot, geometry, only(lambda p: p in tight)) if tight else None
+
+    def check(self, q: np.ndarray) -> np.ndarray:
+        """(n,) bool, True = self-collision: the spheres on the pairs they resolve, then coal on the
+        tight pairs for the configurations the spheres pass."""
+        hit = self.spheres.check(q)
+        if self.coal is not None and not hit.all():
+            q = np.asarray(q, np.float64)
+            hit[~hit] = self.coal.check(q[~hit])
+        return hit

@@ -257,7 +257,9 @@ class ExportParams(_Section):
     paper-scale pool."""
 
     target_fnr: float = Field(ge=0, lt=1)
-    cascade_fpr: float = Field(ge=0, lt=1)  # the cascade's high threshold: its bound on free ones called colliding
+    cascade_fpr: float = Field(
+        ge=0, lt=1
+    )  # the cascade's high threshold: its bound on free ones called colliding
     confidence: float = Field(gt=0, lt=1)
     pool: PoolParams  # the checkers at the paper's scale
 

@@ -11,7 +11,8 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from pipeline.deployment import motion_planning
 from pipeline.report.common import Render, Study
 
-EDGE_SPEEDUP_TARGET = 2.0  # the learned-first edge validator against FCL's batched edges
+EDGE_SPEEDUP_TARGET = 2.0  # x: a learned validator in front of coal against coal alone, per state
+FRONTED = "learned + coal"  # the validators' kind of a learned checker in front of coal
 REPAIR_TARGET = 0.9  # share of colliding configurations repaired
 FCL_BATCHED = "FCL's batched edges"
 
@@ -84,7 +85,7 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     """Median planning time against success rate per checker; hollow red rings mark checkers with
     colliding paths (their share written beside)."""
     fig, ax = plt.subplots(figsize=(11, 5))
-    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", "learned + FCL": "o"}
+    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", FRONTED: "o"}
     for r in summary.to_dict("records"):
         t = 1000 * max(r["plan median [s]"], 1e-3)
         ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
@@ -127,39 +128,46 @@ def _setting(p, fcl: pd.Series, models: dict) -> str:
         f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
         f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
         f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
-        f"safe thresholds; {models['lightest MLP']} verified per state and learned first on edges at threshold {p.first_threshold:g}, FCL confirming every state or edge "
-        f"it calls free. Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
+        f"safe thresholds; {models['lightest MLP']} compiled in front of coal on the precise model: verified per state (coal answers every state short of the card's high threshold), "
+        f"as a cascade per state (free below the safe threshold, collision at or above the high one, coal in between) and learned first on edges at threshold {p.first_threshold:g} (coal confirms "
+        f"every edge it calls free). Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
         f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{motion_planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
         f"One process, one thread, one run: compare ratios, not absolute times."
     )
 
 
-def _speedups(plans: pd.DataFrame, first_name: str, first: pd.Series, fcl: pd.Series) -> str:
-    """The learned-first validator's planning time against FCL's batched edges, FCL per state and coal."""
-    over_edges, n_edges = motion_planning.speedup(plans, first_name, motion_planning.FCL_EDGES)
-    over_states, n_states = motion_planning.speedup(plans, first_name, motion_planning.FCL_STATES)
-    over_coal, n_coal = motion_planning.speedup(plans, first_name, motion_planning.COAL_STATES)
-    equal = first.success >= fcl.success and not first["colliding paths"] > 0
-    reached = over_edges >= EDGE_SPEEDUP_TARGET and equal
-    return (
-        f"- Learned first on batched edges ({first_name}) plans {_times(over_edges, FCL_BATCHED)} (median planning time over the {n_edges} queries "
-        f"both solved; target at least {EDGE_SPEEDUP_TARGET:g}x at equal success with no colliding path: {'reached' if reached else 'missed'}; success "
-        f"{first.success:.0%} against {fcl.success:.0%}, colliding paths {_share(first['colliding paths'])}) and {_times(over_states, 'FCL one state at a time')} "
-        f"({n_states} queries both solved), and {_times(over_coal, 'the compiled exact checker one state at a time')} ({motion_planning.COAL_STATES}, {n_coal} queries both solved). "
-        "Planning times are over solved queries; a failure costs the time limit."
-    )
+def _speedups(plans: pd.DataFrame, s: pd.DataFrame) -> list[str]:
+    """Each validator with a learned checker in front of coal against coal alone per state: the median
+    planning time over the queries both solved, success and colliding paths, against the goal."""
+    coal = s.loc[motion_planning.COAL_STATES]
+    out = []
+    for name, r in s[s.kind == FRONTED].iterrows():
+        ratio, n = motion_planning.speedup(plans, name, motion_planning.COAL_STATES)
+        equal = r.success >= coal.success and not r["colliding paths"] > coal["colliding paths"]
+        reached = ratio >= EDGE_SPEEDUP_TARGET and equal
+        out.append(
+            f"- {name} plans {_times(ratio, 'coal alone per state')} (median planning time over the {n} queries both solved; goal at least "
+            f"{EDGE_SPEEDUP_TARGET:g}x at equal success with no more colliding paths: {'reached' if reached else 'missed'}); success {r.success:.0%} against "
+            f"{coal.success:.0%}, colliding paths {_share(r['colliding paths'])} against {_share(coal['colliding paths'])}, checker share of planning time "
+            f"{r['checker share']:.0%} against {coal['checker share']:.0%}."
+        )
+    return out + [
+        "Planning times are over solved queries; a failure costs the time limit. Colliding paths are those FCL's fine re-check finds inside collision "
+        "between the planner's states: the planner's edge resolution, the same for every validator."
+    ]
 
 
 def _why(first: pd.Series, fcl: pd.Series, light: str) -> str:
-    """Why the learned-first validator saves what it saves: the share of FCL's edge time on colliding edges."""
-    # the most a learned-first validator could save: FCL's time on the edges that collide (a perfect
-    # model rejects those for nothing and passes every free edge on to FCL)
+    """Why a learned-first edge validator saves what it saves: the share of FCL's edge time on colliding
+    edges, and how many edges the model passed on to coal."""
+    # the most a learned-first validator could save: the time on the edges that collide (a perfect
+    # model rejects those for nothing and passes every free edge on to the exact checker)
     bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
     return (
-        f"- Why: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
-        f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge with FCL, so even a perfect model, "
-        f"rejecting every colliding edge for nothing and no free one, would be at most {bound:.2f}x faster here. {light} rejected "
-        f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed by FCL']):,} on to FCL."
+        f"- Edges: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
+        f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge exactly, so even a perfect model, "
+        f"rejecting every colliding edge for nothing and no free one, would save at most {bound:.2f}x of the edge checks. {light} rejected "
+        f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed']):,} on to coal."
     )
 
 
@@ -245,7 +253,7 @@ def section(study: Study) -> Render:
     first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
     paragraphs = {
         "setting": _setting(p, fcl, models),
-        "speedups": _speedups(plans, first_name, first, fcl),
+        "speedups": _speedups(plans, s),
         "why": _why(first, fcl, models["lightest MLP"]),
         "alone": [_alone(name, r) for name, r in s[s.kind == "learned alone"].iterrows()],
         "repair": _repair(p, models, repair_table(repair)),
@@ -259,7 +267,7 @@ def section(study: Study) -> Render:
             "",
             paragraphs["setting"],
             "",
-            paragraphs["speedups"],
+            *paragraphs["speedups"],
             paragraphs["why"],
             *paragraphs["alone"],
             "",

@@ -17,23 +17,38 @@ SPHERES_USELESS_FPR = (
     0.95  # a sphere cover calling at least this share of free configurations colliding resolves nothing
 )
 BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocchio FK + coal (pipeline.labelling.fast_exact)
+TARGET_COMPILED_US = 3.0  # µs: a compiled MLP's single call, encoding included
+TARGET_COMPILED_BATCH_US = 0.3  # µs per configuration in batches of 100
+ENGINE_NAMES = {"onnx": "ONNX Runtime", "compiled": "compiled"}  # how a learned row's engine is named
+LEARNED = ("model", "model at scale")  # kinds of a learned checker answering alone
+FRONTED = ("cascade", "verified")  # kinds of a learned checker in front of coal
+
+
+def label(row) -> str:
+    """A timing.csv row's name in the report: the checker, and for a learned one how it answers."""
+    if row.kind in FRONTED:
+        return f"{row.checker} {row.kind} (compiled + coal)"
+    if row.kind in LEARNED:
+        return f"{row.checker} ({ENGINE_NAMES[row.engine]})"
+    return row.checker
 
 
 def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
     """One row per checker, sorted by single-call time: test accuracy and FN / FP rates at its operating
     point (learned: the card's safe threshold; exact and sphere checkers against precise FCL's labels),
-    single-call and batched microseconds, the single-call speed-up over the best exact checker (coal), gradient
-    and training data."""
+    the share of test configurations a cascade sends to coal, single-call and batched microseconds, the
+    single-call speed-up over the best exact checker (coal), gradient and training data."""
     t = timing.sort_values("single_us_mean")
     best = timing.set_index("checker").single_us_mean.get(BEST_EXACT, np.nan)
     return pd.DataFrame(
         {
-            "checker": t.checker,
+            "checker": [label(r) for r in t.itertuples()],
             "kind": t.kind,
             DEPLOYED_L: t.L.map(lambda v: "-" if pd.isna(v) else int(v)),
             "test accuracy (one model)": t.test_accuracy.round(4),
             "FN rate": t.fnr.round(4),
             "FP rate": t.fpr.round(4),
+            "sent to coal": t.sent_to_coal.map(lambda v: "-" if pd.isna(v) else f"{v:.1%}"),
             "single call [µs]": t.single_us_mean.round(1),
             "std [µs]": t.single_us_std.round(1),
             "batched [µs/config]": t.batch_us_per_config.round(2),
@@ -52,12 +67,18 @@ def recommendation(timing: pd.DataFrame, fn: float = FN_TARGET, fp: float = FP_T
         return f"No checker reaches FN <= {fn:.1%} and FP <= {fp:.0%} on the test split."
     r = ok.iloc[0]
     runner_up = ok.iloc[1] if len(ok) > 1 else None
+    verdict = (
+        " It is the exact checker: no learned checker, alone or in front of coal, is faster at these rates."
+        if r.kind == "exact"
+        else ""
+    )
     return (
-        f"The fastest checker with FN <= {fn:.1%} and FP <= {fp:.0%} on the test split is **{r.checker}** "
+        f"The fastest checker with FN <= {fn:.1%} and FP <= {fp:.0%} on the test split is **{label(r)}** "
         f"({r.single_us_mean:.1f} µs a call, {r.batch_us_per_config:.2f} µs per configuration in batches; "
         f"FN {r.fnr:.4f}, FP {r.fpr:.4f}; {'needs' if r['needs training data'] else 'needs no'} training data"
-        + ("" if runner_up is None else f"; next: {runner_up.checker}, {runner_up.single_us_mean:.1f} µs")
+        + ("" if runner_up is None else f"; next: {label(runner_up)}, {runner_up.single_us_mean:.1f} µs")
         + ")."
+        + verdict
     )
 
 
@@ -67,6 +88,7 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
     baseline) and against Pinocchio's FK with coal, compiled (the exact checker at its best)."""
     models = timing[timing.kind == "model"]
     neural = models[models.family.map(lambda f: FAMILIES[f].table in ("mlp", "nets"))]
+    engines = _engine_sentences(neural) + _cascade_sentences(timing)
     by = timing.set_index("checker")
     precise, simplified, best = (by.loc[c] for c in ("FCL precise", "FCL simplified", BEST_EXACT))
     if neural.empty:
@@ -80,14 +102,52 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
         return f"{100 * (1 - ratio):.0f}% faster" if ratio <= 1 else f"{100 * (ratio - 1):.0f}% slower"
 
     hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
-    return _sphere_sentences(timing[timing.kind == "spheres"]) + [
-        f"The fastest MLP or network, {fastest.checker}, answers one configuration in {fastest.single_us_mean:.1f} µs: {vs_fcl:.1f}x faster than FCL precise through the labels' Python path "
-        f"({precise.single_us_mean:.0f} µs, std {precise.single_us_std:.0f} µs; target at least {TARGET_VS_FCL}x: {hit(vs_fcl >= TARGET_VS_FCL)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9), "
-        f"and {_ratio(vs_best)} the same meshes and matrix through Pinocchio's FK and coal, compiled ({best.single_us_mean:.0f} µs), the exact checker at its best.",
-        f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least {TARGET_BATCH_GAIN}x: {hit(batch >= TARGET_BATCH_GAIN)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
-        f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call through the Python path "
-        f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(by.loc['coal simplified (compiled)'].single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
+    return (
+        _sphere_sentences(timing[timing.kind == "spheres"])
+        + [
+            f"The fastest MLP or network, {label(fastest)}, answers one configuration in {fastest.single_us_mean:.1f} µs: {vs_fcl:.1f}x faster than FCL precise through the labels' Python path "
+            f"({precise.single_us_mean:.0f} µs, std {precise.single_us_std:.0f} µs; target at least {TARGET_VS_FCL}x: {hit(vs_fcl >= TARGET_VS_FCL)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9), "
+            f"and {_ratio(vs_best)} the same meshes and matrix through Pinocchio's FK and coal, compiled ({best.single_us_mean:.0f} µs), the exact checker at its best.",
+            f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least {TARGET_BATCH_GAIN}x: {hit(batch >= TARGET_BATCH_GAIN)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
+            f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call through the Python path "
+            f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(by.loc['coal simplified (compiled)'].single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
+        ]
+        + engines
+    )
+
+
+def _engine_sentences(neural: pd.DataFrame) -> list[str]:
+    """The MLPs' and networks' single calls and batches compiled against ONNX Runtime, with the targets."""
+    by = {e: neural[neural.engine == e] for e in ENGINE_NAMES}
+    if by["compiled"].empty:
+        return []
+    c, o = by["compiled"], by["onnx"]
+    hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
+    within = c[c.single_us_mean <= TARGET_COMPILED_US].checker.tolist()
+    batched = c[c.batch_us_per_config <= TARGET_COMPILED_BATCH_US].checker.tolist()
+    return [
+        f"Compiled (one numba function: encoding, layers and sigmoid, the ONNX graph's answers), the MLPs and networks answer one configuration through the checker in "
+        f"{c.single_us_mean.min():.1f} to {c.single_us_mean.max():.1f} µs, against {o.single_us_mean.min():.1f} to {o.single_us_mean.max():.1f} µs through ONNX Runtime "
+        f"(target at most {TARGET_COMPILED_US:g} µs: {hit(len(within) == len(c))}; within it: {', '.join(within) or 'none'}); "
+        f"in batches of 100, {c.batch_us_per_config.min():.2f} to {c.batch_us_per_config.max():.2f} µs per configuration "
+        f"(target at most {TARGET_COMPILED_BATCH_US:g} µs: {hit(len(batched) == len(c))}; within it: {', '.join(batched) or 'none'})."
     ]
+
+
+def _cascade_sentences(timing: pd.DataFrame) -> list[str]:
+    """The fastest cascade and verified checker against coal alone, with the share each sends to coal."""
+    by = timing.set_index("checker")
+    out = []
+    for kind in FRONTED:
+        rows = timing[timing.kind == kind].sort_values("single_us_mean")
+        if rows.empty or BEST_EXACT not in by.index:
+            continue
+        r, coal = rows.iloc[0], by.loc[BEST_EXACT]
+        out.append(
+            f"The fastest {kind} checker, {label(r)}, sends {r.sent_to_coal:.0%} of the test configurations to coal and answers in {r.single_us_mean:.1f} µs a call "
+            f"({_ratio(coal.single_us_mean / r.single_us_mean)} coal precise alone, {coal.single_us_mean:.0f} µs), FN {r.fnr:.4f}, FP {r.fpr:.4f}."
+        )
+    return out
 
 
 def _sphere_sentences(covers: pd.DataFrame) -> list[str]:
@@ -120,7 +180,13 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
     t = timing.sort_values("single_us_mean")
     fig, ax = plt.subplots(figsize=(7, 0.28 * len(t) + 1.2))
     y = np.arange(len(t))
-    palette = {"exact": "tab:gray", "spheres": "tab:green", "model at scale": "tab:orange"}
+    palette = {
+        "exact": "tab:gray",
+        "spheres": "tab:green",
+        "model at scale": "tab:orange",
+        "cascade": "tab:purple",
+        "verified": "tab:purple",
+    }
     colours = [palette.get(k, "tab:blue") for k in t.kind]
     ax.barh(
         y,
@@ -131,11 +197,12 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
         label="one configuration per call (mean, std)",
     )
     ax.scatter(t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration")
-    ax.set_yticks(
-        y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(t.checker, t.L)], fontsize=7
-    )
+    names = [label(r) for r in t.itertuples()]
+    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(names, t.L)], fontsize=7)
     ax.set_xscale("log")
-    ax.set_xlabel("time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale)")
+    ax.set_xlabel(
+        "time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale, purple: in front of coal)"
+    )
     ax.grid(alpha=0.3, axis="x", which="both")
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
@@ -156,7 +223,9 @@ def section(study: Study) -> Render:
         "Decision table: every checker at its operating point on the test split, timed one thread",
     )
     md_verified = study.table(
-        verified.round(4), "verified", "Verified mode (FCL confirms every free answer) against FCL alone"
+        verified.round(4),
+        "verified",
+        "Verified mode (coal confirms every answer short of the high threshold) against coal alone",
     )
     plot_timing(timing, study.figure("timing"))
     sentences = timing_sentences(timing)
@@ -168,10 +237,13 @@ def section(study: Study) -> Render:
             "",
             "## Which checker: time and errors against FCL (paper Fig. times)",
             "",
-            "One process, one thread, the same test configurations for every checker, in one run: each exported ONNX model (encoding inside, raw radians in) at its "
-            "deployed L, the checkers retrained at the paper's scale ('(pool)'), FCL on both models of the robot through two paths (forward kinematics included): "
+            "One process, one thread, the same test configurations for every checker, in one run: each exported model (encoding inside, raw radians in) at its "
+            "deployed L through ONNX Runtime and, for the MLPs and networks, compiled (`pipeline.deployment.compiled`), each called as a planner calls it (`LearnedChecker.check`, input checks included); "
+            "each compiled model in front of coal on the precise model, as a cascade (free below its card's safe threshold, collision at or above its high threshold, chosen on validation "
+            "so that the bound on free configurations called colliding is within `export.cascade_fpr`; coal answers in between) and verified (no low threshold: coal answers everything short of the high one); "
+            "the checkers retrained at the paper's scale ('(pool)'), FCL on both models of the robot through two paths (forward kinematics included): "
             "the labels' own Python path (numpy FK, a numpy bounding-volume pass, one fcl.collide per pair) and, compiled, Pinocchio's forward kinematics with coal, an FCL fork "
-            "(a dynamic AABB tree over the same meshes and allowed-collision matrix, one C++ call a configuration, early exit; `pipeline.labelling.fast_exact`, the same labels), and conservative sphere covers of the precise "
+            "(every pair's boxes recomputed each call over the same meshes and allowed-collision matrix, one C++ call a configuration, early exit; `pipeline.labelling.fast_exact`, the same labels), and conservative sphere covers of the precise "
             "model (every triangle inside a sphere of its link, the matrix's pairs by centre distance, vectorised; `pipeline.deployment.spheres`). Accuracy and error "
             "rates are on the whole test split at each checker's operating point: a learned model at its card's safe threshold; the exact and sphere checkers "
             "against the labels (FCL on the precise model). Sorted by single-call time.",
@@ -186,10 +258,10 @@ def section(study: Study) -> Render:
             return lines + ["No model was exported, so none runs in verified mode."]
         v = verified.iloc[0]
         lines += [
-            f"{v.model} (the exported model of best validation accuracy, threshold 0.5) answers; every configuration it calls free is checked by FCL on the precise model, "
-            "so no collision is reported free; only its false positives remain. One configuration per call, against FCL alone (the labels' Python path) on the same configurations: "
+            f"{v.model} (the compiled model of best validation accuracy, engine {v.engine}) answers collision above its card's high threshold; every other configuration is checked by coal on the precise model, "
+            "so no collision is reported free; only its false positives above that threshold remain. One configuration per call, against coal alone on the same configurations: "
             + "; ".join(
-                f"{w}: {r['speed-up']:.2f}x faster, {r['sent to FCL']:.0%} sent to FCL, {r['false negatives']} false negatives, {r['false positives']} false positives"
+                f"{w}: {_ratio(r['speed-up'])} coal alone, {r['sent to coal']:.0%} sent to coal, {r['false negatives']} false negatives, {r['false positives']} false positives"
                 for w, r in verified.iterrows()
             )
             + f". The joint-space segments are straight edges between random configurations, checked every {step:g} rad, as a planner checks an edge.",
