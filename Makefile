@@ -66,6 +66,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_exact.py
 	$(PY) benchmarks/bench_broad_phase.py
 	$(PY) benchmarks/bench_spheres.py
+	$(PY) benchmarks/bench_compiled.py
 
 autosklearn-env: $(ASKL)/.installed
 

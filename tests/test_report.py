@@ -362,13 +362,19 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
     assert "did not converge" in lines[2] and "0.9490 at 1,000,000 rows (100x beyond the data" in lines[3]
 
 
-def _timing(rows) -> pd.DataFrame:
-    """timing.csv rows: (checker, kind, family, single µs, batched µs, FN, FP, training rows)."""
+ENGINES = {"model": "onnx", "exact": "coal", "spheres": "numpy", "cascade": "compiled + coal"}
+
+
+def _timing(rows, engines=None) -> pd.DataFrame:
+    """timing.csv rows: (checker, kind, family, single µs, batched µs, FN, FP, training rows); the engine
+    by kind (ENGINES) unless `engines` gives one per row."""
+    engines = engines or [ENGINES[r[1]] for r in rows]
     return pd.DataFrame(
         [
             {
                 "checker": c,
                 "kind": k,
+                "engine": e,
                 "family": f,
                 "L": 1 if k == "model" else None,
                 "training_rows": rows,
@@ -382,8 +388,10 @@ def _timing(rows) -> pd.DataFrame:
                 "gradient": k == "model",
                 "batch_speedup": t / b,
                 "needs training data": rows > 0,
+                "sent_to_coal": 0.25 if k == "cascade" else (0.0 if k == "model" else np.nan),
+                "pairs_to_coal": 3 if e == "numpy + coal" else 0,
             }
-            for c, k, f, t, b, fn, fp, rows in rows
+            for (c, k, f, t, b, fn, fp, rows), e in zip(rows, engines)
         ]
     )
 
@@ -401,7 +409,7 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     )
     lines = timing_section.timing_sentences(timing)
     assert (
-        "MLP3, answers one configuration in 10.0 µs: 40.0x faster than FCL precise through the labels' Python path"
+        "MLP3 (ONNX Runtime), answers one configuration in 10.0 µs: 40.0x faster than FCL precise through the labels' Python path"
         in lines[0]
     )
     assert (
@@ -416,13 +424,14 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     table = timing_section.decision_table(timing)
     assert list(table.index) == [
         "coal simplified (compiled)",
-        "MLP3",
+        "MLP3 (ONNX Runtime)",
         "coal precise (compiled)",
         "FCL simplified" if simplified_us < 400 else "FCL precise",
         "FCL precise" if simplified_us < 400 else "FCL simplified",
     ]  # sorted by single-call time
     assert (
-        table.loc["MLP3", "speed-up over coal precise"] == 4.0 and table.loc["MLP3", "training data"] == "yes"
+        table.loc["MLP3 (ONNX Runtime)", "speed-up over coal precise"] == 4.0
+        and table.loc["MLP3 (ONNX Runtime)", "training data"] == "yes"
     )
 
 
@@ -435,9 +444,17 @@ def test_recommendation_is_the_fastest_within_both_bars():
     ]
     text = timing_section.recommendation(_timing(rows))
     assert "is **slow and good** (50.0 µs a call" in text and "next: slower and good, 400.0 µs" in text
-    assert "needs no training data" in text
+    assert "needs no training data" in text and "It is the exact checker" in text
     none = timing_section.recommendation(_timing(rows[:2]))
     assert none == "No checker reaches FN <= 0.5% and FP <= 15% on the test split."
+    # a cascade in front of coal that is faster within both bars wins, and the verdict is not printed
+    cascade = timing_section.recommendation(
+        _timing(rows + [("M", "cascade", "mlp", 20.0, 5.0, 0.004, 0.01, 1000)])
+    )
+    assert (
+        "is **M cascade (compiled + coal)** (20.0 µs a call" in cascade
+        and "It is the exact checker" not in cascade
+    )
 
 
 def test_one_selection_chosen_on_validation_never_on_test(runs):
@@ -626,7 +643,9 @@ def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
     assert f"comparison-mlp | {target} | {holm}: {expected[target]} -> n.s." in done.stdout
 
 
-@pytest.mark.parametrize("finest_fp, says", [(1.0, "cannot resolve"), (0.12, "is the one to set against")])
+@pytest.mark.parametrize(
+    "finest_fp, says", [(1.0, "cannot resolve"), (0.12, "the best is spheres (64 per link)")]
+)
 def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
     """The sentence that no cover resolves the kept pairs is printed only when even the finest cover calls
     nearly every free configuration colliding; a cover that does resolve them is named instead."""
@@ -644,4 +663,49 @@ def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
     sentence = timing_section.timing_sentences(_timing(base + covers))[0]
     assert says in sentence and f"call {finest_fp:.0%} to 100% of free configurations colliding" in sentence
     if finest_fp < 1:
-        assert "cannot resolve" not in sentence and "spheres (64 per link)" in sentence
+        assert "cannot resolve" not in sentence
+
+
+@pytest.mark.parametrize("refined_fp, word", [(0.09, "target reached"), (0.2, "target missed")])
+def test_the_refined_spheres_sentence_follows_their_rates(refined_fp, word):
+    """Covers with their tight pairs left to coal: named with the number of pairs, and the FP target
+    reached or missed as the rates say."""
+    rows = [
+        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
+        ("spheres, 8 per link", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        ("spheres, 8 per link", "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
+    ]
+    engines = ["python", "python", "coal", "coal", "onnx", "numpy", "numpy + coal"]
+    lines = timing_section.timing_sentences(_timing(rows, engines))
+    refined = next(line for line in lines if "left to coal" in line)
+    assert f"(target at most 15%: {word})" in refined
+    assert f"{refined_fp:.1%} to {refined_fp:.1%} of free test configurations colliding" in refined
+    assert "spheres, 8 per link + coal on 3 tight pairs" in refined
+    table = timing_section.decision_table(_timing(rows, engines))
+    assert (
+        "spheres, 8 per link + coal on 3 tight pairs" in table.index and "spheres, 8 per link" in table.index
+    )
+
+
+@pytest.mark.parametrize("compiled_us, word", [(2.5, "target reached"), (4.0, "target missed")])
+def test_the_compiled_sentence_follows_the_times(compiled_us, word):
+    """The compiled MLPs' sentence states the single-call target as the times say, naming those within."""
+    rows = [
+        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        ("MLP3", "model", "mlp", 20.0, 0.5, 0.004, 0.3, 1000),
+        ("MLP3", "model", "mlp", compiled_us, 0.2, 0.004, 0.3, 1000),
+    ]
+    engines = ["python", "python", "coal", "coal", "onnx", "compiled"]
+    line = next(
+        x for x in timing_section.timing_sentences(_timing(rows, engines)) if x.startswith("Compiled")
+    )
+    assert f"target at most 3 µs: {word}" in line
+    assert ("within it: MLP3); in batches" in line) == (compiled_us <= 3)
+    assert "target at most 0.3 µs: target reached; within it: MLP3)." in line

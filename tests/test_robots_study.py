@@ -132,3 +132,52 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
 
     with pytest.raises(ConfigError, match=r"models: \['XGB0'\] were not trained for toy"):
         robots_study.gains(study.model_copy(update={"models": ["MLP0", "XGB0"]}), root)
+
+
+def test_planning_table_sets_the_cascades_against_coal(tmp_path):
+    """planning() on two robots' planning artefacts made by hand: one row per coal or learned + coal
+    validator (the FCL rows left out), the speed-up the median ratio over the queries both solved, and the
+    report's sentence naming the fastest validator in front of coal; a planning robot not in `robots`
+    is refused naming it."""
+    coal, cascade, fcl = (
+        "coal precise (compiled), per state",
+        "M cascade (coal), per state",
+        "FCL precise, per state",
+    )
+    for robot, slow in (("a", 0.004), ("b", 0.010)):
+        folder = tmp_path / robot / "planning"
+        folder.mkdir(parents=True)
+        kinds = {coal: "coal", cascade: "learned + coal", fcl: "FCL"}
+        pd.DataFrame(
+            {
+                "checker": list(kinds),
+                "kind": list(kinds.values()),
+                "queries": 3,
+                "success": [1.0, 2 / 3, 1.0],
+                "plan median [s]": [slow, slow / 2, 10 * slow],
+                "colliding paths": [0.0, 0.0, 0.0],
+                "checker share": [0.9, 0.5, 0.99],
+            }
+        ).to_csv(folder / "planning.csv", index=False)
+        plans = [
+            {"checker": c, "query": q, "solved": not (c == cascade and q == 2), "plan_s": t}
+            for q in range(3)
+            for c, t in ((coal, slow * (q + 1)), (cascade, slow * (q + 1) / 4), (fcl, slow))
+        ]
+        pd.DataFrame(plans).to_csv(folder / "plans.csv", index=False)
+    study = robots_study.StudyConfig(robots={"a": {}, "b": {}}, models=["MLP0"], planning=["a", "b"])
+    table = robots_study.planning(study, tmp_path)
+    assert list(table.validator) == [coal, cascade] * 2 and list(table.robot) == ["a", "a", "b", "b"]
+    fronted = table[table.kind == "learned + coal"]
+    assert (fronted["speed-up over coal"] == 4.0).all() and (fronted["queries both solved"] == 2).all()
+    assert (table[table.kind == "coal"]["speed-up over coal"] == 1.0).all()
+    text = "\n".join(robots_study._planning_text(table))
+    assert (
+        f"a: {cascade}, 4.00x coal's median planning time over 2 queries both solved, success 67% against 100%"
+        in text
+    )
+    (tmp_path / "robots.yaml").write_text(
+        yaml.safe_dump({"robots": {"a": {}}, "models": ["MLP0"], "planning": ["z"]})
+    )
+    with pytest.raises(ConfigError, match=r"planning: \['z'\] not among robots \['a'\]"):
+        robots_study.load_study(tmp_path / "robots.yaml")

@@ -204,6 +204,7 @@ class LearnedChecker:
         self._call = None if program is None else program.caller(window)  # checks + wrapping + pass
         self._logit = None  # TorchScript module, loaded on the first gradient()
         self._exact = self._robot_checker() if mode != "model" else None
+        self.answered = self.asked = 0  # configurations checked, and of those passed on to the exact checker
 
     @property
     def engine(self) -> str:
@@ -335,9 +336,9 @@ class LearnedChecker:
         """(q validated and wrapped, (n,) float64 collision probabilities): compiled, checks and wrapping
         included, in one call; else by `_validate` and ONNX Runtime. A problem is named by `_validate`."""
         if self._call is not None:
-            x = np.asarray(q, dtype=np.float64)
+            x = np.ascontiguousarray(q, dtype=np.float64)  # a row of a column-major table is not
             x = x[None, :] if x.ndim == 1 else x
-            if x.ndim == 2 and x.shape[1] == len(self.joints) and x.flags.c_contiguous:
+            if x.ndim == 2 and x.shape[1] == len(self.joints):
                 work, code = self._call(x)
                 if code == -1:
                     return work[:, :-2], work[:, -2]
@@ -375,7 +376,9 @@ class LearnedChecker:
         if self._exact is None:
             return p >= self.threshold
         hit, ask = p >= self.high, self.asks_exact(p)
-        if ask.any():
+        n_ask = int(ask.sum())
+        self.answered, self.asked = self.answered + len(p), self.asked + n_ask
+        if n_ask:
             hit[ask] = self._exact.check(q[ask])
         return hit
 

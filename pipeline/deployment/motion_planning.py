@@ -69,6 +69,7 @@ class Validator:
     state: Check
     edge: Check | None = None  # (k, dof) states of one edge -> (1,) bool, True = the edge collides
     meters: list[Meter] = field(default_factory=list)
+    passed_on: Callable[[], float] | None = None  # share of the states asked that a cascade passed to coal
 
     @classmethod
     def per_state(cls, name: str, check: Check) -> "Validator":
@@ -99,11 +100,12 @@ class Validator:
     def edge_stats(self) -> dict[str, float]:
         """Over every edge asked so far: how many, the share the first edge check flagged as colliding
         and the share of its seconds those took, and (with a confirming check) how many edges it
-        passed on to the confirmation."""
+        passed on to the confirmation; for a cascade, the share of states it passed on to coal."""
+        out = {} if self.passed_on is None else {"states passed to coal": self.passed_on()}
         if self.edge is None:
-            return {}
+            return out
         first = self.meters[1]
-        out = {
+        out |= {
             "edges": first.calls,
             "edges flagged": first.hit_calls / max(first.calls, 1),
             "flagged time share": first.hit_seconds / max(first.seconds, 1e-12),

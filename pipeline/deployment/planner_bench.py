@@ -80,7 +80,7 @@ def validators(
             for m, c in alone.items()
         ],
         *[
-            ("learned + coal", V.per_state(f"{light} {mode} (coal), per state", c.check))
+            ("learned + coal", _passing(V.per_state(f"{light} {mode} (coal), per state", c.check), c))
             for mode, c in fronted.items()
         ],
         # single states by coal, as the coal validator: the two differ in their edges alone
@@ -89,6 +89,12 @@ def validators(
             V.per_edge(f"{light} {motion_planning.FIRST_ON_EDGES}, coal confirms", coal, first.check, coal),
         ),
     ]
+
+
+def _passing(v: motion_planning.Validator, cascade: LearnedChecker) -> motion_planning.Validator:
+    """`v` reporting the share of the states it was asked that `cascade` passed on to coal."""
+    v.passed_on = lambda: cascade.asked / max(cascade.answered, 1)
+    return v
 
 
 def path_key(checker: str, query: int) -> str:

@@ -149,9 +149,18 @@ def _speedups(plans: pd.DataFrame, s: pd.DataFrame) -> list[str]:
             f"- {name} plans {_times(ratio, 'coal alone per state')} (median planning time over the {n} queries both solved; goal at least "
             f"{EDGE_SPEEDUP_TARGET:g}x at equal success with no more colliding paths: {'reached' if reached else 'missed'}); success {r.success:.0%} against "
             f"{coal.success:.0%}, colliding paths {_share(r['colliding paths'])} against {_share(coal['colliding paths'])}, checker share of planning time "
-            f"{r['checker share']:.0%} against {coal['checker share']:.0%}."
+            f"{r['checker share']:.0%} against {coal['checker share']:.0%}"
+            + (
+                f"; it passed {r['states passed to coal']:.0%} of the states it was asked on to coal"
+                if not pd.isna(r.get("states passed to coal", np.nan))
+                else ""
+            )
+            + "."
         )
+    bound = 1 / max(1 - coal["checker share"], 1e-9)
     return out + [
+        f"- Why not more: with coal alone the checks take {coal['checker share']:.0%} of planning time, so even free checks would plan at most {bound:.1f}x "
+        "faster, and a cascade still pays coal on every state it passes on (the shares above). "
         "Planning times are over solved queries; a failure costs the time limit. Colliding paths are those FCL's fine re-check finds inside collision "
         "between the planner's states: the planner's edge resolution, the same for every validator."
     ]

@@ -20,6 +20,8 @@ BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocc
 TARGET_COMPILED_US = 3.0  # µs: a compiled MLP's single call, encoding included
 TARGET_COMPILED_BATCH_US = 0.3  # µs per configuration in batches of 100
 ENGINE_NAMES = {"onnx": "ONNX Runtime", "compiled": "compiled"}  # how a learned row's engine is named
+REFINED_SPHERES = "numpy + coal"  # the engine of sphere covers with their tight pairs left to coal
+SPHERES_TARGET_FPR = 0.15  # the refined covers' bar on free configurations called colliding
 LEARNED = ("model", "model at scale")  # kinds of a learned checker answering alone
 FRONTED = ("cascade", "verified")  # kinds of a learned checker in front of coal
 
@@ -30,6 +32,8 @@ def label(row) -> str:
         return f"{row.checker} {row.kind} (compiled + coal)"
     if row.kind in LEARNED:
         return f"{row.checker} ({ENGINE_NAMES[row.engine]})"
+    if row.engine == REFINED_SPHERES:
+        return f"{row.checker} + coal on {int(row.pairs_to_coal)} tight pairs"
     return row.checker
 
 
@@ -151,23 +155,36 @@ def _cascade_sentences(timing: pd.DataFrame) -> list[str]:
 
 
 def _sphere_sentences(covers: pd.DataFrame) -> list[str]:
-    """What the sphere covers' rows say: their FN and FP range, and, only where even the best cover calls
-    nearly every free configuration colliding, that no cover resolves the pairs the matrix keeps."""
+    """What the sphere covers' rows say: their FN and FP range; only where even the best plain cover calls
+    nearly every free configuration colliding, that no plain cover resolves the pairs the matrix keeps;
+    and what the covers with their tight pairs left to coal reach against the FP target."""
     if covers.empty:
         return []
-    covers = covers.sort_values("fpr")
-    rates = (
-        f"The conservative sphere covers miss {covers.fnr.max():.0%} of collisions and call {covers.fpr.iloc[0]:.0%} to "
-        f"{covers.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(covers.checker)})"
-    )
-    if covers.fpr.iloc[0] < SPHERES_USELESS_FPR:
-        return [
-            f"{rates}; the best, {covers.checker.iloc[0]}, is the one to set against the learned checkers."
-        ]
-    return [
-        f"{rates}: even the finest cover calls at least {SPHERES_USELESS_FPR:.0%} of free configurations colliding, so spheres that hold "
-        "every triangle of the precise meshes cannot resolve the pairs the allowed-collision matrix keeps, which pass within centimetres."
-    ]
+    plain = covers[covers.engine != REFINED_SPHERES].sort_values("fpr")
+    refined = covers[covers.engine == REFINED_SPHERES].sort_values("fpr")
+    out = []
+    if len(plain):
+        rates = (
+            f"The conservative sphere covers alone miss {plain.fnr.max():.0%} of collisions and call {plain.fpr.iloc[0]:.0%} to "
+            f"{plain.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(plain.checker)})"
+        )
+        if plain.fpr.iloc[0] < SPHERES_USELESS_FPR:
+            out.append(f"{rates}; the best is {plain.checker.iloc[0]}.")
+        else:
+            out.append(
+                f"{rates}: even the finest cover calls at least {SPHERES_USELESS_FPR:.0%} of free configurations colliding, so spheres that hold "
+                "every triangle of the precise meshes cannot resolve the pairs the allowed-collision matrix keeps, which pass within centimetres."
+            )
+    if len(refined):
+        best = refined.iloc[0]
+        hit = "target reached" if best.fpr <= SPHERES_TARGET_FPR else "target missed"
+        out.append(
+            f"With the link pairs a cover cannot resolve left to coal on those pairs alone (found on free validation configurations), the covers miss "
+            f"{refined.fnr.max():.0%} of collisions and call {refined.fpr.iloc[0]:.1%} to {refined.fpr.iloc[-1]:.1%} of free test configurations colliding "
+            f"(target at most {SPHERES_TARGET_FPR:.0%}: {hit}); the best, {label(best)}, takes {best.single_us_mean:.0f} µs a call and "
+            f"{best.batch_us_per_config:.1f} µs per configuration in batches (numpy: a cover pays per call what a batch amortises)."
+        )
+    return out
 
 
 def _ratio(r: float) -> str:

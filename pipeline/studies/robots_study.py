@@ -34,6 +34,9 @@ from pipeline.labelling import urdf_files
 from pipeline.studies import statistics
 
 STAGES = ["train"]  # and what it needs: generate, encode, search
+PLANNING = ["planning"]  # on the robots robots.yaml names under `planning` (and what it needs: export)
+# the planning rows the study sets side by side: coal alone, and the lightest MLP in front of coal
+PLANNED = ("coal", "learned + coal")
 
 
 class StudyConfig(BaseModel):
@@ -45,6 +48,7 @@ class StudyConfig(BaseModel):
     ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
+    planning: list[str] = []  # robots that also run the planning stage (coal against the learned cascades)
     alpha: float = (
         0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
     )
@@ -53,13 +57,17 @@ class StudyConfig(BaseModel):
 def load_study(path: Path) -> StudyConfig:
     """robots.yaml at `path`, validated; an unreadable file or invalid field raises ConfigError naming it."""
     try:
-        return StudyConfig.model_validate(yaml.safe_load(path.read_text()))
+        study = StudyConfig.model_validate(yaml.safe_load(path.read_text()))
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f"{path}: {exc}") from None
     except ValidationError as exc:
         raise ConfigError(
             f"{path}: " + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
         ) from None
+    unknown = [r for r in study.planning if r not in study.robots]
+    if unknown:
+        raise ConfigError(f"{path}: planning: {unknown} not among robots {list(study.robots)}")
+    return study
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -101,8 +109,43 @@ def run(study: StudyConfig, params_file: Path, root: Path, n_jobs: int | None = 
     for name in study.robots:
         params, resolved = robot_params(study, name, params_file, root)
         log(f"== robot {name}")
-        runner.run(root / name, params, resolved, STAGES, n_jobs, log)
-    write_outputs(gains(study, root), study, root)
+        stages = STAGES + (PLANNING if name in study.planning else [])
+        runner.run(root / name, params, resolved, stages, n_jobs, log)
+    write_outputs(gains(study, root), planning(study, root), study, root)
+
+
+def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
+    """One row per planning robot and validator (coal alone and the learned ones in front of it): success,
+    median planning time, its ratio to coal's over the queries both solved, colliding paths after the
+    fine re-check and the checker's share of planning time; from each robot's planning stage."""
+    from pipeline.deployment import motion_planning
+
+    rows = []
+    for name in study.planning:
+        summary = pd.read_csv(runner.artefact(root / name, "planning", "planning"))
+        plans = pd.read_csv(runner.artefact(root / name, "planning", "plans"))
+        solved = int(plans[plans.checker == motion_planning.COAL_STATES].solved.astype(bool).sum())
+        for _, r in summary[summary.kind.isin(PLANNED)].iterrows():
+            ratio, both = (
+                (1.0, solved)
+                if r.checker == motion_planning.COAL_STATES
+                else motion_planning.speedup(plans, r.checker, motion_planning.COAL_STATES)
+            )
+            rows.append(
+                {
+                    "robot": name,
+                    "validator": r.checker,
+                    "kind": r.kind,
+                    "queries": r.queries,
+                    "success": r.success,
+                    "plan median [ms]": 1000 * r["plan median [s]"],
+                    "speed-up over coal": ratio,
+                    "queries both solved": both,
+                    "colliding paths": r["colliding paths"],
+                    "checker share": r["checker share"],
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
@@ -189,10 +232,12 @@ def plot_gains(table: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
-    """gains() `table` written to <root>/gains.csv, its plot to gains.png, and report.md: the answer
-    sentence, each robot's facts and the table (p starred where significant)."""
+def write_outputs(table: pd.DataFrame, plans: pd.DataFrame, study: StudyConfig, root: Path) -> None:
+    """gains() `table` written to <root>/gains.csv, its plot to gains.png, planning() `plans` to
+    planning.csv, and report.md: the answer sentence, each robot's facts, the table (p starred where
+    significant) and the planning table."""
     table.to_csv(root / "gains.csv", index=False)
+    plans.to_csv(root / "planning.csv", index=False)
     plot_gains(table, root / "gains.png")
     shown = table.assign(
         **{
@@ -228,5 +273,34 @@ def write_outputs(table: pd.DataFrame, study: StudyConfig, root: Path) -> None:
         "",
         "![gain per robot and model](gains.png)",
         "",
-    ]
+    ] + _planning_text(plans)
     write_text(root / "report.md", "\n".join(text))
+
+
+def _planning_text(plans: pd.DataFrame) -> list[str]:
+    """The planning section of the study's report: the setting, the table, and per robot the fastest
+    validator in front of coal against coal alone."""
+    if plans.empty:
+        return []
+    best = []
+    for robot, g in plans.groupby("robot", sort=False):
+        fronted = g[g.kind != "coal"].sort_values("speed-up over coal", ascending=False)
+        if len(fronted) and (g.kind == "coal").any():
+            r, coal = fronted.iloc[0], g[g.kind == "coal"].iloc[0]
+            best.append(
+                f"{robot}: {r.validator}, {r['speed-up over coal']:.2f}x coal's median planning time over {int(r['queries both solved'])} queries both solved, "
+                f"success {r.success:.0%} against {coal.success:.0%}, colliding paths {r['colliding paths']:.0%} against {coal['colliding paths']:.0%}"
+            )
+    return [
+        "## Planning against coal",
+        "",
+        "Each robot's planning stage (`make reproduce`'s, on that robot): OMPL's RRTConnect on the same queries for every validator, coal (Pinocchio + coal on the precise model) "
+        "alone one state at a time, and the lightest exported MLP, compiled, in front of coal: verified (coal answers every state short of the card's high threshold), "
+        "as a cascade (free below its safe threshold, collision at or above its high one, coal in between) and first on whole edges. Speed-ups are the ratio of median "
+        "planning times over the queries both solved; colliding paths are those FCL's fine re-check finds inside collision between the planner's states.",
+        "",
+        "Fastest in front of coal per robot: " + "; ".join(best) + ".",
+        "",
+        plans.round(3).to_markdown(index=False),
+        "",
+    ]
