@@ -152,6 +152,39 @@ def high_threshold(
     )
 
 
+def read_card(path: str | Path) -> dict[str, Any]:
+    """The model card of an exported model: `<name>.card.json`, given it or `<name>.onnx` beside it."""
+    path = Path(path)
+    card_path = path.with_suffix("").with_suffix(CARD_SUFFIX) if path.suffix == ".onnx" else path
+    if not card_path.is_file():
+        raise PipelineError(f"model file not found: {card_path}")
+    try:
+        return json.loads(card_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PipelineError(f"{card_path}: not a valid model card ({exc})") from None
+
+
+def exact_checker(card: dict[str, Any] | str | Path, purpose: str = "the exact checker"):
+    """The compiled exact checker (Pinocchio FK + coal, pipeline.labelling.fast_exact.FastChecker) of the
+    robot a model card describes: its URDF (whose sha256 must match the card's), joints, ranges and the
+    labels' allowed-collision matrix on the precise model: the labels themselves. `card`: the card, or
+    the path of it or of its model."""
+    from pipeline.labelling.collision import AllowedCollisionMatrix
+    from pipeline.labelling.fast_exact import FastChecker
+    from pipeline.labelling.robot import load_robot
+
+    card = card if isinstance(card, dict) else read_card(card)
+    joints = list(card["joints"])
+    robot = load_robot(
+        card["urdf"], joints, {j: tuple(r) for j, r in card["ranges"].items()}, card["packages"]
+    )
+    if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
+        raise PipelineError(
+            f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); {purpose} needs that robot"
+        )
+    return FastChecker(robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
+
+
 class LearnedChecker:
     """q (n, dof) radians in the card's joint order -> collision probabilities or decisions.
 
@@ -255,17 +288,12 @@ class LearnedChecker:
         if engine not in ENGINES:
             raise PipelineError(f"engine must be one of {ENGINES}, got {engine!r}")
         path = Path(path)
-        card_path = path.with_suffix("").with_suffix(CARD_SUFFIX) if path.suffix == ".onnx" else path
-        stem = card_path.name.removesuffix(CARD_SUFFIX)
-        onnx_path, program_path = (card_path.with_name(stem + s) for s in (".onnx", compiled.SUFFIX))
-        needed = (onnx_path, card_path) + ((program_path,) if engine == "compiled" else ())
-        for p in needed:
+        card = read_card(path)
+        stem = path.name.removesuffix(".onnx").removesuffix(CARD_SUFFIX)
+        onnx_path, program_path = (path.with_name(stem + s) for s in (".onnx", compiled.SUFFIX))
+        for p in (onnx_path,) + ((program_path,) if engine == "compiled" else ()):
             if not p.is_file():
                 raise PipelineError(f"model file not found: {p}")
-        try:
-            card = json.loads(card_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise PipelineError(f"{card_path}: not a valid model card ({exc})") from None
         options = ort.SessionOptions()
         options.intra_op_num_threads = options.inter_op_num_threads = threads
         try:
@@ -281,23 +309,8 @@ class LearnedChecker:
         return cls(session, card, onnx_path, threshold, mode, high, program)
 
     def _robot_checker(self):
-        """The compiled exact checker (Pinocchio FK + coal) on the precise model the labels came from,
-        with the labels' allowed-collision matrix."""
-        from pipeline.labelling.collision import AllowedCollisionMatrix
-        from pipeline.labelling.fast_exact import FastChecker
-        from pipeline.labelling.robot import load_robot
-
-        card = self.card
-        robot = load_robot(
-            card["urdf"], self.joints, {j: tuple(r) for j, r in card["ranges"].items()}, card["packages"]
-        )
-        if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
-            raise PipelineError(
-                f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); the {self.mode} mode needs that robot"
-            )
-        return FastChecker(
-            robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"])
-        )
+        """The compiled exact checker of the robot this model was trained on (`exact_checker`)."""
+        return exact_checker(self.card, f"the {self.mode} mode")
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);
