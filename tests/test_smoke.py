@@ -258,8 +258,8 @@ def test_exports_score_what_the_tables_say(built, splits):
     exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
     y = splits.y["test"].astype(bool)
     for model in exported_models(built.root):
-        lc = LearnedChecker.load(runner.artefact(built.root, "export", "checker", train.slug(model)))
-        p = lc.predict_proba(splits.theta["test"])
+        path = runner.artefact(built.root, "export", "checker", train.slug(model))
+        p = LearnedChecker.load(path, engine="onnx").predict_proba(splits.theta["test"])
         table = runs.loc[(model, exports.loc[model, "L"], 0), "test_accuracy"]
         # trees compare float32 thresholds in ONNX: the table states the share of rows that may differ
         assert abs(float(((p >= 0.5) == y).mean()) - table) <= exports.loc[model, "rows > 1e-4"], model
@@ -306,7 +306,7 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
     models = exported_models(root)
     for model in models:
         card = json.loads(runner.artefact(root, "export", "card", train.slug(model)).read_text())
-        lc = LearnedChecker.load(runner.artefact(root, "export", "checker", train.slug(model)))
+        lc = LearnedChecker.load(runner.artefact(root, "export", "checker", train.slug(model)), engine="onnx")
         p = {s: lc.predict_proba(splits.theta[s]) for s in y}
         e = params.export
         mine = checker.safe_threshold(
@@ -314,6 +314,11 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
         )
         assert card["thresholds"]["safe_rule"] == pytest.approx(asdict(mine), abs=1e-12), model
         assert card["thresholds"]["safe"] == mine.value and lc.threshold == mine.value
+        high = checker.high_threshold(
+            p["validation"], y["validation"], p["test"], y["test"], e.cascade_fpr, e.confidence
+        )
+        assert card["thresholds"]["cascade_high_rule"] == pytest.approx(asdict(high), abs=1e-12), model
+        assert card["thresholds"]["cascade_high"] == high.value and lc.high == high.value
         swap = checker.safe_threshold(
             p["test"], y["test"], p["validation"], y["validation"], e.target_fnr, e.confidence
         )
@@ -380,7 +385,9 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
     fronted = every[every.engine == "compiled + coal"].set_index(["checker", "kind"])
     for m in exports.index[exports.gradient.fillna(False).astype(bool)]:
         row = every[(every.checker == m) & (every.engine == "compiled")].iloc[0]
-        assert (row.fnr, row.fpr) == (timing.loc[m, "fnr"], timing.loc[m, "fpr"]), m
+        # the engines' probabilities differ by at most compiled.TOLERANCE: a rare test row at the threshold
+        assert row.fnr == pytest.approx(timing.loc[m, "fnr"], abs=1e-3), m
+        assert row.fpr == pytest.approx(timing.loc[m, "fpr"], abs=1e-3), m
         assert fronted.loc[(m, "verified"), "fnr"] == 0.0, m
         assert fronted.loc[(m, "verified"), "sent_to_coal"] >= fronted.loc[(m, "cascade"), "sent_to_coal"]
     # the CLI answers like the checker it loads, on a colliding and a free test configuration
