@@ -234,8 +234,10 @@ def exact_rows(
                 segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, seed) if verify is not None else None
             )
             table = verified(verify, q[: p.n_fcl], q_segments, fast)
-            rows += _sphere_rows(bot, fcl, q, q_test, y_test, q_free, p)
-    return rows, table
+            precise = fcl
+    # the covers last: after building them, FCL's Python path measured 1.5-1.8x slower in the same
+    # process (their large temporaries), which would bias every row timed after them
+    return rows + _sphere_rows(bot, precise, q, q_test, y_test, q_free, p), table
 
 
 def timing_table(rows: list[dict]) -> pd.DataFrame:

@@ -143,8 +143,9 @@ def plan_queries(
     p: PlanningParams,
     precise: motion_planning.Check,
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, np.ndarray]]:
-    """(plans: per checker and query; edges: per checker with batched edges, its edge statistics; every
-    simplified path by `path_key`, so that its re-check can be repeated)."""
+    """(plans: per checker and query; edges: per checker with batched edges or a cascade, its edge
+    statistics and share passed to coal; every simplified path by `path_key`, so that its re-check can be
+    repeated)."""
     rows, edges, paths = [], [], {}
     for kind, v in tqdm(validators, desc="planning", unit="checker"):
         for i, query in enumerate(queries):
@@ -152,8 +153,9 @@ def plan_queries(
             if "path" in row:
                 paths[path_key(v.name, i)] = row.pop("path")
             rows.append(row)
-        if v.edge is not None:
-            edges.append({"checker": v.name, **v.edge_stats()})
+        stats = v.edge_stats()  # batched edges' statistics, a cascade's share passed to coal
+        if stats:
+            edges.append({"checker": v.name, **stats})
     gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
     return pd.DataFrame(rows), pd.DataFrame(edges), paths
 
