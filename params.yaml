@@ -25,7 +25,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 5]     # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). The paper's best L lie in 1-5; 8 and 16 left out to afford 10 repeats (each lost to L <= 5 for every model at d818a58)
+  L: [0, 1, 2, 3, 5]     # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). The paper's best L lie in 1-5; 8 and 16 left out to afford 10 repeats (with 3 repeats over L 0-16, each lost to L <= 5 for every model)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -67,7 +67,7 @@ train:
     nerf_mlp_bn: [fixed]  # the paper's best network, NeRF_MLP with batch norm before each ReLU. The original NeRF (nerf: 8 x 256 ReLU) and NeRF_MLP (nerf_mlp: 9 x 256 + 128) are in the paper profile only: 10 repeats of all three cost ~3 hours on 2 cores
     mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
-  net_L: [0, 1, 2]        # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 5 left out to afford 10 repeats: it lost to L <= 2 for every network at d818a58
+  net_L: [0, 1, 2]        # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 5 left out to afford 10 repeats (with 3 repeats, it lost to L <= 2 for every network)
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
