@@ -75,18 +75,23 @@ def run(ctx: Context) -> dict:
     pool = ctx.input("export", "pool")
     if pool.exists():
         stems += [train.slug(m) + POOL_SUFFIX for m in pd.read_csv(pool).model.unique()]
-    rows = decision.model_rows([ctx.input("export", "checker", s) for s in stems], q, q_test, y_test, p)
+    exact, checkers = decision.exact_rows(manifest, bot, q, q_test, y_test, p.n_fcl)
+    fcl, coal = checkers["precise"]
+    paths = [ctx.input("export", "checker", s) for s in stems]
+    rows = decision.timed(decision.model_rows(paths, q, q_test, y_test, coal) + exact, p)
     verify = None  # verified mode: the compiled model of best validation accuracy (else the best of all)
     if not exported.empty:
         fast = [m for m in exported if ctx.input("export", "program", train.slug(m)).is_file()]
         best = selection.best_by_validation(selection.read(ctx.input("train", "selection")), fast or exported)
         verify = ctx.input("export", "checker", train.slug(best))
+    q_segments = decision.segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
+    decision.verified(verify, q[: p.n_fcl], q_segments, coal).to_csv(ctx.output("verified"), index=False)
+    # the sphere covers last, timed among themselves: after building them, FCL's Python path measured
+    # 1.5-1.8x slower in the same process (their large temporaries), which would bias the rows above
     free = splits.theta["validation"][~splits.y["validation"].astype(bool)][: decision.SPHERE_FREE_ROWS]
-    exact, verified = decision.exact_rows(
-        manifest, bot, q, q_test, y_test, p, verify, ctx.params.generate.seed, free.astype(np.float64)
-    )
-    verified.to_csv(ctx.output("verified"), index=False)
-    table = decision.timing_table(rows + exact)
+    covers = decision.sphere_rows(bot, fcl, q, q_test, y_test, free.astype(np.float64))
+    rows += decision.timed(covers, p)
+    table = decision.timing_table(rows)
     table.to_csv(ctx.output("timing"), index=False)
     models = table[(table.kind == "model") & (table.engine == "onnx")]
     fastest = models.sort_values("single_us_mean").iloc[0] if len(models) else None

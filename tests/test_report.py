@@ -383,6 +383,7 @@ def _timing(rows, engines=None) -> pd.DataFrame:
                 "fpr": fp,
                 "single_us_mean": t,
                 "single_us_std": 1.0,
+                "single_us_ci": 0.5,
                 "single_calls": 10,
                 "batch_us_per_config": b,
                 "gradient": k == "model",

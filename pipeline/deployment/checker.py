@@ -207,6 +207,9 @@ class LearnedChecker:
         The cascade's high threshold; the card's `cascade_high` when None.
     program : pipeline.deployment.compiled.Program, optional
         The compiled forward pass; the probabilities come from it when given, else from `session`.
+    exact : FastChecker, optional
+        The exact checker of the cascade and verified modes (`exact_checker(card)` when None), to share one
+        between several checkers of the same robot.
     """
 
     def __init__(
@@ -218,6 +221,7 @@ class LearnedChecker:
         mode: str = "model",
         high: float | None = None,
         program=None,
+        exact=None,
     ):
         if mode not in MODES:
             raise PipelineError(f"mode must be one of {MODES}, got {mode!r}")
@@ -236,7 +240,7 @@ class LearnedChecker:
         window = np.stack([self._lo, self._hi, self.wrapped.astype(float)])
         self._call = None if program is None else program.caller(window)  # checks + wrapping + pass
         self._logit = None  # TorchScript module, loaded on the first gradient()
-        self._exact = self._robot_checker() if mode != "model" else None
+        self._exact = None if mode == "model" else exact or exact_checker(card, f"the {mode} mode")
         self.answered = self.asked = 0  # configurations checked, and of those passed on to the exact checker
 
     @property
@@ -253,6 +257,7 @@ class LearnedChecker:
         threads: int = 1,
         engine: str = "auto",
         high: float | None = None,
+        exact=None,
     ) -> "LearnedChecker":
         """Read `<name>.onnx` and `<name>.card.json` beside it (and `<name>.layers.npz` for the compiled
         engine); a missing or corrupt file is named.
@@ -271,6 +276,8 @@ class LearnedChecker:
             "auto": compiled where the program file exists (the MLPs and networks), else ONNX Runtime.
         high : float, optional
             The cascade's high threshold; the card's when None.
+        exact : FastChecker, optional
+            The cascade's exact checker, shared (see the class); built from the card when None.
 
         Returns
         -------
@@ -306,11 +313,7 @@ class LearnedChecker:
                 program = compiled.Program.load(program_path)
             except (OSError, ValueError, KeyError) as exc:
                 raise PipelineError(f"{program_path}: not a readable compiled program ({exc})") from None
-        return cls(session, card, onnx_path, threshold, mode, high, program)
-
-    def _robot_checker(self):
-        """The compiled exact checker of the robot this model was trained on (`exact_checker`)."""
-        return exact_checker(self.card, f"the {self.mode} mode")
+        return cls(session, card, onnx_path, threshold, mode, high, program, exact)
 
     def _validate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(q as (n, dof) float64, joints of a whole-turn window wrapped into it, outside-range flags);

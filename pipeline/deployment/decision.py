@@ -8,8 +8,9 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import pandas as pd
@@ -27,6 +28,8 @@ if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
 # spheres per link of the sphere covers timed (cuRobo and VAMP fit a handful to tens per link); a module
 # constant rather than a params key for now: a new key changes pipeline/engine/config.py, every stage's code
 SPHERES_PER_LINK = (4, 8, 16)
+BLOCK = 50  # single calls a checker makes per turn of the interleaved timing
+BATCH_BLOCK = 2  # batches a checker makes per turn
 SPHERE_FREE_ROWS = 2000  # free validation configurations the tight pairs are measured on
 SPHERES_TARGET_FPR = 0.10  # share of free validation configurations the spheres left to resolve may flag
 
@@ -44,30 +47,68 @@ def machine(packages: tuple[str, ...]) -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "threads": 1, "versions": package_versions(packages)}
 
 
-def _single(fn, q: np.ndarray, max_seconds: float) -> np.ndarray:
-    """Seconds per call of fn on each configuration alone (after one warm-up call), until q or
-    `max_seconds` runs out (a slow checker, e.g. KNN over every training row, is timed on fewer)."""
-    fn(q[:1])
-    out, start = [], time.perf_counter()
-    for i in range(len(q)):
-        t = time.perf_counter()
-        fn(q[i : i + 1])
-        out.append(time.perf_counter() - t)
-        if t - start > max_seconds and len(out) >= 10:
-            break
-    return np.array(out)
+@dataclass(frozen=True)
+class Timer:
+    """How one checker is timed: `fn` on the first `singles` rows of `q` one per call, then on `q` in
+    batches."""
+
+    fn: Callable[[np.ndarray], object]
+    q: np.ndarray
+    singles: int
 
 
-def _batched(fn, q: np.ndarray, batch: int, max_seconds: float) -> float:
-    """Seconds per configuration when fn gets `batch` configurations per call (same time cap)."""
-    fn(q[:batch])
-    done, start = 0, time.perf_counter()
-    for i in range(0, len(q) - batch + 1, batch):
-        fn(q[i : i + batch])
-        done += batch
-        if time.perf_counter() - start > max_seconds:
+def speeds(timers: list[Timer], batch: int, max_seconds: float) -> list[dict]:
+    """Each checker's times, all measured in turns (BLOCK single calls, then BATCH_BLOCK batches, each
+    checker in turn), so that a change of the machine's load falls on every checker alike and their
+    ratios hold: per single call the mean, std, the half-width of its 95 % interval and the calls timed,
+    and per configuration in batches of `batch`. A checker stops after `max_seconds` of calls (and at
+    least 10), so a slow one (KNN over every training row) is timed on fewer."""
+    for t in timers:  # warm-up: first calls compile, allocate, build caches
+        t.fn(t.q[:1])
+        t.fn(t.q[:batch])
+    single = [[] for _ in timers]
+    while True:
+        active = [
+            i
+            for i, t in enumerate(timers)
+            if len(single[i]) < t.singles and not (sum(single[i]) > max_seconds and len(single[i]) >= 10)
+        ]
+        if not active:
             break
-    return (time.perf_counter() - start) / done
+        for i in active:
+            t, out = timers[i], single[i]
+            for j in range(len(out), min(len(out) + BLOCK, t.singles)):
+                start = time.perf_counter()
+                t.fn(t.q[j : j + 1])
+                out.append(time.perf_counter() - start)
+    batches = [[t.q[j : j + batch] for j in range(0, len(t.q) - batch + 1, batch)] for t in timers]
+    spent, done = [0.0] * len(timers), [0] * len(timers)
+    while True:
+        active = [i for i in range(len(timers)) if done[i] < len(batches[i]) and spent[i] <= max_seconds]
+        if not active:
+            break
+        for i in active:
+            for x in batches[i][done[i] : done[i] + BATCH_BLOCK]:
+                start = time.perf_counter()
+                timers[i].fn(x)
+                spent[i] += time.perf_counter() - start
+                done[i] += 1
+    return [
+        {
+            "single_us_mean": 1e6 * np.mean(s),
+            "single_us_std": 1e6 * np.std(s),
+            "single_us_ci": 1e6 * 1.96 * np.std(s, ddof=1) / np.sqrt(len(s)),
+            "single_calls": len(s),
+            "batch_us_per_config": 1e6 * spent[i] / (done[i] * batch),
+        }
+        for i, s in enumerate(single)
+    ]
+
+
+def timed(rows: list[tuple[dict, Timer]], p: TimingParams) -> list[dict]:
+    """The rows with their times, every checker of `rows` measured in turns (`speeds`)."""
+    times = speeds([t for _, t in rows], p.batch, p.max_seconds)
+    return [row | t for (row, _), t in zip(rows, times)]
 
 
 def segments(lower: np.ndarray, upper: np.ndarray, n: int, step: float, seed: int) -> np.ndarray:
@@ -89,13 +130,13 @@ def verified(path: Path | None, q_test: np.ndarray, q_segments: np.ndarray, exac
     configurations and along joint-space segments."""
     if path is None:  # the section says so in words
         return pd.DataFrame(columns=["workload", "model"])
-    lc = LearnedChecker.load(path, mode="verified")
+    lc = LearnedChecker.load(path, mode="verified", exact=exact)
     rows = []
     for name, q in (("test split", q_test), ("joint-space segments", q_segments)):
         truth = exact.check(q)
         answers = lc.check(q)  # row by row the same answers as the single calls timed below
-        t_ver = _single(lc.check, q, float("inf")).mean()
-        t_exact = _single(exact.check, q, float("inf")).mean()
+        times = speeds([Timer(lc.check, q, len(q)), Timer(exact.check, q, len(q))], len(q), float("inf"))
+        t_ver, t_exact = (1e-6 * t["single_us_mean"] for t in times)
         rows.append(
             {
                 "workload": name,
@@ -115,18 +156,6 @@ def verified(path: Path | None, q_test: np.ndarray, q_segments: np.ndarray, exac
     return pd.DataFrame(rows)
 
 
-def _speed(fn, q: np.ndarray, p: TimingParams, singles: int | None = None) -> dict:
-    """One checker's times: per single call (mean, std, calls timed) on the first `singles` of q (all by
-    default) and per configuration in batches."""
-    single = _single(fn, q[:singles], p.max_seconds)
-    return {
-        "single_us_mean": 1e6 * single.mean(),
-        "single_us_std": 1e6 * single.std(),
-        "single_calls": len(single),
-        "batch_us_per_config": 1e6 * _batched(fn, q, p.batch, p.max_seconds),
-    }
-
-
 def _scored(check, q: np.ndarray, truth: np.ndarray) -> dict:
     """Test accuracy and FN / FP rates of a checker's decisions against the precise labels."""
     r = rates(truth, check(q))
@@ -134,15 +163,16 @@ def _scored(check, q: np.ndarray, truth: np.ndarray) -> dict:
 
 
 def model_rows(
-    paths: list[Path], q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, p: TimingParams
-) -> list[dict]:
+    paths: list[Path], q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, exact
+) -> list[tuple[dict, Timer]]:
     """Every exported model at `paths` (its card beside it), the tables' and the pool's, through
     LearnedChecker.check as a planner calls it (one thread): through ONNX Runtime and, where it has a
     compiled program, compiled; then that compiled model in a cascade (its card's safe and high
-    thresholds) and in verified mode in front of coal. Each scored on the test split at its operating
-    point, with the share of test configurations it sends to coal."""
+    thresholds) and in verified mode in front of `exact` (coal on the precise model). Each scored on the
+    test split at its operating point, with the share of test configurations it sends to coal; (row,
+    how to time it on q)."""
     rows = []
-    for path in tqdm(paths, desc="timing models", unit="model"):
+    for path in tqdm(paths, desc="scoring models", unit="model"):
         card = json.loads(path.with_name(path.stem + CARD_SUFFIX).read_text())
         at_scale = path.stem.endswith(POOL_SUFFIX)
         compiled_ = path.with_name(path.stem + compiled.SUFFIX).is_file()
@@ -150,31 +180,30 @@ def model_rows(
             [("model", "compiled"), ("cascade", "compiled"), ("verified", "compiled")] if compiled_ else []
         )
         for mode, engine in setups:
-            lc = LearnedChecker.load(path, mode=mode, engine=engine)
+            lc = LearnedChecker.load(path, mode=mode, engine=engine, exact=exact)
             kind = ("model at scale" if at_scale else "model") if mode == "model" else mode
-            rows.append(
-                {
-                    "checker": card["model"] + (" (pool)" if at_scale else ""),
-                    "kind": kind,
-                    "engine": engine if mode == "model" else "compiled + coal",
-                    "family": card["family"],
-                    "L": card["L"],
-                    "training_rows": card["training_rows"],
-                    **_scored(lc.check, q_test, y_test),
-                    "sent_to_coal": float(np.mean(lc.asks_exact(lc.predict_proba(q_test)))),
-                    **_speed(lc.check, q, p),
-                    "gradient": card["gradient"],
-                }
-            )
+            row = {
+                "checker": card["model"] + (" (pool)" if at_scale else ""),
+                "kind": kind,
+                "engine": engine if mode == "model" else "compiled + coal",
+                "family": card["family"],
+                "L": card["L"],
+                "training_rows": card["training_rows"],
+                **_scored(lc.check, q_test, y_test),
+                "sent_to_coal": float(np.mean(lc.asks_exact(lc.predict_proba(q_test)))),
+                "gradient": card["gradient"],
+            }
+            rows.append((row, Timer(lc.check, q, len(q))))
     return rows
 
 
-def _sphere_rows(
-    bot, fcl, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, q_free: np.ndarray, p: TimingParams
-) -> list[dict]:
-    """The conservative sphere covers of the precise model, SPHERES_PER_LINK spheres per link: alone, and
-    with the link pairs they cannot resolve on the validation free configurations `q_free` left to coal
-    (spheres.SpheresWithExact, at most SPHERES_TARGET_FPR of them called colliding by the spheres left)."""
+def sphere_rows(
+    bot, fcl, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, q_free: np.ndarray
+) -> list[tuple[dict, Timer]]:
+    """The conservative sphere covers of the precise model (`fcl`: FCL on it), SPHERES_PER_LINK spheres
+    per link: alone, and with the link pairs they cannot resolve on the validation free configurations
+    `q_free` left to coal (spheres.SpheresWithExact, at most SPHERES_TARGET_FPR of them called colliding
+    by the spheres left); (row, how to time it on q)."""
     rows = []
     for k in SPHERES_PER_LINK:
         refined = spheres.SpheresWithExact(bot, fcl.acm, k, q_free, SPHERES_TARGET_FPR, exact=fcl)
@@ -182,62 +211,40 @@ def _sphere_rows(
             (spheres.SphereChecker(bot, fcl.acm, k, exact=fcl), "numpy"),
             (refined, "numpy + coal"),
         ):
-            rows.append(
-                {
-                    "checker": f"spheres, {k} per link",
-                    "kind": "spheres",
-                    "engine": engine,
-                    "family": "spheres",
-                    "L": None,
-                    "training_rows": 0,
-                    "pairs_to_coal": len(refined.tight) if cover is refined else 0,
-                }
-                | _scored(cover.check, q_test, y_test)
-                | _speed(cover.check, q, p)
-                | {"gradient": False}
-            )
+            row = {
+                "checker": f"spheres, {k} per link",
+                "kind": "spheres",
+                "engine": engine,
+                "family": "spheres",
+                "L": None,
+                "training_rows": 0,
+                "pairs_to_coal": len(refined.tight) if cover is refined else 0,
+                **_scored(cover.check, q_test, y_test),
+                "gradient": False,
+            }
+            rows.append((row, Timer(cover.check, q, len(q))))
     return rows
 
 
 def exact_rows(
-    manifest: Path,
-    bot,
-    q: np.ndarray,
-    q_test: np.ndarray,
-    y_test: np.ndarray,
-    p: TimingParams,
-    verify: Path | None,
-    seed: int,
-    q_free: np.ndarray,
-) -> tuple[list[dict], pd.DataFrame]:
-    """FCL on both models (the labels' Python path, and Pinocchio + coal compiled) and the sphere covers
-    (their tight pairs found on the validation free configurations `q_free`), scored against the precise
-    labels; and on the way, against coal on the precise model, the verified
-    mode of the model at `verify` (`verified`, on segments drawn with `seed`): (rows, verified.csv)."""
-    rows = []
+    manifest: Path, bot, q: np.ndarray, q_test: np.ndarray, y_test: np.ndarray, singles: int
+) -> tuple[list[tuple[dict, Timer]], dict]:
+    """FCL on both models (the labels' Python path, and Pinocchio + coal compiled), scored against the
+    precise labels, each timed on the first `singles` of q one per call; (rows with their timers, the
+    checkers by name: {geometry: (FCL, coal)})."""
+    rows, checkers = [], {}
     for geometry in robot.GEOMETRIES:
         fcl = dataset.labels_checker(manifest, bot, geometry)
         fast = fast_exact.FastChecker(bot, geometry, fcl.acm)
+        checkers[geometry] = (fcl, fast)
         for name, engine, check in (
             (f"FCL {geometry}", "python", lambda x, c=fcl: c.check(x, n_jobs=1)),
             (f"coal {geometry} (compiled)", "coal", fast.check),
         ):
-            rows.append(
-                {"checker": name, "kind": "exact", "engine": engine, "family": "fcl", "L": None}
-                | {"training_rows": 0}
-                | _scored(check, q_test, y_test)
-                | _speed(check, q, p, p.n_fcl)
-                | {"gradient": False}
-            )
-        if geometry == "precise":
-            q_segments = (
-                segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, seed) if verify is not None else None
-            )
-            table = verified(verify, q[: p.n_fcl], q_segments, fast)
-            precise = fcl
-    # the covers last: after building them, FCL's Python path measured 1.5-1.8x slower in the same
-    # process (their large temporaries), which would bias every row timed after them
-    return rows + _sphere_rows(bot, precise, q, q_test, y_test, q_free, p), table
+            row = {"checker": name, "kind": "exact", "engine": engine, "family": "fcl", "L": None}
+            row |= {"training_rows": 0, **_scored(check, q_test, y_test), "gradient": False}
+            rows.append((row, Timer(check, q, singles)))
+    return rows, checkers
 
 
 def timing_table(rows: list[dict]) -> pd.DataFrame:

@@ -54,6 +54,7 @@ def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
             "FP rate": t.fpr.round(4),
             "sent to coal": t.sent_to_coal.map(lambda v: "-" if pd.isna(v) else f"{v:.1%}"),
             "single call [µs]": t.single_us_mean.round(1),
+            "95% interval [µs]": t.single_us_ci.map(lambda v: f"± {v:.1f}"),
             "std [µs]": t.single_us_std.round(1),
             "batched [µs/config]": t.batch_us_per_config.round(2),
             "speed-up over coal precise": (best / t.single_us_mean).round(2),
@@ -65,14 +66,20 @@ def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
 
 def recommendation(timing: pd.DataFrame, fn: float = FN_TARGET, fp: float = FP_TARGET) -> str:
     """The fastest checker (single call) whose FN rate is at most `fn` and FP rate at most `fp`, computed
-    from the table; says so when none is."""
+    from the table, and the next; a tie where their 95 % intervals overlap; says so when none is."""
     ok = timing[(timing.fnr <= fn) & (timing.fpr <= fp)].sort_values("single_us_mean")
     if ok.empty:
         return f"No checker reaches FN <= {fn:.1%} and FP <= {fp:.0%} on the test split."
     r = ok.iloc[0]
     runner_up = ok.iloc[1] if len(ok) > 1 else None
+    tie = (
+        runner_up is not None
+        and r.single_us_mean + r.single_us_ci >= runner_up.single_us_mean - runner_up.single_us_ci
+    )
     verdict = (
-        " It is the exact checker: no learned checker, alone or in front of coal, is faster at these rates."
+        f" Their single-call times lie within each other's 95 % intervals (± {r.single_us_ci:.1f} and ± {runner_up.single_us_ci:.1f} µs): a tie."
+        if tie
+        else " It is the exact checker: no learned checker, alone or in front of coal, is faster at these rates."
         if r.kind == "exact"
         else ""
     )
