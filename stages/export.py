@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from pipeline.deployment import checker, compiled, packaging
+from pipeline.deployment import card, compiled, packaging
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
 from pipeline.engine.versions import package_versions
@@ -51,7 +51,7 @@ OUTPUTS = {
     "exports": "exports.csv",
     "pool": "pool.csv",
     "checker": "{}.onnx",
-    "card": "{}" + checker.CARD_SUFFIX,
+    "card": "{}" + card.CARD_SUFFIX,
     "logit": "{}.pt",
     "program": "{}" + compiled.SUFFIX,
 }  # pool.csv when export.pool.rows > 0
@@ -97,7 +97,7 @@ def _pool(ctx: Context, scaled: list[train.Task], splits: dataset.Splits) -> tup
         jobs = [
             (dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled
         ]  # fitted here, on the whole pool
-        return _export(ctx, jobs, big, n_jobs, "export at scale", checker.POOL_SUFFIX), draws
+        return _export(ctx, jobs, big, n_jobs, "export at scale", card.POOL_SUFFIX), draws
 
 
 def run(ctx: Context) -> dict:

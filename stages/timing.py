@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.deployment import decision
-from pipeline.deployment.checker import POOL_SUFFIX
+from pipeline.deployment.card import POOL_SUFFIX
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
 

@@ -13,7 +13,7 @@ import onnxruntime as ort
 import pytest
 from scipy import stats
 
-from pipeline.deployment import checker, compiled, onnx_export
+from pipeline.deployment import checker, compiled, onnx_export, thresholds
 from pipeline.engine.errors import PipelineError
 from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.families import Engine
@@ -261,7 +261,7 @@ def test_safe_threshold_against_brute_force(case):
     rng = np.random.default_rng(sorted(CASES).index(case))
     p_val, y_val = _scores(rng, n_val, share, step=step)
     p_test, y_test = _scores(rng, 3000, 0.5, shift=-0.05, step=step)  # ties: on the same grid
-    got = dataclasses.asdict(checker.safe_threshold(p_val, y_val, p_test, y_test, target, confidence))
+    got = dataclasses.asdict(thresholds.safe_threshold(p_val, y_val, p_test, y_test, target, confidence))
     want = _reference_threshold(p_val, y_val, p_test, y_test, target, confidence)
     assert set(got) == set(want)
     for field, value in want.items():
@@ -301,7 +301,7 @@ def test_cascade_high_threshold_against_brute_force(case):
     p_val, y_val = _scores(rng, n_val, 1 - share, step=step)
     p_val, y_val = 1 - p_val, ~y_val
     p_test, y_test = _scores(rng, 3000, 0.5, shift=0.05, step=step)
-    got = checker.high_threshold(p_val, y_val, p_test, y_test, target, confidence)
+    got = thresholds.high_threshold(p_val, y_val, p_test, y_test, target, confidence)
     free = p_val[~y_val]
     upper = _f_upper(len(free), confidence)
     for t in sorted({float(np.nextafter(p, np.inf)) for p in p_val}):
@@ -325,15 +325,15 @@ def test_fnr_upper_bound(confidence):
             {0, 1, 2, 3, collisions // 2, collisions - 1, collisions} & set(range(collisions + 1))
         ):
             exact = _binomtest_upper(misses, collisions, confidence)
-            assert checker.fnr_upper_bound(misses, collisions, confidence) == pytest.approx(
+            assert thresholds.fnr_upper_bound(misses, collisions, confidence) == pytest.approx(
                 exact, rel=1e-9, abs=0
             ), (misses, collisions)
             assert f_form[misses] == pytest.approx(exact, rel=1e-9, abs=0), (misses, collisions)
     # the "rule of three" case in closed form, and one value written out (scipy 1.17: 0.0077352447)
-    assert checker.fnr_upper_bound(0, 1000, confidence) == pytest.approx(
+    assert thresholds.fnr_upper_bound(0, 1000, confidence) == pytest.approx(
         1 - (1 - confidence) ** (1 / 1000), rel=1e-12
     )
-    assert checker.fnr_upper_bound(3, 1000, 0.95) == pytest.approx(0.0077352447, abs=1e-10)
+    assert thresholds.fnr_upper_bound(3, 1000, 0.95) == pytest.approx(0.0077352447, abs=1e-10)
 
 
 @pytest.fixture

@@ -26,7 +26,7 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline.deployment import checker, compiled, motion_planning
+from pipeline.deployment import compiled, motion_planning, thresholds
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
@@ -309,17 +309,17 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
         lc = LearnedChecker.load(runner.artefact(root, "export", "checker", train.slug(model)), engine="onnx")
         p = {s: lc.predict_proba(splits.theta[s]) for s in y}
         e = params.export
-        mine = checker.safe_threshold(
+        mine = thresholds.safe_threshold(
             p["validation"], y["validation"], p["test"], y["test"], e.target_fnr, e.confidence
         )
         assert card["thresholds"]["safe_rule"] == pytest.approx(asdict(mine), abs=1e-12), model
         assert card["thresholds"]["safe"] == mine.value and lc.threshold == mine.value
-        high = checker.high_threshold(
+        high = thresholds.high_threshold(
             p["validation"], y["validation"], p["test"], y["test"], e.cascade_fpr, e.confidence
         )
         assert card["thresholds"]["cascade_high_rule"] == pytest.approx(asdict(high), abs=1e-12), model
         assert card["thresholds"]["cascade_high"] == high.value and lc.high == high.value
-        swap = checker.safe_threshold(
+        swap = thresholds.safe_threshold(
             p["test"], y["test"], p["validation"], y["validation"], e.target_fnr, e.confidence
         )
         swapped_differs += swap.value != mine.value
@@ -445,8 +445,8 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     )
     report.run(ctx)
     text = (out / "report.md").read_text()
-    assert "cannot be compared with FCL's batched edges (no query solved by both)" in text
-    assert "colliding paths no path)" in text
+    assert "cannot be compared with coal alone per state (no query solved by both)" in text
+    assert "colliding paths no path against" in text
     assert "Not exported: KNN1 (left out by the test)" in text
     assert "no rows (nothing of this kind was built in this run)" in text
 

@@ -17,7 +17,8 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from pipeline.deployment import compiled, spheres
-from pipeline.deployment.checker import CARD_SUFFIX, POOL_SUFFIX, LearnedChecker
+from pipeline.deployment.card import CARD_SUFFIX, POOL_SUFFIX
+from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset, fast_exact, robot
 from pipeline.learning.metrics import rates

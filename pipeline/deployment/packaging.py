@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import checker, compiled, onnx_export
+from pipeline.deployment import compiled, onnx_export, thresholds
 from pipeline.labelling import dataset
 from pipeline.learning import encoding, selection, train
 from pipeline.learning.decide import THRESHOLD
@@ -71,8 +71,8 @@ def card(
     rows: int,
     manifest: dict,
     robot: RobotParams,
-    safe: checker.Threshold,
-    high: checker.HighThreshold,
+    safe: thresholds.Threshold,
+    high: thresholds.HighThreshold,
     at_half: dict,
     versions: dict,
 ) -> dict[str, Any]:
@@ -116,8 +116,8 @@ def card(
 def _row(
     res: dict,
     rows: int,
-    safe: checker.Threshold,
-    high: checker.HighThreshold,
+    safe: thresholds.Threshold,
+    high: thresholds.HighThreshold,
     at_half: dict,
     confidence: float,
 ) -> dict:
@@ -158,8 +158,8 @@ def describe(
     """(card, exports.csv row) of a `convert` result: its safe and cascade-high thresholds chosen on
     validation (labels `y` per split) and its test rates at 0.5 and at those thresholds."""
     pv, pt = res["p"]["validation"], res["p"]["test"]
-    safe = checker.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
-    high = checker.high_threshold(pv, y["validation"], pt, y["test"], p.cascade_fpr, p.confidence)
+    safe = thresholds.safe_threshold(pv, y["validation"], pt, y["test"], p.target_fnr, p.confidence)
+    high = thresholds.high_threshold(pv, y["validation"], pt, y["test"], p.cascade_fpr, p.confidence)
     at_half = rates(y["test"], pt >= THRESHOLD)
     return (
         card(res, rows, manifest, robot, safe, high, at_half, versions),
