@@ -389,6 +389,8 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
         assert row.fnr == pytest.approx(timing.loc[m, "fnr"], abs=1e-3), m
         assert row.fpr == pytest.approx(timing.loc[m, "fpr"], abs=1e-3), m
         assert fronted.loc[(m, "verified"), "fnr"] == 0.0, m
+        # the cascade misses what the model misses below its safe threshold, and only that
+        assert fronted.loc[(m, "cascade"), "fnr"] == pytest.approx(row.fnr, abs=1e-12), m
         assert fronted.loc[(m, "verified"), "sent_to_coal"] >= fronted.loc[(m, "cascade"), "sent_to_coal"]
     # the CLI answers like the checker it loads, on a colliding and a free test configuration
     model = runner.artefact(built.root, "export", "checker", "MLP1")
