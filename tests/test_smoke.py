@@ -198,9 +198,9 @@ def test_smoke_profile_end_to_end(built, fcl):
         )
     geometry = pd.read_csv(runner.artefact(root, "geometry", "geometry"))
     assert (geometry.groupby("geometry").triangles.sum() > 0).all()
-    # planning: 8 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
+    # planning: 9 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
     plans = pd.read_csv(runner.artefact(root, "planning", "plans"))
-    assert len(plans) == 8 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
+    assert len(plans) == 9 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
     with np.load(runner.artefact(root, "planning", "queries")) as z:
         q = np.concatenate([z["start"], z["goal"]])
         assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
