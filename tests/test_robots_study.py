@@ -154,6 +154,7 @@ def test_planning_table_sets_the_cascades_against_coal(tmp_path):
                 "kind": list(kinds.values()),
                 "queries": 3,
                 "success": [1.0, 2 / 3, 1.0],
+                "endpoints rejected": [0, 1, 0],
                 "plan median [s]": [slow, slow / 2, 10 * slow],
                 "colliding paths": [0.0, 0.0, 0.0],
                 "checker share": [0.9, 0.5, 0.99],

@@ -117,7 +117,8 @@ def run(study: StudyConfig, params_file: Path, root: Path, n_jobs: int | None = 
 def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
     """One row per planning robot and validator (coal alone and the learned ones in front of it): success,
     median planning time, its ratio to coal's over the queries both solved, colliding paths after the
-    fine re-check and the checker's share of planning time; from each robot's planning stage."""
+    fine re-check, the checker's share of planning time and a cascade's share of states passed to coal;
+    from each robot's planning stage."""
     from pipeline.deployment import motion_planning
 
     rows = []
@@ -138,11 +139,13 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
                     "kind": r.kind,
                     "queries": r.queries,
                     "success": r.success,
+                    "endpoints rejected": r["endpoints rejected"],
                     "plan median [ms]": 1000 * r["plan median [s]"],
                     "speed-up over coal": ratio,
                     "queries both solved": both,
                     "colliding paths": r["colliding paths"],
                     "checker share": r["checker share"],
+                    "states passed to coal": r.get("states passed to coal", np.nan),
                 }
             )
     return pd.DataFrame(rows)
@@ -291,6 +294,11 @@ def _planning_text(plans: pd.DataFrame) -> list[str]:
                 f"{robot}: {r.validator}, {r['speed-up over coal']:.2f}x coal's median planning time over {int(r['queries both solved'])} queries both solved, "
                 f"success {r.success:.0%} against {coal.success:.0%}, colliding paths {r['colliding paths']:.0%} against {coal['colliding paths']:.0%}"
             )
+    reached = plans[
+        (plans.kind != "coal")
+        & (plans["speed-up over coal"] >= 2)
+        & (plans.success >= 1.0 * plans.robot.map(plans[plans.kind == "coal"].set_index("robot").success))
+    ]
     return [
         "## Planning against coal",
         "",
@@ -299,7 +307,17 @@ def _planning_text(plans: pd.DataFrame) -> list[str]:
         "as a cascade (free below its safe threshold, collision at or above its high one, coal in between) and first on whole edges. Speed-ups are the ratio of median "
         "planning times over the queries both solved; colliding paths are those FCL's fine re-check finds inside collision between the planner's states.",
         "",
-        "Fastest in front of coal per robot: " + "; ".join(best) + ".",
+        "Fastest in front of coal per robot: "
+        + "; ".join(best)
+        + ". "
+        + (
+            "At least 2x coal's speed at coal's success: "
+            + ", ".join(f"{r.validator} on {r.robot}" for r in reached.itertuples())
+            + "."
+            if len(reached)
+            else "No validator in front of coal reaches 2x coal's speed at coal's success on any robot: where a cascade gains, it loses queries "
+            "(start or goal called colliding: the endpoints column), and a verified one passes nearly every state a planner asks on to coal (the last column)."
+        ),
         "",
         plans.round(3).to_markdown(index=False),
         "",
