@@ -35,7 +35,8 @@ COMMITTED_RESULTS = (
     "results/robots/report.md",
     "results/robots/gains.csv",
     "results/robots/gains.png",
-)  # the default profile's report; the study across robots' report, table and figure
+    "results/robots/planning.csv",
+)  # the default profile's report; the study across robots' report, tables and figure
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
 
