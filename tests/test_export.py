@@ -393,6 +393,13 @@ def test_learned_checker_bad_input_is_named(exported, tmp_path):
     (tmp_path / "bad.card.json").write_text((tmp_path / "m.card.json").read_text())
     with pytest.raises(PipelineError, match="not a loadable ONNX model"):
         checker.LearnedChecker.load(tmp_path / "bad.onnx")
+    # a damaged compiled program beside a good model is named, whatever the damage
+    for damage in (b"PK\x03\x04cut short", b"not a program"):
+        (tmp_path / "m.layers.npz").write_bytes(damage)
+        with pytest.raises(PipelineError, match=r"m\.layers\.npz: not a readable compiled program"):
+            checker.LearnedChecker.load(path)
+    with pytest.raises(PipelineError, match="engine must be one of"):
+        checker.LearnedChecker.load(path, engine="gpu")
 
 
 @pytest.mark.parametrize("family", ["mlp", "mlp_torch"])

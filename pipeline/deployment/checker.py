@@ -14,6 +14,7 @@ model, test metrics, thresholds {safe, default, cascade_high, ...}, versions. Be
 from __future__ import annotations
 
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -173,7 +174,7 @@ class LearnedChecker:
         if engine != "onnx" and program_path.is_file():
             try:
                 program = compiled.Program.load(program_path)
-            except (OSError, ValueError, KeyError) as exc:
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
                 raise PipelineError(f"{program_path}: not a readable compiled program ({exc})") from None
         return cls(session, card, onnx_path, threshold, mode, high, program, exact)
 
