@@ -667,20 +667,27 @@ def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
         assert "cannot resolve" not in sentence
 
 
+# the exact checkers every timing fixture needs (FCL and coal on both models), and their engines
+EXACT = [
+    ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+    ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+    ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+    ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+]
+EXACT_ENGINES = ["python", "python", "coal", "coal"]
+
+
 @pytest.mark.parametrize("refined_fp, word", [(0.09, "target reached"), (0.2, "target missed")])
 def test_the_refined_spheres_sentence_follows_their_rates(refined_fp, word):
     """Covers with their tight pairs left to coal: named with the number of pairs, and the FP target
     reached or missed as the rates say."""
     rows = [
-        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        *EXACT,
         ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
         ("spheres, 8 per link", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
         ("spheres, 8 per link", "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
     ]
-    engines = ["python", "python", "coal", "coal", "onnx", "numpy", "numpy + coal"]
+    engines = [*EXACT_ENGINES, "onnx", "numpy", "numpy + coal"]
     lines = timing_section.timing_sentences(_timing(rows, engines))
     refined = next(line for line in lines if "left to coal" in line)
     assert f"(target at most 15%: {word})" in refined
@@ -696,14 +703,11 @@ def test_the_refined_spheres_sentence_follows_their_rates(refined_fp, word):
 def test_the_compiled_sentence_follows_the_times(compiled_us, word):
     """The compiled MLPs' sentence states the single-call target as the times say, naming those within."""
     rows = [
-        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        *EXACT,
         ("MLP3", "model", "mlp", 20.0, 0.5, 0.004, 0.3, 1000),
         ("MLP3", "model", "mlp", compiled_us, 0.2, 0.004, 0.3, 1000),
     ]
-    engines = ["python", "python", "coal", "coal", "onnx", "compiled"]
+    engines = [*EXACT_ENGINES, "onnx", "compiled"]
     line = next(
         x for x in timing_section.timing_sentences(_timing(rows, engines)) if x.startswith("Compiled")
     )
