@@ -25,7 +25,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 2, 3, 5]     # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). The paper's best L lie in 1-5; 8 and 16 left out to afford 10 repeats (with 3 repeats over L 0-16, each lost to L <= 5 for every model)
+  L: [0, 1, 3]            # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). 0 and the MLP search L only, to afford converged trainings with 10 repeats (over [0, 1, 2, 3, 5], every MLP and network chose L = 1 on validation)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -57,19 +57,25 @@ train:
   max_samples:            # training rows cap per family (missing: the whole training split)
     libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time
     k_nearest_neighbors: 20000  # predicting costs rows x queries; 20k keeps a prediction of 24k rows near 10 s
-  convergence:            # when an MLP or network stops: every one trains in PyTorch (pipeline.learning.nets.train_module)
+  convergence:            # when an MLP or network stops (every one trains in PyTorch: pipeline.learning.nets.train_module), in epochs whatever its rows
     holdout: 0.1          # share of its training rows held out to watch its loss on (never the validation split)
-    eval_every: 250       # updates between held-out loss evaluations
-    patience: 1000        # stop after this many updates without a held-out loss improvement (4 checks), keeping the best weights
-    max_updates: 25000    # cap (the report gives the share of runs that reach it)
+    checks_per_epoch: 4   # held-out loss evaluations per epoch
+    patience: 10          # epochs without a held-out loss improvement before the step is cut (or the run stops), keeping the best weights; null = none (the paper's protocol: max_epochs on every row). The sensitivity stage trains with twice this and twice the cap
+    decays: 2             # plateaus met by going on from the best weights at a tenth of the step before the next one stops the run (as ReduceLROnPlateau); 0 = stop at the first. At a constant step, 10 more epochs of patience still moved single runs by 0.1-0.5 points
+    max_epochs: 200       # cap (the paper's 200 epochs); the report gives the share of runs that reach it
   mlp_batch_size: null    # mini-batch of the scikit-learn MLP configurations; null = their own (auto-sklearn's min(200, rows))
   nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned
-    nerf_mlp_bn: [fixed]  # the paper's best network, NeRF_MLP with batch norm before each ReLU. The original NeRF (nerf: 8 x 256 ReLU) and NeRF_MLP (nerf_mlp: 9 x 256 + 128) are in the paper profile only: 10 repeats of all three cost ~3 hours on 2 cores
-    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net
+    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net. The paper's 256-wide networks (nerf, nerf_mlp, nerf_mlp_bn) are in the paper and smoke profiles only: converged, 10 repeats of NeRF_MLP+BN alone cost ~2 hours on 2 cores
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
-  net_L: [0, 1, 2]        # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 5 left out to afford 10 repeats (with 3 repeats, it lost to L <= 2 for every network)
+  net_L: [0, 1]           # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 1 only, to afford converged trainings with 10 repeats (over [0, 1, 2], every network chose L = 1 on validation)
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
+
+sensitivity:              # convergence shown, not asserted: the MLP and network tables' models retrained at L = 0 and at their chosen L under a longer rule
+  factor: 2               # train.convergence's patience and max_epochs times this
+  repeats: 3              # train's first repeats (same seeds, same rows), paired with train's runs
+  tolerance: 0.001        # a row is converged when the mean change of its test accuracy is under this (0.1 points) and its 95 % interval holds 0
+  models: null            # train's names; null = every model of the MLP and network tables (the paper's Tables 2 and 3)
 
 export:
   target_fnr: 0.005       # the safe threshold: the largest whose validation false-negative rate has a one-sided upper confidence bound (Clopper-Pearson) at most this (0.5% of collisions predicted free)
@@ -100,20 +106,20 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
   learning_rate: 0.001    # Adam's step
 
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
-  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 1000000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M)
-  trials: 2               # trainings per (size, L), differing in seed (the paper: 5; 2 to afford the 1M-row sizes and scale arm on 2 cores)
+  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; its 1M rows are the paper-scale profile's)
+  trials: 2               # trainings per (size, L), differing in seed (the paper: 5)
   net_mlp: 3              # architecture: the paper's Table 1 MLP3, 3 x 51 ReLU (the paper's: MLP1, 3 x 176, about 3x slower a fit at 1M rows); its best L is train's for MLP3 (paper), so it must be in train.paper_architectures
   batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's
   learning_rate: 0.001    # Adam's step, as train.net_learning_rate
   seed: 1                 # seed of the pool's samples (generate.seed's draws are the main dataset's); test and validation are generate's splits
   extrapolate_to: 1000000 # training rows the test-accuracy curve is extrapolated to (the paper's dataset: 1M); where a size reaches it, the report gives the measurement
-  scale_models: [XGB3, MLP3 (paper), MLP12 (paper)]  # the gain at the paper's scale: each retrained on the whole pool at L = 0 and at its best encoded L (train's names; MLP12: the paper's best MLP)
+  scale_models: []        # models retrained on the whole pool at L = 0 and at their best encoded L (train's names); [] = none: the gain at 1M rows is the paper-scale profile's
   scale_repeats: 3        # paired repeats of each (seed i at both L), for the paired t-test; every repeat fits the whole pool, so only seeded models (MLPs, XGBoost) vary
 
 cspace:                   # the paper's Fig. "configuration_space": a 2-joint slice, the other joints at 0
   joints: null            # the two joints of the map (x, y); null = the 2nd and 3rd configuration joints (the paper's theta2 x theta3), or the first pair whose grid holds collisions where theirs holds none
   resolution: 150         # grid points per joint over its sampling range (22,500 FCL checks)
-  models: [KNN3, MLP3, NeRF_MLP+BN]  # trained models (train's names), each raw (L = 0) and encoded (its L chosen on validation): repeat 0's fitted model, as train kept it
+  models: [KNN3, MLP3, PT-MLP3]  # trained models (train's names), each raw (L = 0) and encoded (its L chosen on validation): repeat 0's fitted model, as train kept it
 
 planning:                 # beyond the paper: the checkers inside OMPL's RRTConnect, and the learned logit's gradient at work
   queries: 30             # start/goal pairs, the same for every checker: both free (FCL, precise model), the straight edge between them colliding
@@ -149,7 +155,7 @@ execution:
 
 report:
   alpha: 0.05             # significance level of the paired t-test, best encoded L against L = 0 over the repeats, after Holm's correction within each table
-  loss_L: 2               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
+  loss_L: 1               # L of the robot's loss-curve panel: PT-MLP (the paper's MLP3) raw against encoded at this L (the paper's: 3); one of train.net_L
 
 profiles:
   smoke:                  # the whole pipeline in about a minute (the tests run it)
@@ -173,9 +179,13 @@ profiles:
       paper_architectures: [3]
       other_L: [0, 1]
       max_samples: {}
-      convergence: {holdout: 0.1, eval_every: 20, patience: 60, max_updates: 200}
+      convergence: {holdout: 0.1, checks_per_epoch: 4, patience: 4, decays: 1, max_epochs: 25}
+      net_batch_size: 128  # ~11 updates an epoch on the smoke rows
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed], mlp_torch: [fixed, learned]}  # every network, so the tests train each
       net_L: [0, 1]
+    sensitivity:
+      repeats: 2
+      models: [MLP3 (paper), NeRF_MLP+BN]
     export:
       target_fnr: 0.005
       confidence: 0.95
@@ -190,6 +200,7 @@ profiles:
       epochs: 5
     samplesize:
       sizes: [200, 500, 1000]
+      batch_size: 128   # a few updates an epoch on the smoke sizes
       trials: 2
       net_mlp: 3
       scale_models: [MLP3 (paper), KNN1]
@@ -224,7 +235,7 @@ profiles:
       paper_architectures: [0, 1, 3, 6, 9, 12, 16]
       other_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
       max_samples: {}
-      convergence: {holdout: 0.1, eval_every: 1000, patience: 20000, max_updates: 400000}  # 1M rows: 5,000 updates an epoch at batch 200
+      convergence: {holdout: 0.1, checks_per_epoch: 4, patience: null, decays: 0, max_epochs: 200}  # the paper's: 200 epochs on every row, no early stop
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed, learned], mlp_torch: [fixed, learned]}
       net_L: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
     synthetic:

@@ -21,6 +21,7 @@ NAME = "report"
 PARAMS = (
     "report",
     "train",
+    "sensitivity",
     "export",
     "timing.segment_step",
     "planning",
@@ -33,6 +34,7 @@ DEPS = (
     "encode",
     "search",
     "train",
+    "sensitivity",
     "export",
     "timing",
     "planning",

@@ -120,9 +120,14 @@ def run(ctx: Context) -> dict:
             parallel.imap(sample_size.train_once, tasks, n_jobs, "samplesize", pool_q, pool_y, splits)
         )
         scaled = list(parallel.imap(train.run_task, scale, n_jobs, "samplesize at scale", big))
-    scale_runs = pd.DataFrame([{k: v for k, v in r.items() if k not in ("fitted", "curves")} for r in scaled])
+    scale_runs = pd.DataFrame(
+        [{k: v for k, v in r.items() if k not in ("fitted", "curves")} for r in scaled],
+        columns=None if scaled else ["model", "L", "repeat"],  # no scale models: the header alone
+    )
     scale_runs.sort_values(["model", "L", "repeat"]).to_csv(ctx.output("scale"), index=False)
-    at_scale = statistics.compare(scale_runs, ctx.params.report.alpha)
+    gains = {} if not scaled else dict(
+        (r.model, round(r.gain_points, 2)) for r in statistics.compare(scale_runs, ctx.params.report.alpha).itertuples()
+    )
     summary = _write_curve(ctx, sample_size.runs_table(rows))
     fits = sample_size.fits(summary, p.extrapolate_to)
     write_json(
@@ -141,7 +146,7 @@ def run(ctx: Context) -> dict:
         "extrapolated test accuracy": {
             L: None if f is None else round(f["at_target"], 4) for L, f in fits.items()
         },
-        f"gain at {len(pool_q):,} rows [points]": dict(zip(at_scale.model, at_scale.gain_points.round(2))),
+        f"gain at {len(pool_q):,} rows [points]": gains,
     }
 
 

@@ -11,18 +11,13 @@ encoding frequencies after training (networks).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from typing import TYPE_CHECKING
 
-import joblib
 import pandas as pd
 
-from pipeline.engine import parallel
-from pipeline.engine.atomic import link_or_copy, replacing, write_json
+from pipeline.engine.atomic import link_or_copy, write_json
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
-from pipeline.learning.families import FAMILIES
-from pipeline.learning.names import run_key
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -54,24 +49,8 @@ def run(ctx: Context) -> dict:
     tasks = train.tasks(p, grid, incumbents, ctx.params.execution.device)
     # Each run is cached by its own inputs (its task, the dataset, the code): adding an L or a model to
     # the params fits only the new runs, and a killed run keeps every finished one.
-    ctx.units.mkdir(parents=True, exist_ok=True)
-    unit = {t.key: ctx.units / f"{t.key}-{ctx.unit_key(asdict(t), ('generate',))[:16]}" for t in tasks}
-    todo = [t for t in tasks if not unit[t.key].with_suffix(".json").exists()]
-    # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
-    # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must
-    # be in it, or loky restarts the worker as leaking.
-    todo.sort(key=lambda t: (not FAMILIES[t.family].encodes, not FAMILIES[t.family].slow, -t.L))
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
-    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        by_key = {t.key: t for t in todo}
-        for row in parallel.imap(train.run_task, todo, n_jobs, "train", splits):  # in any order
-            task = by_key[run_key(row["model"], row["L"], row["repeat"])]
-            if "fitted" in row:
-                with replacing(unit[task.key].with_suffix(".joblib")) as tmp:
-                    joblib.dump(row.pop("fitted"), tmp)
-            # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
-            write_json(unit[task.key].with_suffix(".json"), row)
-    rows = [json.loads(unit[t.key].with_suffix(".json").read_text()) for t in tasks]
+    rows, fitted = train.run_cached(tasks, splits, ctx, "train")
     write_json(ctx.output("curves"), {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)
     runs.to_csv(ctx.output("runs"), index=False)
@@ -81,12 +60,11 @@ def run(ctx: Context) -> dict:
     kept = {(r.model, int(L)) for r in chosen.itertuples() for L in (0, r.chosen_L, r.operating_L)}
     for t in tasks:
         if t.repeat == 0 and (t.model, t.L) in kept:
-            link_or_copy(
-                unit[t.key].with_suffix(".joblib"), train.model_path(ctx.output("models"), t.model, t.L)
-            )
+            kept_model = train.unit_file(ctx, t).with_suffix(".joblib")
+            link_or_copy(kept_model, train.model_path(ctx.output("models"), t.model, t.L))
     return {
         "runs": len(runs),
-        "fitted": len(todo),
-        "reused": len(tasks) - len(todo),
+        "fitted": fitted,
+        "reused": len(tasks) - fitted,
         "models": sorted(runs.model.unique().tolist()),
     }

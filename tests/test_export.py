@@ -148,7 +148,7 @@ def test_compiled_program_answers_as_the_onnx_graph(model):
 
     q, y = _toy(400)
     L = 2
-    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=40, mlp_batch_size=None)
+    engine = Engine(holdout=0.1, checks_per_epoch=4, patience=2, decays=1, max_epochs=6, mlp_batch_size=None)
     kind, option = model.split(" ") if " " in model else (model, "fixed")
     if kind == "mlp":
         config = dict(configspace("mlp").get_default_configuration()) | {
@@ -412,7 +412,7 @@ def test_gradient_matches_finite_differences(family, tmp_path):
 
     q, y = _toy(300)
     L = 2
-    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=40, mlp_batch_size=None)
+    engine = Engine(holdout=0.1, checks_per_epoch=4, patience=2, decays=1, max_epochs=6, mlp_batch_size=None)
     if family == "mlp":  # trained by the engine, exported as scikit-learn's MLPClassifier holding its weights
         config = dict(configspace("mlp").get_default_configuration()) | {"classifier:activation": "tanh"}
         model = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(
@@ -540,7 +540,7 @@ def test_scaled_checkers_are_xgboost_and_the_mlp_with_fewest_weights():
     from pipeline.learning.selection import mlp_weights
     from pipeline.learning.train import Task
 
-    engine = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
+    engine = Engine(holdout=0.1, checks_per_epoch=4, patience=2, decays=1, max_epochs=3, mlp_batch_size=None)
 
     def task(model, family, L, depth=None, width=None):
         config = (

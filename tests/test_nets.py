@@ -167,14 +167,14 @@ def _field(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def test_engine_matches_scikit_learn_on_the_same_configuration():
     """The search scores configurations with scikit-learn's MLPClassifier and the train stage trains them
     in the engine: with the same rows, configuration (3 x 51 ReLU, alpha 1e-4, learning rate 1e-3, batch
-    200) and budget (60 epochs' updates, no early stopping: patience beyond the cap, a 4-row held-out cut),
+    200) and budget (60 epochs over every row, no early stopping),
     the engine's mean test accuracy over two seeds is within 2 points of scikit-learn's, and both learn
     the field (chance is 0.5)."""
     from sklearn.neural_network import MLPClassifier
 
     X, y = _field(4000, 0)
     Xt, yt = _field(3000, 1)
-    epochs, n_fit = 60, 4000 - 4
+    epochs = 60
     ours, theirs = [], []
     for seed in (0, 1):
         engine = TorchMLP(
@@ -183,10 +183,8 @@ def test_engine_matches_scikit_learn_on_the_same_configuration():
             1e-4,
             1e-3,
             None,
-            max_updates=epochs * -(-n_fit // 200),
-            patience=10**9,
-            eval_every=10**9,
-            holdout=0.001,
+            epochs=epochs,
+            patience=None,
             seed=seed,
         ).fit(X, y)
         ref = MLPClassifier(
@@ -208,10 +206,10 @@ def test_engine_matches_scikit_learn_on_the_same_configuration():
     assert abs(np.mean(ours) - np.mean(theirs)) <= 0.02, (ours, theirs)
 
 
-def test_patience_counts_updates_and_keeps_the_best_weights():
-    """Random labels: the held-out loss stops improving early, so the run ends exactly `patience` updates
-    after its best evaluation, with the weights of that evaluation (the held-out cut is the seed's first
-    permutation, recomputed here)."""
+def test_patience_counts_epochs_and_keeps_the_best_weights():
+    """Random labels: the held-out loss stops improving early, so the run ends exactly `patience` epochs'
+    updates after its best evaluation, with the weights of that evaluation (the held-out cut is the seed's
+    first permutation, recomputed here), and held-out checks come `checks_per_epoch` times an epoch."""
     rng = np.random.default_rng(0)
     X = torch.as_tensor(rng.normal(size=(2000, 4)), dtype=torch.float32)
     y = torch.as_tensor(rng.integers(0, 2, 2000), dtype=torch.float32)
@@ -224,17 +222,31 @@ def test_patience_counts_updates_and_keeps_the_best_weights():
         batch_size=32,
         learning_rate=1e-2,
         seed=5,
-        max_updates=5000,
-        patience=200,
-        eval_every=50,
+        epochs=100,
+        patience=3,
+        checks_per_epoch=4,
         holdout=0.1,
     )
-    assert not done.capped and done.n_updates - done.best_update == 200 and done.n_updates < 5000
-    assert len(done.heldout_curve) == done.n_updates // 50
+    per_epoch = -(-1800 // 32)  # 1,800 fitted rows (200 held out) in batches of 32
+    assert done.updates_per_epoch == per_epoch
+    every = per_epoch // 4  # held-out checks: 4 an epoch
+    assert not done.capped and 0 <= done.n_updates - done.best_update - 3 * per_epoch < every
+    assert len(done.heldout_curve) == done.n_updates // every and done.n_updates % every == 0
+    assert done.best_epoch == done.best_update / per_epoch and len(done.loss_curve) < 100
     held = torch.randperm(2000, generator=torch.Generator().manual_seed(5))[:200]
     with torch.no_grad():
         kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
     assert kept == pytest.approx(min(done.heldout_curve), rel=1e-5)
+    # One step cut: the same run up to its first plateau, then at least `patience` more epochs at a
+    # tenth of the step, from the best weights; it still ends on the best held-out loss it saw.
+    torch.manual_seed(0)
+    body = build("relu64x64", 4)
+    cut = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=100, patience=3, decays=1)
+    assert cut.heldout_curve[: len(done.heldout_curve)] == pytest.approx(done.heldout_curve, rel=1e-6)
+    assert cut.n_updates >= done.n_updates + 3 * per_epoch and cut.n_updates - cut.best_update >= 3 * per_epoch
+    with torch.no_grad():
+        kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
+    assert kept == pytest.approx(min(cut.heldout_curve), rel=1e-5)
     capped = train_module(
         build("relu8", 4),
         X,
@@ -242,17 +254,16 @@ def test_patience_counts_updates_and_keeps_the_best_weights():
         batch_size=32,
         learning_rate=1e-3,
         seed=0,
-        max_updates=30,
-        patience=1000,
-        eval_every=10,
+        epochs=2,
+        patience=None,
     )
-    assert capped.capped and capped.n_updates == 30
+    assert capped.capped and capped.n_updates == 2 * -(-2000 // 32) and not capped.heldout_curve
 
 
 def test_engine_mlp_is_deterministic_per_seed():
     X, y = _field(800, 2)
     fits = [
-        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, max_updates=200, patience=100, eval_every=20, seed=s).fit(
+        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, epochs=20, patience=5, seed=s).fit(
             X, y
         )
         for s in (7, 7, 8)
@@ -279,7 +290,7 @@ def test_device_cuda_or_a_clear_error():
     acc = {
         d: (
             TorchMLP(
-                (51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d
+                (51,) * 3, "relu", 1e-4, 1e-3, 200, epochs=300, patience=20, device=d
             )
             .fit(X, y)
             .predict(Xt)

@@ -26,7 +26,7 @@ TINY = {
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
     "train": {
         "repeats": 2,
-        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
         "max_samples": {},
         "paper_architectures": [],
         "other_L": [0, 1],

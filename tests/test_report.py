@@ -480,21 +480,21 @@ def test_one_selection_chosen_on_validation_never_on_test(runs):
     assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
 
 
-def test_convergence_table_counts_updates_and_the_capped_share(runs):
-    """Median and largest updates per engine family and the share capped, by hand; GB (no updates) is left out."""
+def test_convergence_table_counts_epochs_and_the_capped_share(runs):
+    """Median and largest epochs, the median kept epoch per engine family and the share capped, by hand;
+    GB (no engine updates) is left out."""
     runs = runs.assign(
         n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
+        n_iter=np.arange(len(runs)) % 7 + 3,
+        best_epoch=np.where(runs.family == "mlp", (np.arange(len(runs)) % 5) + 0.25, np.nan),
         capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None),
     )
     table = convergence.convergence_table(runs)
     mlp = runs[runs.family == "mlp"]
     assert list(table.index) == ["mlp"]
     row = table.loc["mlp"]
-    assert (
-        row.runs == len(mlp) == 24
-        and row.median_updates == int(np.median(mlp.n_updates))
-        and row.max_updates == mlp.n_updates.max()
-    )
+    assert row.runs == len(mlp) == 24 and row.median_epochs == np.median(mlp.n_iter)
+    assert row.max_epochs == mlp.n_iter.max() and row.median_best_epoch == np.median(mlp.best_epoch)
     assert row.capped_share == pytest.approx(np.mean(np.arange(len(runs))[runs.family == "mlp"] % 4 == 0))
 
 

@@ -34,7 +34,7 @@ SECTIONS = {
         "repeats": 2,
         "paper_architectures": [3],
         "max_samples": {},
-        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
         "other_L": [0, 1],
         "nets": {},
     },

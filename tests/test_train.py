@@ -16,7 +16,7 @@ from pipeline.learning.decide import collides
 from pipeline.learning.families import Engine
 from pipeline.learning.search.spaces import paper_configuration
 
-ENGINE = Engine(holdout=0.1, eval_every=5, patience=10, max_updates=20, mlp_batch_size=None)
+ENGINE = Engine(holdout=0.1, checks_per_epoch=4, patience=2, decays=1, max_epochs=3, mlp_batch_size=None)
 
 
 def task(model="LDA3", family="lda", L=0, repeat=0, max_samples=None, subsample=0.9):

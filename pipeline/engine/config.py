@@ -173,24 +173,23 @@ TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Ta
 
 
 class ConvergenceParams(_Section):
-    """`train.convergence`: held-out share, evaluation interval, patience and update cap that stop
-    every PyTorch MLP and network training."""
+    """`train.convergence`: when every PyTorch MLP and network training stops, counted in epochs (passes
+    over its fitted rows) so that it does not depend on how many rows it has."""
 
     holdout: float = Field(
         gt=0, lt=0.5
     )  # share of a training's rows held out to watch its loss on (not the validation split)
-    eval_every: int = Field(gt=0)  # updates between held-out loss evaluations
-    patience: int = Field(gt=0)  # updates without a held-out improvement before it stops
-    max_updates: int = Field(gt=0)  # cap
+    checks_per_epoch: int = Field(gt=0)  # held-out loss evaluations per epoch
+    patience: float | None = Field(gt=0)  # epochs without a held-out improvement before the step is cut or it stops; None: none
+    decays: int = Field(ge=0)  # plateaus answered by a tenth of the step (from the best weights) before one stops it
+    max_epochs: int = Field(gt=0)  # cap
 
     @model_validator(mode="after")
     def _patience_below_cap(self):
-        if self.patience >= self.max_updates:
+        if self.patience is not None and self.patience >= self.max_epochs:
             raise ValueError(
-                f"patience ({self.patience}) must be below max_updates ({self.max_updates}), or early stopping can never fire"
+                f"patience ({self.patience}) must be below max_epochs ({self.max_epochs}), or early stopping can never fire"
             )
-        if self.eval_every > self.patience:
-            raise ValueError(f"eval_every ({self.eval_every}) must not exceed patience ({self.patience})")
         return self
 
 
@@ -224,6 +223,17 @@ class TrainParams(_Section):
             if not modes or len(set(modes)) != len(modes):
                 raise ValueError(f"{net}: list each frequency mode (fixed, learned) once, got {modes}")
         return v
+
+
+class SensitivityParams(_Section):
+    """`sensitivity`: convergence measured. The models of the MLP and network tables retrained at L = 0 and
+    their chosen L with train.convergence's patience and cap times `factor`, on train's first `repeats`
+    repeats, and the rule that calls a row converged."""
+
+    factor: float = Field(gt=1)  # patience and epoch cap multiplier of the longer training
+    repeats: int = Field(ge=2)  # train's repeats 0..repeats-1 (seeds and rows paired with train's)
+    tolerance: float = Field(gt=0, lt=0.05)  # converged: |mean test-accuracy change| below this and its 95 % interval holds 0
+    models: list[str] | None  # train's model names; None: every model of the MLP and network tables
 
 
 class ExecutionParams(_Section):
@@ -326,9 +336,7 @@ class SampleSizeParams(_Section):
     learning_rate: float = Field(gt=0)
     seed: int
     extrapolate_to: int = Field(gt=1)
-    scale_models: list[str] = Field(
-        min_length=1
-    )  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L
+    scale_models: list[str]  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L; [] = none
     scale_repeats: int = Field(gt=0)  # paired repeats of each (seeds 0, 1, ...; at most train.repeats)
 
     @field_validator("sizes")
@@ -416,6 +424,7 @@ class Params(_Section):
     encode: EncodeParams
     search: SearchParams
     train: TrainParams
+    sensitivity: SensitivityParams
     export: ExportParams
     timing: TimingParams
     synthetic: SyntheticParams
@@ -439,6 +448,10 @@ class Params(_Section):
                 raise ValueError(
                     f"train.{key}: must hold 0 and only values of encode.L {self.encode.L}, got {grid}"
                 )
+        if self.sensitivity.repeats > self.train.repeats:
+            raise ValueError(
+                f"sensitivity.repeats: at most train.repeats ({self.train.repeats}), got {self.sensitivity.repeats}"
+            )
         if self.report.loss_L not in self.train.net_L:
             raise ValueError(
                 f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}"

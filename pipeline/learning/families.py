@@ -47,12 +47,13 @@ HGB_MAX_ITER = 512
 @dataclass(frozen=True)
 class Engine:
     """How the train stage trains every MLP and network (pipeline.learning.nets.train_module, PyTorch): until the
-    loss on a held-out cut of its rows stops improving, and where."""
+    loss on a held-out cut of its rows stops improving, counted in epochs, and where."""
 
     holdout: float  # share of the training rows held out to watch the loss on
-    eval_every: int  # updates between held-out evaluations
-    patience: int  # updates without improvement before it stops
-    max_updates: int  # cap
+    checks_per_epoch: int  # held-out evaluations per epoch
+    patience: float | None  # epochs without improvement before the step is cut or it stops; None: none (it trains max_epochs)
+    decays: int  # plateaus answered by a tenth of the step before one stops it
+    max_epochs: int  # cap
     mlp_batch_size: (
         int | None
     )  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
@@ -132,12 +133,13 @@ def _mlp(c, fit: Fit):
             c["activation"],
             c["alpha"],
             c["learning_rate_init"],
-            e.mlp_batch_size,
-            e.max_updates,
-            e.patience,
-            e.eval_every,
-            e.holdout,
-            fit.seed,
+            batch_size=e.mlp_batch_size,
+            epochs=e.max_epochs,
+            patience=e.patience,
+            checks_per_epoch=e.checks_per_epoch,
+            decays=e.decays,
+            holdout=e.holdout,
+            seed=fit.seed,
             device=e.device,
         )
     return MLPClassifier(
@@ -343,13 +345,13 @@ def _net(c, fit: Fit):
         net=c["net"],
         L=fit.L,
         frequencies=c["frequencies"],
-        epochs=None,
+        epochs=e.max_epochs,
         batch_size=int(c["batch_size"]),
         learning_rate=float(c["learning_rate"]),
         seed=fit.seed,
-        max_updates=e.max_updates,
         patience=e.patience,
-        eval_every=e.eval_every,
+        checks_per_epoch=e.checks_per_epoch,
+        decays=e.decays,
         holdout=e.holdout,
         device=e.device,
     )

@@ -177,38 +177,51 @@ def resolve_device(device: str) -> str:
 @dataclass(frozen=True)
 class Trained:
     """What one engine training did: mean training loss per epoch (the last one partial when it stopped
-    inside it), held-out loss per evaluation, updates run, the update whose weights were kept, and
-    whether it stopped at the cap rather than by patience."""
+    inside it), held-out loss per evaluation, updates run and updates in one epoch, the update whose
+    weights were kept, and whether it ran to the epoch cap rather than stopping by patience."""
 
     loss_curve: list[float]
     heldout_curve: list[float]
     n_updates: int
+    updates_per_epoch: int
     best_update: int
     capped: bool
+
+    @property
+    def best_epoch(self) -> float:
+        """Epochs (passes over the fitted rows) run when the kept weights were reached."""
+        return self.best_update / self.updates_per_epoch
+
+
+def updates_per_epoch(rows: int, batch_size: int) -> int:
+    """Updates in one pass over `rows` in mini-batches of `batch_size` (a one-row leftover batch is dropped:
+    batch norm needs two rows)."""
+    full, left = divmod(rows, batch_size)
+    return max(1, full + (left >= 2))
 
 
 class _Training:
     """The state of one `train_module` run: the module, its optimiser and loss, the rows, and the held-out
-    bookkeeping (evaluations, best loss, the update and weights it came at)."""
+    bookkeeping (evaluations, best loss, the update and weights it came at). `eval_every` and `patience`
+    are in updates here; train_module derives them from epochs."""
 
-    def __init__(self, module, X, target, held, *, learning_rate, l2, eval_every, patience, max_updates):
+    def __init__(self, module, X, target, held, *, learning_rate, l2, eval_every, patience, decays):
         self.module, self.X, self.target, self.held = module, X, target, held
-        self.l2, self.eval_every, self.patience, self.max_updates = l2, eval_every, patience, max_updates
+        self.l2, self.eval_every, self.patience, self.decays = l2, eval_every, patience, decays
         self.weights = [w for name, w in module.named_parameters() if name.endswith("weight") and w.ndim == 2]
-        self.optimiser = torch.optim.Adam(
-            module.parameters(), lr=learning_rate, fused=True
-        )  # one kernel for all tensors: 1.4x a 3 x 51 MLP's updates on one CPU thread
+        # fused: one kernel for all tensors, 1.4x a 3 x 51 MLP's updates on one CPU thread
+        self.optimiser = torch.optim.Adam(module.parameters(), lr=learning_rate, fused=True)
         self.loss_fn = nn.BCEWithLogitsLoss()
         self.heldout, self.updates, self.best, self.best_update, self.best_state = [], 0, math.inf, 0, None
+        self.waiting_since = 0  # the update of the last improvement or step cut: patience counts from it
+        self.stopped = False  # by patience
 
-    def epoch(self, batches) -> tuple[float, bool]:
-        """One pass over `batches` (row indices): (mean training loss, whether the training is done)."""
+    def epoch(self, batches) -> float:
+        """One pass over `batches` (row indices), ended early once patience runs out (then `stopped`);
+        returns the mean training loss."""
         dev = self.X.device
-        total, rows = (
-            torch.zeros((), device=dev),
-            0,
-        )  # summed on the device: a float() per update would sync a GPU
-        done = False
+        total = torch.zeros((), device=dev)  # summed on the device: a float() per update would sync a GPU
+        rows = 0
         for idx in batches:
             if len(idx) < 2:  # batch norm needs two rows; one leftover row is dropped
                 continue
@@ -216,12 +229,9 @@ class _Training:
             loss = self._update(idx)
             total, rows = total + loss * len(idx), rows + len(idx)
             if self.held is not None and self.updates % self.eval_every == 0 and self._patience_out():
-                done = True
+                self.stopped = True
                 break
-            if self.max_updates is not None and self.updates >= self.max_updates:
-                done = True
-                break
-        return float(total) / max(rows, 1), done
+        return float(total) / max(rows, 1)
 
     def _update(self, idx: torch.Tensor) -> torch.Tensor:
         """One Adam step on the rows `idx`; returns its (detached) loss."""
@@ -242,19 +252,19 @@ class _Training:
         self.module.train()
         self.heldout.append(value)
         if value < self.best * (1 - 1e-4):  # a relative improvement (the loss is >= 0), as scikit-learn's tol
-            self.best, self.best_update = value, self.updates
+            self.best, self.best_update, self.waiting_since = value, self.updates, self.updates
             self.best_state = {k: v.detach().clone() for k, v in self.module.state_dict().items()}
             return False
-        return self.updates - self.best_update >= self.patience
-
-    @property
-    def capped(self) -> bool:
-        """Whether it stopped at max_updates rather than by patience."""
-        return (
-            self.max_updates is not None
-            and self.updates >= self.max_updates
-            and not (self.held is not None and self.updates - self.best_update >= self.patience)
-        )
+        if self.updates - self.waiting_since < self.patience:
+            return False
+        if self.decays:  # a plateau: go on from the best weights at a tenth of the step
+            self.decays -= 1
+            self.module.load_state_dict(self.best_state)
+            for group in self.optimiser.param_groups:
+                group["lr"] *= 0.1
+            self.waiting_since = self.updates
+            return False
+        return True
 
 
 def train_module(
@@ -265,22 +275,24 @@ def train_module(
     batch_size: int,
     learning_rate: float,
     seed: int,
-    epochs: int | None = None,
-    max_updates: int | None = None,
-    patience: int | None = None,
-    eval_every: int = 250,
+    epochs: int,
+    patience: float | None = None,
+    checks_per_epoch: int = 4,
+    decays: int = 0,
     holdout: float = 0.1,
     l2: float = 0.0,
     device: str = "cpu",
 ) -> Trained:
     """The one training loop of every MLP and network: Adam on binary cross-entropy over shuffled mini-batches.
 
-    Stops after `epochs` epochs, or `max_updates` updates, or (with `patience`) once the loss on a held-out
-    cut of the rows (`holdout`, drawn with the seed) has not improved for `patience` updates, checked every
-    `eval_every` updates; then the weights of the best held-out loss are kept. `l2` is scikit-learn's
-    alpha: 0.5 alpha ||W||^2 / batch rows on the weight matrices. Deterministic per seed on the CPU."""
-    if epochs is None and max_updates is None:
-        raise ValueError("give epochs, max_updates or both: the training needs an end")
+    Counts in epochs (passes over the fitted rows), so that how long a run trains does not depend on its
+    number of rows: at most `epochs`; with `patience`, a cut of the rows (`holdout`, drawn with the seed)
+    is held out and its loss evaluated `checks_per_epoch` times an epoch. When it has not improved for
+    `patience` epochs, the first `decays` times the run goes on from the best weights at a tenth of the
+    step (a plateau of a constant step is noise around a minimum, not the minimum); the next time it stops,
+    keeping the weights of the best held-out loss. Without patience every row is fitted for `epochs`
+    epochs (the paper's protocol). `l2` is scikit-learn's alpha:
+    0.5 alpha ||W||^2 / batch rows on the weight matrices. Deterministic per seed on the CPU."""
     dev = torch.device(resolve_device(device))
     order = torch.Generator().manual_seed(seed)  # batch order and the held-out cut
     X, target = X.to(dev), target.to(dev)
@@ -290,6 +302,7 @@ def train_module(
         perm = torch.randperm(len(X), generator=order)
         n_held = max(1, round(holdout * len(X)))
         held, fit_rows = perm[:n_held].to(dev), perm[n_held:]
+    per_epoch = updates_per_epoch(len(fit_rows), batch_size)
     module.to(dev)
     run = _Training(
         module,
@@ -298,29 +311,35 @@ def train_module(
         held,
         learning_rate=learning_rate,
         l2=l2,
-        eval_every=eval_every,
-        patience=patience,
-        max_updates=max_updates,
+        eval_every=max(1, per_epoch // checks_per_epoch),
+        patience=None if patience is None else math.ceil(patience * per_epoch),
+        decays=decays,
     )
-    losses, done = [], False
+    losses = []
     module.train()
-    while not done and (epochs is None or len(losses) < epochs):
-        loss, done = run.epoch(fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size))
-        losses.append(loss)
+    while not run.stopped and len(losses) < epochs:
+        losses.append(run.epoch(fit_rows[torch.randperm(len(fit_rows), generator=order)].split(batch_size)))
     if run.best_state is not None:
         module.load_state_dict(run.best_state)
     module.eval().to("cpu")
     best_update = run.best_update if run.best_state is not None else run.updates
-    return Trained(losses, run.heldout, run.updates, best_update, run.capped)
+    return Trained(losses, run.heldout, run.updates, per_epoch, best_update, not run.stopped)
+
+
+def _record(estimator, done: Trained) -> None:
+    """The engine's account of a training as the estimator's learned attributes."""
+    estimator.loss_curve_, estimator.n_iter_, estimator.n_updates_ = done.loss_curve, len(done.loss_curve), done.n_updates
+    estimator.best_epoch_, estimator.capped_ = done.best_epoch, done.capped
 
 
 class NetClassifier(ClassifierMixin, BaseEstimator):
     """Train a CollisionNet (raw angles in, its encoding inside) with `train_module`: for `epochs` epochs (the
-    paper's protocol: no early stopping), or with `patience` until its held-out loss stops improving,
-    up to `max_updates`; the same seed gives the same weights.
+    paper's protocol: no early stopping), or with `patience` (epochs) until its held-out loss stops
+    improving, at most `epochs`; the same seed gives the same weights.
 
     Learned attributes: module_ (the trained CollisionNet, eval mode, on the CPU), loss_curve_ (mean training
-    loss per epoch), n_iter_ (epochs run), n_updates_, capped_ (stopped at max_updates), frequencies_
+    loss per epoch), n_iter_ (epochs run), n_updates_, best_epoch_ (epochs run when the kept weights were
+    reached), capped_ (ran to the epoch cap), frequencies_
     ((L, dof) frequencies after training), classes_."""
 
     def __init__(
@@ -328,14 +347,14 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         net: str = "nerf",
         L: int = 0,
         frequencies: str = "fixed",
-        epochs: int | None = 30,
+        epochs: int = 30,
         batch_size: int = 256,
         learning_rate: float = 1e-3,
         seed: int = 0,
         threads: int = 1,
-        max_updates: int | None = None,
-        patience: int | None = None,
-        eval_every: int = 250,
+        patience: float | None = None,
+        checks_per_epoch: int = 4,
+        decays: int = 0,
         holdout: float = 0.1,
         device: str = "cpu",
     ):
@@ -346,13 +365,8 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
             seed,
             threads,
         )
-        self.max_updates, self.patience, self.eval_every, self.holdout, self.device = (
-            max_updates,
-            patience,
-            eval_every,
-            holdout,
-            device,
-        )
+        self.patience, self.checks_per_epoch, self.decays = patience, checks_per_epoch, decays
+        self.holdout, self.device = holdout, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
         """X (n, dof) raw joint angles, y (n,) two classes (collision the second, as np.unique orders them)."""
@@ -370,18 +384,13 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
                 learning_rate=self.learning_rate,
                 seed=self.seed,
                 epochs=self.epochs,
-                max_updates=self.max_updates,
                 patience=self.patience,
-                eval_every=self.eval_every,
+                checks_per_epoch=self.checks_per_epoch,
+                decays=self.decays,
                 holdout=self.holdout,
                 device=self.device,
             )
-        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
-            done.loss_curve,
-            len(done.loss_curve),
-            done.n_updates,
-            done.capped,
-        )
+        _record(self, done)
         self.frequencies_ = self.module_.encoding.frequencies.detach().numpy().copy()
         return self
 
@@ -437,7 +446,7 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
     trained weights become `mlp_`, a plain fitted MLPClassifier: prediction, ONNX export and gradients
     are scikit-learn's.
 
-    Learned attributes: mlp_, classes_, loss_curve_, n_iter_ (epochs run), n_updates_, capped_."""
+    Learned attributes: mlp_, classes_, loss_curve_, n_iter_ (epochs run), n_updates_, best_epoch_, capped_."""
 
     def __init__(
         self,
@@ -446,9 +455,10 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         alpha: float = 1e-4,
         learning_rate_init: float = 1e-3,
         batch_size: int | None = None,
-        max_updates: int = 20000,
-        patience: int = 2000,
-        eval_every: int = 250,
+        epochs: int = 200,
+        patience: float | None = 10,
+        checks_per_epoch: int = 4,
+        decays: int = 2,
         holdout: float = 0.1,
         seed: int = 0,
         threads: int = 1,
@@ -460,13 +470,8 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
             alpha,
             learning_rate_init,
         )
-        self.batch_size, self.max_updates, self.patience, self.eval_every, self.holdout = (
-            batch_size,
-            max_updates,
-            patience,
-            eval_every,
-            holdout,
-        )
+        self.batch_size, self.epochs, self.patience = batch_size, epochs, patience
+        self.checks_per_epoch, self.decays, self.holdout = checks_per_epoch, decays, holdout
         self.seed, self.threads, self.device = seed, threads, device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
@@ -487,21 +492,17 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
                 batch_size=batch,
                 learning_rate=self.learning_rate_init,
                 seed=self.seed,
-                max_updates=self.max_updates,
+                epochs=self.epochs,
                 patience=self.patience,
-                eval_every=self.eval_every,
+                checks_per_epoch=self.checks_per_epoch,
+                decays=self.decays,
                 holdout=self.holdout,
                 l2=self.alpha,
                 device=self.device,
             )
         self.mlp_ = self._as_sklearn(body, done, batch, y)
         self.classes_ = self.mlp_.classes_
-        self.loss_curve_, self.n_iter_, self.n_updates_, self.capped_ = (
-            done.loss_curve,
-            len(done.loss_curve),
-            done.n_updates,
-            done.capped,
-        )
+        _record(self, done)
         return self
 
     def _initialised(self, n_features: int) -> Body:

@@ -3,14 +3,18 @@ one run on the validation split (where every choice is made) and the test split 
 
 from __future__ import annotations
 
+import json
 import time
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import joblib
 import numpy as np
 
+from pipeline.engine import parallel
+from pipeline.engine.atomic import replacing, write_json
 from pipeline.labelling.dataset import Splits
 from pipeline.learning.decide import collides
 from pipeline.learning.encoding import encoded_width, positional_encoding
@@ -23,6 +27,7 @@ from pipeline.learning.search.spaces import paper_configuration
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.config import TrainParams
+    from pipeline.engine.runner import Context
 
 
 @dataclass(frozen=True)
@@ -55,7 +60,15 @@ class Task:
 def engine(p: TrainParams, device: str = "cpu") -> Engine:
     """The train section's PyTorch engine settings, on `device` (execution.device)."""
     c = p.convergence
-    return Engine(c.holdout, c.eval_every, c.patience, c.max_updates, p.mlp_batch_size, device)
+    return Engine(
+        holdout=c.holdout,
+        checks_per_epoch=c.checks_per_epoch,
+        patience=c.patience,
+        decays=c.decays,
+        max_epochs=c.max_epochs,
+        mlp_batch_size=p.mlp_batch_size,
+        device=device,
+    )
 
 
 def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str = "cpu") -> list[Task]:
@@ -178,9 +191,11 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
         **row,
         "width": encoded_width(splits.theta["train"].shape[1], task.L),
         "n_train_rows": len(y),
-        # epochs an MLP or network ran, boosting rounds for GB; updates of the PyTorch engine, and whether it hit their cap
+        # epochs an MLP or network ran, boosting rounds for GB; of the PyTorch engine: its updates, the epoch
+        # whose weights it kept, and whether it ran to the epoch cap
         "n_iter": _iterations(clf),
         "n_updates": getattr(clf, "n_updates_", None),
+        "best_epoch": getattr(clf, "best_epoch_", None),
         "capped": getattr(clf, "capped_", None),
         "validation_accuracy": val["accuracy"],
         "validation_false_negative_rate": val["false_negative_rate"],
@@ -197,6 +212,38 @@ def run_task(splits: Splits, task: Task) -> dict[str, Any]:
             "frequencies": None if frequencies is None else frequencies.tolist(),
         },
     } | ({"fitted": model} if task.repeat == 0 else {})
+
+
+def unit_file(ctx: Context, task: Task) -> Path:
+    """Where the stage of `ctx` keeps one task's finished run (.json: its row; .joblib: repeat 0's model),
+    keyed by the task's own inputs (the task, the dataset, the code), so a params edit that adds runs
+    fits only the new ones."""
+    return ctx.units / f"{task.key}-{ctx.unit_key(asdict(task), ('generate',))[:16]}"
+
+
+def run_cached(
+    tasks: list[Task], splits: Splits, ctx: Context, desc: str, keep_models: bool = True
+) -> tuple[list[dict], int]:
+    """Every task's run_task row, in task order, fitting only those without a finished unit (unit_file)
+    and saving each as it finishes, so a killed run keeps every finished one; with `keep_models`, repeat
+    0's fitted model too. Returns (rows, runs fitted now)."""
+    ctx.units.mkdir(parents=True, exist_ok=True)
+    todo = [t for t in tasks if not unit_file(ctx, t).with_suffix(".json").exists()]
+    # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
+    # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must
+    # be in it, or loky restarts the worker as leaking.
+    todo.sort(key=lambda t: (not FAMILIES[t.family].encodes, not FAMILIES[t.family].slow, -t.L))
+    by_key = {t.key: t for t in todo}
+    with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
+        for row in parallel.imap(run_task, todo, n_jobs, desc, splits):  # in any order
+            path = unit_file(ctx, by_key[run_key(row["model"], row["L"], row["repeat"])])
+            fitted = row.pop("fitted", None)
+            if fitted is not None and keep_models:
+                with replacing(path.with_suffix(".joblib")) as tmp:
+                    joblib.dump(fitted, tmp)
+            # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
+            write_json(path.with_suffix(".json"), row)
+    return [json.loads(unit_file(ctx, t).with_suffix(".json").read_text()) for t in tasks], len(todo)
 
 
 def model_path(models: Path, model: str, L: int) -> Path:

@@ -67,9 +67,16 @@ def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
 def engine_rule(train: dict) -> str:
     """The PyTorch engine's stopping rule in words, from the resolved train section."""
     c = train["convergence"]
+    if c["patience"] is None:
+        return f"Adam on binary cross-entropy for {c['max_epochs']} epochs over every training row, no early stopping"
+    cuts = (
+        f"; the first {c['decays']} such plateaus cut the step to a tenth, going on from the best weights, the next one stops it"
+        if c["decays"]
+        else ""
+    )
     return (
-        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:,} updates "
-        f"(checked every {c['eval_every']:,}; the best weights kept), at most {c['max_updates']:,} updates"
+        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:g} epochs "
+        f"(checked {c['checks_per_epoch']} times an epoch{cuts}; the best weights kept), at most {c['max_epochs']} epochs"
     )
 
 

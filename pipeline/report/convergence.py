@@ -1,4 +1,5 @@
-"""Training to convergence: the updates the PyTorch engine ran per family, and the share that hit its cap."""
+"""Training to convergence: the epochs the PyTorch engine ran per family, the share that ran to its cap,
+and the sensitivity stage's measurement of whether training longer changes the answer."""
 
 from __future__ import annotations
 
@@ -9,28 +10,98 @@ from pipeline.report.common import Render, Study, engine_rule
 
 def convergence_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per family trained by the PyTorch engine: runs, training rows given (the engine holds its cut
-    out of them), median and largest updates run, and the share of runs that stopped at the cap."""
+    out of them), median and largest epochs run, the median epoch whose weights were kept, and the share
+    of runs that ran to the epoch cap."""
     engine = runs[runs.n_updates.notna()]
     g = engine.groupby("family", sort=True)
     out = g.agg(
         runs=("n_updates", "size"),
         training_rows=("n_train_rows", "median"),
-        median_updates=("n_updates", "median"),
-        max_updates=("n_updates", "max"),
+        median_epochs=("n_iter", "median"),
+        max_epochs=("n_iter", "max"),
+        median_best_epoch=("best_epoch", "median"),
         capped_share=("capped", "mean"),
     )
-    return out.astype({"training_rows": int, "median_updates": int, "max_updates": int}).rename_axis("family")
+    return out.astype({"training_rows": int, "max_epochs": int}).rename_axis("family")
+
+
+def sensitivity_table(table: pd.DataFrame) -> pd.DataFrame:
+    """The sensitivity stage's rows for the report: accuracies, the change with its interval, epochs run
+    and kept under both rules, and the verdict per row ('converged' or 'NOT converged')."""
+    index = [f"{m} (L = {L})" for m, L in zip(table.model, table.L)]
+    out = table.set_index(pd.Index(index, name="model"))[
+        [
+            "repeats",
+            "accuracy_rule",
+            "accuracy_longer",
+            "change_points",
+            "ci_low_points",
+            "ci_high_points",
+            "epochs_rule",
+            "epochs_longer",
+            "best_epoch_rule",
+            "best_epoch_longer",
+        ]
+    ].round(
+        {
+            **dict.fromkeys(["accuracy_rule", "accuracy_longer"], 4),
+            **dict.fromkeys(["change_points", "ci_low_points", "ci_high_points"], 2),
+            **dict.fromkeys(["best_epoch_rule", "best_epoch_longer"], 1),
+        }
+    )
+    return out.assign(converged=table.converged.map({True: "converged", False: "NOT converged"}).to_numpy())
+
+
+def unconverged(table: pd.DataFrame) -> list[str]:
+    """'model at L = x' for every row of the sensitivity table that did not converge."""
+    return [f"{r.model} at L = {r.L}" for r in table.itertuples() if not r.converged]
+
+
+def headline(table: pd.DataFrame, verdicts: pd.DataFrame, factor: float) -> str:
+    """One sentence for the report's head: whether every measured row converged, and whether a verdict
+    changed under the longer rule."""
+    rows = unconverged(table)
+    changed = verdicts.model[verdicts.changed].tolist()
+    trained = f"trained with {factor:g}x the patience and epoch cap"
+    if not rows and not changed:
+        return (
+            f"**Converged.** Every model of the MLP and network tables, {trained}, keeps its test accuracy "
+            f"within the tolerance at L = 0 and at its chosen L, and no corrected verdict changes (section Training to convergence)."
+        )
+    parts = []
+    if rows:
+        parts.append(f"{len(rows)} of {len(table)} rows change when {trained} ({', '.join(rows)})")
+    if changed:
+        parts.append(f"the corrected verdict changes for {', '.join(changed)}")
+    return f"**Not converged.** {'; '.join(parts)}: those rows measure a training cut short, not the encoding alone (section Training to convergence)."
+
+
+def _verdict_sentence(verdicts: pd.DataFrame) -> str:
+    """Which table verdicts (on the retrained repeats) stay, and which change."""
+    changed = verdicts[verdicts.changed]
+    if changed.empty:
+        return f"On these repeats every one of the {len(verdicts)} corrected verdicts (chosen L against L = 0, Holm within each table) is the same under both rules."
+    return "The corrected verdict changes for " + "; ".join(
+        f"{r.model} ({r.verdict_rule} -> {r.verdict_longer})" for r in changed.itertuples()
+    ) + "."
 
 
 def section(study: Study) -> Render:
-    """From train's runs: table convergence (updates per PyTorch-trained family, share capped) and the
-    section stating the engine's stopping rule."""
+    """From train's runs and the sensitivity stage: table convergence (epochs per PyTorch-trained family,
+    share capped), table sensitivity (the longer rule's change per model and L) and the section stating
+    the engine's stopping rule and whether the networks converged."""
     md = study.table(
         convergence_table(study.runs).round(3),
         "convergence",
-        "Updates the PyTorch engine ran per family, and the share that hit the cap",
+        "Epochs the PyTorch engine ran per family, and the share that ran to the cap",
     )
     rule = engine_rule(study.ctx.resolved["train"])
+    s = study.ctx.resolved["sensitivity"]
+    table = pd.read_csv(study.ctx.input("sensitivity", "sensitivity"))
+    verdicts = pd.read_csv(study.ctx.input("sensitivity", "verdicts"))
+    sens_md = study.table(sensitivity_table(table), "sensitivity", "Test accuracy under the rule and under a longer one")
+    rows = unconverged(table)
+    status = "Every row is converged." if not rows else f"Not converged: {', '.join(rows)}."
     return lambda prefix: [
         "",
         "## Training to convergence",
@@ -39,4 +110,13 @@ def section(study: Study) -> Render:
         "Training rows per family are in the table (the engine's held-out cut comes out of them); the classical families' are in the header's scaling list.",
         "",
         md,
+        "",
+        "### Does more training change the answer?",
+        "",
+        f"The models of the MLP and network tables retrained at L = 0 and at their chosen L with {s['factor']:g}x the patience and the epoch cap, "
+        f"on train's repeats 0 to {s['repeats'] - 1} (the same seeds and rows), compared run with run. A row is converged when its mean change is under "
+        f"{100 * s['tolerance']:.2g} points and the 95 % paired interval holds 0 (runs that kept the same weights change by exactly 0). {status} "
+        + _verdict_sentence(verdicts),
+        "",
+        sens_md,
     ]

@@ -206,8 +206,9 @@ def section(study: Study) -> Render:
     md = study.table(wide.round(4), "samplesize", "Train and test accuracy against training rows")
     sentences = sample_size_sentences(summary, fit)
     one_answer = consistency_sentence(study.runs, study.cmp, ss_runs, fit, study.train_rows())
-    scale = scale_table(pd.read_csv(ctx.input("samplesize", "scale")), study.cmp, study.alpha)
-    scale_md = study.table(scale, "scale", "The gain at the paper's scale, measured")
+    scale_runs = pd.read_csv(ctx.input("samplesize", "scale"))
+    scale = scale_table(scale_runs, study.cmp, study.alpha) if len(scale_runs) else None
+    scale_md = None if scale is None else study.table(scale, "scale", "The gain at the paper's scale, measured")
     rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
 
     def render(prefix: str) -> list[str]:
@@ -217,7 +218,7 @@ def section(study: Study) -> Render:
             "",
             f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
             f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
-            f"Each training stops by the train stage's rule ({rule}); the median run took {summary.updates.median():,.0f} updates. "
+            f"Each training stops by the train stage's rule ({rule}); the median run took {summary.epochs.median():,.0f} epochs. "
             f"The sizes run to {summary.n_train.max():,} rows (the paper: 100k to 5M; the `paper` profile runs those).",
             "",
         ]
@@ -228,11 +229,16 @@ def section(study: Study) -> Render:
             "",
             "### The gain at the paper's scale, measured",
             "",
-            f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
-            f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
-            + scale_sentence(scale),
-            "",
-            scale_md,
-        ]
+        ] + (
+            ["No model is retrained on the whole pool in this profile (`samplesize.scale_models` is empty)."]
+            if scale is None
+            else [
+                f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
+                f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
+                + scale_sentence(scale),
+                "",
+                scale_md,
+            ]
+        )
 
     return render

@@ -64,13 +64,13 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
         task["net"],
         task["L"],
         "fixed",
-        None,
+        c.max_epochs,
         task["batch_size"],
         task["learning_rate"],
         seed=task["trial"],
-        max_updates=c.max_updates,
         patience=c.patience,
-        eval_every=c.eval_every,
+        checks_per_epoch=c.checks_per_epoch,
+        decays=c.decays,
         holdout=c.holdout,
         device=task["device"],
     )
@@ -81,7 +81,7 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
     acc |= {s: float((collides(clf, splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
     return (
         {k: task[k] for k in ("n_train", "L", "trial")}
-        | {"n_updates": clf.n_updates_, "capped": clf.capped_}
+        | {"n_updates": clf.n_updates_, "epochs": clf.n_iter_, "best_epoch": clf.best_epoch_, "capped": clf.capped_}
         | {f"{s}_accuracy": a for s, a in acc.items()}
         | {"fit_seconds": fit_s}
     )
@@ -106,6 +106,7 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
             gap_mean=("gap", "mean"),
             gap_std=("gap", "std"),
             updates=("n_updates", "median"),
+            epochs=("epochs", "median"),
         )
         .reset_index()
     )
