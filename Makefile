@@ -11,7 +11,7 @@ ASKL   := .venv-autosklearn
 
 LOCK   := requirements.lock
 
-.PHONY: reproduce robots test status clean bench autosklearn-env install lock venv-rebuild
+.PHONY: reproduce scale robots test status clean bench autosklearn-env install lock venv-rebuild
 
 venv-rebuild: ;
 
@@ -44,6 +44,10 @@ lock:
 
 reproduce: $(STAMP)
 	$(PY) -m pipeline run --profile $(PROFILE)
+
+# The paper's rows at its scale (params.yaml's `scale` profile: 1M training rows) -> results/scale/report.md.
+scale: $(STAMP)
+	$(PY) -m pipeline run --profile scale
 
 # The study across robots (robots.yaml): the other robots' URDFs and meshes come from example-robot-data's wheel
 # (in the lock file), whose ament index lies in cmeel's prefix inside site-packages.

@@ -179,7 +179,7 @@ profiles:
       paper_architectures: [3]
       other_L: [0, 1]
       max_samples: {}
-      convergence: {holdout: 0.1, checks_per_epoch: 4, patience: 4, decays: 1, max_epochs: 25}
+      convergence: {holdout: 0.1, checks_per_epoch: 4, patience: 8, decays: 1, max_epochs: 40}
       net_batch_size: 128  # ~11 updates an epoch on the smoke rows
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed], mlp_torch: [fixed, learned]}  # every network, so the tests train each
       net_L: [0, 1]
@@ -216,6 +216,25 @@ profiles:
       trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1, margin: 1.0}
     report:
       loss_L: 1
+  scale:                  # the paper's rows at its scale (`make scale`, results/scale/): 1,000,000 training rows, the paper's MLP3 and MLP12 and XGBoost's incumbent, converged, 10 paired repeats. Resumable run by run; with execution.device: auto it trains on a GPU where torch sees one
+    generate:
+      n_train: 1000000
+      max_draws: 20000000
+    search:
+      families: {xgboost: [3]}  # XGB3 (the paper's best classical model is its gradient boosting); the MLPs are the paper's Table 1 architectures
+    train:
+      subsample: 1.0      # every training row, as the paper: its repeats differ in their seeds
+      paper_architectures: [3, 12]
+      max_samples: {}
+      nets: {}
+    sensitivity:
+      repeats: 3
+    export:
+      pool: {rows: 0, seed: 2}  # the checkers train on the 1M rows themselves
+    samplesize:
+      sizes: [10000, 50000, 100000, 200000, 500000, 1000000]  # the curve to the paper's 1M rows under the same rule
+    cspace:
+      models: [MLP3 (paper), XGB3]
   paper:                  # the paper's protocol; needs a cluster (set execution.scheduler_address)
     generate:
       n_train: 1000000

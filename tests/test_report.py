@@ -714,3 +714,42 @@ def test_the_compiled_sentence_follows_the_times(compiled_us, word):
     assert f"target at most 3 µs: {word}" in line
     assert ("within it: MLP3); in batches" in line) == (compiled_us <= 3)
     assert "target at most 0.3 µs: target reached; within it: MLP3)." in line
+
+
+def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
+    """MLP3 (paper) planted at the paper's numbers (+-0.05 points over its repeats) lies within the
+    0.5-point target on both arms; XGB3, planted 1 point under the paper's GB on both arms, does not; a
+    searched MLP has no paper row. The interval is scipy's t over the repeats, by hand."""
+    from scipy import stats
+
+    from pipeline.learning import paper_results as paper
+    from pipeline.report import beside_paper
+
+    jitter = np.array([0.0005, -0.0005, 0.0003, -0.0003])
+    planted = {
+        ("MLP3 (paper)", "mlp", "paper"): paper.COMPARISON_MLP["MLP3"][:2],
+        ("XGB3", "xgboost", "searched"): tuple(v - 0.01 for v in paper.COMPARISON_OTHER["gradient_boosting"][:2]),
+        ("MLP1", "mlp", "searched"): (0.9, 0.91),
+    }
+    rows = [
+        {
+            "model": m, "family": f, "architecture": a, "frequencies": "fixed", "search_L": 3, "L": L, "repeat": r,
+            "validation_accuracy": acc + jitter[r], "test_accuracy": acc + jitter[r], "false_negative_rate": 0.05,
+            "false_positive_rate": 0.05, "train_accuracy": acc, "fit_seconds": 1.0, "predict_us_per_sample": 1.0,
+            "n_train_rows": 1000,
+        }
+        for (m, f, a), (without, with_) in planted.items()
+        for L, acc in ((0, without), (1, with_))
+        for r in range(4)
+    ]
+    runs = pd.DataFrame(rows)
+    table = beside_paper.beside_table(runs, statistics.compare(runs, 0.05))
+    assert list(table.columns) == ["MLP3 (paper)", "XGB3"]  # MLP1 (searched) has no paper row
+    assert table.loc["without: within 0.5 points", "MLP3 (paper)"] == "yes" == table.loc["with: within 0.5 points", "MLP3 (paper)"]
+    assert table.loc["without: within 0.5 points", "XGB3"] == "no" == table.loc["with: within 0.5 points", "XGB3"]
+    d = 100 * jitter - 1.0
+    half = stats.t.ppf(0.975, 3) * d.std(ddof=1) / 2
+    assert table.loc["with: difference [points]", "XGB3"] == round(d.mean(), 2)
+    assert table.loc["with: 95% CI [points]", "XGB3"] == f"[{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
+    text = beside_paper.summary_sentence(table)
+    assert "MLP3 (paper) lie within 0.5 points" in text and "XGB3 do not" in text

@@ -156,6 +156,30 @@ def test_the_stage_table_lists_what_each_stage_declares():
             assert all(piece in writes[stage] for piece in pattern.split("{}")), (stage, name, pattern)
 
 
+def test_the_params_table_names_the_stages_keyed_on_each_section():
+    """docs/stages.md's params table: its 'stages keyed on it' column is what the stages' PARAMS declare,
+    in runner.STAGE_ORDER: a stage that reads the whole section by name, one that reads a key of it with
+    the key in backticks; 'none' where no stage reads it."""
+    from pipeline.engine import runner
+    from pipeline.engine.config import Params
+
+    def keyed_on(section: str) -> str:
+        out = []
+        for stage in runner.STAGE_ORDER:
+            for p in runner.declaration(stage).params:
+                out += [stage] if p == section else [f"{stage} (`{p}`)"] if p.startswith(section + ".") else []
+        return ", ".join(out) or "none"
+
+    rows = {}
+    for line in (ROOT / "docs" / "stages.md").read_text().splitlines():
+        m = re.match(r"\| `(\w+)` \| .* \| (.*) \|$", line)
+        if m and m.group(1) in Params.model_fields:
+            rows[m.group(1)] = m.group(2)
+    assert set(rows) == set(Params.model_fields)
+    for section, column in rows.items():
+        assert column.split(" (changes")[0] == keyed_on(section), section
+
+
 def test_every_artefact_file_name_is_spelt_once():
     """A file name a stage declares in OUTPUTS appears as a string nowhere else in the stages' code (every
     module a stage imports): consumers reach it through ctx.input(stage, name) (or a library reader given

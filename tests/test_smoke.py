@@ -36,7 +36,7 @@ from pipeline.labelling.robot import load_robot
 from pipeline.learning import train
 from tests.conftest import ROOT, run_to_end
 
-# The end-to-end floors (2,000 training rows, engines capped at 25 epochs). A model that learned nothing,
+# The end-to-end floors (2,000 training rows, engines capped at 40 epochs). A model that learned nothing,
 # or was scored on shuffled labels, sits at the majority class (0.5, balanced): every (model, L) must beat
 # it by MAJORITY_MARGIN on the test split. A logistic regression on the raw angles, fitted here on the same
 # rows, reaches ~0.74: every model at the L it is used at must come within LINEAR_SLACK of it (LDA is a
@@ -132,13 +132,13 @@ def test_smoke_profile_end_to_end(built, fcl):
     nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
     assert nets <= set(runs.model) and set(runs[runs.model.isin(nets)].L) == {0, 1}
     assert set(runs.architecture) == {"searched", "paper"}
-    # every MLP and network stopped by the engine: two plateaus of 4 epochs (one step cut) or the cap (25 epochs)
+    # every MLP and network stopped by the engine: two plateaus of 8 epochs (one step cut) or the cap (40 epochs)
     engine = runs[runs.n_updates.notna()]
     assert set(engine.family) == {"mlp", "nerf", "nerf_mlp", "nerf_mlp_bn", "mlp_torch"}
-    assert engine.n_iter.between(8, 25).all()
+    assert engine.n_iter.between(16, 40).all()
     capped = engine.capped.astype(bool)
-    assert (engine.n_iter[capped] == 25).all()
-    assert (engine.n_iter[~capped] >= engine.best_epoch[~capped] + 4).all()
+    assert (engine.n_iter[capped] == 40).all()
+    assert (engine.n_iter[~capped] >= engine.best_epoch[~capped] + 8).all()
     curves = json.loads(runner.artefact(root, "train", "curves").read_text())
     run = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 1) & (runs.repeat == 1)].iloc[0]
     assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter

@@ -10,6 +10,7 @@ import pandas as pd
 from pipeline.engine import kernels
 from pipeline.learning import paper_results
 from pipeline.learning.families import FAMILIES, RF_TREES
+from pipeline.learning.names import model_name
 from pipeline.report import convergence
 from pipeline.report.common import Render, Study, engine_rule
 from pipeline.studies import statistics
@@ -29,6 +30,11 @@ def _scaled(resolved: dict) -> list[str]:
         f"`train.max_samples.{f}` = {n} training rows (paper: all)"
         for f, n in resolved["train"]["max_samples"].items()
     ]
+    table_three = {f.name: model_name(f.name, None, "paper") for f in FAMILIES.values() if f.table == "nets"}
+    table_three = {f: m for f, m in table_three.items() if m in paper_results.COMPARISON_NETS}
+    left_out = [m for f, m in table_three.items() if f not in resolved["train"]["nets"]]
+    if left_out:
+        out.append(f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})")
     table_one = sorted(int(name.removeprefix("MLP")) for name in paper_results.ARCHITECTURES)
     if resolved["train"]["paper_architectures"] != table_one:
         out.append(

@@ -2,6 +2,7 @@
 
 from pipeline.report import (
     architectures,
+    beside_paper,
     comparison,
     convergence,
     cspace,
@@ -27,6 +28,7 @@ SECTIONS = (
     comparison.nets,
     frequencies.section,
     comparison.other,
+    beside_paper.section,
     safety.section,
     timing.section,
     export.section,
