@@ -20,7 +20,8 @@ import time
 import torch
 from torch.func import functional_call, stack_module_state
 
-from pipeline.learning.nets import build, resolve_device
+from pipeline.learning.bodies import build
+from pipeline.learning.training import resolve_device
 
 ARCHITECTURES = {"3x51 ReLU (MLP3)": "relu51x51x51", "3x263 tanh": "tanh263x263x263", "NeRF 8x256": "nerf"}
 

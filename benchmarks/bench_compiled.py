@@ -23,7 +23,7 @@ from tabulate import tabulate
 
 from pipeline.deployment import compiled, onnx_export
 from pipeline.deployment.checker import LearnedChecker
-from pipeline.learning.nets import CollisionNet
+from pipeline.learning.encoding_layer import CollisionNet
 
 DOF, L, BLOCK, BATCH = 6, 1, 200, 100
 NETS = {

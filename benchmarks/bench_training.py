@@ -1,4 +1,4 @@
-"""Training throughput of the PyTorch engine (pipeline.learning.nets.train_module) against scikit-learn's
+"""Training throughput of the PyTorch engine (pipeline.learning.training.train_module) against scikit-learn's
 MLPClassifier, in row-epochs per second, one thread, per architecture: the measured cost per fit the
 docs/scaling.md's time estimates for the `paper` profile are built from.
 
@@ -19,7 +19,9 @@ import numpy as np
 import torch
 from sklearn.neural_network import MLPClassifier
 
-from pipeline.learning.nets import Body, CollisionNet, Layer, resolve_device, train_module
+from pipeline.learning.bodies import Body, Layer
+from pipeline.learning.encoding_layer import CollisionNet
+from pipeline.learning.training import resolve_device, train_module
 
 MLPS = {"3x51 ReLU (MLP3)": (51, "relu"), "3x176 ReLU (MLP1)": (176, "relu"), "3x263 tanh": (263, "tanh")}
 NETS = ("nerf", "nerf_mlp_bn")

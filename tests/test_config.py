@@ -147,7 +147,7 @@ def bad(tmp_path, section, key, value):
             "nets",
             {"mlp": ["fixed"]},
             "train.nets.mlp",
-        ),  # the scikit-learn MLP is not a network of pipeline.learning.nets
+        ),  # the scikit-learn MLP is not a network of pipeline.learning.bodies
         ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
         ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
         (

@@ -17,7 +17,7 @@ from pipeline.deployment import checker, compiled, onnx_export, thresholds
 from pipeline.engine.errors import PipelineError
 from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.families import Engine
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning.estimators import NetClassifier
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import configspace
 

@@ -1,4 +1,4 @@
-"""The PyTorch networks of pipeline.learning.nets: shapes and layers for every L, the skip path, batch-norm order,
+"""The PyTorch networks (pipeline.learning.bodies, encoding_layer, training, estimators): shapes and layers for every L, the skip path, batch-norm order,
 training lowers the loss, seeds repeat, learned frequencies move; the encoding layer against the numpy
 reference of the paper's equation (1)."""
 
@@ -13,16 +13,10 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
 from pipeline.learning.encoding import encoded_width, positional_encoding
-from pipeline.learning.nets import (
-    SKIP_LAYER,
-    CollisionNet,
-    Encoding,
-    NetClassifier,
-    TorchMLP,
-    build,
-    resolve_device,
-    train_module,
-)
+from pipeline.learning.bodies import SKIP_LAYER, build
+from pipeline.learning.encoding_layer import CollisionNet, Encoding
+from pipeline.learning.estimators import NetClassifier, TorchMLP
+from pipeline.learning.training import resolve_device, train_module
 
 GRID = [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]
 DOF = 6

@@ -363,7 +363,7 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
 @pytest.mark.parametrize(
     "edited,untouched",
     [
-        ("pipeline/learning/nets.py", ("generate", "encode")),
+        ("pipeline/learning/training.py", ("generate", "encode")),
         ("pipeline/learning/paper_results.py", ("generate", "encode")),
     ],
 )

@@ -5,7 +5,7 @@ takes raw joint angles q (n, dof) float64 radians and returns `probabilities` (n
 - scikit-learn (and xgboost) pipelines: skl2onnx's graph of the fitted Pipeline, behind an encoding
   graph (Mul by the frequencies, Sin, Cos, Concat in float64, then Cast to float32) joined with
   onnx.compose.merge_models.
-- PyTorch networks (pipeline.learning.nets.CollisionNet): torch.onnx of the network with a softmax-free two-column
+- PyTorch networks (pipeline.learning.encoding_layer.CollisionNet): torch.onnx of the network with a softmax-free two-column
   output; its Encoding layer is already part of it.
 """
 
@@ -218,7 +218,7 @@ def _as_logistic(lda):
 
 def scikit_learn(pipeline):
     """The fitted Pipeline with scikit-learn's own classifier last: an MLP trained by the PyTorch engine
-    (pipeline.learning.nets.TorchMLP) holds its weights as a plain MLPClassifier, `mlp_`."""
+    (pipeline.learning.estimators.TorchMLP) holds its weights as a plain MLPClassifier, `mlp_`."""
     from sklearn.pipeline import Pipeline
 
     clf = pipeline.steps[-1][1]
@@ -265,7 +265,7 @@ def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
 
 
 def torch_onnx(checker, dof: int) -> onnx.ModelProto:
-    """A trained pipeline.learning.nets.CollisionNet (eval mode) as ONNX, q float64 -> probabilities."""
+    """A trained pipeline.learning.encoding_layer.CollisionNet (eval mode) as ONNX, q float64 -> probabilities."""
     import torch
 
     class Probabilities(torch.nn.Module):
@@ -330,7 +330,7 @@ def logit_module(pipeline, dof: int, L: int):
     dense layers). Raises ValueError for models without a gradient (trees, KNN, ...)."""
     import copy
 
-    from pipeline.learning.nets import Encoding
+    from pipeline.learning.encoding_layer import Encoding
 
     pipeline = scikit_learn(pipeline)
     clf = pipeline[-1]

@@ -43,7 +43,7 @@ NET_FAMILIES = (
     "nerf_mlp",
     "nerf_mlp_bn",
     "mlp_torch",
-)  # the PyTorch networks of pipeline.learning.nets (not searched)
+)  # the PyTorch networks of pipeline.learning.bodies (not searched)
 TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
 
 FamilyName = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry

@@ -1,7 +1,7 @@
 """The one registry of model families: per family its short name, auto-sklearn 0.15 search space, the
 builder of its scikit-learn estimator, its auto-sklearn name, the paper's configuration, whether its
 repeats depend on the seed, whether it is slow to train and which report table it belongs to; the PyTorch
-networks of pipeline.learning.nets are families too (not searched, encoding inside). Adding a family is one entry here.
+networks of pipeline.learning.encoding_layer are families too (not searched, encoding inside). Adding a family is one entry here.
 
 Spaces are read from autosklearn/pipeline/components/classification/*.py at v0.15.0; `xgboost` is not
 in auto-sklearn 0.15 and follows auto-sklearn 0.4's xgradient_boosting component (the last with one).
@@ -46,7 +46,7 @@ HGB_MAX_ITER = 512
 
 @dataclass(frozen=True)
 class Engine:
-    """How the train stage trains every MLP and network (pipeline.learning.nets.train_module, PyTorch): until the
+    """How the train stage trains every MLP and network (pipeline.learning.training.train_module, PyTorch): until the
     loss on a held-out cut of its rows stops improving, counted in epochs, and where."""
 
     holdout: float  # share of the training rows held out to watch the loss on
@@ -125,7 +125,7 @@ def _mlp(c, fit: Fit):
     if (
         fit.engine is not None
     ):  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
-        from pipeline.learning.nets import TorchMLP
+        from pipeline.learning.estimators import TorchMLP
 
         e = fit.engine
         return TorchMLP(
@@ -336,7 +336,7 @@ def _xgb(c, fit: Fit):
 
 
 def _net(c, fit: Fit):
-    from pipeline.learning.nets import NetClassifier
+    from pipeline.learning.estimators import NetClassifier
 
     e = fit.engine
     if e is None:
@@ -405,7 +405,7 @@ FAMILIES: dict[str, Family] = {
             table="other",
         ),  # seed matters only with early stopping
         Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
-        # PyTorch networks (pipeline.learning.nets), trained at the paper's fixed architectures
+        # PyTorch networks (pipeline.learning.encoding_layer), trained at the paper's fixed architectures
         Family(
             "nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
         ),  # the original NeRF

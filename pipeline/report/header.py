@@ -70,7 +70,7 @@ def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
         else "each configuration's own mini-batch (auto-sklearn's min(200, rows))"
     )
     return (
-        f"the PyTorch engine (`pipeline.learning.nets.train_module`, one thread per worker): each scikit-learn configuration's layers, widths, activation, "
+        f"the PyTorch engine (`pipeline.learning.training.train_module`, one thread per worker): each scikit-learn configuration's layers, widths, activation, "
         f"L2 penalty (alpha) and learning rate, {batch}, scikit-learn's initialisation; {engine_rule(t)}{ran}. Its own early_stopping key is replaced by that rule. "
         f"Search trials: scikit-learn's MLPClassifier, up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} epochs (auto-sklearn: 512 and 32)."
     )

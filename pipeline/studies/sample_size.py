@@ -13,7 +13,7 @@ from scipy.optimize import curve_fit
 
 from pipeline.labelling.dataset import Splits
 from pipeline.learning.decide import collides
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning.estimators import NetClassifier
 
 
 def power_law(n: np.ndarray, a: float, b: float, c: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning.estimators import NetClassifier
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ def grid(resolution: int) -> np.ndarray:
 
 
 def network(hidden: list[int], activation: str) -> str:
-    """pipeline.learning.nets name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
+    """pipeline.learning.bodies name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
     return activation + "x".join(map(str, hidden))
 
 
