@@ -21,7 +21,7 @@ import onnxruntime as ort
 import torch
 from tabulate import tabulate
 
-from pipeline.deployment import compiled, onnx_export
+from pipeline.deployment import compiled, onnx_graph
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.learning.encoding_layer import CollisionNet
 
@@ -39,7 +39,7 @@ def _export(net: str, folder: Path) -> Path:
     torch.manual_seed(0)
     module = CollisionNet(net, DOF, L, learned=False).eval()
     path = folder / f"{net}.onnx"
-    path.write_bytes(onnx_export.torch_onnx(module, DOF).SerializeToString())
+    path.write_bytes(onnx_graph.torch_onnx(module, DOF).SerializeToString())
     program = compiled.program(copy.deepcopy(module).double().eval(), DOF)
     path.with_suffix("").with_suffix(compiled.SUFFIX).write_bytes(program.to_bytes())
     joints = [f"j{i}" for i in range(DOF)]

@@ -13,7 +13,7 @@ import onnxruntime as ort
 import pytest
 from scipy import stats
 
-from pipeline.deployment import checker, compiled, onnx_export, thresholds
+from pipeline.deployment import checker, compiled, logit_module, onnx_converters, onnx_graph, thresholds
 from pipeline.engine.errors import PipelineError
 from pipeline.learning.encoding import positional_encoding
 from pipeline.learning.families import Engine
@@ -34,7 +34,7 @@ def _run(model, q):
 def test_encoding_graph_matches_numpy(L):
     q = np.random.default_rng(L).uniform(-np.pi, np.pi, (300, DOF))
     frequencies = (2.0 ** np.arange(L) * np.pi)[:, None].repeat(DOF, axis=1)
-    encoded = ort.InferenceSession(onnx_export.encoding_graph(DOF, frequencies).SerializeToString()).run(
+    encoded = ort.InferenceSession(onnx_graph.encoding_graph(DOF, frequencies).SerializeToString()).run(
         None, {"q": q}
     )[0]
     np.testing.assert_allclose(encoded, positional_encoding(q, L), rtol=0, atol=1e-6)
@@ -66,7 +66,7 @@ def test_sklearn_export_matches_the_model(family, rescaling):
     model = build_estimator(family, config, DOF * (1 + 2 * L), max_epochs=20, patience=5, seed=0).fit(
         positional_encoding(q, L, np.float32), y
     )
-    onnx_model = onnx_export.sklearn_onnx(model, DOF, L)
+    onnx_model = onnx_graph.sklearn_onnx(model, DOF, L)
     ours = _run(onnx_model, q)[:, 1]
     theirs = model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     assert np.abs(ours - theirs).max() <= 1e-4
@@ -84,9 +84,9 @@ def test_quantile_rescaling_matches_scikit_learn_at_ties_ends_and_beyond():
     X = rng.random((3000, 4)).astype(np.float32)
     X[:, 1] = np.round(X[:, 1] * 4) / 4
     qt = QuantileTransformer(n_quantiles=777, output_distribution="uniform").fit(X)
-    onnx_export._register_quantile()
+    onnx_converters._register_quantile()
     graph = to_onnx(
-        qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": onnx_export.OPSET}
+        qt, initial_types=[("X", FloatTensorType([None, 4]))], target_opset={"": onnx_graph.OPSET}
     )
     rows = np.vstack([rng.random((2000, 4)) * 1.4 - 0.2, qt.quantiles_]).astype(np.float32)
     ours = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"]).run(
@@ -111,7 +111,7 @@ def test_booster_export_matches_but_at_split_boundaries(family, rows):
         family, dict(configspace(family).get_default_configuration()), DOF * (1 + 2 * L), seed=0
     ).fit(positional_encoding(q, L, np.float32), y)
     diff = np.abs(
-        _run(onnx_export.sklearn_onnx(model, DOF, L), q)[:, 1]
+        _run(onnx_graph.sklearn_onnx(model, DOF, L), q)[:, 1]
         - model.predict_proba(positional_encoding(q, L, np.float32))[:, 1]
     )
     assert np.median(diff) <= 1e-6 and np.mean(diff > 1e-4) <= rows
@@ -122,7 +122,7 @@ def test_torch_export_matches_the_model(net, frequencies):
     q, y = _toy(300)
     clf = NetClassifier(net, L=3, frequencies=frequencies, epochs=2, batch_size=64).fit(q, y)
     assert (
-        np.abs(_run(onnx_export.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max()
+        np.abs(_run(onnx_graph.torch_onnx(clf.module_, DOF), q)[:, 1] - clf.predict_proba(q)[:, 1]).max()
         <= 1e-4
     )
 
@@ -160,10 +160,10 @@ def test_compiled_program_answers_as_the_onnx_graph(model):
         fitted = build_estimator("mlp", config, DOF * (1 + 2 * L), seed=0, engine=engine).fit(
             positional_encoding(q, L, np.float32), y
         )
-        graph, module = onnx_export.sklearn_onnx(fitted, DOF, L), onnx_export.logit_module(fitted, DOF, L)
+        graph, module = onnx_graph.sklearn_onnx(fitted, DOF, L), logit_module.logit_module(fitted, DOF, L)
     else:
         clf = NetClassifier(kind, L=L, frequencies=option, epochs=2, batch_size=64).fit(q, y)
-        graph = onnx_export.torch_onnx(clf.module_, DOF)
+        graph = onnx_graph.torch_onnx(clf.module_, DOF)
         module = copy.deepcopy(clf.module_).double().eval()
     program = compiled.Program.load(io.BytesIO(compiled.program(module, DOF).to_bytes()))
     x = np.random.default_rng(1).uniform(-np.pi, np.pi, (5000, DOF))
@@ -340,7 +340,7 @@ def test_fnr_upper_bound(confidence):
 def exported(tmp_path):
     q, y = _toy(300)
     clf = NetClassifier("mlp3", L=1, epochs=2, batch_size=64).fit(q, y)
-    (tmp_path / "m.onnx").write_bytes(onnx_export.torch_onnx(clf.module_, DOF).SerializeToString())
+    (tmp_path / "m.onnx").write_bytes(onnx_graph.torch_onnx(clf.module_, DOF).SerializeToString())
     joints = [f"j{i}" for i in range(DOF)]
     card = {
         "model": "m",
@@ -429,13 +429,13 @@ def test_gradient_matches_finite_differences(family, tmp_path):
             engine=engine,
         ).fit(q, y)
         p = model.predict_proba(q)[:, 1]
-    module = onnx_export.logit_module(model, DOF, L)
+    module = logit_module.logit_module(model, DOF, L)
     with torch.no_grad():
         logit = module(torch.as_tensor(q)).numpy()
     assert np.abs(1 / (1 + np.exp(-logit)) - p).max() <= 1e-4  # the logit module is the model
-    (tmp_path / "m.pt").write_bytes(onnx_export.torchscript(module, DOF))
+    (tmp_path / "m.pt").write_bytes(logit_module.torchscript(module, DOF))
     joints = [f"j{i}" for i in range(DOF)]
-    (tmp_path / "m.onnx").write_bytes(onnx_export.export_model(model, DOF, L).SerializeToString())
+    (tmp_path / "m.onnx").write_bytes(onnx_graph.export_model(model, DOF, L).SerializeToString())
     (tmp_path / "m.card.json").write_text(
         json.dumps(
             {"joints": joints, "ranges": {j: [-np.pi, np.pi] for j in joints}, "thresholds": {"safe": 0.5}}
@@ -464,7 +464,7 @@ def test_no_gradient_for_trees_is_named(exported, tmp_path):
         "gradient_boosting", dict(configspace("gradient_boosting").get_default_configuration()), DOF, seed=0
     ).fit(q, q[:, 0] > 0)
     with pytest.raises(ValueError, match="HistGradientBoostingClassifier has no gradient"):
-        onnx_export.logit_module(gb, DOF, 0)
+        logit_module.logit_module(gb, DOF, 0)
 
 
 def test_verified_and_cascade_modes_ask_coal_between_their_thresholds(toy_urdf, tmp_path):
@@ -480,7 +480,7 @@ def test_verified_and_cascade_modes_ask_coal_between_their_thresholds(toy_urdf, 
     q = rng.uniform(-np.pi, np.pi, (2000, 2))
     y = fcl.check(q)
     clf = NetClassifier("mlp3", L=0, epochs=1, batch_size=256).fit(q[:500], y[:500])
-    (tmp_path / "toy.onnx").write_bytes(onnx_export.torch_onnx(clf.module_, 2).SerializeToString())
+    (tmp_path / "toy.onnx").write_bytes(onnx_graph.torch_onnx(clf.module_, 2).SerializeToString())
     card = {
         "model": "toy",
         "joints": list(bot.joint_names),

@@ -88,7 +88,7 @@ class Program:
 
 
 def program(module, dof: int) -> Program:
-    """The Program of a float64 logit module as pipeline.deployment.onnx_export.logit_module builds it:
+    """The Program of a float64 logit module as pipeline.deployment.logit_module.logit_module builds it:
     a scikit-learn MLP rebuilt as Logit(Sequential(Encoding, Columns, [Affine | L2Rows], Linear, act, ...))
     or a pipeline.learning.encoding_layer.CollisionNet (Encoding, then Body; batch norm folded into its Linear)."""
     from torch import nn

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import compiled, onnx_export, thresholds
+from pipeline.deployment import compiled, logit_module, onnx_graph, thresholds
 from pipeline.labelling import dataset
 from pipeline.learning import encoding, selection, train
 from pipeline.learning.decide import THRESHOLD
@@ -31,7 +31,7 @@ def convert(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
     if model is None:
         model, _ = train.fit_task(splits, task)
     dof = splits.theta["train"].shape[1]
-    graph = onnx_export.export_model(model, dof, task.L)
+    graph = onnx_graph.export_model(model, dof, task.L)
     session = ort.InferenceSession(graph.SerializeToString(), providers=["CPUExecutionProvider"])
     input_L, dtype = train.model_input(task)
     ours, theirs = {}, {}
@@ -41,12 +41,12 @@ def convert(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> di
         )
         theirs[split] = model.predict_proba(splits.encoded(split, input_L, dtype=dtype)[0])[:, 1]
     try:
-        module = onnx_export.logit_module(model, dof, task.L)
+        module = logit_module.logit_module(model, dof, task.L)
     except ValueError:
         module = None  # trees, KNN, ...: no gradient, no compiled program
     logit = program = compiled_diff = None
     if module is not None:
-        logit, program = onnx_export.torchscript(module, dof), compiled.program(module, dof)
+        logit, program = logit_module.torchscript(module, dof), compiled.program(module, dof)
         compiled_diff = max(
             float(np.abs(program.probabilities(splits.theta[s].astype(np.float64)) - ours[s]).max())
             for s in ours
