@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import motion_planning, planner_bench
+from pipeline.deployment import motion_planning, plan_summaries, planner_bench
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
@@ -89,7 +89,7 @@ def run(ctx: Context) -> dict:
     plans, edges, paths = planner_bench.plan_queries(validators, queries, bot, p, precise)
     np.savez_compressed(ctx.output("paths"), **paths)
     plans.to_csv(ctx.output("plans"), index=False)
-    summary = motion_planning.summarise_plans(plans).merge(edges, on="checker", how="left")
+    summary = plan_summaries.summarise_plans(plans).merge(edges, on="checker", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.repair.configs].astype(np.float64)

@@ -16,8 +16,8 @@ from scipy import stats
 from pipeline.deployment import checker, compiled, logit_module, onnx_converters, onnx_graph, thresholds
 from pipeline.engine.errors import PipelineError
 from pipeline.learning.encoding import positional_encoding
-from pipeline.learning.families import Engine
 from pipeline.learning.estimators import NetClassifier
+from pipeline.learning.families import Engine
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import configspace
 

@@ -12,8 +12,8 @@ import torch
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
-from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.bodies import SKIP_LAYER, build
+from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.encoding_layer import CollisionNet, Encoding
 from pipeline.learning.estimators import NetClassifier, TorchMLP
 from pipeline.learning.training import resolve_device, train_module

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline.deployment import motion_planning
+from pipeline.deployment import motion_planning, path_optimisation, plan_summaries, repairs
 from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker
 from pipeline.labelling.robot import load_robot
 
@@ -105,19 +105,19 @@ def bump(q: torch.Tensor) -> torch.Tensor:
 
 def test_repair_lowers_the_logit_and_fails_cleanly_when_nothing_is_free_near():
     q0 = np.array([[0.1, 0.0], [0.0, -0.2], [0.05, 0.05]])
-    r = motion_planning.repair(bump, q0, LO, HI, target=-1.0, step=0.02, max_steps=200)
+    r = repairs.repair(bump, q0, LO, HI, target=-1.0, step=0.02, max_steps=200)
     before, after = bump(torch.as_tensor(q0)).numpy(), bump(torch.as_tensor(r.q)).numpy()
     assert r.model_free.all() and (after < -1.0).all() and (after < before).all()
     assert np.all(np.linalg.norm(r.q, axis=1) > 0.5)  # left the ball
     everywhere = lambda q: torch.full((len(q),), 5.0, dtype=q.dtype) + 0 * q.sum(dim=1)  # noqa: E731
-    stuck = motion_planning.repair(everywhere, q0, LO, HI, target=0.0, step=0.02, max_steps=50)
+    stuck = repairs.repair(everywhere, q0, LO, HI, target=0.0, step=0.02, max_steps=50)
     assert not stuck.model_free.any() and (stuck.steps == 50).all()
     # with FCL always disagreeing, the rounds end and nothing is reported repaired
-    q, ok, steps = motion_planning.repair_confirmed(
+    q, ok, steps = repairs.repair_confirmed(
         bump, lambda q: np.ones(len(q), bool), q0, LO, HI, 0.0, 0.5, 0.02, 100, 3
     )
     assert not ok.any() and (steps > 0).all()
-    q, ok, _ = motion_planning.repair_confirmed(
+    q, ok, _ = repairs.repair_confirmed(
         bump, lambda q: bump(torch.as_tensor(q)).numpy() > 0, q0, LO, HI, 0.0, 0.5, 0.02, 100, 3
     )
     assert ok.all()
@@ -126,9 +126,9 @@ def test_repair_lowers_the_logit_and_fails_cleanly_when_nothing_is_free_near():
 def test_rejection_repair_finds_the_nearest_free_draw_or_gives_up():
     check = lambda q: bump(torch.as_tensor(q)).numpy() > 0  # noqa: E731
     q0 = np.array([[0.1, 0.0], [0.0, 0.0]])
-    q, found = motion_planning.rejection_repair(check, q0, LO, HI, 0.02, 2.0, 1.28, 32, seed=0)
+    q, found = repairs.rejection_repair(check, q0, LO, HI, 0.02, 2.0, 1.28, 32, seed=0)
     assert found.all() and not check(q).any() and (np.linalg.norm(q - q0, axis=1) < 1.0).all()
-    q, found = motion_planning.rejection_repair(
+    q, found = repairs.rejection_repair(
         lambda q: np.ones(len(q), bool), q0, LO, HI, 0.02, 2.0, 0.5, 8, seed=0
     )
     assert not found.any() and np.array_equal(q, q0)
@@ -138,7 +138,7 @@ def test_trajectory_optimisation_bends_the_path_around_the_obstacle():
     start, goal = np.array([-1.0, 0.05]), np.array([1.0, 0.0])
     straight = motion_planning.densify(np.stack([start, goal]), 0.01)
     assert (bump(torch.as_tensor(straight)) > -1.0).any()
-    tr = motion_planning.optimise_path(
+    tr = path_optimisation.optimise_path(
         bump,
         start,
         goal,
@@ -174,7 +174,7 @@ def test_summary_of_a_robot_where_nothing_was_solved():
             for q in range(3)
         ]
     )
-    s = motion_planning.summarise_plans(plans).iloc[0]
+    s = plan_summaries.summarise_plans(plans).iloc[0]
     assert (
         s.success == 0
         and s["endpoints rejected"] == 3
@@ -194,11 +194,11 @@ def test_speedup_of_a_checker_that_solved_nothing():
         [{"checker": "fcl", "query": q, "solved": True, "plan_s": 0.1 * (q + 1)} for q in range(3)]
         + [{"checker": "learned", "query": q, "solved": False, "plan_s": np.nan} for q in range(3)]
     )
-    ratio, n = motion_planning.speedup(plans, "learned", "fcl")
+    ratio, n = plan_summaries.speedup(plans, "learned", "fcl")
     assert np.isnan(ratio) and n == 0
     assert _times(ratio, "FCL") == "cannot be compared with FCL (no query solved by both)"
     plans.loc[plans.checker == "learned", ["solved", "plan_s"]] = [True, 0.05]
-    assert motion_planning.speedup(plans, "learned", "fcl") == (pytest.approx(0.2 / 0.05), 3)
+    assert plan_summaries.speedup(plans, "learned", "fcl") == (pytest.approx(0.2 / 0.05), 3)
 
 
 def test_densify_and_recheck_against_a_plain_loop():

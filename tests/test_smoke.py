@@ -26,7 +26,7 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline.deployment import compiled, motion_planning, thresholds
+from pipeline.deployment import compiled, motion_planning, plan_summaries, repairs, thresholds
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import runner
 from pipeline.engine.config import load_params
@@ -208,7 +208,7 @@ def test_smoke_profile_end_to_end(built, fcl):
     repair = pd.read_csv(runner.artefact(root, "planning", "repair"))
     assert (
         "rejection sampling" in set(repair.method)
-        and repair.method.str.startswith(motion_planning.DESCENT_PREFIX).any()
+        and repair.method.str.startswith(repairs.DESCENT_PREFIX).any()
     )
     assert (repair.groupby("method").size() == 8).all()
     with np.load(runner.artefact(root, "planning", "repaired")) as z:
@@ -423,9 +423,9 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     plans.to_csv(root / "planning" / "plans.csv", index=False)
     summary = pd.read_csv(root / "planning" / "planning.csv")
     edges = summary.drop(
-        columns=[c for c in motion_planning.summarise_plans(plans).columns if c != "checker"]
+        columns=[c for c in plan_summaries.summarise_plans(plans).columns if c != "checker"]
     )
-    motion_planning.summarise_plans(plans).merge(edges, on="checker").to_csv(
+    plan_summaries.summarise_plans(plans).merge(edges, on="checker").to_csv(
         root / "planning" / "planning.csv", index=False
     )
     exports = pd.read_csv(root / "export" / "exports.csv")

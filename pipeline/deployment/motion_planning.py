@@ -1,6 +1,6 @@
 """A self-collision checker inside a motion planner: OMPL's RRTConnect and path simplification with
-pluggable state and edge validators, a fine re-check of every returned path, and two uses of a learned
-checker's gradient (repairing colliding configurations, CHOMP-style trajectory optimisation).
+pluggable state and edge validators, and a fine re-check of every returned path (the gradient's uses:
+pipeline.deployment.repair and trajopt; the per-checker summary: plan_summaries).
 
 A check is a function (n, dof) radians -> (n,) bool, True = self-collision. A `Validator` answers the
 planner either one state at a time (OMPL's default motion validation interpolates each edge and asks
@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-import pandas as pd
 
 from pipeline.engine.errors import PipelineError
 
@@ -26,9 +25,7 @@ FCL_EDGES = (
 )
 COAL_STATES = "coal precise (compiled), per state"  # the same labels in C++ (pipeline.labelling.fast_exact)
 FIRST_ON_EDGES = "first on batched edges"  # in the name of the learned-first edge validator
-DESCENT_PREFIX = "gradient descent ("  # repair.csv's method of descent on a model's logit: "<this><model>)"
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
-SHARPNESS = 4.0  # beta of the trajectory cost's softplus (per logit unit)
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)
 
 
@@ -335,226 +332,3 @@ def plan(
         raw,
         simplified,
     )
-
-
-def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
-    """Per checker (plans.csv of the planning stage): success rate, planning time over the solved
-    queries (median, p90), the checker's share of it, calls, path lengths and the fine re-check's
-    colliding share and worst penetration."""
-    solved_columns = [
-        "plan_s",
-        "simplify_s",
-        "checker_plan_s",
-        "calls",
-        "configurations",
-        "length_raw",
-        "length_simplified",
-        "collides",
-        "penetration",
-    ]
-    plans = plans.reindex(
-        columns=[*plans.columns, *(c for c in solved_columns if c not in plans)]
-    )  # absent when no query was tried or solved
-    rows = []
-    for (name, kind), g in plans.groupby(["checker", "kind"], sort=False):
-        s = g[g.solved]
-        rows.append(
-            {
-                "checker": name,
-                "kind": kind,
-                "queries": len(g),
-                "success": g.solved.mean(),
-                "endpoints rejected": int((g.reason == ENDPOINTS_REJECTED).sum()),
-                "plan median [s]": s.plan_s.median(),
-                "plan p90 [s]": s.plan_s.quantile(0.9),
-                "simplify median [s]": s.simplify_s.median(),
-                "checker share": s.checker_plan_s.sum() / max(s.plan_s.sum(), 1e-12),
-                "calls median": s.calls.median(),
-                "configurations median": s.configurations.median(),
-                "length raw": s.length_raw.median(),
-                "length simplified": s.length_simplified.median(),
-                "colliding paths": s.collides.astype(float).mean(),
-                "worst penetration [rad]": s.penetration.max(),
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def speedup(plans: pd.DataFrame, fast: str, slow: str) -> tuple[float, int]:
-    """(median planning time of `slow` over that of `fast` on the queries both solved, their count)."""
-    solved = plans[plans.solved.astype(bool)]
-    # reindex: a checker that solved no query has no column (the Unitree Z1's learned-first validator)
-    t = solved.pivot(index="query", columns="checker", values="plan_s").reindex(columns=[fast, slow]).dropna()
-    return (float(t[slow].median() / t[fast].median()) if len(t) else float("nan")), len(t)
-
-
-def logit_threshold(p: float) -> float:
-    """The logit of a probability threshold (the model calls q free when its logit is below it)."""
-    p = min(max(p, 1e-12), 1 - 1e-12)
-    return math.log(p) - math.log1p(-p)
-
-
-@dataclass(frozen=True)
-class Repair:
-    """repair()'s outcome per configuration: where the descent ended, whether the model calls it free
-    (below the target logit) and how many gradient steps it took."""
-
-    q: np.ndarray  # (n, dof) repaired configurations
-    model_free: np.ndarray  # (n,) bool: the model calls it free with the margin
-    steps: np.ndarray  # (n,) gradient steps taken
-
-
-def repair(
-    logit: Logit,
-    q0: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    target: float,
-    step: float,
-    max_steps: int,
-) -> Repair:
-    """Gradient descent on the collision logit from each configuration of q0, in steps of `step` rad
-    along the normalised gradient, kept inside [lower, upper], until its logit is below `target` or
-    `max_steps` steps are spent (then it fails cleanly: model_free False)."""
-    import torch
-
-    q = torch.as_tensor(np.array(q0, np.float64))
-    lo, hi = torch.as_tensor(lower, dtype=torch.float64), torch.as_tensor(upper, dtype=torch.float64)
-    steps = torch.zeros(len(q), dtype=torch.int64)
-    for _ in range(max_steps):
-        x = q.clone().requires_grad_(True)
-        z = logit(x)
-        active = z.detach() >= target
-        if not active.any():
-            break
-        (grad,) = torch.autograd.grad(z.sum(), x)
-        norm = grad.norm(dim=1, keepdim=True).clamp_min(1e-12)
-        move = active[:, None] * step * grad / norm
-        q = torch.minimum(torch.maximum(q - move, lo), hi)
-        steps += active.long()
-    with torch.no_grad():
-        free = (logit(q) < target).numpy()
-    return Repair(q.numpy(), free, steps.numpy())
-
-
-def repair_confirmed(
-    logit: Logit,
-    check: Check,
-    q0: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    threshold_logit: float,
-    margin: float,
-    step: float,
-    max_steps: int,
-    rounds: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """repair() with `check` (FCL) confirming each result: a configuration the model calls free but FCL
-    does not is descended again with the margin doubled, up to `rounds` rounds. Returns (q, confirmed
-    free, gradient steps)."""
-    q, ok, steps = np.array(q0, np.float64), np.zeros(len(q0), bool), np.zeros(len(q0), np.int64)
-    todo = np.arange(len(q0))
-    for r in range(rounds):
-        res = repair(logit, q[todo], lower, upper, threshold_logit - margin * 2**r, step, max_steps)
-        q[todo], steps[todo] = res.q, steps[todo] + res.steps
-        done = np.zeros(len(todo), bool)
-        if res.model_free.any():
-            done[res.model_free] = ~np.asarray(check(res.q[res.model_free]), bool)
-        ok[todo[done]] = True
-        todo = todo[res.model_free & ~done]  # the model reached free but FCL disagrees: push further
-        if not len(todo):
-            break
-    return q, ok, steps
-
-
-def rejection_repair(
-    check: Check,
-    q0: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    radius: float,
-    growth: float,
-    max_radius: float,
-    samples: int,
-    seed: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The baseline: per configuration, `samples` uniform draws in the box q0 +- r (within the ranges),
-    r = radius, radius * growth, ... up to max_radius; the nearest draw `check` calls free wins.
-    Returns (q, found)."""
-    rng = np.random.default_rng(seed)
-    q, found = np.array(q0, np.float64), np.zeros(len(q0), bool)
-    r = radius
-    while r <= max_radius and not found.all():
-        for i in np.flatnonzero(~found):
-            cand = np.clip(q0[i] + rng.uniform(-r, r, size=(samples, q0.shape[1])), lower, upper)
-            free = cand[~np.asarray(check(cand), bool)]
-            if len(free):
-                q[i] = free[np.argmin(np.linalg.norm(free - q0[i], axis=1))]
-                found[i] = True
-        r *= growth
-    return q, found
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """optimise_path()'s outcome: the path with its endpoints, whether the model calls every densified
-    interior state free, and the Adam iterations taken."""
-
-    path: np.ndarray  # (waypoints + 2, dof), start and goal included
-    model_free: bool  # every densified state below the target logit
-    iterations: int
-
-
-def optimise_path(
-    logit: Logit,
-    start: np.ndarray,
-    goal: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    waypoints: int,
-    subdivisions: int,
-    target: float,
-    smoothness: float,
-    learning_rate: float,
-    iterations: int,
-) -> Trajectory:
-    """CHOMP-style optimisation of the straight path start -> goal: `waypoints` interior points moved by
-    Adam on a sharp softplus(logit - target) summed over the path (each segment cut in `subdivisions`) plus
-    `smoothness` times the sum of squared segment lengths; stops once the model calls every state of
-    the path between the fixed endpoints free (logit below target) or after `iterations`."""
-    import torch
-
-    s, g = (torch.as_tensor(np.asarray(v, np.float64)) for v in (start, goal))
-    lo, hi = torch.as_tensor(lower, dtype=torch.float64), torch.as_tensor(upper, dtype=torch.float64)
-    t = torch.linspace(0, 1, waypoints + 2, dtype=torch.float64)[1:-1, None]
-    inner = (s + t * (g - s)).clone().requires_grad_(True)
-    opt = torch.optim.Adam([inner], lr=learning_rate)
-    frac = torch.arange(subdivisions, dtype=torch.float64)[:, None, None] / subdivisions
-
-    def dense(x):
-        pts = torch.cat([s[None], x, g[None]])
-        a, b = pts[:-1], pts[1:]
-        return torch.cat([(a[None] + frac * (b - a)[None]).transpose(0, 1).reshape(-1, len(s)), g[None]]), pts
-
-    it = 0
-    for it in range(1, iterations + 1):  # noqa: B007 (read after the loop: the steps taken)
-        d, pts = dense(inner)
-        z = logit(d)
-        if (
-            float(z.detach()[1:-1].max()) < target
-        ):  # the fixed start and goal cannot move: judged by FCL alone
-            break
-        # a sharp softplus: states well below the target cost (almost) nothing, as CHOMP's obstacle
-        # cost vanishes beyond its margin, so only the colliding stretch is pushed
-        cost = torch.nn.functional.softplus(z - target, beta=SHARPNESS).sum() + smoothness * (
-            pts[1:] - pts[:-1]
-        ).pow(2).sum() * (waypoints + 1)
-        opt.zero_grad()
-        cost.backward()
-        opt.step()
-        with torch.no_grad():
-            inner.copy_(torch.minimum(torch.maximum(inner, lo), hi))
-    with torch.no_grad():
-        d, pts = dense(inner)
-        free = bool(float(logit(d)[1:-1].max()) < target)
-    return Trajectory(pts.detach().numpy(), free, it)

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from pipeline.deployment import motion_planning
+from pipeline.deployment import motion_planning, path_optimisation, repairs
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine.errors import PipelineError
 from pipeline.labelling import fast_exact
@@ -166,11 +166,11 @@ def repair(
     """Colliding configurations q0 repaired by descent on each model's logit (FCL confirming) and by
     rejection sampling: (repair.csv: per method and configuration, each method's repaired q0)."""
     r_p = p.repair
-    target = motion_planning.logit_threshold(p.first_threshold)
+    target = repairs.logit_threshold(p.first_threshold)
     results = {}
     for lc in models:
         t = time.perf_counter()
-        q, ok, steps = motion_planning.repair_confirmed(
+        q, ok, steps = repairs.repair_confirmed(
             lc.logit(),
             precise,
             q0,
@@ -182,14 +182,14 @@ def repair(
             r_p.max_steps,
             r_p.rounds,
         )
-        results[f"{motion_planning.DESCENT_PREFIX}{lc.card['model']})"] = (
+        results[f"{repairs.DESCENT_PREFIX}{lc.card['model']})"] = (
             q,
             ok,
             steps,
             (time.perf_counter() - t) / len(q0),
         )
     t = time.perf_counter()
-    q, ok = motion_planning.rejection_repair(
+    q, ok = repairs.rejection_repair(
         precise, q0, bot.lower, bot.upper, r_p.radius, 2.0, r_p.max_radius, r_p.samples, p.seed
     )
     results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
@@ -214,9 +214,9 @@ def _trajopt_row(
     """trajopt.csv's row of trajectory optimisation on query i, on the checker's logit at its safe
     threshold (the model plans alone) less the margin."""
     o = p.trajopt
-    target = motion_planning.logit_threshold(logit_checker.threshold) - o.margin
+    target = repairs.logit_threshold(logit_checker.threshold) - o.margin
     t = time.perf_counter()
-    tr = motion_planning.optimise_path(
+    tr = path_optimisation.optimise_path(
         logit_checker.logit(),
         *query,
         bot.lower,

@@ -14,7 +14,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from pipeline.learning.bodies import Body, Layer
 from pipeline.learning.encoding_layer import FREQUENCY_MODES, CollisionNet
-from pipeline.learning.training import Trained, Threads, train_module
+from pipeline.learning.training import Threads, Trained, train_module
 
 
 def _record(estimator, done: Trained) -> None:

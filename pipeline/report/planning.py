@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from pipeline.deployment import motion_planning
+from pipeline.deployment import motion_planning, plan_summaries, repairs
 from pipeline.report.common import Render, Study
 
 EDGE_SPEEDUP_TARGET = 2.0  # x: a learned validator in front of coal against coal alone, per state
@@ -142,7 +142,7 @@ def _speedups(plans: pd.DataFrame, s: pd.DataFrame) -> list[str]:
     coal = s.loc[motion_planning.COAL_STATES]
     out = []
     for name, r in s[s.kind == FRONTED].iterrows():
-        ratio, n = motion_planning.speedup(plans, name, motion_planning.COAL_STATES)
+        ratio, n = plan_summaries.speedup(plans, name, motion_planning.COAL_STATES)
         equal = r.success >= coal.success and not r["colliding paths"] > coal["colliding paths"]
         reached = ratio >= EDGE_SPEEDUP_TARGET and equal
         out.append(
@@ -195,7 +195,7 @@ def _alone(name: str, r: pd.Series) -> str:
 
 def _repair(p, models: dict, rep: pd.DataFrame) -> str:
     """The repair paragraph: descent on each logit against rejection sampling."""
-    mlp_repair = f"{motion_planning.DESCENT_PREFIX}{models['lightest MLP']})"
+    mlp_repair = f"{repairs.DESCENT_PREFIX}{models['lightest MLP']})"
     grad_ok = float(rep.loc[mlp_repair, "success"])
     return (
         f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
@@ -205,9 +205,9 @@ def _repair(p, models: dict, rep: pd.DataFrame) -> str:
         f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
         f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
         + "".join(
-            f"; on {m.removeprefix(motion_planning.DESCENT_PREFIX).rstrip(')')}'s, {r.success:.0%}"
+            f"; on {m.removeprefix(repairs.DESCENT_PREFIX).rstrip(')')}'s, {r.success:.0%}"
             for m, r in rep.iterrows()
-            if m.startswith(motion_planning.DESCENT_PREFIX) and m != mlp_repair
+            if m.startswith(repairs.DESCENT_PREFIX) and m != mlp_repair
         )
         + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}."
     )

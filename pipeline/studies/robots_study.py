@@ -119,7 +119,7 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
     median planning time, its ratio to coal's over the queries both solved, colliding paths after the
     fine re-check, the checker's share of planning time and a cascade's share of states passed to coal;
     from each robot's planning stage."""
-    from pipeline.deployment import motion_planning
+    from pipeline.deployment import motion_planning, plan_summaries
 
     rows = []
     for name in study.planning:
@@ -130,7 +130,7 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
             ratio, both = (
                 (1.0, solved)
                 if r.checker == motion_planning.COAL_STATES
-                else motion_planning.speedup(plans, r.checker, motion_planning.COAL_STATES)
+                else plan_summaries.speedup(plans, r.checker, motion_planning.COAL_STATES)
             )
             rows.append(
                 {
