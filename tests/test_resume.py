@@ -43,8 +43,8 @@ SECTIONS = {
 }
 
 
-def cli(params: Path) -> list[str]:
-    return [sys.executable, "-m", "pipeline", "run", "--params", str(params), "--jobs", "1"]
+def cli(params: Path, *stages: str) -> list[str]:
+    return [sys.executable, "-m", "pipeline", "run", "--params", str(params), "--jobs", "1", *stages]
 
 
 def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> None:
@@ -52,7 +52,7 @@ def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> N
     results folder; fail if the run ends first (then nothing was interrupted)."""
     root = params.parent / "results"
     proc = subprocess.Popen(
-        cli(params), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        cli(params, "train"), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
     )
     deadline = time.time() + timeout
     while len(list(root.glob(pattern))) < count:
@@ -78,7 +78,8 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         write_params(clean_dir, "smoke", **SECTIONS),
         write_params(killed_dir, "smoke", **SECTIONS),
     )
-    done = run_to_end(cli(clean), 600, cwd=ROOT)
+    # Up to train, the stages it kills and compares (the later stages' resuming is the smoke test's).
+    done = run_to_end(cli(clean, "train"), 600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
 
     # Patterns skip dot-files: an atomic write in flight is `.<name>.<pid>.tmp<suffix>`, not a finished unit.
@@ -87,7 +88,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
     kill_when(killed, ".units/train/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
-    final = run_to_end(cli(killed), 600, cwd=ROOT)
+    final = run_to_end(cli(killed, "train"), 600, cwd=ROOT)
     assert final.returncode == 0, final.stderr[-3000:]
     assert summary(killed_dir / "results", "train")["reused"] >= 3
 
@@ -118,6 +119,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
 
     # A damaged cache: one unit truncated (a full disk), one artefact edited. status names both; the next
     # run fits that unit alone again, and the tables are the undamaged run's.
+    key = runner.read_stage(b, "train")["key"]
     unit = sorted((b / ".units" / "train").glob("[!.]*.json"))[1]
     unit.write_text(unit.read_text()[:40])
     runs = runner.artefact(b, "train", "runs")
@@ -129,7 +131,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         and "runs.csv edited" in train
         and f"damaged units in .units/train/: {unit.name}" in train
     )
-    healed = run_to_end(cli(killed), 600, cwd=ROOT)
+    healed = run_to_end(cli(killed, "train"), 600, cwd=ROOT)
     assert healed.returncode == 0, healed.stderr[-3000:]
     assert f"[train] rebuilding 1 damaged unit(s): {unit.stem}" in healed.stdout
     assert summary(b, "train")["fitted"] == 1
@@ -137,7 +139,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
         pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
     )
-    assert "[report] fresh" in healed.stdout  # train's key is unchanged: nothing downstream reruns
+    assert runner.read_stage(b, "train")["key"] == key  # unchanged: nothing downstream would rerun
 
 
 def _descendants(pid: int) -> list[psutil.Process]:

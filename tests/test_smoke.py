@@ -519,16 +519,16 @@ def dask_cluster(tmp_path):
 
 @pytest.mark.slow
 def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
-    """A second run from scratch, in another folder, on a Dask scheduler and workers running as separate
-    processes (as on a cluster: nothing shared but the network), one worker killed in the middle of train
-    (its nanny starts another, the scheduler gives its task to a live one): the same searches and
-    accuracies."""
+    """A second run from scratch of the stages it compares (generate, search, train, synthetic), in another
+    folder, on a Dask scheduler and workers running as separate processes (as on a cluster: nothing
+    shared but the network), one worker killed in the middle of train (its nanny starts another, the
+    scheduler gives its task to a live one): the same searches and accuracies."""
     from dask.distributed import Client
 
     params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
     other = tmp_path / "results" / "smoke"
     run = subprocess.Popen(
-        built.cmd(params),
+        [*built.cmd(params), "train", "synthetic"],
         cwd=ROOT,
         env=env(tmp_path),
         stdout=subprocess.PIPE,
