@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from pipeline.engine import runner
+from pipeline.engine import declarations, records, runner
 from pipeline.engine.config import load_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,8 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def default_stage_times() -> None:
     print("default profile, seconds per stage (results/*/stage.json):")
-    for stage in runner.STAGE_ORDER:
-        record = runner.read_stage(ROOT / "results", stage)
+    for stage in declarations.STAGE_ORDER:
+        record = records.read_stage(ROOT / "results", stage)
         print(f"  {stage:<9} {record['seconds']:>8.1f}" if record else f"  {stage:<9} (not run)")
 
 

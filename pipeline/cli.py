@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.engine import runner, signals
+from pipeline.engine import declarations, runner, signals
 from pipeline.engine.config import DEFAULT_PROFILE, load_params
 from pipeline.engine.errors import PipelineError
 
@@ -51,7 +51,7 @@ def _add_stage_commands(sub) -> None:
         p.add_argument("--root", type=Path, help="results folder (default: results/ or results/<profile>/)")
         if name == "run":
             p.add_argument(
-                "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}"
+                "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(declarations.STAGE_ORDER)}"
             )
             p.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
 
@@ -190,9 +190,9 @@ def _stages(args) -> int:
         for name, state, why in runner.status(root, resolved, params):
             print(f"{name:<9} {state:<8} {why}")
         return 0
-    unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
+    unknown = [s for s in args.stages if s not in declarations.STAGE_ORDER]
     if unknown:
-        raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
+        raise PipelineError(f"unknown stage {unknown}; stages are {list(declarations.STAGE_ORDER)}")
     did = runner.run(root, params, resolved, args.stages or None, args.jobs)
     if not any(did.values()):
         print("everything is fresh: no work done")

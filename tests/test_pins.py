@@ -7,7 +7,7 @@ import sys
 
 import pandas as pd
 
-from pipeline.engine import kernels, runner
+from pipeline.engine import declarations, kernels, records
 from tests.conftest import ROOT, run_to_end, write_params
 
 SECTIONS = {
@@ -40,9 +40,9 @@ def test_a_search_repeats_under_any_outer_blas_threads(tmp_path):
         assert done.returncode == 0, done.stderr[-3000:]
         root = folder / "results"
         for stage in ("generate", "search"):
-            recorded = json.loads((root / stage / runner.STAGE_FILE).read_text())["packages"]
+            recorded = json.loads((root / stage / records.STAGE_FILE).read_text())["packages"]
             assert {k: recorded[k] for k in kernels.THREAD_PINS} == kernels.THREAD_PINS
-        history = pd.read_csv(runner.artefact(root, "search", "history", "mlp-L1"))
+        history = pd.read_csv(declarations.artefact(root, "search", "history", "mlp-L1"))
         assert len(history) == SECTIONS["search"]["n_trials"]
         histories.append(history.drop(columns="seconds"))
     pd.testing.assert_frame_equal(histories[0], histories[1])

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.engine import kernels, runner
+from pipeline.engine import code_keys, declarations, kernels, records, runner
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import PipelineError
 from pipeline.engine.kernels import check_cluster, pinned_environment
@@ -58,21 +58,21 @@ def run(tmp_path, params, resolved, stages=None, n_jobs=1):
 def test_generate_balance_split_and_determinism(tmp_path, tiny, toy_urdf):
     params, resolved = tiny()
     run(tmp_path, params, resolved, ["generate"])
-    df = pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset"))
+    df = pd.read_parquet(declarations.artefact(tmp_path / "results", "generate", "dataset"))
     assert list(df.columns) == ["j1", "j2", "collision", "collision_simplified", "split"]
     counts = df.groupby(["split", "collision"], observed=True).size()
     assert (counts.loc["train"] == 200).all() and (counts.loc["test"] == round(200 * 0.2 / 0.7)).all()
     assert (counts.loc["validation"] == round(200 * 0.1 / 0.7)).all()  # 70:20:10, each split 1:1
-    manifest = json.loads(runner.artefact(tmp_path / "results", "generate", "manifest").read_text())
+    manifest = json.loads(declarations.artefact(tmp_path / "results", "generate", "manifest").read_text())
     assert 0 < manifest["raw_collision_rate"]["precise"] < 1
     assert manifest["urdf_sha256"] == hashlib.sha256(toy_urdf.read_bytes()).hexdigest()
     assert {"disabled", "enabled"} <= set(manifest["allowed_collision_matrix"]["precise"])
-    saved = yaml.safe_load((tmp_path / "results" / "generate" / runner.RESOLVED_PARAMS).read_text())
+    saved = yaml.safe_load((tmp_path / "results" / "generate" / records.RESOLVED_PARAMS).read_text())
     assert saved == resolved and saved["robot"]["urdf"] == str(toy_urdf)
     # same params, fresh folder: the same dataset
     other = tmp_path / "again"
     runner.run(other, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
-    pd.testing.assert_frame_equal(df, pd.read_parquet(runner.artefact(other, "generate", "dataset")))
+    pd.testing.assert_frame_equal(df, pd.read_parquet(declarations.artefact(other, "generate", "dataset")))
 
 
 def test_cache_hit_miss_and_status(tmp_path, tiny):
@@ -83,7 +83,7 @@ def test_cache_hit_miss_and_status(tmp_path, tiny):
     assert did == {"generate": False, "encode": False} and all("nothing to do" in l for l in logs)
     params2, resolved2 = tiny(encode={"L": [0, 1, 3]})
     states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2, params2)}
-    assert states == {**dict.fromkeys(runner.STAGE_ORDER, "missing"), "generate": "fresh", "encode": "stale"}
+    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "missing"), "generate": "fresh", "encode": "stale"}
     why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2, params2))["encode"]
     assert "params changed: encode" in why
     did, _ = run(tmp_path, params2, resolved2, ["encode"])
@@ -119,8 +119,8 @@ def test_generate_resumes_after_kill(tmp_path, tiny, monkeypatch):
     assert calls["n"] == full - 4  # the two saved chunks are reused
     assert not list((tmp_path / "results" / ".work").glob("generate-*"))  # work folder removed on success
     pd.testing.assert_frame_equal(
-        pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")),
-        pd.read_parquet(runner.artefact(clean, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(tmp_path / "results", "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(clean, "generate", "dataset")),
     )
 
 
@@ -150,7 +150,7 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
 
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])
-    runs = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
+    runs = pd.read_csv(declarations.artefact(tmp_path / "results", "train", "runs"))
     assert (
         len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3
     )  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
@@ -170,10 +170,10 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     dparams, dresolved = tiny(execution={"backend": "dask", "scheduler_address": None, "n_jobs": 2})
     root = tmp_path / "dask"
     runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
-    dask_runs = pd.read_csv(runner.artefact(root, "train", "runs"))
+    dask_runs = pd.read_csv(declarations.artefact(root, "train", "runs"))
     pd.testing.assert_frame_equal(
-        pd.read_parquet(runner.artefact(tmp_path / "results", "generate", "dataset")),
-        pd.read_parquet(runner.artefact(root, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(tmp_path / "results", "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(root, "generate", "dataset")),
     )  # labelled on Dask
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
@@ -301,7 +301,7 @@ def test_editing_the_bundled_urdf_makes_generate_stale(tmp_path, monkeypatch):
     )
     record = {"key": before["generate"]["key"], **before["generate"], "finished": "now"}
     (tmp_path / "results" / "generate").mkdir(parents=True)
-    (tmp_path / "results" / "generate" / runner.STAGE_FILE).write_text(json.dumps(record))
+    (tmp_path / "results" / "generate" / records.STAGE_FILE).write_text(json.dumps(record))
     assert runner.status(tmp_path / "results", resolved, params)[0][1] == "fresh"
     copy.write_text(copy.read_text().replace("<robot ", "<!-- edited -->\n<robot ", 1))
     state, why = runner.status(tmp_path / "results", resolved, params)[0][1:]
@@ -337,25 +337,25 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     comment leaves all fresh."""
     assert "errors" not in (
         ROOT / "stages" / "encode.py"
-    ).read_text() and "pipeline/engine/errors.py" in runner.code_closure("stages.encode")
+    ).read_text() and "pipeline/engine/errors.py" in code_keys.code_closure("stages.encode")
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
     project, env = built_copy(tmp_path)
     fresh = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
-    assert fresh.stdout.count("fresh") == len(runner.STAGE_ORDER), fresh.stdout + fresh.stderr
+    assert fresh.stdout.count("fresh") == len(declarations.STAGE_ORDER), fresh.stdout + fresh.stderr
     errors = project / "pipeline" / "engine" / "errors.py"
     source = errors.read_text()
     docstring = source.split('"""')[1]
     # a comment, a docstring and the layout are not code: still fresh
     errors.write_text(source.replace(docstring, docstring + " (edited)") + "\n\n# an edit\n")
     again = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
-    assert again.stdout.count("fresh") == len(runner.STAGE_ORDER), again.stdout
+    assert again.stdout.count("fresh") == len(declarations.STAGE_ORDER), again.stdout
     errors.write_text(source + "\nEDITED = 1\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
     importers = {
-        s for s in runner.STAGE_ORDER if "pipeline/engine/errors.py" in runner.code_closure(f"stages.{s}")
+        s for s in declarations.STAGE_ORDER if "pipeline/engine/errors.py" in code_keys.code_closure(f"stages.{s}")
     }
-    assert len(stale) == len(runner.STAGE_ORDER), stale
-    for name, line in zip(runner.STAGE_ORDER, stale):  # status lists the stages in order
+    assert len(stale) == len(declarations.STAGE_ORDER), stale
+    for name, line in zip(declarations.STAGE_ORDER, stale):  # status lists the stages in order
         changed = " stale " in line and "code changed: pipeline/engine/errors.py" in line
         assert changed == (name in importers), line
 
@@ -427,7 +427,7 @@ def test_status_of_a_results_folder_judges_it_against_the_params_it_was_built_wi
     assert own.returncode == 0 and "judged against the params elsewhere was built with" in own.stdout, (
         own.stdout + own.stderr
     )
-    assert own.stdout.count(" fresh ") == len(runner.STAGE_ORDER)
+    assert own.stdout.count(" fresh ") == len(declarations.STAGE_ORDER)
     against = subprocess.run(
         [
             sys.executable,
@@ -481,9 +481,9 @@ def test_a_stage_that_writes_an_undeclared_file_fails_and_leaves_nothing(tmp_pat
         PipelineError,
         match=r"stage 'generate' declares no output 'labels'; its OUTPUTS: \['dataset', 'manifest'\]",
     ):
-        runner.artefact(tmp_path / "results", "generate", "labels")
+        declarations.artefact(tmp_path / "results", "generate", "labels")
     with pytest.raises(PipelineError, match=r"'\{\}.onnx': give the part"):
-        runner.artefact(tmp_path / "results", "export", "checker")
+        declarations.artefact(tmp_path / "results", "export", "checker")
     ctx = runner.Context(
         params,
         resolved,
@@ -505,7 +505,7 @@ def test_adding_an_L_fits_only_the_new_runs(tmp_path, tiny, monkeypatch):
     (LDA trains at train.other_L only); every other run is reused, and the tables agree on the old rows."""
     params, resolved = tiny()
     run(tmp_path, params, resolved, ["train"])
-    before = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
+    before = pd.read_csv(declarations.artefact(tmp_path / "results", "train", "runs"))
     real, fitted = train.run_task, []
 
     def counting(splits, task):
@@ -520,8 +520,8 @@ def test_adding_an_L_fits_only_the_new_runs(tmp_path, tiny, monkeypatch):
     )
     run(tmp_path, params, resolved, ["train"])
     assert sorted(fitted) == [("MLP0", 3, 0), ("MLP0", 3, 1)]
-    after = pd.read_csv(runner.artefact(tmp_path / "results", "train", "runs"))
-    summary = runner.read_stage(tmp_path / "results", "train")["summary"]
+    after = pd.read_csv(declarations.artefact(tmp_path / "results", "train", "runs"))
+    summary = records.read_stage(tmp_path / "results", "train")["summary"]
     assert (summary["fitted"], summary["reused"]) == (2, len(before))
     cols = ["model", "L", "repeat", "validation_accuracy", "test_accuracy"]
     old = after[after.L < 3][cols].sort_values(cols[:3]).reset_index(drop=True)
@@ -533,13 +533,13 @@ def test_status_names_an_edited_or_deleted_output(tmp_path, tiny):
     run(tmp_path, params, resolved, ["encode"])
     results = tmp_path / "results"
     assert {s: st for s, st, _ in runner.status(results, resolved, params)}["encode"] == "fresh"
-    target = runner.artefact(results, "encode", "encoding")
+    target = declarations.artefact(results, "encode", "encoding")
     os.utime(target)  # touched, same bytes: still fresh
     assert {s: st for s, st, _ in runner.status(results, resolved, params)}["encode"] == "fresh"
     target.write_text(target.read_text().replace("[", "[ ", 1))
     row = {s: (st, why) for s, st, why in runner.status(results, resolved, params)}["encode"]
     assert row[0] == "stale" and f"{target.name} edited" in row[1]
-    dataset = runner.artefact(results, "generate", "dataset")
+    dataset = declarations.artefact(results, "generate", "dataset")
     dataset.unlink()
     row = {s: (st, why) for s, st, why in runner.status(results, resolved, params)}["generate"]
     assert row[0] == "stale" and f"{dataset.name} deleted" in row[1]
@@ -551,28 +551,29 @@ def test_status_names_an_edited_or_deleted_output(tmp_path, tiny):
 
 
 def test_order_comes_from_deps():
-    assert runner.topological({"c": ("b",), "b": ("a",), "a": (), "d": ("a",)}) == ("a", "b", "d", "c")
+    assert declarations.topological({"c": ("b",), "b": ("a",), "a": (), "d": ("a",)}) == ("a", "b", "d", "c")
     with pytest.raises(PipelineError, match=r"'b': DEPS \['z'\] name no stage"):
-        runner.topological({"a": (), "b": ("z",)})
+        declarations.topological({"a": (), "b": ("z",)})
     with pytest.raises(PipelineError, match="cycle"):
-        runner.topological({"a": ("c",), "b": ("a",), "c": ("b",)})
-    position = {s: i for i, s in enumerate(runner.STAGE_ORDER)}
-    for stage in runner.STAGE_ORDER:
-        assert all(position[d] < position[stage] for d in runner.declaration(stage).deps)
+        declarations.topological({"a": ("c",), "b": ("a",), "c": ("b",)})
+    position = {s: i for i, s in enumerate(declarations.STAGE_ORDER)}
+    for stage in declarations.STAGE_ORDER:
+        assert all(position[d] < position[stage] for d in declarations.declaration(stage).deps)
 
 
 def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
-    """A copy of the project: the runner, the config and the report code each gain a line of real code;
+    """A copy of the project: the runner (its four modules), the config and the report code each gain a line of real code;
     generate (and every stage but the report) stays fresh, as no stage computes with the runner or the
     config, while the report's key moves."""
     project, env = built_copy(tmp_path)
-    for rel in ("pipeline/engine/runner.py", "pipeline/engine/config.py", "pipeline/report/common.py"):
+    engine = ("runner", "declarations", "code_keys", "records", "config")
+    for rel in [*(f"pipeline/engine/{m}.py" for m in engine), "pipeline/report/common.py"]:
         with (project / rel).open("a") as fh:
             fh.write("\nEDITED_BY_THE_TEST = 1\n")
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
     out = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
     states = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines() if line.strip()}
-    assert states == {**dict.fromkeys(runner.STAGE_ORDER, "fresh"), "report": "stale"}, (
+    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "fresh"), "report": "stale"}, (
         out.stdout + out.stderr
     )
 
@@ -594,5 +595,5 @@ def test_the_kernel_and_thread_pins_are_in_every_stage_key(monkeypatch):
     for k, v in pins.items():
         monkeypatch.setenv(k, "2" if v == "1" else "other")
         other = runner.stage_parts(resolved, params)
-        assert [s for s in runner.STAGE_ORDER if other[s]["key"] == pinned[s]["key"]] == [], k
+        assert [s for s in declarations.STAGE_ORDER if other[s]["key"] == pinned[s]["key"]] == [], k
         monkeypatch.setenv(k, v)

@@ -18,6 +18,8 @@ from pathlib import Path, PurePosixPath
 
 import pytest
 
+from pipeline.engine import code_keys, declarations
+
 ROOT = Path(__file__).resolve().parents[1]
 # path components that mark an environment, a cache or a build folder
 FORBIDDEN_PARTS = (
@@ -132,9 +134,8 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
 
 def test_the_stage_table_lists_what_each_stage_declares():
     """The README's stage table: one row per stage, in
-    runner.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
+    declarations.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
     report: 'all above'), and whose 'writes' column names every output its OUTPUTS declare."""
-    from pipeline.engine import runner
 
     lines = (ROOT / "README.md").read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
@@ -145,12 +146,12 @@ def test_the_stage_table_lists_what_each_stage_declares():
         stage, reads = (c.strip() for c in line.strip("|").split(" | ")[:2])
         rows[stage.strip("`")] = reads
         writes[stage.strip("`")] = line.strip("|").split(" | ")[2]
-    assert list(rows) == list(runner.STAGE_ORDER)
+    assert list(rows) == list(declarations.STAGE_ORDER)
     for stage, reads in rows.items():
-        dec = runner.declaration(stage)
+        dec = declarations.declaration(stage)
         deps = ["all above"] if stage == "report" else list(dec.deps)
         assert reads == ", ".join([f"`{k}`" for k in dec.params] + deps), stage
-        for name, pattern in runner.stage_module(
+        for name, pattern in declarations.stage_module(
             stage
         ).OUTPUTS.items():  # every declared output, its fixed parts at least
             assert all(piece in writes[stage] for piece in pattern.split("{}")), (stage, name, pattern)
@@ -158,15 +159,14 @@ def test_the_stage_table_lists_what_each_stage_declares():
 
 def test_the_params_table_names_the_stages_keyed_on_each_section():
     """docs/stages.md's params table: its 'stages keyed on it' column is what the stages' PARAMS declare,
-    in runner.STAGE_ORDER: a stage that reads the whole section by name, one that reads a key of it with
+    in declarations.STAGE_ORDER: a stage that reads the whole section by name, one that reads a key of it with
     the key in backticks; 'none' where no stage reads it."""
-    from pipeline.engine import runner
     from pipeline.engine.config import Params
 
     def keyed_on(section: str) -> str:
         out = []
-        for stage in runner.STAGE_ORDER:
-            for p in runner.declaration(stage).params:
+        for stage in declarations.STAGE_ORDER:
+            for p in declarations.declaration(stage).params:
                 out += [stage] if p == section else [f"{stage} (`{p}`)"] if p.startswith(section + ".") else []
         return ", ".join(out) or "none"
 
@@ -186,16 +186,15 @@ def test_every_artefact_file_name_is_spelt_once():
     the path). Drivers outside the stages (the robots study) name their own files."""
     import ast
 
-    from pipeline.engine import runner
 
     declared = {
         pattern: stage
-        for stage in runner.STAGE_ORDER
-        for pattern in runner.stage_module(stage).OUTPUTS.values()
+        for stage in declarations.STAGE_ORDER
+        for pattern in declarations.stage_module(stage).OUTPUTS.values()
         if "{}" not in pattern
     }
     spelt = []
-    closure = sorted({f for stage in runner.STAGE_ORDER for f in runner.code_closure(f"stages.{stage}")})
+    closure = sorted({f for stage in declarations.STAGE_ORDER for f in code_keys.code_closure(f"stages.{stage}")})
     for path in (ROOT / f for f in closure):
         tree = ast.parse(path.read_text())
         outputs = [

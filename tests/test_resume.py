@@ -15,7 +15,7 @@ import pandas as pd
 import psutil
 import pytest
 
-from pipeline.engine import runner
+from pipeline.engine import declarations, records
 from tests.conftest import ROOT, run_to_end, write_params
 
 SECTIONS = {
@@ -94,12 +94,12 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
 
     a, b = clean_dir / "results", killed_dir / "results"
     pd.testing.assert_frame_equal(
-        pd.read_parquet(runner.artefact(a, "generate", "dataset")),
-        pd.read_parquet(runner.artefact(b, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(a, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(b, "generate", "dataset")),
     )
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads(runner.artefact(a, "search", "incumbents").read_text())) == strip(
-        json.loads(runner.artefact(b, "search", "incumbents").read_text())
+    assert strip(json.loads(declarations.artefact(a, "search", "incumbents").read_text())) == strip(
+        json.loads(declarations.artefact(b, "search", "incumbents").read_text())
     )
     cols = [
         "model",
@@ -113,16 +113,16 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         "n_iter",
     ]
     pd.testing.assert_frame_equal(
-        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
     )
 
     # A damaged cache: one unit truncated (a full disk), one artefact edited. status names both; the next
     # run fits that unit alone again, and the tables are the undamaged run's.
-    key = runner.read_stage(b, "train")["key"]
+    key = records.read_stage(b, "train")["key"]
     unit = sorted((b / ".units" / "train").glob("[!.]*.json"))[1]
     unit.write_text(unit.read_text()[:40])
-    runs = runner.artefact(b, "train", "runs")
+    runs = declarations.artefact(b, "train", "runs")
     runs.write_text(runs.read_text().replace("0.", "1.", 1))
     status = run_to_end([*cli(killed)[:3], "status", "--params", str(killed)], 120, cwd=ROOT)
     train = next(line for line in status.stdout.splitlines() if line.startswith("train "))
@@ -136,10 +136,10 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert f"[train] rebuilding 1 damaged unit(s): {unit.stem}" in healed.stdout
     assert summary(b, "train")["fitted"] == 1
     pd.testing.assert_frame_equal(
-        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
     )
-    assert runner.read_stage(b, "train")["key"] == key  # unchanged: nothing downstream would rerun
+    assert records.read_stage(b, "train")["key"] == key  # unchanged: nothing downstream would rerun
 
 
 def _descendants(pid: int) -> list[psutil.Process]:

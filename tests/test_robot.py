@@ -166,7 +166,7 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
     joints stay as named, idle or not."""
     import json
 
-    from pipeline.engine import runner
+    from pipeline.engine import declarations, runner
     from pipeline.engine.config import load_params
     from tests.conftest import write_params
 
@@ -184,7 +184,7 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
             write_params(tmp_path, "smoke", **tiny | {"robot": tiny["robot"] | {"joints": joints}})
         )
         runner.run(root, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
-        manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+        manifest = json.loads(declarations.artefact(root, "generate", "manifest").read_text())
         assert manifest["joints"] == expected
         assert sorted(manifest["idle_joints"]) == (["sensor_joint", "wheel_joint"] if joints is None else [])
 

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from matplotlib.container import BarContainer
 
-from pipeline.engine import runner
+from pipeline.engine import declarations
 from pipeline.engine.errors import ConfigError
 from pipeline.studies import robots_study
 from tests.conftest import write_params
@@ -111,7 +111,7 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
         and (table["training rows"] == 360).all()  # train.subsample 0.9 of the 400 training rows
     )
     for r in table.to_dict("records"):
-        runs = pd.read_csv(runner.artefact(root / r["robot"], "train", "runs"))
+        runs = pd.read_csv(declarations.artefact(root / r["robot"], "train", "runs"))
         assert np.isclose(r["gain [points]"], _direct_gain(runs, r["model"]), atol=1e-9), r
     built = yaml.safe_load((root / "chain7" / "params.yaml").read_text())
     assert (

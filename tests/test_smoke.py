@@ -28,7 +28,7 @@ from sklearn.linear_model import LogisticRegression
 
 from pipeline.deployment import compiled, motion_planning, plan_summaries, repairs, thresholds
 from pipeline.deployment.checker import LearnedChecker
-from pipeline.engine import runner
+from pipeline.engine import declarations
 from pipeline.engine.config import load_params
 from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
@@ -96,37 +96,37 @@ def built(tmp_path_factory) -> Built:
 
 @pytest.fixture(scope="module")
 def splits(built) -> dataset.Splits:
-    return dataset.load_splits(runner.artefact(built.root, "generate", "dataset"))
+    return dataset.load_splits(declarations.artefact(built.root, "generate", "dataset"))
 
 
 @pytest.fixture(scope="module")
 def fcl(built):
     return dataset.labels_checker(
-        runner.artefact(built.root, "generate", "manifest"), load_robot(None), "precise"
+        declarations.artefact(built.root, "generate", "manifest"), load_robot(None), "precise"
     )
 
 
 def exported_models(root: Path) -> list[str]:
-    exports = pd.read_csv(runner.artefact(root, "export", "exports"))
+    exports = pd.read_csv(declarations.artefact(root, "export", "exports"))
     return list(exports.model[exports.skipped.isna()])
 
 
 @pytest.mark.slow
 def test_smoke_profile_end_to_end(built, fcl):
     root, params_file = built.root, built.params
-    for stage in runner.STAGE_ORDER:
+    for stage in declarations.STAGE_ORDER:
         assert json.loads((root / stage / "stage.json").read_text())["stage"] == stage
         assert (root / stage / "params.resolved.yaml").exists()
-    df = pd.read_parquet(runner.artefact(root, "generate", "dataset"))
+    df = pd.read_parquet(declarations.artefact(root, "generate", "dataset"))
     assert len(df[df.split == "train"]) == 2000 and df.collision.mean() == 0.5
-    manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+    manifest = json.loads(declarations.artefact(root, "generate", "manifest").read_text())
     assert manifest["label_geometry"] == "precise"
-    encoding = json.loads(runner.artefact(root, "encode", "encoding").read_text())
+    encoding = json.loads(declarations.artefact(root, "encode", "encoding").read_text())
     assert [encoding["grid"][str(L)]["width"] for L in (0, 1, 3)] == [6, 18, 42]
-    incumbents = json.loads(runner.artefact(root, "search", "incumbents").read_text())
+    incumbents = json.loads(declarations.artefact(root, "search", "incumbents").read_text())
     assert {i["ended_by"] for i in incumbents} == {"trials"}  # walltime_s: null, so never the clock
     assert all(i["n_trials"] == 3 for i in incumbents)
-    runs = pd.read_csv(runner.artefact(root, "train", "runs"))
+    runs = pd.read_csv(declarations.artefact(root, "train", "runs"))
     # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch networks x net_L [0, 1] x 2
     assert len(runs) == 3 * 3 * 2 + 3 * 2 * 2 + 5 * 2 * 2
     nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
@@ -139,7 +139,7 @@ def test_smoke_profile_end_to_end(built, fcl):
     capped = engine.capped.astype(bool)
     assert (engine.n_iter[capped] == 40).all()
     assert (engine.n_iter[~capped] >= engine.best_epoch[~capped] + 8).all()
-    curves = json.loads(runner.artefact(root, "train", "curves").read_text())
+    curves = json.loads(declarations.artefact(root, "train", "curves").read_text())
     run = runs[(runs.model == "PT-MLP3 (learned freq.)") & (runs.L == 1) & (runs.repeat == 1)].iloc[0]
     assert len(curves["PT-MLP3-learned-freq-L1-r1"]["loss"]) == run.n_iter
     assert np.shape(curves["PT-MLP3-learned-freq-L1-r1"]["frequencies"]) == (1, 6)
@@ -180,11 +180,11 @@ def test_smoke_profile_end_to_end(built, fcl):
     ):
         assert (root / "report" / figure).exists() and f"report/{figure}" in text
     # the studies: 2 inputs x 2 repeats; 3 sizes x 2 L x 2 trials; 3 models raw and encoded on the grid
-    syn = pd.read_csv(runner.artefact(root, "synthetic", "runs"))
+    syn = pd.read_csv(declarations.artefact(root, "synthetic", "runs"))
     assert len(syn) == 4 and set(syn.input) == {"raw", "encoded"}
-    size = pd.read_csv(runner.artefact(root, "samplesize", "runs"))
+    size = pd.read_csv(declarations.artefact(root, "samplesize", "runs"))
     assert len(size) == 12 and sorted(size.n_train.unique()) == [200, 500, 1000] and len(size.L.unique()) == 2
-    maps = pd.read_csv(runner.artefact(root, "cspace", "cspace"))
+    maps = pd.read_csv(declarations.artefact(root, "cspace", "cspace"))
     assert len(maps) == 6 and (maps.groupby("model").variant.nunique() == 2).all()
     # the grid's labels are FCL's, configuration by configuration, on the configurations the grid names
     from pipeline.studies import cspace_map
@@ -192,26 +192,26 @@ def test_smoke_profile_end_to_end(built, fcl):
     params, _ = load_params(params_file, "smoke")
     bot = load_robot(None)
     q, xs, _ = cspace_map.grid(bot, cspace_map.map_joints(bot, None), params.cspace.resolution)
-    with np.load(runner.artefact(root, "cspace", "maps")) as z:
+    with np.load(declarations.artefact(root, "cspace", "maps")) as z:
         assert np.array_equal(z["x"], xs)
         assert np.array_equal(
             z["truth"], np.array([fcl.check(q[i : i + 1], n_jobs=1)[0] for i in range(len(q))])
         )
-    geometry = pd.read_csv(runner.artefact(root, "geometry", "geometry"))
+    geometry = pd.read_csv(declarations.artefact(root, "geometry", "geometry"))
     assert (geometry.groupby("geometry").triangles.sum() > 0).all()
     # planning: 9 checkers x the same 4 queries of FCL-free endpoints; every repair FCL calls free is free
-    plans = pd.read_csv(runner.artefact(root, "planning", "plans"))
+    plans = pd.read_csv(declarations.artefact(root, "planning", "plans"))
     assert len(plans) == 9 * 4 and (plans.groupby("checker").query.nunique() == 4).all()
-    with np.load(runner.artefact(root, "planning", "queries")) as z:
+    with np.load(declarations.artefact(root, "planning", "queries")) as z:
         q = np.concatenate([z["start"], z["goal"]])
         assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
-    repair = pd.read_csv(runner.artefact(root, "planning", "repair"))
+    repair = pd.read_csv(declarations.artefact(root, "planning", "repair"))
     assert (
         "rejection sampling" in set(repair.method)
         and repair.method.str.startswith(repairs.DESCENT_PREFIX).any()
     )
     assert (repair.groupby("method").size() == 8).all()
-    with np.load(runner.artefact(root, "planning", "repaired")) as z:
+    with np.load(declarations.artefact(root, "planning", "repaired")) as z:
         assert fcl.check(z["colliding"], n_jobs=1).all()
         for method, g in repair.groupby("method"):
             ok = g.sort_values("config").success.to_numpy()
@@ -235,8 +235,8 @@ def test_every_model_beats_baselines_the_test_fits(built, splits):
     majority = max(y_test.mean(), 1 - y_test.mean())
     linear = LogisticRegression(max_iter=1000).fit(splits.theta["train"], splits.y["train"])
     linear_acc = float((linear.predict(splits.theta["test"]) == y_test).mean())
-    runs = pd.read_csv(runner.artefact(built.root, "train", "runs"))
-    chosen = pd.read_csv(runner.artefact(built.root, "train", "selection")).set_index("model")
+    runs = pd.read_csv(declarations.artefact(built.root, "train", "runs"))
+    chosen = pd.read_csv(declarations.artefact(built.root, "train", "selection")).set_index("model")
     used = runs[runs.L == runs.model.map(chosen.operating_L)].groupby("model").test_accuracy.mean()
     weak = used[used < linear_acc - LINEAR_SLACK]
     assert weak.empty, (
@@ -255,11 +255,11 @@ def test_exports_score_what_the_tables_say(built, splits):
     """Each exported ONNX model, run here on the raw test angles, has the test accuracy train's runs give
     the same model (repeat 0 at its operating L) and the export table's, under the one rule (collision iff
     p >= 0.5: a tie collides, where scikit-learn's predict would call an even KNN's split vote free)."""
-    runs = pd.read_csv(runner.artefact(built.root, "train", "runs")).set_index(["model", "L", "repeat"])
-    exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
+    runs = pd.read_csv(declarations.artefact(built.root, "train", "runs")).set_index(["model", "L", "repeat"])
+    exports = pd.read_csv(declarations.artefact(built.root, "export", "exports")).set_index("model")
     y = splits.y["test"].astype(bool)
     for model in exported_models(built.root):
-        path = runner.artefact(built.root, "export", "checker", train.slug(model))
+        path = declarations.artefact(built.root, "export", "checker", train.slug(model))
         p = LearnedChecker.load(path, engine="onnx").predict_proba(splits.theta["test"])
         table = runs.loc[(model, exports.loc[model, "L"], 0), "test_accuracy"]
         # trees compare float32 thresholds in ONNX: the table states the share of rows that may differ
@@ -276,9 +276,9 @@ def test_compiled_forward_pass_answers_as_the_onnx_graph(built):
     decisions at the card's safe and high thresholds (but where ONNX's p lies within TOLERANCE of one);
     the models without a gradient have none."""
     for model in exported_models(built.root):
-        path = runner.artefact(built.root, "export", "checker", train.slug(model))
+        path = declarations.artefact(built.root, "export", "checker", train.slug(model))
         onnx = LearnedChecker.load(path, engine="onnx")
-        if not runner.artefact(built.root, "export", "program", train.slug(model)).exists():
+        if not declarations.artefact(built.root, "export", "program", train.slug(model)).exists():
             assert not onnx.card["gradient"], model
             continue
         fast = LearnedChecker.load(path, engine="compiled")
@@ -299,15 +299,15 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
     the card's, field by field; computed from the test split instead it would differ. The cards' fields
     match the manifest, the params and the model's own rates."""
     root = built.root
-    manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+    manifest = json.loads(declarations.artefact(root, "generate", "manifest").read_text())
     params, _ = load_params(built.params, "smoke")
-    chosen = pd.read_csv(runner.artefact(root, "train", "selection")).set_index("model")
+    chosen = pd.read_csv(declarations.artefact(root, "train", "selection")).set_index("model")
     y = {s: splits.y[s].astype(bool) for s in ("validation", "test")}
     swapped_differs = 0
     models = exported_models(root)
     for model in models:
-        card = json.loads(runner.artefact(root, "export", "card", train.slug(model)).read_text())
-        lc = LearnedChecker.load(runner.artefact(root, "export", "checker", train.slug(model)), engine="onnx")
+        card = json.loads(declarations.artefact(root, "export", "card", train.slug(model)).read_text())
+        lc = LearnedChecker.load(declarations.artefact(root, "export", "checker", train.slug(model)), engine="onnx")
         p = {s: lc.predict_proba(splits.theta[s]) for s in y}
         e = params.export
         mine = thresholds.safe_threshold(
@@ -337,7 +337,7 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
         assert card["allowed_collision_matrix"] == manifest["allowed_collision_matrix"]["precise"]
         # smoke: train.max_samples {}, so repeat 0's share of the training split
         assert card["training_rows"] == round(params.train.subsample * len(splits.y["train"]))
-        assert card["gradient"] == runner.artefact(root, "export", "logit", train.slug(model)).exists()
+        assert card["gradient"] == declarations.artefact(root, "export", "logit", train.slug(model)).exists()
         if card["frequencies_mode"] == "fixed":
             schedule = [[2.0**k * math.pi] * len(card["joints"]) for k in range(card["L"])]
             assert np.allclose(card["frequencies"], schedule, rtol=0, atol=1e-12)
@@ -351,10 +351,10 @@ def test_planning_recheck_matches_a_fine_fcl_recheck(built, fcl):
     and checked by FCL on the precise model here: the same colliding states as plans.csv says."""
     params, _ = load_params(built.params, "smoke")
     step = params.planning.recheck_step
-    plans = pd.read_csv(runner.artefact(built.root, "planning", "plans"))
+    plans = pd.read_csv(declarations.artefact(built.root, "planning", "plans"))
     solved = plans[plans.solved.astype(bool)]
     assert len(solved) >= 4
-    with np.load(runner.artefact(built.root, "planning", "paths")) as z:
+    with np.load(declarations.artefact(built.root, "planning", "paths")) as z:
         assert len(z.files) == len(solved)
         for r in solved.itertuples():
             path = z[f"{r.checker}|{r.query}"]
@@ -371,12 +371,12 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
     """timing.csv's operating points: FCL precise is the labeller (accuracy 1 through both paths), every
     sphere cover is conservative, and each exported model's test FN / FP rates equal the export table's
     (two computations: the export stage's scores, the timing stage's LearnedChecker)."""
-    every = pd.read_csv(runner.artefact(built.root, "timing", "timing"))
+    every = pd.read_csv(declarations.artefact(built.root, "timing", "timing"))
     timing = every[every.kind.isin(["exact", "spheres"]) | (every.engine == "onnx")].set_index("checker")
     for name in ("FCL precise", "coal precise (compiled)"):
         assert timing.loc[name, "test_accuracy"] == 1.0
     assert (timing[timing.kind == "spheres"].fnr == 0).all() and (timing.kind == "spheres").sum() >= 1
-    exports = pd.read_csv(runner.artefact(built.root, "export", "exports")).set_index("model")
+    exports = pd.read_csv(declarations.artefact(built.root, "export", "exports")).set_index("model")
     models = exported_models(built.root)
     assert set(timing[timing.kind == "model"].index) == set(models)
     for m in models:
@@ -394,7 +394,7 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
         assert fronted.loc[(m, "cascade"), "fnr"] == pytest.approx(row.fnr, abs=1e-12), m
         assert fronted.loc[(m, "verified"), "sent_to_coal"] >= fronted.loc[(m, "cascade"), "sent_to_coal"]
     # the CLI answers like the checker it loads, on a colliding and a free test configuration
-    model = runner.artefact(built.root, "export", "checker", "MLP1")
+    model = declarations.artefact(built.root, "export", "checker", "MLP1")
     lc = LearnedChecker.load(model)
     p = lc.predict_proba(splits.theta["test"])
     for q in (splits.theta["test"][np.argmax(p)], splits.theta["test"][np.argmin(p)]):
@@ -412,7 +412,8 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
 def test_report_says_so_when_nothing_is_there(built, tmp_path):
     """The report stage on the built artefacts, edited into the Unitree Z1's case and its like: a checker
     that solved no query, a model that was never exported, an empty table. Each is said in words."""
-    from pipeline.engine.runner import Context, DeclaredParams, declaration
+    from pipeline.engine.declarations import declaration
+    from pipeline.engine.runner import Context, DeclaredParams
     from stages import report
 
     root = tmp_path / "results"
@@ -462,7 +463,7 @@ def test_a_second_run_is_fresh(built):
     assert second.returncode == 0 and "everything is fresh: no work done" in second.stdout
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke", "--params", str(built.params)]
     out = subprocess.run(status, capture_output=True, text=True, cwd=ROOT, env=env(built.folder)).stdout
-    assert out.count("fresh") == len(runner.STAGE_ORDER)
+    assert out.count("fresh") == len(declarations.STAGE_ORDER)
 
 
 @pytest.fixture
@@ -553,7 +554,7 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     assert run.returncode == 0, err[-3000:]
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
     for_both = [
-        json.loads(runner.artefact(r, "search", "incumbents").read_text()) for r in (built.root, other)
+        json.loads(declarations.artefact(r, "search", "incumbents").read_text()) for r in (built.root, other)
     ]
     assert strip(for_both[0]) == strip(for_both[1])
     cols = [
@@ -566,8 +567,8 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
         "false_positive_rate",
         "train_accuracy",
     ]
-    first, second = (pd.read_csv(runner.artefact(r, "train", "runs"))[cols] for r in (built.root, other))
+    first, second = (pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other))
     pd.testing.assert_frame_equal(first, second)
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
-    syn = [pd.read_csv(runner.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
+    syn = [pd.read_csv(declarations.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
     pd.testing.assert_frame_equal(syn[0], syn[1])

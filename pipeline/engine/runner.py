@@ -18,12 +18,9 @@ a kill continues from them; a stage whose units should survive a params edit key
 
 from __future__ import annotations
 
-import ast
 import fcntl
 import fnmatch
-import graphlib
 import hashlib
-import importlib
 import json
 import os
 import shutil
@@ -31,25 +28,30 @@ import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
-from types import ModuleType
 from typing import Iterator
 
 import yaml
 
 from pipeline.engine import kernels
 from pipeline.engine.atomic import replacing, write_json
+from pipeline.engine.code_keys import code_closure
 from pipeline.engine.config import Params, load_resolved, params_slice
+from pipeline.engine.declarations import STAGE_ORDER, artefact_name, declaration, stage_module
 from pipeline.engine.errors import PipelineError
+from pipeline.engine.records import (
+    RESOLVED_PARAMS,
+    STAGE_FILE,
+    damaged_units,
+    heal,
+    output_files,
+    read_stage,
+    tampered,
+)
 from pipeline.engine.versions import package_versions
 
-STAGE_FILE = "stage.json"
-RESOLVED_PARAMS = "params.resolved.yaml"
 LOCK_FILE = ".lock"
 UNITS_DIR = ".units"  # per stage, finished units by content key (Context.unit_key); safe to delete
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-PROJECT_PACKAGES = ("pipeline", "stages")
 
 
 UNKEYED_PARAMS = (
@@ -130,191 +132,12 @@ class Context:
         return json.loads((self.inputs[stage] / STAGE_FILE).read_text())
 
 
-def stage_module(name: str) -> ModuleType:
-    """The stage's module, stages.<name> (imported: only to run it or read OUTPUTS and fingerprint)."""
-    return importlib.import_module(f"stages.{name}")
-
-
-def artefact_name(stage: str, name: str, part: str = "") -> str:
-    """The file name of `stage`'s declared output `name`, its '{}' filled with `part`."""
-    outputs = stage_module(stage).OUTPUTS
-    if name not in outputs:
-        raise PipelineError(f"stage {stage!r} declares no output {name!r}; its OUTPUTS: {sorted(outputs)}")
-    pattern = outputs[name]
-    if ("{}" in pattern) != bool(part):
-        raise PipelineError(
-            f"output {name!r} of stage {stage!r} is {pattern!r}: "
-            + ("it takes no part" if part else "give the part that fills '{}'")
-        )
-    return pattern.replace("{}", part)
-
-
-def artefact(root: Path, stage: str, name: str, part: str = "") -> Path:
-    """A declared output of `stage` in the results folder `root` (for tests, benchmarks and users' scripts)."""
-    return root / stage / artefact_name(stage, name, part)
-
-
 def _undeclared(stage: str, folder: Path) -> list[str]:
     """What `stage` wrote into `folder` that its OUTPUTS do not declare."""
     patterns = [p.replace("{}", "*") for p in stage_module(stage).OUTPUTS.values()]
     return sorted(
         f.name for f in folder.iterdir() if not any(fnmatch.fnmatchcase(f.name, p) for p in patterns)
     )
-
-
-@dataclass(frozen=True)
-class Declaration:
-    """What a stage module declares at its top level, read from its source without importing it (so
-    `status` and a no-op `run` import neither torch nor ONNX): the params keys it reads, its upstream
-    stages, the distributions its results depend on, whether it fingerprints input files, and which of
-    its outputs the runner publishes into the results root after the commit (PUBLISH, optional: output
-    name -> the output whose file name it takes there, as report's linked text becomes <root>/report.md)."""
-
-    name: str
-    params: tuple[str, ...]
-    deps: tuple[str, ...]
-    packages: tuple[str, ...]
-    fingerprints: bool
-    publish: tuple[tuple[str, str], ...] = ()
-
-
-@lru_cache(maxsize=None)
-def declaration(name: str) -> Declaration:
-    """The Declaration of stage `name`, from stages/<name>.py's literal NAME, PARAMS, DEPS and PACKAGES."""
-    path = PROJECT_ROOT / "stages" / f"{name}.py"
-    values, fingerprints = {}, False
-    for node in ast.parse(path.read_text(), str(path)).body:
-        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
-            values[node.targets[0].id] = node.value
-        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value is not None:
-            values[node.target.id] = node.value
-        fingerprints |= isinstance(node, ast.FunctionDef) and node.name == "fingerprint"
-    values.setdefault("PUBLISH", ast.Dict(keys=[], values=[]))
-    try:
-        get = {k: ast.literal_eval(values[k]) for k in ("NAME", "PARAMS", "DEPS", "PACKAGES", "PUBLISH")}
-    except (KeyError, ValueError) as exc:
-        raise PipelineError(
-            f"{path}: NAME, PARAMS, DEPS, PACKAGES (and PUBLISH) must be literal top-level assignments ({exc})"
-        ) from None
-    return Declaration(
-        get["NAME"],
-        tuple(get["PARAMS"]),
-        tuple(get["DEPS"]),
-        tuple(get["PACKAGES"]),
-        fingerprints,
-        tuple(get["PUBLISH"].items()),
-    )
-
-
-def topological(deps: dict[str, tuple[str, ...]]) -> tuple[str, ...]:
-    """The stages in an order where each comes after its DEPS (ties by name, so the order is stable).
-    An unknown upstream stage or a cycle raises PipelineError naming it."""
-    for name, upstream in deps.items():
-        unknown = sorted(set(upstream) - deps.keys())
-        if unknown:
-            raise PipelineError(f"stage {name!r}: DEPS {unknown} name no stage; stages are {sorted(deps)}")
-    sorter = graphlib.TopologicalSorter({name: sorted(deps[name]) for name in sorted(deps)})
-    try:
-        sorter.prepare()
-    except graphlib.CycleError as exc:
-        raise PipelineError(f"the stages' DEPS form a cycle: {' -> '.join(exc.args[1])}") from None
-    order: list[str] = []
-    while sorter.is_active():
-        ready = sorted(sorter.get_ready())
-        order += ready
-        sorter.done(*ready)
-    return tuple(order)
-
-
-STAGE_ORDER = topological(
-    {
-        f.stem: declaration(f.stem).deps
-        for f in sorted((PROJECT_ROOT / "stages").glob("*.py"))
-        if f.stem != "__init__"
-    }
-)
-
-
-def _module_file(name: str) -> Path | None:
-    """The source file of a project module name, or None when the name is not a project module."""
-    if name.split(".")[0] not in PROJECT_PACKAGES:
-        return None
-    base = PROJECT_ROOT.joinpath(*name.split("."))
-    for path in (base.with_suffix(".py"), base / "__init__.py"):
-        if path.is_file():
-            return path
-    return None
-
-
-def _source(name: str, path: Path) -> tuple[frozenset[str], str]:
-    """(project modules the module's source imports, sha256 of its code), memoised per file version."""
-    stat = path.stat()
-    return _parsed(name, path, stat.st_mtime_ns, stat.st_size)
-
-
-def _without_docstrings(tree: ast.Module) -> ast.Module:
-    """The tree with every module, class and function docstring removed (in place)."""
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
-            first = node.body[0] if node.body else None
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
-                if isinstance(first.value.value, str):
-                    node.body = node.body[1:] or [ast.Pass()]
-    return tree
-
-
-def _without_type_checking(tree: ast.Module) -> ast.Module:
-    """The tree without its top-level `if TYPE_CHECKING:` blocks (in place): an import for annotations
-    only (a stage's Context) runs nothing, so it neither enters the closure nor the hash."""
-    tree.body = [
-        node
-        for node in tree.body
-        if not (
-            isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"
-        )
-    ]
-    return tree
-
-
-@lru_cache(maxsize=None)
-def _parsed(name: str, path: Path, mtime_ns: int, size: int) -> tuple[frozenset[str], str]:
-    """_source: the imports at any depth of the code (static, via ast), and the hash of the syntax tree
-    without docstrings or line numbers, so that editing a comment, a docstring or the layout reruns
-    nothing while any change to what the code does reruns its stages."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    tree = _without_type_checking(ast.parse(path.read_text(), str(path)))
-    found = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            found |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                parent = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
-                base = f"{parent}.{base}" if base else parent
-            found.add(base)
-            found |= {f"{base}.{a.name}" for a in node.names}  # `from pipeline import dataset` names a module
-    out = set()
-    for mod in found:
-        parts = mod.split(".")
-        out |= {".".join(parts[:i]) for i in range(1, len(parts) + 1) if _module_file(".".join(parts[:i]))}
-    code = hashlib.sha256(ast.dump(_without_docstrings(tree)).encode()).hexdigest()
-    return frozenset(out), code
-
-
-def code_closure(name: str) -> dict[str, str]:
-    """Code hash (see _parsed) of `name` and of every project module it imports, directly or not, keyed
-    by the file's path relative to the project root."""
-    seen, stack, files = set(), [name], {}
-    while stack:
-        mod = stack.pop()
-        if mod in seen:
-            continue
-        seen.add(mod)
-        path = _module_file(mod)
-        imports, files[str(path.relative_to(PROJECT_ROOT))] = _source(mod, path)
-        stack.extend(imports - seen)
-    return dict(sorted(files.items()))
 
 
 def stage_parts(resolved: dict, params: Params) -> dict[str, dict]:
@@ -349,90 +172,6 @@ def built_with(root: Path) -> tuple[Params, dict, Path]:
         )
     source = max(done)[1]
     return (*load_resolved(source), source)
-
-
-def read_stage(root: Path, name: str) -> dict | None:
-    """The stage.json of stage `name` under `root` as a dict, or None where it is missing or unreadable."""
-    f = root / name / STAGE_FILE
-    try:
-        return json.loads(f.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
-
-
-def output_files(folder: Path) -> dict[str, list]:
-    """[size, mtime_ns, sha256] of every file a stage wrote, by path relative to its folder (its record
-    and resolved params aside): what `status` checks an artefact (or a unit) against."""
-    out = {}
-    if not folder.is_dir():
-        return out
-    for f in sorted(folder.rglob("*")):
-        if f.is_file() and f.name not in (STAGE_FILE, RESOLVED_PARAMS):
-            st = f.stat()
-            out[str(f.relative_to(folder))] = [st.st_size, st.st_mtime_ns, _sha256(f)]
-    return out
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _changed(folder: Path, recorded: dict[str, list]) -> dict[str, str]:
-    """Recorded file -> 'deleted' or 'edited' where it is now missing or its content changed (size and mtime
-    unchanged is trusted; otherwise the file is hashed, so a touch alone changes nothing)."""
-    bad = {}
-    for rel, (size, mtime_ns, sha) in recorded.items():
-        f = folder / rel
-        if not f.is_file():
-            bad[rel] = "deleted"
-            continue
-        st = f.stat()
-        if (st.st_size, st.st_mtime_ns) != (size, mtime_ns) and _sha256(f) != sha:
-            bad[rel] = "edited"
-    return bad
-
-
-def tampered(folder: Path, recorded: dict[str, list]) -> list[str]:
-    """The recorded outputs of a stage that are now missing or whose content changed."""
-    return [f"{rel} {what}" for rel, what in _changed(folder, recorded).items()]
-
-
-def _parses(path: Path) -> bool:
-    try:
-        json.loads(path.read_text())
-        return True
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        return False
-
-
-def damaged_units(units: Path, recorded: dict[str, list]) -> list[str]:
-    """The unit files of a stage's <root>/.units/<stage>/ that would feed it bad data: a file whose content
-    differs from what the stage's last finished run recorded, or a JSON file that does not parse (a unit
-    written since, by a run that was killed, has no record). A deleted unit is not damaged: it is refit."""
-    if not units.is_dir():
-        return []
-    edited = {rel for rel, what in _changed(units, recorded).items() if what == "edited"}
-    fresh = {rel for rel in recorded if rel not in edited}
-    unparsed = {
-        str(f.relative_to(units))
-        for f in units.glob("[!.]*.json")  # a dot-file is an atomic write in flight, not a unit
-        if str(f.relative_to(units)) not in fresh and not _parses(f)
-    }
-    return sorted(edited | unparsed)
-
-
-def _heal(units: Path, damaged: list[str], log) -> None:
-    """Remove every file of each damaged unit (a unit is the files of one stem, as key.json and key.joblib),
-    so that the stage fits that unit again and reuses the rest."""
-    stems = {Path(rel).stem for rel in damaged}
-    for f in units.iterdir():
-        if f.stem in stems:
-            f.unlink()
-    log(f"rebuilding {len(stems)} damaged unit(s): {', '.join(sorted(stems))}")
 
 
 def _changes(old: dict, new: dict) -> list[str]:
@@ -559,7 +298,7 @@ def _run_stage(
     units = root / UNITS_DIR / name
     damaged = damaged_units(units, (read_stage(root, name) or {}).get("units", {}))
     if damaged:
-        _heal(units, damaged, lambda text: log(f"[{name}] {text}"))
+        heal(units, damaged, lambda text: log(f"[{name}] {text}"))
     tmp = root / ".tmp" / f"{name}-{key[:16]}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

@@ -26,7 +26,7 @@ import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 from pydantic import BaseModel, ConfigDict, ValidationError  # noqa: E402
 
-from pipeline.engine import runner  # noqa: E402
+from pipeline.engine import declarations, records, runner  # noqa: E402
 from pipeline.engine.atomic import write_text  # noqa: E402
 from pipeline.engine.config import load_params  # noqa: E402
 from pipeline.engine.errors import ConfigError  # noqa: E402
@@ -123,8 +123,8 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
 
     rows = []
     for name in study.planning:
-        summary = pd.read_csv(runner.artefact(root / name, "planning", "planning"))
-        plans = pd.read_csv(runner.artefact(root / name, "planning", "plans"))
+        summary = pd.read_csv(declarations.artefact(root / name, "planning", "planning"))
+        plans = pd.read_csv(declarations.artefact(root / name, "planning", "plans"))
         solved = int(plans[plans.checker == motion_planning.COAL_STATES].solved.astype(bool).sum())
         for _, r in summary[summary.kind.isin(PLANNED)].iterrows():
             ratio, both = (
@@ -157,8 +157,8 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
     its stages took."""
     rows = []
     for name in study.robots:
-        runs = pd.read_csv(runner.artefact(root / name, "train", "runs"))
-        manifest = json.loads(runner.artefact(root / name, "generate", "manifest").read_text())
+        runs = pd.read_csv(declarations.artefact(root / name, "train", "runs"))
+        manifest = json.loads(declarations.artefact(root / name, "generate", "manifest").read_text())
         missing = [m for m in study.models if m not in set(runs.model)]
         if missing:
             raise ConfigError(
@@ -174,7 +174,7 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
                     "raw collision rate": manifest["raw_collision_rate"]["precise"],
                     "triangles": manifest["triangles"]["precise"],
                     "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
-                    "compute [min]": sum(runner.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
+                    "compute [min]": sum(records.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
                     "model": model,
                     "accuracy L = 0": r.acc_L0,
                     "L (validation)": r.chosen_L,
