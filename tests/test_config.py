@@ -253,16 +253,43 @@ def test_cli_missing_urdf_exit_2(tmp_path):
     assert not (tmp_path / "results" / "generate").exists()
 
 
-def test_plain_family_names_match_the_registry():
-    """config names the families without importing them; the registry and Table 1 are the truth."""
-    from pipeline.engine import config
-    from pipeline.learning.families import FAMILIES
-    from pipeline.learning.paper_results import ARCHITECTURES
+def test_a_family_is_one_registry_entry_and_reading_the_registry_imports_no_model_code(tmp_path):
+    """In a fresh interpreter: validating params imports neither scikit-learn, ConfigSpace nor torch; a toy
+    family added as one registry entry (a nearest-centroid classifier with one hyperparameter) is then a
+    valid search family of the params, gets its search space, and builds and fits an estimator."""
+    script = """
+import sys
+from dataclasses import replace
+from pipeline.learning import families
 
-    assert config.SEARCHED_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.space is not None)
-    assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)
-    assert set(config.SEARCHED_FAMILIES + config.NET_FAMILIES) == set(FAMILIES)
-    assert config.TABLE_ONE_L == tuple(sorted(a["L"] for a in ARCHITECTURES.values()))
+def space():
+    return [families._c("metric", ["euclidean", "manhattan"], "euclidean")]
+
+def build(c, fit):
+    from sklearn.neighbors import NearestCentroid
+    return NearestCentroid(metric=c["metric"])
+
+families.FAMILIES["centroid"] = replace(families.FAMILIES["lda"], name="centroid", short="NC", space=space, build=build, autosklearn=None)
+from pipeline.engine import config
+heavy = [m for m in ("sklearn", "ConfigSpace", "torch") if m in sys.modules]
+assert not heavy, heavy
+params, _ = config.load_params(sys.argv[1], "smoke")
+assert "centroid" in params.search.families
+import numpy as np
+from pipeline.learning.search.builder import build_estimator
+from pipeline.learning.search.spaces import configspace
+cs = configspace("centroid", seed=0)
+c = dict(cs.sample_configuration())
+X = np.random.default_rng(0).normal(size=(60, 3)); y = (X[:, 0] > 0).astype(int)
+assert build_estimator("centroid", c, 3).fit(X, y).score(X, y) > 0.8
+print("ok")
+"""
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["profiles"]["smoke"]["search"]["families"] = {"centroid": [1], "mlp": [0, 1]}
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    proc = subprocess.run([sys.executable, "-c", script, str(path)], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
 
 
 def test_a_stage_reads_only_the_params_it_declares():

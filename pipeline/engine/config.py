@@ -25,26 +25,14 @@ from pydantic import (
 )
 
 from pipeline.engine.errors import ConfigError
+from pipeline.learning.families import FAMILIES
+from pipeline.learning.paper_results import ARCHITECTURES
 
-# Plain names, so that validating params imports no model code and the FCL ground truth's cache key
-# covers no model module (tests check them against pipeline.learning.families and pipeline.learning.paper_results).
-SEARCHED_FAMILIES = (
-    "mlp",
-    "lda",
-    "gaussian_nb",
-    "random_forest",
-    "k_nearest_neighbors",
-    "libsvm_svc",
-    "gradient_boosting",
-    "xgboost",
-)
-NET_FAMILIES = (
-    "nerf",
-    "nerf_mlp",
-    "nerf_mlp_bn",
-    "mlp_torch",
-)  # the PyTorch networks of pipeline.learning.bodies (not searched)
-TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
+# Names from the one registry (pipeline.learning.families, which imports no model code until a space or an
+# estimator is built) and the paper's Table 1.
+SEARCHED_FAMILIES = tuple(name for name, f in FAMILIES.items() if f.space is not None)
+NET_FAMILIES = tuple(name for name, f in FAMILIES.items() if f.encodes)  # the PyTorch networks (not searched)
+TABLE_ONE_L = tuple(sorted(a["L"] for a in ARCHITECTURES.values()))  # the search L of each Table 1 MLP
 
 FamilyName = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
 Searched = Literal[SEARCHED_FAMILIES]  # families with a search space

@@ -23,22 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from ConfigSpace import (
-    CategoricalHyperparameter,
-    ConfigurationSpace,
-    EqualsCondition,
-    InCondition,
-    UniformFloatHyperparameter,
-    UniformIntegerHyperparameter,
-)
-from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
-from sklearn.naive_bayes import GaussianNB
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.neural_network import MLPClassifier
-from sklearn.svm import SVC
-
 from pipeline.learning.paper_results import ARCHITECTURES
+
+# ConfigSpace and each estimator are imported where a space or an estimator is built, so that reading the
+# registry (the params' validation, `status`) imports no model code.
 
 RF_TREES = 64  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 64 trees ~15 s
 HGB_MAX_ITER = 512
@@ -94,19 +82,31 @@ class Family:
 
 
 def _f(name, lo, hi, default, log=False):
+    from ConfigSpace import UniformFloatHyperparameter
+
     return UniformFloatHyperparameter(f"classifier:{name}", lo, hi, default_value=default, log=log)
 
 
 def _i(name, lo, hi, default, log=False):
+    from ConfigSpace import UniformIntegerHyperparameter
+
     return UniformIntegerHyperparameter(f"classifier:{name}", lo, hi, default_value=default, log=log)
 
 
 def _c(name, choices, default):
+    from ConfigSpace import CategoricalHyperparameter
+
     return CategoricalHyperparameter(f"classifier:{name}", list(choices), default_value=default)
 
 
 def _bool(value: Any) -> bool:
     return value in (True, "True")
+
+
+def _gnb(c, fit: Fit):
+    from sklearn.naive_bayes import GaussianNB
+
+    return GaussianNB()
 
 
 def _mlp_space():
@@ -142,6 +142,8 @@ def _mlp(c, fit: Fit):
             seed=fit.seed,
             device=e.device,
         )
+    from sklearn.neural_network import MLPClassifier
+
     return MLPClassifier(
         hidden_layer_sizes=hidden,
         activation=c["activation"],
@@ -168,6 +170,8 @@ def _mlp_paper(L: int) -> dict:
 
 
 def _lda_space():
+    from ConfigSpace import EqualsCondition
+
     shrinkage, factor = (
         _c("shrinkage", ["None", "auto", "manual"], "None"),
         _f("shrinkage_factor", 0.0, 1.0, 0.5),
@@ -181,6 +185,8 @@ def _lda_space():
 
 
 def _lda(c, fit: Fit):
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
     if c["shrinkage"] == "None":
         return LinearDiscriminantAnalysis(solver="svd", tol=c["tol"])
     return LinearDiscriminantAnalysis(
@@ -199,6 +205,8 @@ def _rf_space():
 
 
 def _rf(c, fit: Fit):
+    from sklearn.ensemble import RandomForestClassifier
+
     return RandomForestClassifier(
         n_estimators=RF_TREES,
         criterion=c["criterion"],
@@ -222,12 +230,16 @@ def _knn_space():
 
 
 def _knn(c, fit: Fit):
+    from sklearn.neighbors import KNeighborsClassifier
+
     return KNeighborsClassifier(
         n_neighbors=int(c["n_neighbors"]), weights=c["weights"], p=int(c["p"]), n_jobs=1
     )
 
 
 def _svc_space():
+    from ConfigSpace import EqualsCondition, InCondition
+
     kernel, degree, coef0 = (
         _c("kernel", ["rbf", "poly", "sigmoid"], "rbf"),
         _i("degree", 2, 5, 3),
@@ -247,6 +259,8 @@ def _svc_space():
 
 
 def _svc(c, fit: Fit):
+    from sklearn.svm import SVC
+
     return SVC(
         C=c["C"],
         kernel=c["kernel"],
@@ -263,6 +277,8 @@ def _svc(c, fit: Fit):
 
 
 def _gb_space():
+    from ConfigSpace import EqualsCondition, InCondition
+
     early, n_iter, frac = (
         _c("early_stop", ["off", "valid", "train"], "off"),
         _i("n_iter_no_change", 1, 20, 10),
@@ -282,6 +298,8 @@ def _gb_space():
 
 
 def _gb(c, fit: Fit):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
     early = c["early_stop"]
     return HistGradientBoostingClassifier(
         loss="log_loss",
@@ -366,7 +384,7 @@ FAMILIES: dict[str, Family] = {
             "gaussian_nb",
             "GNB",
             list,
-            lambda c, fit: GaussianNB(),
+            _gnb,
             "gaussian_nb",
             seeded=False,
             slow=False,
@@ -428,7 +446,7 @@ def family(name: str) -> Family:
         raise ValueError(f"unknown family {name!r}; choose one of {list(FAMILIES)}") from None
 
 
-def space_of(name: str, cs: ConfigurationSpace) -> None:
+def space_of(name: str, cs) -> None:
     """Add family `name`'s classifier hyperparameters to `cs`."""
     space = family(name).space
     if space is None:
