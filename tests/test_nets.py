@@ -171,16 +171,7 @@ def test_engine_matches_scikit_learn_on_the_same_configuration():
     epochs = 60
     ours, theirs = [], []
     for seed in (0, 1):
-        engine = TorchMLP(
-            (51,) * 3,
-            "relu",
-            1e-4,
-            1e-3,
-            None,
-            epochs=epochs,
-            patience=None,
-            seed=seed,
-        ).fit(X, y)
+        engine = TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, epochs=epochs, patience=None, seed=seed).fit(X, y)
         ref = MLPClassifier(
             (51,) * 3,
             activation="relu",
@@ -257,7 +248,7 @@ def test_patience_counts_epochs_and_keeps_the_best_weights():
 def test_engine_mlp_is_deterministic_per_seed():
     X, y = _field(800, 2)
     fits = [
-        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, epochs=20, patience=5, seed=s).fit(
+        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, batch_size=64, epochs=20, patience=5, seed=s).fit(
             X, y
         )
         for s in (7, 7, 8)
@@ -284,7 +275,7 @@ def test_device_cuda_or_a_clear_error():
     acc = {
         d: (
             TorchMLP(
-                (51,) * 3, "relu", 1e-4, 1e-3, 200, epochs=300, patience=20, device=d
+                (51,) * 3, "relu", 1e-4, 1e-3, batch_size=200, epochs=300, patience=20, device=d
             )
             .fit(X, y)
             .predict(Xt)

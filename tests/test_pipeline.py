@@ -485,13 +485,13 @@ def test_a_stage_that_writes_an_undeclared_file_fails_and_leaves_nothing(tmp_pat
     with pytest.raises(PipelineError, match=r"'\{\}.onnx': give the part"):
         declarations.artefact(tmp_path / "results", "export", "checker")
     ctx = runner.Context(
-        params,
-        resolved,
-        tmp_path / "out",
-        {"generate": tmp_path / "results" / "generate"},
-        tmp_path / "work",
-        1,
-        "encode",
+        params=params,
+        resolved=resolved,
+        out=tmp_path / "out",
+        inputs={"generate": tmp_path / "results" / "generate"},
+        work=tmp_path / "work",
+        n_jobs=1,
+        stage="encode",
     )
     with pytest.raises(
         PipelineError,

@@ -439,13 +439,13 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     ctx = Context(
-        DeclaredParams(params, declaration("report").params, "report"),
-        resolved,
-        out,
-        {d: root / d for d in report.DEPS},
-        tmp_path / "work",
-        1,
-        "report",
+        params=DeclaredParams(params, declaration("report").params, "report"),
+        resolved=resolved,
+        out=out,
+        inputs={d: root / d for d in report.DEPS},
+        work=tmp_path / "work",
+        n_jobs=1,
+        stage="report",
     )
     report.run(ctx)
     text = (out / "report.md").read_text()

@@ -110,7 +110,14 @@ def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
     selection.select(pd.DataFrame(rows)).to_csv(
         tmp_path / "train" / "selection.csv", index=False
     )  # what train writes beside it
-    return Context(params, resolved, tmp_path / "out", {"train": tmp_path / "train"}, tmp_path / "work", 1)
+    return Context(
+        params=params,
+        resolved=resolved,
+        out=tmp_path / "out",
+        inputs={"train": tmp_path / "train"},
+        work=tmp_path / "work",
+        n_jobs=1,
+    )
 
 
 def test_cspace_and_samplesize_name_an_untrained_model_before_any_work(tmp_path):

@@ -12,7 +12,7 @@ import numpy as np
 from pipeline.deployment import onnx_converters
 
 
-def logit_module(pipeline, dof: int, L: int):
+def logit_module(model, dof: int, L: int):
     """A float64 torch module q (n, dof) -> collision logit (n,), encoding included, for gradients: the
     PyTorch network itself, or a scikit-learn MLP Pipeline rebuilt layer by layer (selection, rescaling,
     dense layers). Raises ValueError for models without a gradient (trees, KNN, ...)."""
@@ -20,8 +20,8 @@ def logit_module(pipeline, dof: int, L: int):
 
     from pipeline.learning.encoding_layer import Encoding
 
-    pipeline = onnx_converters.scikit_learn(pipeline)
-    clf = pipeline[-1]
+    model = onnx_converters.scikit_learn(model)
+    clf = model[-1]
     if hasattr(clf, "module_"):
         return copy.deepcopy(clf.module_).double().eval()
     if type(clf).__name__ != "MLPClassifier":
@@ -31,8 +31,8 @@ def logit_module(pipeline, dof: int, L: int):
     return layers.Logit(
         [
             encoding,
-            layers.Columns(np.flatnonzero(pipeline["variance"].get_support())),
-            *_rescaling(layers, pipeline["rescaling"]),
+            layers.Columns(np.flatnonzero(model["variance"].get_support())),
+            *_rescaling(layers, model["rescaling"]),
             *_dense(clf),
         ]
     ).eval()

@@ -198,7 +198,7 @@ def draw_queries(
     return out
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class PlanResult:
     """One plan() query: whether it was solved, planning and simplification seconds and the checker's
     seconds within each, the validity calls and configurations asked, and the raw and simplified paths."""
@@ -322,13 +322,13 @@ def plan(
         simplified = np.array([as_array(x) for x in ss.getSolutionPath().getStates()])
     after = validator.totals()
     return PlanResult(
-        solved,
-        float(ss.getLastPlanComputationTime()),
-        simplify_seconds,
-        after_plan[2] - before[2],
-        after[2] - after_plan[2],
-        after[0] - before[0],
-        after[1] - before[1],
-        raw,
-        simplified,
+        solved=solved,
+        plan_seconds=float(ss.getLastPlanComputationTime()),
+        simplify_seconds=simplify_seconds,
+        checker_plan_seconds=after_plan[2] - before[2],
+        checker_simplify_seconds=after[2] - after_plan[2],
+        calls=after[0] - before[0],
+        configurations=after[1] - before[1],
+        raw=raw,
+        simplified=simplified,
     )

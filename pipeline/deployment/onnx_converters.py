@@ -10,42 +10,42 @@ import numpy as np
 from onnx import TensorProto
 
 
-def scikit_learn(pipeline):
+def scikit_learn(model):
     """The fitted Pipeline with scikit-learn's own classifier last: an MLP trained by the PyTorch engine
     (pipeline.learning.estimators.TorchMLP) holds its weights as a plain MLPClassifier, `mlp_`."""
     from sklearn.pipeline import Pipeline
 
-    clf = pipeline.steps[-1][1]
+    clf = model.steps[-1][1]
     return (
-        Pipeline([*pipeline.steps[:-1], (pipeline.steps[-1][0], clf.mlp_)])
+        Pipeline([*model.steps[:-1], (model.steps[-1][0], clf.mlp_)])
         if hasattr(clf, "mlp_")
-        else pipeline
+        else model
     )
 
 
-def prepared(pipeline):
+def prepared(model):
     """The fitted Pipeline as skl2onnx converts it, with the converters it needs registered: the
     scikit-learn classifier last (unwrapped), no 'passthrough' step (skl2onnx asks every step whether it is
     a classifier, which a string cannot answer), a binary LDA as its logistic twin; the quantile
     converter, XGBoost's and the tree-ensemble fix where its classifier needs them."""
     from sklearn.pipeline import Pipeline
 
-    pipeline = Pipeline(
+    model = Pipeline(
         [
             step
-            for step in scikit_learn(pipeline).steps
+            for step in scikit_learn(model).steps
             if not (isinstance(step[1], str) and step[1] == "passthrough")
         ]
     )
     _register_quantile()
-    kind = type(pipeline[-1]).__name__
+    kind = type(model[-1]).__name__
     if kind == "XGBClassifier":
         _register_xgboost()
     elif kind == "HistGradientBoostingClassifier":
         _ints_for_missing_flags()
     elif kind == "LinearDiscriminantAnalysis":
-        pipeline = Pipeline([*pipeline.steps[:-1], ("classifier", _as_logistic(pipeline[-1]))])
-    return pipeline
+        model = Pipeline([*model.steps[:-1], ("classifier", _as_logistic(model[-1]))])
+    return model
 
 
 def _register_xgboost() -> None:

@@ -68,18 +68,18 @@ def encoding_graph(dof: int, frequencies: np.ndarray) -> onnx.ModelProto:
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], ir_version=IR_VERSION)
 
 
-def sklearn_onnx(pipeline, dof: int, L: int) -> onnx.ModelProto:
+def sklearn_onnx(model, dof: int, L: int) -> onnx.ModelProto:
     """A fitted scikit-learn Pipeline that reads encoded float32 rows, behind the paper's encoding."""
     from skl2onnx import to_onnx
     from skl2onnx.common.data_types import FloatTensorType
 
-    pipeline = onnx_converters.prepared(pipeline)
+    model = onnx_converters.prepared(model)
     width = dof * (1 + 2 * L)
     body = to_onnx(
-        pipeline,
+        model,
         initial_types=[("X", FloatTensorType([None, width]))],
         target_opset={"": OPSET, "ai.onnx.ml": 3},
-        options={id(pipeline[-1]): {"zipmap": False}},
+        options={id(model[-1]): {"zipmap": False}},
     )
     body = onnx.compose.add_prefix(body, "m_")
     frequencies = encoding.frequencies(L, dof)
@@ -114,12 +114,12 @@ def torch_onnx(checker, dof: int) -> onnx.ModelProto:
     return onnx.load_from_string(buffer.getvalue())
 
 
-def export_model(pipeline, dof: int, L: int) -> onnx.ModelProto:
+def export_model(model, dof: int, L: int) -> onnx.ModelProto:
     """A trained model as one ONNX graph that reads raw joint angles (the encoding inside).
 
     Parameters
     ----------
-    pipeline : sklearn.pipeline.Pipeline
+    model : sklearn.pipeline.Pipeline
         The fitted model as train builds it: a scikit-learn (or xgboost) Pipeline reading encoded rows,
         or one whose last step holds a PyTorch network (`module_`) reading raw angles.
     dof : int
@@ -132,8 +132,8 @@ def export_model(pipeline, dof: int, L: int) -> onnx.ModelProto:
     onnx.ModelProto
         Input `q` (n, dof) float64 radians, output `probabilities` (n, 2) float32 (free, collision).
     """
-    clf = pipeline[-1]
-    return torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else sklearn_onnx(pipeline, dof, L)
+    clf = model[-1]
+    return torch_onnx(clf.module_, dof) if hasattr(clf, "module_") else sklearn_onnx(model, dof, L)
 
 
 def _rename_output(model: onnx.ModelProto, name: str) -> onnx.ModelProto:

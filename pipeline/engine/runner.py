@@ -79,7 +79,7 @@ class DeclaredParams:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Context:
     """What a stage's run() gets: validated params as far as it declared them (and their resolved plain form), its output folder
     (temporary until it returns), its upstream stages' final folders, a work folder that survives a
@@ -305,15 +305,15 @@ def _run_stage(
     work = root / ".work" / f"{name}-{key[:16]}"
     work.mkdir(parents=True, exist_ok=True)
     ctx = Context(
-        DeclaredParams(params, declaration(name).params, name),
-        resolved,
-        tmp,
-        {d: root / d for d in mod.DEPS},
-        work,
-        n_jobs or params.execution.n_jobs,
-        name,
-        root / UNITS_DIR / name,
-        part,
+        params=DeclaredParams(params, declaration(name).params, name),
+        resolved=resolved,
+        out=tmp,
+        inputs={d: root / d for d in mod.DEPS},
+        work=work,
+        n_jobs=n_jobs or params.execution.n_jobs,
+        stage=name,
+        units=root / UNITS_DIR / name,
+        part=part,
     )
     start = time.time()
     try:

@@ -74,10 +74,10 @@ def train_once(
     clf = NetClassifier(
         task["net"],
         task["L"],
-        "fixed",
-        task["epochs"],
-        task["batch_size"],
-        task["learning_rate"],
+        frequencies="fixed",
+        epochs=task["epochs"],
+        batch_size=task["batch_size"],
+        learning_rate=task["learning_rate"],
         seed=task["repeat"],
     )
     t = time.perf_counter()
