@@ -9,6 +9,7 @@ report-linked.md, the same text with links into report/, which the runner publis
 
 from __future__ import annotations
 
+import hashlib
 from typing import TYPE_CHECKING
 
 from pipeline.report.common import Study
@@ -52,6 +53,14 @@ OUTPUTS = {
     "figure": "{}.png",
 }
 PUBLISH = {"linked": "report"}  # the runner copies it into <results>/ under report's name after the commit
+
+
+def fingerprint(params) -> dict[str, str]:
+    """The report's prose templates (pipeline/report/templates/), which are text, not code: their hashes
+    key the report as its code does."""
+    from pipeline.report.common import TEMPLATES
+
+    return {t.name: hashlib.sha256(t.read_bytes()).hexdigest() for t in sorted(TEMPLATES.glob("*.md"))}
 
 
 def run(ctx: Context) -> dict:

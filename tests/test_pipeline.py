@@ -578,6 +578,19 @@ def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
     )
 
 
+def test_editing_a_prose_template_makes_the_report_alone_stale(tmp_path):
+    """The report's words live in pipeline/report/templates/: an edited template is in the report's key
+    (its fingerprint) as code is, and in no other stage's; `status` names the file."""
+    project, env = built_copy(tmp_path)
+    with (project / "pipeline" / "report" / "templates" / "planning.md").open("a") as fh:
+        fh.write("\nOne more sentence.\n")
+    status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
+    out = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
+    states = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines() if line.strip()}
+    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "fresh"), "report": "stale"}, out.stdout + out.stderr
+    assert "planning.md" in next(line for line in out.stdout.splitlines() if line.startswith("report "))
+
+
 def test_the_kernel_and_thread_pins_are_in_every_stage_key(monkeypatch):
     """Results built under other pins are stale: every stage computes with numpy (OpenBLAS) at least, so
     changing any one pin changes the key of every stage."""

@@ -9,7 +9,7 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from pipeline.deployment import motion_planning, plan_summaries, repairs
-from pipeline.report.common import Render, Study
+from pipeline.report.common import Render, Study, prose
 
 EDGE_SPEEDUP_TARGET = 2.0  # x: a learned validator in front of coal against coal alone, per state
 FRONTED = "learned + coal"  # the validators' kind of a learned checker in front of coal
@@ -120,108 +120,88 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     plt.close(fig)
 
 
-def _setting(p, fcl: pd.Series, models: dict) -> str:
-    """The paragraph that says how the planning experiment is set up."""
-    return (
-        f"The paper claims its checker's speed matters for motion planning; here it plans. {int(fcl.queries)} queries, the same for every checker: "
-        f"start and goal free by FCL on the precise model, the goal within {p.query_radius:g} rad per joint of its start, the straight edge between them colliding. "
-        f"OMPL's RRTConnect ({p.time_limit:g} s per query), then its path simplification (at most {p.simplify_limit:g} s, timed apart), edges checked every "
-        f"{p.resolution:g} rad. 'Per state' is OMPL's default (each interpolated state one call); 'batched edges' sends all of an edge's states in one call. "
-        f"Learned models: {models['lightest MLP']}, the exported MLP with the fewest weights (the MLPs' single-call times lie within one standard deviation of each other, so the fastest would change from run to run), and the exported model of best validation accuracy ({models['best']}), alone at their "
-        f"safe thresholds; {models['lightest MLP']} compiled in front of coal on the precise model: verified per state (coal answers every state short of the card's high threshold), "
-        f"as a cascade per state (free below the safe threshold, collision at or above the high one, coal in between) and learned first on edges at threshold {p.first_threshold:g} (coal confirms "
-        f"every edge it calls free). Every returned path is re-checked by FCL on the precise model every {p.recheck_step:g} rad per joint; the penetration is the joint-space "
-        f"length of its longest stretch inside collision. FCL here is the labels' own Python path (`SelfCollisionChecker`); '{motion_planning.COAL_STATES}' is the decision table's compiled exact checker, the same labels. "
-        f"One process, one thread, one run: compare ratios, not absolute times."
-    )
-
-
-def _speedups(plans: pd.DataFrame, s: pd.DataFrame) -> list[str]:
+def _fronted(plans: pd.DataFrame, s: pd.DataFrame) -> list[dict]:
     """Each validator with a learned checker in front of coal against coal alone per state: the median
-    planning time over the queries both solved, success and colliding paths, against the goal."""
+    planning time over the queries both solved, success, colliding paths, and whether it met the goal."""
     coal = s.loc[motion_planning.COAL_STATES]
-    out = []
+    rows = []
     for name, r in s[s.kind == FRONTED].iterrows():
         ratio, n = plan_summaries.speedup(plans, name, motion_planning.COAL_STATES)
         equal = r.success >= coal.success and not r["colliding paths"] > coal["colliding paths"]
-        reached = ratio >= EDGE_SPEEDUP_TARGET and equal
-        out.append(
-            f"- {name} plans {_times(ratio, 'coal alone per state')} (median planning time over the {n} queries both solved; goal at least "
-            f"{EDGE_SPEEDUP_TARGET:g}x at equal success with no more colliding paths: {'reached' if reached else 'missed'}); success {r.success:.0%} against "
-            f"{coal.success:.0%}, colliding paths {_share(r['colliding paths'])} against {_share(coal['colliding paths'])}, checker share of planning time "
-            f"{r['checker share']:.0%} against {coal['checker share']:.0%}"
-            + (
-                f"; it passed {r['states passed to coal']:.0%} of the states it was asked on to coal"
-                if not pd.isna(r.get("states passed to coal", np.nan))
-                else ""
-            )
-            + "."
+        passed = r.get("states passed to coal", np.nan)
+        rows.append(
+            {
+                "name": name,
+                "times": _times(ratio, "coal alone per state"),
+                "n": n,
+                "reached": bool(ratio >= EDGE_SPEEDUP_TARGET and equal),
+                "success": r.success,
+                "colliding": _share(r["colliding paths"]),
+                "share": r["checker share"],
+                "passed": None if pd.isna(passed) else passed,
+            }
         )
-    bound = 1 / max(1 - coal["checker share"], 1e-9)
-    return out + [
-        f"- Why not more: with coal alone the checks take {coal['checker share']:.0%} of planning time, so even free checks would plan at most {bound:.1f}x "
-        "faster, and a cascade still pays coal on every state it passes on (the shares above). "
-        "Planning times are over solved queries; a failure costs the time limit. Colliding paths are those FCL's fine re-check finds inside collision "
-        "between the planner's states: the planner's edge resolution, the same for every validator."
-    ]
+    return rows
 
 
-def _why(first: pd.Series, fcl: pd.Series, light: str) -> str:
-    """Why a learned-first edge validator saves what it saves: the share of FCL's edge time on colliding
-    edges, and how many edges the model passed on to coal."""
-    # the most a learned-first validator could save: the time on the edges that collide (a perfect
-    # model rejects those for nothing and passes every free edge on to the exact checker)
-    bound = 1 / max(1 - fcl["flagged time share"], 1e-9)
-    return (
-        f"- Edges: of the {int(fcl.edges):,} edges RRTConnect and the simplifier asked FCL's batched validator about, {fcl['edges flagged']:.0%} collided, "
-        f"taking {fcl['flagged time share']:.0%} of its edge time. A safe validator must still confirm every free edge exactly, so even a perfect model, "
-        f"rejecting every colliding edge for nothing and no free one, would save at most {bound:.2f}x of the edge checks. {light} rejected "
-        f"{first['edges flagged']:.0%} of its {int(first.edges):,} edges and passed {int(first['edges confirmed']):,} on to coal."
-    )
-
-
-def _alone(name: str, r: pd.Series) -> str:
-    """One learned model planning alone: its success, colliding paths and wrongly rejected endpoints."""
-    return (
-        f"- {name}: success {r.success:.0%}; "
-        + (
-            f"{r['colliding paths']:.0%} of its paths collide (worst penetration {r['worst penetration [rad]']:.3f} rad); "
-            if r.success > 0
-            else "no path to re-check; "
-        )
-        + f"start or goal wrongly called colliding in {int(r['endpoints rejected'])} of {int(r.queries)} queries: the price of planning on the model alone."
-    )
-
-
-def _repair(p, models: dict, rep: pd.DataFrame) -> str:
-    """The repair paragraph: descent on each logit against rejection sampling."""
-    mlp_repair = f"{repairs.DESCENT_PREFIX}{models['lightest MLP']})"
-    grad_ok = float(rep.loc[mlp_repair, "success"])
-    return (
-        f"With the TorchScript logit of {models['lightest MLP']} (the lightest exported MLP) and of {models['best with a gradient']} (the exported model of best "
-        f"validation accuracy with a gradient): {int(rep.loc[mlp_repair, 'configurations'])} colliding test configurations are descended along the normalised gradient of the logit ({p.repair.step:g} rad a step, at most {p.repair.max_steps} steps a round) "
-        f"until the logit is {p.repair.margin:g} below that of threshold {p.first_threshold:g}; FCL on the precise model confirms each, and a rejected one is pushed on with the margin doubled "
-        f"(up to {p.repair.rounds} rounds). The baseline draws {p.repair.samples} configurations in a box of half-width {p.repair.radius:g} rad around the colliding one, "
-        f"doubling it up to {p.repair.max_radius:g} rad, and keeps the nearest FCL-free draw. Descent on {models['lightest MLP']}'s logit succeeds on {grad_ok:.0%} "
-        f"(target at least {REPAIR_TARGET:.0%}: {'reached' if grad_ok >= REPAIR_TARGET else 'missed'})"
-        + "".join(
-            f"; on {m.removeprefix(repairs.DESCENT_PREFIX).rstrip(')')}'s, {r.success:.0%}"
-            for m, r in rep.iterrows()
-            if m.startswith(repairs.DESCENT_PREFIX) and m != mlp_repair
-        )
-        + f"; rejection sampling {rep.loc['rejection sampling', 'success']:.0%}."
-    )
-
-
-def _trajopt(p, light: str) -> str:
-    """The trajectory optimisation paragraph."""
-    o = p.trajopt
-    return (
-        f"Trajectory optimisation bends the straight path of each of the first {o.queries} queries ({o.waypoints} waypoints, {o.subdivisions} model "
-        f"states per segment, Adam at {o.learning_rate:g}, at most {o.iterations} steps) on a sharp softplus of {light}'s logit above "
-        f"its safe threshold's less {o.margin:g} (the model plans alone here) plus {o.smoothness:g} x the squared segment lengths; success means "
-        f"FCL's fine re-check finds no collision. RRTConnect's row is the batched-FCL planner above on the same queries."
-    )
+def _values(p, s: pd.DataFrame, plans: pd.DataFrame, models: dict, rep: pd.DataFrame) -> dict:
+    """What templates/planning.md states, computed: the setting, the speed-ups against coal, the edge
+    bound, the models alone, the repairs."""
+    coal = s.loc[motion_planning.COAL_STATES]
+    first_name = s.index[s.index.str.contains(motion_planning.FIRST_ON_EDGES)][0]
+    first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
+    light = models["lightest MLP"]
+    mlp_repair = f"{repairs.DESCENT_PREFIX}{light})"
+    return {
+        "p": p,
+        "queries": int(fcl.queries),
+        "light": light,
+        "best": models["best"],
+        "best_gradient": models["best with a gradient"],
+        "coal_states": motion_planning.COAL_STATES,
+        "target": EDGE_SPEEDUP_TARGET,
+        "fronted": _fronted(plans, s),
+        "coal": {
+            "success": coal.success,
+            "colliding": _share(coal["colliding paths"]),
+            "share": coal["checker share"],
+            # even free checks plan at most this much faster: the rest of planning stays
+            "bound": 1 / max(1 - coal["checker share"], 1e-9),
+        },
+        "edges": {
+            "asked": int(fcl.edges),
+            "flagged": fcl["edges flagged"],
+            "flagged_time": fcl["flagged time share"],
+            # the most a learned-first validator could save: the time on the edges that collide (a perfect
+            # model rejects those for nothing and passes every free edge on to the exact checker)
+            "bound": 1 / max(1 - fcl["flagged time share"], 1e-9),
+            "first_flagged": first["edges flagged"],
+            "first_edges": int(first.edges),
+            "first_confirmed": int(first["edges confirmed"]),
+        },
+        "alone": [
+            {
+                "name": name,
+                "success": r.success,
+                "colliding": r["colliding paths"],
+                "penetration": r["worst penetration [rad]"],
+                "rejected": int(r["endpoints rejected"]),
+                "queries": int(r.queries),
+            }
+            for name, r in s[s.kind == "learned alone"].iterrows()
+        ],
+        "repair": {
+            "configurations": int(rep.loc[mlp_repair, "configurations"]),
+            "light": float(rep.loc[mlp_repair, "success"]),
+            "target": REPAIR_TARGET,
+            "others": [
+                (m.removeprefix(repairs.DESCENT_PREFIX).rstrip(")"), r.success)
+                for m, r in rep.iterrows()
+                if m.startswith(repairs.DESCENT_PREFIX) and m != mlp_repair
+            ],
+            "rejection": rep.loc["rejection sampling", "success"],
+        },
+    }
 
 
 def _tables(
@@ -257,42 +237,5 @@ def section(study: Study) -> Render:
     )
     md = _tables(study, summary, repair, trajopt)
     plot_planning(summary, study.figure("planning"))
-    s = summary.set_index("checker")
-    first_name = s.index[s.index.str.contains(motion_planning.FIRST_ON_EDGES)][0]
-    first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
-    paragraphs = {
-        "setting": _setting(p, fcl, models),
-        "speedups": _speedups(plans, s),
-        "why": _why(first, fcl, models["lightest MLP"]),
-        "alone": [_alone(name, r) for name, r in s[s.kind == "learned alone"].iterrows()],
-        "repair": _repair(p, models, repair_table(repair)),
-        "trajopt": _trajopt(p, models["lightest MLP"]),
-    }
-
-    def render(prefix: str) -> list[str]:
-        return [
-            "",
-            "## Motion planning with the checkers (beyond the paper)",
-            "",
-            paragraphs["setting"],
-            "",
-            *paragraphs["speedups"],
-            paragraphs["why"],
-            *paragraphs["alone"],
-            "",
-            md["planning"],
-            "",
-            f"![planning time against success]({prefix}planning.png)",
-            "",
-            "### Gradients at work: repair and trajectory optimisation",
-            "",
-            paragraphs["repair"],
-            "",
-            md["repair"],
-            "",
-            paragraphs["trajopt"],
-            "",
-            md["trajopt"],
-        ]
-
-    return render
+    values = _values(p, summary.set_index("checker"), plans, models, repair_table(repair))
+    return lambda prefix: prose("planning", **values, tables=md, prefix=prefix)
