@@ -8,7 +8,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import DEPLOYED_L, Render, Study
+from pipeline.report.common import DEPLOYED_L, Render, Study, prose
 
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
 TARGET_VS_FCL = 10  # x: a learned checker's single call against FCL precise's (the paper's MLP9: 6.6x)
@@ -252,46 +252,27 @@ def section(study: Study) -> Render:
         "Verified mode (coal confirms every answer short of the high threshold) against coal alone",
     )
     plot_timing(timing, study.figure("timing"))
-    sentences = timing_sentences(timing)
-    advice = recommendation(timing)
-    step = ctx.params.timing.segment_step
-
-    def render(prefix: str) -> list[str]:
-        lines = [
-            "",
-            "## Which checker: time and errors against FCL (paper Fig. times)",
-            "",
-            "One process, one thread, the same test configurations for every checker, in one run: each exported model (encoding inside, raw radians in) at its "
-            "deployed L through ONNX Runtime and, for the MLPs and networks, compiled (`pipeline.deployment.compiled`), each called as a planner calls it (`LearnedChecker.check`, input checks included); "
-            "each compiled model in front of coal on the precise model, as a cascade (free below its card's safe threshold, collision at or above its high threshold, chosen on validation "
-            "so that the bound on free configurations called colliding is within `export.cascade_fpr`; coal answers in between) and verified (no low threshold: coal answers everything short of the high one); "
-            "the checkers retrained at the paper's scale ('(pool)'), FCL on both models of the robot through two paths (forward kinematics included): "
-            "the labels' own Python path (numpy FK, a numpy bounding-volume pass, one fcl.collide per pair) and, compiled, Pinocchio's forward kinematics with coal, an FCL fork "
-            "(every pair's boxes recomputed each call over the same meshes and allowed-collision matrix, one C++ call a configuration, early exit; `pipeline.labelling.fast_exact`, the same labels), and conservative sphere covers of the precise "
-            "model (every triangle inside a sphere of its link, the matrix's pairs by centre distance, vectorised; `pipeline.deployment.spheres`). Accuracy and error "
-            "rates are on the whole test split at each checker's operating point: a learned model at its card's safe threshold; the exact and sphere checkers "
-            "against the labels (FCL on the precise model). Sorted by single-call time.",
-            "",
-            advice,
-            "",
-        ]
-        lines += [f"- {t}" for t in sentences]
-        lines += ["", md, "", f"![time per configuration]({prefix}timing.png)"]
-        lines += ["", "### Verified mode (beyond the paper)", ""]
-        if verified.empty:
-            return lines + ["No model was exported, so none runs in verified mode."]
-        v = verified.iloc[0]
-        lines += [
-            f"{v.model} (the compiled model of best validation accuracy, engine {v.engine}) answers collision above its card's high threshold; every other configuration is checked by coal on the precise model, "
-            "so no collision is reported free; only its false positives above that threshold remain. One configuration per call, against coal alone on the same configurations: "
-            + "; ".join(
-                f"{w}: {_ratio(r['speed-up'])} coal alone, {r['sent to coal']:.0%} sent to coal, {r['false negatives']} false negatives, {r['false positives']} false positives"
+    values = {
+        "advice": recommendation(timing),
+        "sentences": timing_sentences(timing),
+        "table": md,
+        "step": ctx.params.timing.segment_step,
+        "verified": None
+        if verified.empty
+        else {
+            "model": verified.iloc[0].model,
+            "engine": verified.iloc[0].engine,
+            "workloads": [
+                {
+                    "name": w,
+                    "ratio": _ratio(r["speed-up"]),
+                    "sent": r["sent to coal"],
+                    "fn": r["false negatives"],
+                    "fp": r["false positives"],
+                }
                 for w, r in verified.iterrows()
-            )
-            + f". The joint-space segments are straight edges between random configurations, checked every {step:g} rad, as a planner checks an edge.",
-            "",
-            md_verified,
-        ]
-        return lines
-
-    return render
+            ],
+        },
+        "verified_table": md_verified,
+    }
+    return lambda prefix: prose("timing", **values, prefix=prefix)
