@@ -80,11 +80,11 @@ def main() -> None:
             }
     print(json.dumps(results, indent=2))
     print(
-        f"\n{'robot, geometry':<40}{'triangles':>10}{'coll.':>7}{'ours cfg/s':>12}{'1 core':>9}{'1c chunks':>10}{'naive':>9}{'ratio':>8}  agree"
+        f"\n{'robot, geometry':<40}{'triangles':>10}{'coll.':>7}{'ours cfg/s':>12}{'1 core':>9}{'1c chunks':>10}{'naive':>9}{'ratio':>8}  agree"  # noqa: E501
     )
     for g, r in results.items():
         print(
-            f"{g:<40}{r['triangles']:>10,}{r['collision_rate']:>7}{r['ours_all_cores_cfg_s']:>12,}{r['ours_one_core_batch_cfg_s']:>9,}{r['ours_one_core_500_chunks_cfg_s']:>10,}{r['naive_cfg_s']:>9,}{r['ratio_vs_naive']:>7}x  {r['labels_agree_with_naive']}"
+            f"{g:<40}{r['triangles']:>10,}{r['collision_rate']:>7}{r['ours_all_cores_cfg_s']:>12,}{r['ours_one_core_batch_cfg_s']:>9,}{r['ours_one_core_500_chunks_cfg_s']:>10,}{r['naive_cfg_s']:>9,}{r['ratio_vs_naive']:>7}x  {r['labels_agree_with_naive']}"  # noqa: E501
         )
 
 

@@ -74,7 +74,8 @@ def dask_ratio() -> None:
         seconds[n] = time.perf_counter() - t
         tasks = json.loads((root / "train" / "stage.json").read_text())["summary"]["runs"]
     print(
-        f"train stage, {tasks} tasks: 1 Dask worker {seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up {seconds[1] / seconds[2]:.2f}x"
+        f"train stage, {tasks} tasks: 1 Dask worker {seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} "
+        f"s, speed-up {seconds[1] / seconds[2]:.2f}x"
     )
     shutil.rmtree(work)
 

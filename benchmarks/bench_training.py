@@ -96,7 +96,8 @@ def main() -> None:
         {k for r in rows for k in r if k != "network"}, key=lambda c: (not c.startswith("scikit"), c)
     )
     print(
-        f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} epochs (NeRF networks: a quarter of the rows, 1 epoch)"
+        f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} "
+        f"epochs (NeRF networks: a quarter of the rows, 1 epoch)"
     )
     print("| network | " + " | ".join(columns) + " |")
     print("|---|" + "---|" * len(columns))
@@ -110,7 +111,8 @@ def main() -> None:
         if "scikit-learn, batch 200" in r:
             best = max(v for k, v in r.items() if k.startswith("engine cpu"))
             print(
-                f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x"
+                f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x "
+                f"scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x"
             )
     if args.out:
         with open(args.out, "w") as f:

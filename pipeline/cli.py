@@ -86,7 +86,8 @@ def _add_check(sub) -> None:
 def _add_robots(sub) -> None:
     r = sub.add_parser(
         "robots",
-        help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md",
+        help="the study across robots: each robot of robots.yaml through train, "
+        "then gains.csv, gains.png and report.md",
     )
     r.add_argument(
         "--file",
@@ -109,7 +110,8 @@ def _add_robots(sub) -> None:
 def _add_compare(sub) -> None:
     c = sub.add_parser(
         "compare",
-        help="two report folders (two runs): equal cells per table and the corrected verdicts; exit 1 when a verdict differs",
+        help="two report folders (two runs): equal cells per table and the corrected verdicts; "
+        "exit 1 when a verdict differs",
     )
     c.add_argument("a", type=Path, help="a report folder (e.g. results/report)")
     c.add_argument("b", type=Path, help="the other")
@@ -180,7 +182,8 @@ def _stages(args) -> int:
         root = args.root
         params, resolved, source = runner.built_with(root)
         print(
-            f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file"
+            f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); "
+            f"--params FILE compares with a file"
         )
     else:
         args.params = args.params or Path("params.yaml")
@@ -220,7 +223,8 @@ def _check(args) -> int:
     for w in caught[:1]:
         print(f"warning: {w.message}", file=sys.stderr)
     print(
-        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}, engine {lc.engine}; joints {', '.join(lc.joints)}"
+        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode "
+        f"{lc.mode}, engine {lc.engine}; joints {', '.join(lc.joints)}"
     )
     for pi, h in zip(p, hit):
         print(f"{'collision' if h else 'free':<9} p={pi:.4f}")

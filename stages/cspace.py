@@ -52,7 +52,8 @@ def run(ctx: Context) -> dict:
     raw_only = [m for m in p.models if cmp.loc[m].chosen_L == 0]
     if raw_only:
         raise ConfigError(
-            f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded map; add an L > 0 to encode.L (and train.net_L for networks)"
+            f"cspace.models: {raw_only} were trained at L = 0 only, so they have no encoded "
+            f"map; add an L > 0 to encode.L (and train.net_L for networks)"
         )
     bot = dataset.labelled_robot(ctx.input("generate", "manifest"), pr.urdf, pr.packages)
     fcl = dataset.labels_checker(ctx.input("generate", "manifest"), bot, "precise")

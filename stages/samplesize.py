@@ -1,12 +1,14 @@
 """samplesize: the paper's Fig. "acc_vs_datano". A fresh pool of FCL-labelled, balanced training rows
 (seed `samplesize.seed`, the main dataset's allowed-collision matrix); the paper's MLP of
-`samplesize.net_mlp` (PyTorch, stopped by train.convergence as the train stage's trainings) trained `trials` times on the first n rows for each size,
+`samplesize.net_mlp` (PyTorch, stopped by train.convergence as the train stage's trainings) trained `trials`
+times on the first n rows for each size,
 at L = 0 and at the L the train stage chose on validation for that MLP (MLP<net_mlp> (paper)); scored on
 the main dataset's test and validation splits, so every size is judged on the same rows. Then the gain at
 the paper's scale, measured: each of `scale_models` retrained on the whole pool (its train task, every
 row) at L = 0 and at its best encoded L, `scale_repeats` paired repeats (seed i at both L).
 
-Writes runs.csv (n_train, L, trial, updates run, whether they hit the cap, train / test / validation accuracy, fit seconds), summary.csv
+Writes runs.csv (n_train, L, trial, updates run, whether they hit the cap, train / test / validation accuracy,
+fit seconds), summary.csv
 (per size and L: mean and std of train and test accuracy and of their gap), fit.json (per L, the
 power law a - b n^-c fitted to the mean test accuracy, and its value at `extrapolate_to` rows) and
 scale.csv (one row per scale model, L and repeat, as train's runs.csv).
@@ -125,8 +127,13 @@ def run(ctx: Context) -> dict:
         columns=None if scaled else ["model", "L", "repeat"],  # no scale models: the header alone
     )
     scale_runs.sort_values(["model", "L", "repeat"]).to_csv(ctx.output("scale"), index=False)
-    gains = {} if not scaled else dict(
-        (r.model, round(r.gain_points, 2)) for r in statistics.compare(scale_runs, ctx.params.report.alpha).itertuples()
+    gains = (
+        {}
+        if not scaled
+        else dict(
+            (r.model, round(r.gain_points, 2))
+            for r in statistics.compare(scale_runs, ctx.params.report.alpha).itertuples()
+        )
     )
     summary = _write_curve(ctx, sample_size.runs_table(rows))
     fits = sample_size.fits(summary, p.extrapolate_to)

@@ -24,7 +24,8 @@ Writes verified.csv (per workload: configurations, collision rate, share sent to
 configuration verified and coal alone, speed-up, false negatives) and timing.csv: checker, kind (model /
 model at scale / cascade / verified / exact / spheres), engine (onnx / compiled / compiled + coal / python
 / coal / numpy), L, training rows, test accuracy, FN and FP rates at the operating point, the share of
-test configurations sent to coal, mean and std microseconds per single call, microseconds per configuration in batches of `batch`,
+test configurations sent to coal, mean and std microseconds per single call, microseconds per configuration in
+batches of `batch`,
 the batch speed-up over single calls, how many single calls were timed (each checker gets at most
 `max_seconds` per measurement), gradient and training data.
 """

@@ -43,7 +43,7 @@ def joint(
 ) -> str:
     limit = '<limit lower="-3.2" upper="3.2" effort="1" velocity="1"/>' if kind == "revolute" else ""
     ax = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
-    return f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>{ax}{limit}</joint>'
+    return f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}"/>{ax}{limit}</joint>'  # noqa: E501
 
 
 @pytest.fixture

@@ -97,8 +97,10 @@ def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
 def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
     body = (
         '<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
-        '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
-        '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
+        '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 '
+        '0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
+        '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 '
+        '0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
         '<joint name="spin" type="continuous"><parent link="c"/><child link="d"/><axis xyz="0 0 1"/></joint>'
     )
     path = tmp_path / "limits.urdf"
@@ -161,7 +163,8 @@ def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
     """A fixed primitive at the origin and a 1 cm sphere carried on a circle of radius d around the z axis."""
     body = (
         f'<link name="base"><collision>{base}</collision></link>'
-        '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>'
+        '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 '
+        '0.01"/></geometry></collision></link>'
         '<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>'
         + joint("turn", "base", "arm")
         + joint("weld", "arm", "tip", "fixed", xyz=(d, 0, 0))
@@ -229,7 +232,7 @@ def test_never_colliding_robots_stop_with_a_clear_error(tmp_path, toy_urdf):
     (tmp_path / "w").mkdir()
     with pytest.raises(
         RobotError,
-        match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)",
+        match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)",  # noqa: E501
     ):
         dataset.label_until_balanced(
             [straight], 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False

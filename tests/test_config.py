@@ -269,7 +269,8 @@ def build(c, fit):
     from sklearn.neighbors import NearestCentroid
     return NearestCentroid(metric=c["metric"])
 
-families.FAMILIES["centroid"] = replace(families.FAMILIES["lda"], name="centroid", short="NC", space=space, build=build, autosklearn=None)
+lda = families.FAMILIES["lda"]
+families.FAMILIES["centroid"] = replace(lda, name="centroid", short="NC", space=space, build=build, autosklearn=None)
 from pipeline.engine import config
 heavy = [m for m in ("sklearn", "ConfigSpace", "torch") if m in sys.modules]
 assert not heavy, heavy
@@ -302,7 +303,7 @@ def test_a_stage_reads_only_the_params_it_declares():
     assert view.execution is params.execution  # where work runs: readable by every stage, keyed by none
     with pytest.raises(
         PipelineError,
-        match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare",
+        match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare",  # noqa: E501
     ):
         view.generate.n_train  # noqa: B018 (the read itself must raise)
     with pytest.raises(PipelineError, match="reads params key 'report'"):

@@ -142,7 +142,8 @@ def test_torch_export_matches_the_model(net, frequencies):
 )
 def test_compiled_program_answers_as_the_onnx_graph(model):
     """The compiled forward pass against ONNX Runtime on the model's exported graph, 5,000 configurations:
-    scikit-learn MLPs (tanh) behind every rescaling with a gradient (shift and scale; a row norm; none), the PyTorch networks with batch norm folded in and NeRF's skip connection, learned frequencies;
+    scikit-learn MLPs (tanh) behind every rescaling with a gradient (shift and scale; a row norm; none), the
+    PyTorch networks with batch norm folded in and NeRF's skip connection, learned frequencies;
     probabilities within compiled.TOLERANCE, from the file the export stage writes."""
     import copy
 

@@ -1,4 +1,5 @@
-"""The PyTorch networks (pipeline.learning.bodies, encoding_layer, training, estimators): shapes and layers for every L, the skip path, batch-norm order,
+"""The PyTorch networks (pipeline.learning.bodies, encoding_layer, training, estimators): shapes and layers for
+every L, the skip path, batch-norm order,
 training lowers the loss, seeds repeat, learned frequencies move; the encoding layer against the numpy
 reference of the paper's equation (1)."""
 
@@ -226,9 +227,13 @@ def test_patience_counts_epochs_and_keeps_the_best_weights():
     # tenth of the step, from the best weights; it still ends on the best held-out loss it saw.
     torch.manual_seed(0)
     body = build("relu64x64", 4)
-    cut = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=100, patience=3, decays=1)
+    cut = train_module(
+        body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=100, patience=3, decays=1
+    )
     assert cut.heldout_curve[: len(done.heldout_curve)] == pytest.approx(done.heldout_curve, rel=1e-6)
-    assert cut.n_updates >= done.n_updates + 3 * per_epoch and cut.n_updates - cut.best_update >= 3 * per_epoch
+    assert (
+        cut.n_updates >= done.n_updates + 3 * per_epoch and cut.n_updates - cut.best_update >= 3 * per_epoch
+    )
     with torch.no_grad():
         kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
     assert kept == pytest.approx(min(cut.heldout_curve), rel=1e-5)
@@ -248,9 +253,7 @@ def test_patience_counts_epochs_and_keeps_the_best_weights():
 def test_engine_mlp_is_deterministic_per_seed():
     X, y = _field(800, 2)
     fits = [
-        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, batch_size=64, epochs=20, patience=5, seed=s).fit(
-            X, y
-        )
+        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, batch_size=64, epochs=20, patience=5, seed=s).fit(X, y)
         for s in (7, 7, 8)
     ]
     assert all(np.array_equal(a, b) for a, b in zip(fits[0].mlp_.coefs_, fits[1].mlp_.coefs_))
@@ -274,9 +277,7 @@ def test_device_cuda_or_a_clear_error():
     Xt, yt = _field(2000, 4)
     acc = {
         d: (
-            TorchMLP(
-                (51,) * 3, "relu", 1e-4, 1e-3, batch_size=200, epochs=300, patience=20, device=d
-            )
+            TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, batch_size=200, epochs=300, patience=20, device=d)
             .fit(X, y)
             .predict(Xt)
             == yt

@@ -83,7 +83,11 @@ def test_cache_hit_miss_and_status(tmp_path, tiny):
     assert did == {"generate": False, "encode": False} and all("nothing to do" in l for l in logs)
     params2, resolved2 = tiny(encode={"L": [0, 1, 3]})
     states = {s: st for s, st, _ in runner.status(tmp_path / "results", resolved2, params2)}
-    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "missing"), "generate": "fresh", "encode": "stale"}
+    assert states == {
+        **dict.fromkeys(declarations.STAGE_ORDER, "missing"),
+        "generate": "fresh",
+        "encode": "stale",
+    }
     why = dict((s, w) for s, _, w in runner.status(tmp_path / "results", resolved2, params2))["encode"]
     assert "params changed: encode" in why
     did, _ = run(tmp_path, params2, resolved2, ["encode"])
@@ -252,7 +256,8 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
         [
             sys.executable,
             "-c",
-            f"import time; from pathlib import Path; from pipeline.engine.runner import results_lock\nwith results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)",
+            f"import time; from pathlib import Path; from pipeline.engine.runner import results_lock\nwith "
+            f"results_lock(Path({str(root)!r})):\n print('held', flush=True); time.sleep(60)",
         ],
         cwd=ROOT,
         stdout=subprocess.PIPE,
@@ -321,10 +326,11 @@ def built_copy(tmp_path, root: str = "results/smoke", tweak: str = ""):
     # the CLI's kernel pins (pipeline/__main__.py) are in the keys of the stages that run torch
     env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(project)}
     script = (
-        f"from pipeline.engine import runner; from pipeline.engine.config import load_params; import json, pathlib, yaml\n"
+        f"from pipeline.engine import runner; from pipeline.engine.config import load_params; "
+        f"import json, pathlib, yaml\n"
         f"p, r = load_params('params.yaml', 'smoke')\n{tweak}\n"
         f"for name, part in runner.stage_parts(r, p).items():\n"
-        f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"
+        f" d = pathlib.Path({root!r}) / name; d.mkdir(parents=True); (d / 'stage.json').write_text(json.dumps({{**part, 'finished': 'now'}}))\n"  # noqa: E501
         f" (d / 'params.resolved.yaml').write_text(yaml.safe_dump(r))"
     )
     subprocess.run([sys.executable, "-c", script], cwd=project, env=env, check=True)
@@ -352,7 +358,9 @@ def test_code_key_covers_indirect_imports_and_status_names_the_file(tmp_path):
     errors.write_text(source + "\nEDITED = 1\n")
     stale = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True).stdout.splitlines()
     importers = {
-        s for s in declarations.STAGE_ORDER if "pipeline/engine/errors.py" in code_keys.code_closure(f"stages.{s}")
+        s
+        for s in declarations.STAGE_ORDER
+        if "pipeline/engine/errors.py" in code_keys.code_closure(f"stages.{s}")
     }
     assert len(stale) == len(declarations.STAGE_ORDER), stale
     for name, line in zip(declarations.STAGE_ORDER, stale):  # status lists the stages in order
@@ -562,7 +570,8 @@ def test_order_comes_from_deps():
 
 
 def test_editing_the_runner_config_and_report_leaves_generate_fresh(tmp_path):
-    """A copy of the project: the runner (its four modules), the config and the report code each gain a line of real code;
+    """A copy of the project: the runner (its four modules), the config and the report code each gain a line of
+    real code;
     generate (and every stage but the report) stays fresh, as no stage computes with the runner or the
     config, while the report's key moves."""
     project, env = built_copy(tmp_path)
@@ -587,7 +596,9 @@ def test_editing_a_prose_template_makes_the_report_alone_stale(tmp_path):
     status = [sys.executable, "-m", "pipeline", "status", "--profile", "smoke"]
     out = subprocess.run(status, cwd=project, env=env, capture_output=True, text=True)
     states = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines() if line.strip()}
-    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "fresh"), "report": "stale"}, out.stdout + out.stderr
+    assert states == {**dict.fromkeys(declarations.STAGE_ORDER, "fresh"), "report": "stale"}, (
+        out.stdout + out.stderr
+    )
     assert "planning.md" in next(line for line in out.stdout.splitlines() if line.startswith("report "))
 
 

@@ -259,11 +259,12 @@ def package_robot(root: Path) -> tuple[Path, dict[str, Path]]:
         "hub": '<origin xyz="0 0 0.09"/><geometry><cylinder radius="0.03" length="0.18"/></geometry>',
         "mount": None,
         "bar": (
-            f'<visual><origin xyz="0.125 0 0"/><geometry><mesh filename="{mesh}unit_cube.stl" scale="0.25 0.01 0.01"/></geometry></visual>'
+            f'<visual><origin xyz="0.125 0 0"/><geometry><mesh filename="{mesh}unit_cube.stl" '
+            f'scale="0.25 0.01 0.01"/></geometry></visual>'
             '<collision><origin xyz="0.125 0 0"/><geometry><box size="0.25 0.01 0.01"/></geometry></collision>'
         ),
         "upper": (
-            f'<visual><origin rpy="0 -1.5707963267948966 0"/><geometry><mesh filename="{mesh}arm_x.obj"/></geometry></visual>'
+            f'<visual><origin rpy="0 -1.5707963267948966 0"/><geometry><mesh filename="{mesh}arm_x.obj"/></geometry></visual>'  # noqa: E501
             '<collision><origin xyz="0 0 0.15"/><geometry><box size="0.04 0.04 0.3"/></geometry></collision>'
         ),
         "fore": (

@@ -410,8 +410,8 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     )
     lines = timing_section.timing_sentences(timing)
     assert (
-        "MLP3 (ONNX Runtime), answers one configuration in 10.0 µs: 40.0x faster than FCL precise through the labels' Python path"
-        in lines[0]
+        "MLP3 (ONNX Runtime), answers one configuration in 10.0 µs: 40.0x faster than FCL "
+        "precise through the labels' Python path" in lines[0]
     )
     assert (
         "and 4.0x faster than the same meshes and matrix through Pinocchio's FK and coal, compiled (40 µs)"
@@ -728,14 +728,27 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
     jitter = np.array([0.0005, -0.0005, 0.0003, -0.0003])
     planted = {
         ("MLP3 (paper)", "mlp", "paper"): paper.COMPARISON_MLP["MLP3"][:2],
-        ("XGB3", "xgboost", "searched"): tuple(v - 0.01 for v in paper.COMPARISON_OTHER["gradient_boosting"][:2]),
+        ("XGB3", "xgboost", "searched"): tuple(
+            v - 0.01 for v in paper.COMPARISON_OTHER["gradient_boosting"][:2]
+        ),
         ("MLP1", "mlp", "searched"): (0.9, 0.91),
     }
     rows = [
         {
-            "model": m, "family": f, "architecture": a, "frequencies": "fixed", "search_L": 3, "L": L, "repeat": r,
-            "validation_accuracy": acc + jitter[r], "test_accuracy": acc + jitter[r], "false_negative_rate": 0.05,
-            "false_positive_rate": 0.05, "train_accuracy": acc, "fit_seconds": 1.0, "predict_us_per_sample": 1.0,
+            "model": m,
+            "family": f,
+            "architecture": a,
+            "frequencies": "fixed",
+            "search_L": 3,
+            "L": L,
+            "repeat": r,
+            "validation_accuracy": acc + jitter[r],
+            "test_accuracy": acc + jitter[r],
+            "false_negative_rate": 0.05,
+            "false_positive_rate": 0.05,
+            "train_accuracy": acc,
+            "fit_seconds": 1.0,
+            "predict_us_per_sample": 1.0,
             "n_train_rows": 1000,
         }
         for (m, f, a), (without, with_) in planted.items()
@@ -745,8 +758,16 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
     runs = pd.DataFrame(rows)
     table = beside_paper.beside_table(runs, statistics.compare(runs, 0.05))
     assert list(table.columns) == ["MLP3 (paper)", "XGB3"]  # MLP1 (searched) has no paper row
-    assert table.loc["without: within 0.5 points", "MLP3 (paper)"] == "yes" == table.loc["with: within 0.5 points", "MLP3 (paper)"]
-    assert table.loc["without: within 0.5 points", "XGB3"] == "no" == table.loc["with: within 0.5 points", "XGB3"]
+    assert (
+        table.loc["without: within 0.5 points", "MLP3 (paper)"]
+        == "yes"
+        == table.loc["with: within 0.5 points", "MLP3 (paper)"]
+    )
+    assert (
+        table.loc["without: within 0.5 points", "XGB3"]
+        == "no"
+        == table.loc["with: within 0.5 points", "XGB3"]
+    )
     d = 100 * jitter - 1.0
     half = stats.t.ppf(0.975, 3) * d.std(ddof=1) / 2
     assert table.loc["with: difference [points]", "XGB3"] == round(d.mean(), 2)

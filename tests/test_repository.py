@@ -167,7 +167,9 @@ def test_the_params_table_names_the_stages_keyed_on_each_section():
         out = []
         for stage in declarations.STAGE_ORDER:
             for p in declarations.declaration(stage).params:
-                out += [stage] if p == section else [f"{stage} (`{p}`)"] if p.startswith(section + ".") else []
+                out += (
+                    [stage] if p == section else [f"{stage} (`{p}`)"] if p.startswith(section + ".") else []
+                )
         return ", ".join(out) or "none"
 
     rows = {}
@@ -186,7 +188,6 @@ def test_every_artefact_file_name_is_spelt_once():
     the path). Drivers outside the stages (the robots study) name their own files."""
     import ast
 
-
     declared = {
         pattern: stage
         for stage in declarations.STAGE_ORDER
@@ -194,7 +195,9 @@ def test_every_artefact_file_name_is_spelt_once():
         if "{}" not in pattern
     }
     spelt = []
-    closure = sorted({f for stage in declarations.STAGE_ORDER for f in code_keys.code_closure(f"stages.{stage}")})
+    closure = sorted(
+        {f for stage in declarations.STAGE_ORDER for f in code_keys.code_closure(f"stages.{stage}")}
+    )
     for path in (ROOT / f for f in closure):
         tree = ast.parse(path.read_text())
         outputs = [
@@ -318,7 +321,7 @@ def test_the_module_map_check_sees_a_missing_and_an_extra_module(tmp_path: Path)
     for f in ("pipeline/__init__.py", "pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"):
         (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / f).write_text("")
-    text = "# X\n\n## Module map\n\n| module | what |\n|---|---|\n| `pipeline/a.py` | a |\n| `pipeline/gone.py` | g |\n\n## Next\n| `stages/s.py` | s |\n"
+    text = "# X\n\n## Module map\n\n| module | what |\n|---|---|\n| `pipeline/a.py` | a |\n| `pipeline/gone.py` | g |\n\n## Next\n| `stages/s.py` | s |\n"  # noqa: E501
     listed = set(documented_modules(text))
     actual = python_modules(tmp_path)
     assert actual == {"pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"}

@@ -52,7 +52,11 @@ def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> N
     results folder; fail if the run ends first (then nothing was interrupted)."""
     root = params.parent / "results"
     proc = subprocess.Popen(
-        cli(params, "train"), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        cli(params, "train"),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
     )
     deadline = time.time() + timeout
     while len(list(root.glob(pattern))) < count:

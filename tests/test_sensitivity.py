@@ -69,7 +69,9 @@ def test_a_row_whose_accuracy_rises_with_longer_training_is_not_converged():
     half = stats.t.ppf(0.975, REPEATS - 1) * d.std(ddof=1) / np.sqrt(REPEATS)
     row = t.loc[("MLP3 (paper)", 1)]
     assert row.change_points == pytest.approx(100 * d.mean())
-    assert (row.ci_low_points, row.ci_high_points) == pytest.approx((100 * (d.mean() - half), 100 * (d.mean() + half)))
+    assert (row.ci_low_points, row.ci_high_points) == pytest.approx(
+        (100 * (d.mean() - half), 100 * (d.mean() + half))
+    )
     assert row.epochs_rule == 30 and row.epochs_longer == 60 and row.repeats == REPEATS
     assert convergence.unconverged(t.reset_index()) == ["MLP3 (paper) at L = 1"]
 
@@ -92,7 +94,11 @@ def test_a_verdict_that_flips_under_the_longer_rule_is_named():
     assert v.changed.to_dict() == {"MLP3 (paper)": True, "PT-MLP3": False}
     table = sensitivity.table(rule, long, tolerance=0.001)
     text = convergence.headline(table, v.reset_index(), factor=2)
-    assert text.startswith("**Not converged.**") and "MLP3 (paper) at L = 0" in text and "verdict changes for MLP3 (paper)" in text
+    assert (
+        text.startswith("**Not converged.**")
+        and "MLP3 (paper) at L = 0" in text
+        and "verdict changes for MLP3 (paper)" in text
+    )
     same = sensitivity.verdicts(rule, rule, alpha=0.05)
     assert convergence.headline(sensitivity.table(rule, rule, 0.001), same, 2).startswith("**Converged.**")
 
@@ -100,7 +106,9 @@ def test_a_verdict_that_flips_under_the_longer_rule_is_named():
 def test_it_retrains_the_tables_models_at_L0_and_the_chosen_L_with_longer_patience_and_cap():
     """Of train's tasks, only the MLP and network tables' (no LDA), at L = 0 and the chosen L, repeats
     below `repeats`, each with patience and cap times the factor; a model list narrows it further."""
-    engine = Engine(holdout=0.1, checks_per_epoch=4, patience=10, decays=1, max_epochs=200, mlp_batch_size=None)
+    engine = Engine(
+        holdout=0.1, checks_per_epoch=4, patience=10, decays=1, max_epochs=200, mlp_batch_size=None
+    )
     base = dict(architecture="paper", search_L=3, config=(), max_samples=None, subsample=0.9, engine=engine)
     tasks = [
         train.Task(model=m, family=f, L=L, repeat=r, seed=r, **base)
@@ -110,7 +118,12 @@ def test_it_retrains_the_tables_models_at_L0_and_the_chosen_L_with_longer_patien
     ]
     chosen = pd.DataFrame({"chosen_L": [2, 1, 1]}, index=["MLP3 (paper)", "LDA3", "PT-MLP3"])
     out = sensitivity.tasks(tasks, chosen, repeats=3, factor=2, models=None)
-    assert {(t.model, t.L) for t in out} == {("MLP3 (paper)", 0), ("MLP3 (paper)", 2), ("PT-MLP3", 0), ("PT-MLP3", 1)}
+    assert {(t.model, t.L) for t in out} == {
+        ("MLP3 (paper)", 0),
+        ("MLP3 (paper)", 2),
+        ("PT-MLP3", 0),
+        ("PT-MLP3", 1),
+    }
     assert sorted({t.repeat for t in out}) == [0, 1, 2] and len(out) == 4 * 3
     assert all(t.engine.patience == 20 and t.engine.max_epochs == 400 for t in out)
     assert {t.key for t in out} <= {t.key for t in tasks}  # the same run keys: paired with train's by name

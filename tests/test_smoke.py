@@ -127,7 +127,8 @@ def test_smoke_profile_end_to_end(built, fcl):
     assert {i["ended_by"] for i in incumbents} == {"trials"}  # walltime_s: null, so never the clock
     assert all(i["n_trials"] == 3 for i in incumbents)
     runs = pd.read_csv(declarations.artefact(root, "train", "runs"))
-    # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch networks x net_L [0, 1] x 2
+    # (2 searched MLPs + MLP3 (paper)) x 3 L x 2 repeats + 3 classical x other_L [0, 1] x 2 + 5 PyTorch
+    # networks x net_L [0, 1] x 2
     assert len(runs) == 3 * 3 * 2 + 3 * 2 * 2 + 5 * 2 * 2
     nets = {"NeRF", "NeRF_MLP", "NeRF_MLP+BN", "PT-MLP3", "PT-MLP3 (learned freq.)"}
     assert nets <= set(runs.model) and set(runs[runs.model.isin(nets)].L) == {0, 1}
@@ -307,7 +308,9 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
     models = exported_models(root)
     for model in models:
         card = json.loads(declarations.artefact(root, "export", "card", train.slug(model)).read_text())
-        lc = LearnedChecker.load(declarations.artefact(root, "export", "checker", train.slug(model)), engine="onnx")
+        lc = LearnedChecker.load(
+            declarations.artefact(root, "export", "checker", train.slug(model)), engine="onnx"
+        )
         p = {s: lc.predict_proba(splits.theta[s]) for s in y}
         e = params.export
         mine = thresholds.safe_threshold(
@@ -423,9 +426,7 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     plans.loc[first, "solved"] = False
     plans.to_csv(root / "planning" / "plans.csv", index=False)
     summary = pd.read_csv(root / "planning" / "planning.csv")
-    edges = summary.drop(
-        columns=[c for c in plan_summaries.summarise_plans(plans).columns if c != "checker"]
-    )
+    edges = summary.drop(columns=[c for c in plan_summaries.summarise_plans(plans).columns if c != "checker"])
     plan_summaries.summarise_plans(plans).merge(edges, on="checker").to_csv(
         root / "planning" / "planning.csv", index=False
     )
@@ -492,7 +493,8 @@ def dask_cluster(tmp_path):
             time.sleep(0.2)
         if not info.exists():
             pytest.fail(
-                f"dask scheduler wrote no {info.name} in 60 s (exit {procs[0].poll()}): {(tmp_path / 'dask.log').read_text()[-2000:]}"
+                f"dask scheduler wrote no {info.name} in 60 s (exit {procs[0].poll()}): "
+                f"{(tmp_path / 'dask.log').read_text()[-2000:]}"
             )
         worker = [
             str(bin_dir / "dask"),
@@ -567,7 +569,9 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
         "false_positive_rate",
         "train_accuracy",
     ]
-    first, second = (pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other))
+    first, second = (
+        pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other)
+    )
     pd.testing.assert_frame_equal(first, second)
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
     syn = [pd.read_csv(declarations.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]

@@ -43,7 +43,8 @@ def exact_checker(card: dict[str, Any] | str | Path, purpose: str = "the exact c
     )
     if robot.source_hashes()["urdf"] != card["urdf_sha256"]:
         raise PipelineError(
-            f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from the card's); {purpose} needs that robot"
+            f"{card['urdf']}: not the URDF the model was trained on (sha256 differs from "
+            f"the card's); {purpose} needs that robot"
         )
     return FastChecker(robot, "precise", AllowedCollisionMatrix.from_json(card["allowed_collision_matrix"]))
 
@@ -201,7 +202,8 @@ class LearnedChecker:
         outside = ((q < self._lo) | (q > self._hi)).any(axis=1)
         if outside.any():
             warnings.warn(
-                f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling ranges the model was trained on: its answer there is a guess",
+                f"{int(outside.sum())} of {len(q)} configurations lie outside the sampling "
+                f"ranges the model was trained on: its answer there is a guess",
                 stacklevel=3,
             )
         return q, outside
@@ -281,7 +283,8 @@ class LearnedChecker:
             pt = self.path.with_suffix(".pt")
             if not pt.is_file():
                 raise PipelineError(
-                    f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): only the PyTorch networks and the MLPs are differentiable"
+                    f"{self.card.get('model', self.path.stem)} has no gradient (no {pt.name}): "
+                    f"only the PyTorch networks and the MLPs are differentiable"
                 )
             self._logit = torch.jit.load(str(pt))
         return self._logit

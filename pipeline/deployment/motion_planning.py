@@ -186,7 +186,8 @@ def draw_queries(
     while len(out) < n:
         if drawn >= max_draws:
             raise PipelineError(
-                f"planning: only {len(out)} of {n} queries (free start and goal, colliding straight edge) in {drawn} draws"
+                f"planning: only {len(out)} of {n} queries (free start and goal, colliding "
+                f"straight edge) in {drawn} draws"
             )
         a = rng.uniform(lower, upper, size=(256, len(lower)))
         b = np.clip(a + rng.uniform(-radius, radius, size=a.shape), lower, upper)
@@ -241,7 +242,8 @@ def _edge_validator(ob, si, validator: Validator, as_array, resolution: float):
             Raises PipelineError when OMPL asks for the edge's last valid state."""
             if last_valid:
                 raise PipelineError(
-                    "planning: the planner asked for the last valid state of an edge, which batched validators do not give"
+                    "planning: the planner asked for the last valid state of an edge, which "
+                    "batched validators do not give"
                 )
             return not bool(validator.edge(edge_states(as_array(s1), as_array(s2), resolution))[0])
 

@@ -16,11 +16,7 @@ def scikit_learn(model):
     from sklearn.pipeline import Pipeline
 
     clf = model.steps[-1][1]
-    return (
-        Pipeline([*model.steps[:-1], (model.steps[-1][0], clf.mlp_)])
-        if hasattr(clf, "mlp_")
-        else model
-    )
+    return Pipeline([*model.steps[:-1], (model.steps[-1][0], clf.mlp_)]) if hasattr(clf, "mlp_") else model
 
 
 def prepared(model):

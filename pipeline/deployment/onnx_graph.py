@@ -25,7 +25,6 @@ IR_VERSION = 8  # the IR of opset 17 (onnx writes its newest by default, which o
 INPUT, OUTPUT = "q", "probabilities"
 
 
-
 def encoding_graph(dof: int, frequencies: np.ndarray) -> onnx.ModelProto:
     """q (n, dof) float64 -> 'encoded' (n, dof (1 + 2L)) float32, the column order of
     pipeline.learning.encoding.positional_encoding; `frequencies` (L, dof), 2^k pi for the paper's encoding."""

@@ -39,12 +39,14 @@ def choose_models(
     )
     if light is None:
         raise PipelineError(
-            "planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp or train.paper_architectures)"
+            "planning: no exported scikit-learn MLP to plan with (train one: search.families.mlp "
+            "or train.paper_architectures)"
         )
     differentiable = exported.model[exported.gradient.astype(bool)]
     if differentiable.empty:
         raise PipelineError(
-            "planning: no exported model has a gradient (an MLP or a PyTorch network) for repair and trajectory optimisation"
+            "planning: no exported model has a gradient (an MLP or a PyTorch network) for "
+            "repair and trajectory optimisation"
         )
     return (
         light,

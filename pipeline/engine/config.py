@@ -146,7 +146,8 @@ class SearchParams(_Section):
             raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
         if self.mlp_patience >= self.mlp_max_epochs:
             raise ValueError(
-                f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), or early stopping can never fire"
+                f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), "
+                f"or early stopping can never fire"
             )
         return self
 
@@ -168,15 +169,19 @@ class ConvergenceParams(_Section):
         gt=0, lt=0.5
     )  # share of a training's rows held out to watch its loss on (not the validation split)
     checks_per_epoch: int = Field(gt=0)  # held-out loss evaluations per epoch
-    patience: float | None = Field(gt=0)  # epochs without a held-out improvement before the step is cut or it stops; None: none
-    decays: int = Field(ge=0)  # plateaus answered by a tenth of the step (from the best weights) before one stops it
+    # epochs without a held-out improvement before the step is cut or it stops; None: none
+    patience: float | None = Field(gt=0)
+    decays: int = Field(
+        ge=0
+    )  # plateaus answered by a tenth of the step (from the best weights) before one stops it
     max_epochs: int = Field(gt=0)  # cap
 
     @model_validator(mode="after")
     def _patience_below_cap(self):
         if self.patience is not None and self.patience >= self.max_epochs:
             raise ValueError(
-                f"patience ({self.patience}) must be below max_epochs ({self.max_epochs}), or early stopping can never fire"
+                f"patience ({self.patience}) must be below max_epochs ({self.max_epochs}), "
+                f"or early stopping can never fire"
             )
         return self
 
@@ -220,7 +225,8 @@ class SensitivityParams(_Section):
 
     factor: float = Field(gt=1)  # patience and epoch cap multiplier of the longer training
     repeats: int = Field(ge=2)  # train's repeats 0..repeats-1 (seeds and rows paired with train's)
-    tolerance: float = Field(gt=0, lt=0.05)  # converged: |mean test-accuracy change| below this and its 95 % interval holds 0
+    # converged: |mean test-accuracy change| below this and its 95 % interval holds 0
+    tolerance: float = Field(gt=0, lt=0.05)
     models: list[str] | None  # train's model names; None: every model of the MLP and network tables
 
 
@@ -319,12 +325,15 @@ class SampleSizeParams(_Section):
 
     sizes: list[Annotated[int, Field(gt=1)]]
     trials: int = Field(gt=0)
-    net_mlp: TableOneL  # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in train.paper_architectures)
+    # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in
+    # train.paper_architectures)
+    net_mlp: TableOneL
     batch_size: int = Field(gt=1)
     learning_rate: float = Field(gt=0)
     seed: int
     extrapolate_to: int = Field(gt=1)
-    scale_models: list[str]  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L; [] = none
+    # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L; [] = none
+    scale_models: list[str]
     scale_repeats: int = Field(gt=0)  # paired repeats of each (seeds 0, 1, ...; at most train.repeats)
 
     @field_validator("sizes")

@@ -73,11 +73,13 @@ def check_cluster(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         unlike = {w: k for w, k in client.run(kernel_pins).items() if k != ours}
     if salted:  # a nanny gives its worker HASH_SEED (dask's own) unless pre-spawn-environ says otherwise
         raise PipelineError(
-            f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with it (dask's nanny default), or their searches will not repeat"
+            f"Dask workers {salted} run without PYTHONHASHSEED={HASH_SEED}: start them with "
+            f"it (dask's nanny default), or their searches will not repeat"
         )
     if unlike:
         pins = " ".join(f"{k}={v}" for k, v in ours.items() if v != "unpinned") or "those variables unset"
         raise PipelineError(
-            f"Dask workers {sorted(unlike)} run other CPU kernel or thread pins ({next(iter(unlike.values()))}) than this process "
+            f"Dask workers {sorted(unlike)} run other CPU kernel or thread pins ({next(iter(unlike.values()))}) "
+            f"than this process "
             f"({ours}): start them with {pins}, or their searches and networks will differ from a local run's"
         )

@@ -3,7 +3,8 @@
 A stage is a module in `stages/` declaring NAME, PARAMS (dotted params keys it reads), DEPS (upstream
 stages), PACKAGES (distributions its results depend on), OUTPUTS (name -> the file or folder it writes;
 '{}' in one stands for a part the stage fills, as '{}.onnx'; consumers ask `ctx.input(stage, name)`, so
-an artefact's file name is spelt once, and a stage that writes anything undeclared fails), optionally fingerprint(params) (content hashes
+an artefact's file name is spelt once, and a stage that writes anything undeclared fails), optionally
+fingerprint(params) (content hashes
 of the input files it reads), and run(ctx). Its key hashes those params values, the upstream keys, the
 source of every project module it imports directly or not (imports for type checking aside, so the
 runner and the config are in no key), the package versions and the fingerprint;
@@ -81,7 +82,8 @@ class DeclaredParams:
 
 @dataclass(frozen=True, kw_only=True)
 class Context:
-    """What a stage's run() gets: validated params as far as it declared them (and their resolved plain form), its output folder
+    """What a stage's run() gets: validated params as far as it declared them (and their resolved plain form),
+    its output folder
     (temporary until it returns), its upstream stages' final folders, a work folder that survives a
     kill, the worker count, and a unit cache that survives the stage (see unit_key)."""
 
@@ -119,7 +121,8 @@ class Context:
         """The declared output `name` of upstream `stage`, one of this stage's DEPS."""
         if stage not in self.inputs:
             raise PipelineError(
-                f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} do not list {stage!r}"
+                f"stage {self.stage!r} reads output {name!r} of {stage!r}, but its DEPS {list(self.inputs)} "
+                f"do not list {stage!r}"
             )
         return self.inputs[stage] / artefact_name(stage, name, part)
 
@@ -233,7 +236,8 @@ def results_lock(root: Path, log=print) -> Iterator[None]:
         except BlockingIOError:
             holder = json.loads(previous) if previous.startswith("{") else {}
             raise PipelineError(
-                f"results folder {root} is in use by another run: pid {holder.get('pid', '?')}, started {holder.get('started', '?')} "
+                f"results folder {root} is in use by another run: pid {holder.get('pid', '?')}, "
+                f"started {holder.get('started', '?')} "
                 f"({holder.get('command', '?')}); wait for it to finish or stop it"
             ) from None
         if previous:

@@ -76,12 +76,15 @@ def _check_labellers(checkers: Sequence[SelfCollisionChecker]) -> None:
     truth = checkers[0]
     if truth.geometry != "precise" or len({c.geometry for c in checkers}) != len(checkers):
         raise ValueError(
-            f"checkers must be the precise geometry first, then other geometries once each, got {[c.geometry for c in checkers]}"
+            f"checkers must be the precise geometry first, then other geometries once each, "
+            f"got {[c.geometry for c in checkers]}"
         )
     if not truth.acm.enabled:
         raise RobotError(
-            f"robot {truth.robot.name!r}: the allowed-collision matrix leaves no pair of links to check ({len(truth.links)} links with geometry; "
-            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide and there is nothing to learn"
+            f"robot {truth.robot.name!r}: the allowed-collision matrix leaves no pair of "
+            f"links to check ({len(truth.links)} links with geometry; "
+            f"disabled: {dict(Counter(truth.acm.disabled.values()))}), so it cannot self-collide "
+            f"and there is nothing to learn"
         )
 
 
@@ -140,8 +143,10 @@ def label_until_balanced(
             bar.close()
             rate = n_coll / max(1, n_coll + n_free)
             raise RobotError(
-                f"robot {robot.name!r}: {n_coll + n_free:,} draws (generate.max_draws = {max_draws:,}) gave {n_coll:,} collisions and {n_free:,} "
-                f"free configurations (collision rate {rate:.2e}); balancing needs {per_class:,} of each. Raise generate.max_draws, lower generate.n_train, or check robot.ranges"
+                f"robot {robot.name!r}: {n_coll + n_free:,} draws (generate.max_draws = {max_draws:,}) "
+                f"gave {n_coll:,} collisions and {n_free:,} "
+                f"free configurations (collision rate {rate:.2e}); balancing needs {per_class:,} "
+                f"of each. Raise generate.max_draws, lower generate.n_train, or check robot.ranges"
             )
         f = work / f"chunk_{i:05d}.npz"
         reused += int(f.exists())
@@ -269,7 +274,8 @@ def labelled_pool(
     max_draws: int,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """A fresh pool beside a dataset (`manifest`, its generate manifest): `rows` balanced rows labelled by
-    FCL on the precise model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in `work`, so a killed
+    FCL on the precise model with the dataset's allowed-collision matrix, drawn with `seed` (chunks kept in
+    `work`, so a killed
     run resumes). Returns (q (rows, dof) radians, collision (rows,) bool, draws it took)."""
     per_class = -(-rows // 2)
     work.mkdir(parents=True, exist_ok=True)

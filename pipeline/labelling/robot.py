@@ -148,7 +148,8 @@ class Robot:
     lower: np.ndarray  # (dof,) sampling range low per configuration joint
     upper: np.ndarray  # (dof,) sampling range high
     link_names: tuple[str, ...]  # topological order, root first
-    packages: PackageMap  # explicit package:// folders (robot.packages); ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are read at use
+    # explicit package:// folders (robot.packages); ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are read at use
+    packages: PackageMap
     _kin: tuple[_LinkKinematics, ...] = field(repr=False)
     _urdf: yourdfpy.URDF = field(repr=False, compare=False)
 

@@ -80,7 +80,8 @@ def package_dir(package: str, packages: PackageMap = (), where: str = "") -> Pat
     raise RobotError(
         f"{where}package {package!r} not found; looked in robot.packages ({sorted(explicit) or 'empty'}), "
         f"ROS_PACKAGE_PATH ({ros_path or 'not set'}: packages {sorted(ros) or 'none'}), "
-        f"AMENT_PREFIX_PATH's ament index ({ament_path or 'not set'}: packages {sorted(ament) or 'none'}) and the installed Python packages"
+        f"AMENT_PREFIX_PATH's ament index ({ament_path or 'not set'}: packages {sorted(ament) or 'none'}) "
+        f"and the installed Python packages"
     )
 
 

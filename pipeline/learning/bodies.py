@@ -53,7 +53,8 @@ def layers_of(name: str) -> tuple[list[Layer], int | None]:
     arch = ARCHITECTURES.get(name.upper())
     if arch is None:
         raise ValueError(
-            f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn, one of {[k.lower() for k in ARCHITECTURES]} or e.g. relu32x32"
+            f"unknown network {name!r}; choose nerf, nerf_mlp, nerf_mlp_bn, "
+            f"one of {[k.lower() for k in ARCHITECTURES]} or e.g. relu32x32"
         )
     return [Layer(arch["N"], arch["activation"]) for _ in range(3)], None
 

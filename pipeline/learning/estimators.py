@@ -19,7 +19,11 @@ from pipeline.learning.training import Threads, Trained, train_module
 
 def _record(estimator, done: Trained) -> None:
     """The engine's account of a training as the estimator's learned attributes."""
-    estimator.loss_curve_, estimator.n_iter_, estimator.n_updates_ = done.loss_curve, len(done.loss_curve), done.n_updates
+    estimator.loss_curve_, estimator.n_iter_, estimator.n_updates_ = (
+        done.loss_curve,
+        len(done.loss_curve),
+        done.n_updates,
+    )
     estimator.best_epoch_, estimator.capped_ = done.best_epoch, done.capped
 
 
@@ -101,7 +105,8 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         self.classes_, index = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
             raise ValueError(
-                f"NetClassifier needs samples of 2 classes (free and collision); y has only one class: {self.classes_[0]!r}"
+                f"NetClassifier needs samples of 2 classes (free and collision); y has only "
+                f"one class: {self.classes_[0]!r}"
             )
         X = torch.from_numpy(np.array(X, dtype=np.float64))  # a copy: X may be a read-only memory map
         target = torch.as_tensor(index.astype(np.float32))

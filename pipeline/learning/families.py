@@ -1,7 +1,8 @@
 """The one registry of model families: per family its short name, auto-sklearn 0.15 search space, the
 builder of its scikit-learn estimator, its auto-sklearn name, the paper's configuration, whether its
 repeats depend on the seed, whether it is slow to train and which report table it belongs to; the PyTorch
-networks of pipeline.learning.encoding_layer are families too (not searched, encoding inside). Adding a family is one entry here.
+networks of pipeline.learning.encoding_layer are families too (not searched, encoding inside). Adding a family
+is one entry here.
 
 Spaces are read from autosklearn/pipeline/components/classification/*.py at v0.15.0; `xgboost` is not
 in auto-sklearn 0.15 and follows auto-sklearn 0.4's xgradient_boosting component (the last with one).
@@ -39,7 +40,8 @@ class Engine:
 
     holdout: float  # share of the training rows held out to watch the loss on
     checks_per_epoch: int  # held-out evaluations per epoch
-    patience: float | None  # epochs without improvement before the step is cut or it stops; None: none (it trains max_epochs)
+    # epochs without improvement before the step is cut or it stops; None: none (it trains max_epochs)
+    patience: float | None
     decays: int  # plateaus answered by a tenth of the step before one stops it
     max_epochs: int  # cap
     mlp_batch_size: (
@@ -75,9 +77,12 @@ class Family:
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # its fit depends on the seed (False: its repeats differ only in their training rows)
     slow: bool  # trained first so that no straggler starts last
-    table: str  # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table 3)
+    # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table
+    # 3)
+    table: str
     unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap
-    encodes: bool = False  # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
+    # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
+    encodes: bool = False
     paper: Callable[[int], dict] | None = None  # the paper's classifier hyperparameters for a search L
 
 

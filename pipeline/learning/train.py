@@ -49,7 +49,8 @@ class Task:
     max_samples: int | None
     subsample: float  # share of the training split the repeat draws with its seed (training_rows)
     engine: Engine  # how its MLP or network trains (PyTorch); unused by the other families
-    frequencies: str = "fixed"  # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
+    # encoding frequencies: 'fixed' (the paper's 2^k pi) or 'learned' (networks that encode inside)
+    frequencies: str = "fixed"
 
     @property
     def key(self) -> str:
@@ -73,7 +74,8 @@ def engine(p: TrainParams, device: str = "cpu") -> Engine:
 
 def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str = "cpu") -> list[Task]:
     """Every training run of the train stage: each MLP incumbent and each of the paper's Table 1 MLPs at
-    every L of the grid, the other incumbents at every L of other_L, each network with each frequency mode at every L of net_L, `repeats` times."""
+    every L of the grid, the other incumbents at every L of other_L, each network with each frequency mode at
+    every L of net_L, `repeats` times."""
     settings = engine(p, device)
     # (family, architecture, search L, configuration, L grid)
     other = [L for L in grid if L in p.other_L]

@@ -15,14 +15,19 @@ from pipeline.report.common import Render, Study
 from pipeline.studies import statistics
 
 TARGET_POINTS = 0.5  # the reproduction target: each arm within this many points of the paper's number
-BOOSTED = ("gradient_boosting", "xgboost")  # our boosted trees, beside the paper's best classical model (its GB)
+BOOSTED = (
+    "gradient_boosting",
+    "xgboost",
+)  # our boosted trees, beside the paper's best classical model (its GB)
 
 
 def counterpart(record) -> tuple[float, float, int] | None:
     """The paper's (without, with, best L) for one of compare's rows: its Table 1 MLPs and networks by
     name, our boosted trees by the paper's gradient boosting; None where the paper has no such row."""
     if record.architecture == "paper":
-        row = paper.COMPARISON_MLP.get(statistics.base_name(record)) or paper.COMPARISON_NETS.get(record.model)
+        row = paper.COMPARISON_MLP.get(statistics.base_name(record)) or paper.COMPARISON_NETS.get(
+            record.model
+        )
     elif record.family in BOOSTED:
         row = paper.COMPARISON_OTHER["gradient_boosting"]
     else:
@@ -82,10 +87,17 @@ def summary_sentence(table: pd.DataFrame) -> str:
     rows = int(table.loc["training rows"].max())
     text = f"At {rows:,} training rows (the paper: {PROTOCOL['generate.n_train']:,}), "
     if not missed:
-        return text + f"every model lies within {TARGET_POINTS} points of the paper on both arms (95 % intervals)."
+        return (
+            text
+            + f"every model lies within {TARGET_POINTS} points of the paper on both arms (95 % intervals)."
+        )
     return (
         text
-        + (f"{', '.join(reached)} lie within {TARGET_POINTS} points of the paper on both arms; " if reached else "")
+        + (
+            f"{', '.join(reached)} lie within {TARGET_POINTS} points of the paper on both arms; "
+            if reached
+            else ""
+        )
         + f"{', '.join(missed)} do not (an interval reaches beyond {TARGET_POINTS} points, or cannot be formed)."
     )
 

@@ -39,6 +39,8 @@ def prose(name: str, **values) -> list[str]:
     """The lines of template `name` (templates/<name>.md) filled with `values`: the words live in the
     template, the numbers and verdicts come from the code."""
     return _PROSE.get_template(f"{name}.md").render(**values).split("\n")
+
+
 # One name per rule for L: the with/without tables compare L = 0 with the best encoded L (L >= 1, on
 # validation); every deployed model (safety, export, timing, planning) uses the deployed L (on
 # validation over the whole grid, L = 0 included).

@@ -81,9 +81,11 @@ def _verdict_sentence(verdicts: pd.DataFrame) -> str:
     changed = verdicts[verdicts.changed]
     if changed.empty:
         return f"On these repeats every one of the {len(verdicts)} corrected verdicts (chosen L against L = 0, Holm within each table) is the same under both rules."
-    return "The corrected verdict changes for " + "; ".join(
-        f"{r.model} ({r.verdict_rule} -> {r.verdict_longer})" for r in changed.itertuples()
-    ) + "."
+    return (
+        "The corrected verdict changes for "
+        + "; ".join(f"{r.model} ({r.verdict_rule} -> {r.verdict_longer})" for r in changed.itertuples())
+        + "."
+    )
 
 
 def section(study: Study) -> Render:
@@ -99,7 +101,9 @@ def section(study: Study) -> Render:
     s = study.ctx.resolved["sensitivity"]
     table = pd.read_csv(study.ctx.input("sensitivity", "sensitivity"))
     verdicts = pd.read_csv(study.ctx.input("sensitivity", "verdicts"))
-    sens_md = study.table(sensitivity_table(table), "sensitivity", "Test accuracy under the rule and under a longer one")
+    sens_md = study.table(
+        sensitivity_table(table), "sensitivity", "Test accuracy under the rule and under a longer one"
+    )
     rows = unconverged(table)
     status = "Every row is converged." if not rows else f"Not converged: {', '.join(rows)}."
     return lambda prefix: [

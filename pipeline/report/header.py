@@ -34,7 +34,9 @@ def _scaled(resolved: dict) -> list[str]:
     table_three = {f: m for f, m in table_three.items() if m in paper_results.COMPARISON_NETS}
     left_out = [m for f, m in table_three.items() if f not in resolved["train"]["nets"]]
     if left_out:
-        out.append(f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})")
+        out.append(
+            f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})"
+        )
     table_one = sorted(int(name.removeprefix("MLP")) for name in paper_results.ARCHITECTURES)
     if resolved["train"]["paper_architectures"] != table_one:
         out.append(

@@ -208,7 +208,9 @@ def section(study: Study) -> Render:
     one_answer = consistency_sentence(study.runs, study.cmp, ss_runs, fit, study.train_rows())
     scale_runs = pd.read_csv(ctx.input("samplesize", "scale"))
     scale = scale_table(scale_runs, study.cmp, study.alpha) if len(scale_runs) else None
-    scale_md = None if scale is None else study.table(scale, "scale", "The gain at the paper's scale, measured")
+    scale_md = (
+        None if scale is None else study.table(scale, "scale", "The gain at the paper's scale, measured")
+    )
     rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
 
     def render(prefix: str) -> list[str]:
@@ -225,20 +227,26 @@ def section(study: Study) -> Render:
         lines += [f"- {t}" for t in sentences]
         lines += [f"- **One answer.** {one_answer}"]
         lines += ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]
-        return lines + [
-            "",
-            "### The gain at the paper's scale, measured",
-            "",
-        ] + (
-            ["No model is retrained on the whole pool in this profile (`samplesize.scale_models` is empty)."]
-            if scale is None
-            else [
-                f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
-                f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
-                + scale_sentence(scale),
+        return (
+            lines
+            + [
                 "",
-                scale_md,
+                "### The gain at the paper's scale, measured",
+                "",
             ]
+            + (
+                [
+                    "No model is retrained on the whole pool in this profile (`samplesize.scale_models` is empty)."
+                ]
+                if scale is None
+                else [
+                    f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
+                    f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
+                    + scale_sentence(scale),
+                    "",
+                    scale_md,
+                ]
+            )
         )
 
     return render

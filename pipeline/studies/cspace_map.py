@@ -17,7 +17,8 @@ def map_joints(bot: Robot, joints: list[str] | None, collides=None, probe: int =
     if joints is None:
         if len(names) < 3:
             raise ConfigError(
-                f"cspace.joints: robot {bot.name!r} has {len(names)} configuration joints {names}; name the map's two joints"
+                f"cspace.joints: robot {bot.name!r} has {len(names)} configuration joints "
+                f"{names}; name the map's two joints"
             )
         pairs = [(1, 2)] + [
             (i, j) for i in range(len(names)) for j in range(i + 1, len(names)) if (i, j) != (1, 2)

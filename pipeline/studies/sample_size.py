@@ -81,7 +81,12 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
     acc |= {s: float((collides(clf, splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
     return (
         {k: task[k] for k in ("n_train", "L", "trial")}
-        | {"n_updates": clf.n_updates_, "epochs": clf.n_iter_, "best_epoch": clf.best_epoch_, "capped": clf.capped_}
+        | {
+            "n_updates": clf.n_updates_,
+            "epochs": clf.n_iter_,
+            "best_epoch": clf.best_epoch_,
+            "capped": clf.capped_,
+        }
         | {f"{s}_accuracy": a for s, a in acc.items()}
         | {"fit_seconds": fit_s}
     )

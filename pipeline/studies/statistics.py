@@ -140,9 +140,11 @@ def corrected(cmp: pd.DataFrame, alpha: float) -> pd.DataFrame:
 
 
 def compare(runs: pd.DataFrame, alpha: float) -> pd.DataFrame:
-    """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation (selection.select), with its mean
+    """Per model: mean test accuracy at L = 0; the encoded L (L > 0) chosen on validation (selection.select),
+    with its mean
     test accuracy, its gain in points with the 95 % paired t-interval, and the paired t-test of its test
-    repeats against L = 0's, repeat i with repeat i (uncorrected: `corrected` applies Holm within a table); the paper's way
+    repeats against L = 0's, repeat i with repeat i (uncorrected: `corrected` applies Holm within a table);
+    the paper's way
     beside it (the L > 0 of best mean test accuracy); and the operating L over the whole grid (L = 0
     included) chosen on validation, with its test accuracy and error rates."""
     summary = summarise(runs)

@@ -307,7 +307,8 @@ def autosklearn_search(
 
 
 def _our_name(autosklearn_name: str) -> str:
-    """'classifier:mlp:alpha' -> 'classifier:alpha'; 'data_preprocessor:...:rescaling:__choice__' -> 'rescaling:__choice__'."""
+    """'classifier:mlp:alpha' -> 'classifier:alpha'; 'data_preprocessor:...:rescaling:__choice__' ->
+    'rescaling:__choice__'."""
     parts = autosklearn_name.split(":")
     if parts[0] == "classifier" and len(parts) == 3:
         return f"classifier:{parts[2]}"
