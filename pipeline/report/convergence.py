@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.report.common import Render, Study, engine_rule
+from pipeline.report.common import Render, Study, engine_rule, prose
 
 
 def convergence_table(runs: pd.DataFrame) -> pd.DataFrame:
@@ -58,69 +58,38 @@ def unconverged(table: pd.DataFrame) -> list[str]:
 
 
 def headline(table: pd.DataFrame, verdicts: pd.DataFrame, factor: float) -> str:
-    """One sentence for the report's head: whether every measured row converged, and whether a verdict
-    changed under the longer rule."""
-    rows = unconverged(table)
+    """One sentence for the report's head (templates/converged.md): whether every measured row converged,
+    and whether a verdict changed under the longer rule."""
     changed = verdicts.model[verdicts.changed].tolist()
-    trained = f"trained with {factor:g}x the patience and epoch cap"
-    if not rows and not changed:
-        return (
-            f"**Converged.** Every model of the MLP and network tables, {trained}, keeps its test accuracy "
-            f"within the tolerance at L = 0 and at its chosen L, and no corrected verdict changes (section Training to convergence)."
-        )
-    parts = []
-    if rows:
-        parts.append(f"{len(rows)} of {len(table)} rows change when {trained} ({', '.join(rows)})")
-    if changed:
-        parts.append(f"the corrected verdict changes for {', '.join(changed)}")
-    return f"**Not converged.** {'; '.join(parts)}: those rows measure a training cut short, not the encoding alone (section Training to convergence)."
-
-
-def _verdict_sentence(verdicts: pd.DataFrame) -> str:
-    """Which table verdicts (on the retrained repeats) stay, and which change."""
-    changed = verdicts[verdicts.changed]
-    if changed.empty:
-        return f"On these repeats every one of the {len(verdicts)} corrected verdicts (chosen L against L = 0, Holm within each table) is the same under both rules."
-    return (
-        "The corrected verdict changes for "
-        + "; ".join(f"{r.model} ({r.verdict_rule} -> {r.verdict_longer})" for r in changed.itertuples())
-        + "."
+    return "\n".join(
+        prose("converged", unconverged=unconverged(table), changed=changed, rows=len(table), factor=factor)
     )
 
 
 def section(study: Study) -> Render:
     """From train's runs and the sensitivity stage: table convergence (epochs per PyTorch-trained family,
     share capped), table sensitivity (the longer rule's change per model and L) and the section stating
-    the engine's stopping rule and whether the networks converged."""
+    the engine's stopping rule and whether the networks converged (templates/convergence.md)."""
     md = study.table(
         convergence_table(study.runs).round(3),
         "convergence",
         "Epochs the PyTorch engine ran per family, and the share that ran to the cap",
     )
-    rule = engine_rule(study.ctx.resolved["train"])
-    s = study.ctx.resolved["sensitivity"]
     table = pd.read_csv(study.ctx.input("sensitivity", "sensitivity"))
     verdicts = pd.read_csv(study.ctx.input("sensitivity", "verdicts"))
     sens_md = study.table(
         sensitivity_table(table), "sensitivity", "Test accuracy under the rule and under a longer one"
     )
-    rows = unconverged(table)
-    status = "Every row is converged." if not rows else f"Not converged: {', '.join(rows)}."
-    return lambda prefix: [
-        "",
-        "## Training to convergence",
-        "",
-        f"Every MLP and network trains in one PyTorch engine until its held-out loss stops improving ({rule}). "
-        "Training rows per family are in the table (the engine's held-out cut comes out of them); the classical families' are in the header's scaling list.",
-        "",
-        md,
-        "",
-        "### Does more training change the answer?",
-        "",
-        f"The models of the MLP and network tables retrained at L = 0 and at their chosen L with {s['factor']:g}x the patience and the epoch cap, "
-        f"on train's repeats 0 to {s['repeats'] - 1} (the same seeds and rows), compared run with run. A row is converged when its mean change is under "
-        f"{100 * s['tolerance']:.2g} points and the 95 % paired interval holds 0 (runs that kept the same weights change by exactly 0). {status} "
-        + _verdict_sentence(verdicts),
-        "",
-        sens_md,
-    ]
+    values = {
+        "rule": engine_rule(study.ctx.resolved["train"]),
+        "s": study.ctx.resolved["sensitivity"],
+        "table": md,
+        "sensitivity_table": sens_md,
+        "unconverged": unconverged(table),
+        "n_verdicts": len(verdicts),
+        "changed": [
+            {"model": r.model, "before": r.verdict_rule, "after": r.verdict_longer}
+            for r in verdicts[verdicts.changed].itertuples()
+        ],
+    }
+    return lambda prefix: prose("convergence", **values)
