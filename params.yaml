@@ -180,12 +180,11 @@ profiles:
       other_L: [0, 1]
       max_samples: {}
       convergence: {holdout: 0.1, checks_per_epoch: 4, patience: 8, decays: 1, max_epochs: 40}
-      net_batch_size: 128  # ~11 updates an epoch on the smoke rows
       nets: {nerf: [fixed], nerf_mlp: [fixed], nerf_mlp_bn: [fixed], mlp_torch: [fixed, learned]}  # every network, so the tests train each
       net_L: [0, 1]
     sensitivity:
       repeats: 2
-      models: [MLP3 (paper), NeRF_MLP+BN]
+      models: [MLP3 (paper), PT-MLP3]
     export:
       target_fnr: 0.005
       confidence: 0.95
