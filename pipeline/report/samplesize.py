@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule
+from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule, prose
 from pipeline.studies import statistics
 
 
@@ -211,42 +211,20 @@ def section(study: Study) -> Render:
     scale_md = (
         None if scale is None else study.table(scale, "scale", "The gain at the paper's scale, measured")
     )
-    rule, trials = engine_rule(ctx.resolved["train"]), ctx.params.samplesize.trials
-
-    def render(prefix: str) -> list[str]:
-        lines = [
-            "",
-            "## Training-set size (paper: Dataset and training, Fig. acc_vs_datano)",
-            "",
-            f"{fit['reference_model'].removesuffix(' (paper)')}'s architecture from the paper's Table 1 in PyTorch ({fit['net']}), trained on the first n rows of a fresh FCL-labelled, balanced pool "
-            f"({fit['pool']['rows']:,} rows from {fit['pool']['draws']:,} draws), {trials} trials per size and L, scored on the main test split. "
-            f"Each training stops by the train stage's rule ({rule}); the median run took {summary.epochs.median():,.0f} epochs. "
-            f"The sizes run to {summary.n_train.max():,} rows (the paper: 100k to 5M; the `paper` profile runs those).",
-            "",
-        ]
-        lines += [f"- {t}" for t in sentences]
-        lines += [f"- **One answer.** {one_answer}"]
-        lines += ["", md, "", f"![accuracy against training rows]({prefix}samplesize.png)"]
-        return (
-            lines
-            + [
-                "",
-                "### The gain at the paper's scale, measured",
-                "",
-            ]
-            + (
-                [
-                    "No model is retrained on the whole pool in this profile (`samplesize.scale_models` is empty)."
-                ]
-                if scale is None
-                else [
-                    f"Each model retrained with its own configuration and engine on the whole pool, at L = 0 and at its best encoded L (the train stage's choice on validation), "
-                    f"seed i at both L (paired t-test over the repeats, Holm-corrected within this table, p < {study.alpha} marked *), scored on the main test split. "
-                    + scale_sentence(scale),
-                    "",
-                    scale_md,
-                ]
-            )
-        )
-
-    return render
+    values = {
+        "architecture": fit["reference_model"].removesuffix(" (paper)"),
+        "net": fit["net"],
+        "pool_rows": fit["pool"]["rows"],
+        "pool_draws": fit["pool"]["draws"],
+        "trials": ctx.params.samplesize.trials,
+        "rule": engine_rule(ctx.resolved["train"]),
+        "median_epochs": summary.epochs.median(),
+        "largest": summary.n_train.max(),
+        "sentences": sentences,
+        "one_answer": one_answer,
+        "table": md,
+        "alpha": study.alpha,
+        "scale_sentence": None if scale is None else scale_sentence(scale),
+        "scale_table": scale_md,
+    }
+    return lambda prefix: prose("samplesize", **values, prefix=prefix)
