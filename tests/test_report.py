@@ -597,10 +597,10 @@ def test_fidelity_names_the_exports_that_differ_from_their_model_and_why():
         {"max |ONNX - model|": [3e-7, 0.0344, 2e-6], "rows > 1e-4": [0.0, 0.988, 0.004]},
         index=["MLP3", "KNN3", "RF3"],
     )
-    text = export._fidelity(table)
+    text = export.fidelity(table)
     assert text.startswith("KNN3 differs by up to 0.034 on 98.8% of the test rows (skl2onnx")
     assert "The other 2 ONNX graphs answer as the models they were exported from to within 2e-06" in text
-    assert export._fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")
+    assert export.fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")
 
 
 def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
