@@ -227,9 +227,7 @@ def test_patience_counts_epochs_and_keeps_the_best_weights():
     # tenth of the step, from the best weights; it still ends on the best held-out loss it saw.
     torch.manual_seed(0)
     body = build("relu64x64", 4)
-    cut = train_module(
-        body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=20, patience=3, decays=1
-    )
+    cut = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=20, patience=3, decays=1)
     assert cut.heldout_curve[: len(done.heldout_curve)] == pytest.approx(done.heldout_curve, rel=1e-6)
     assert cut.n_updates >= done.n_updates + 3 * per_epoch
     assert cut.capped or cut.n_updates - cut.best_update >= 3 * per_epoch  # in 20 epochs it may still improve
