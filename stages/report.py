@@ -12,9 +12,6 @@ from __future__ import annotations
 import hashlib
 from typing import TYPE_CHECKING
 
-from pipeline.report.common import Study
-from pipeline.report.sections import SECTIONS
-
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
 
@@ -58,7 +55,7 @@ PUBLISH = {"linked": "report"}  # the runner copies it into <results>/ under rep
 def fingerprint(params) -> dict[str, str]:
     """The report's prose templates (pipeline/report/templates/), which are text, not code: their hashes
     key the report as its code does."""
-    from pipeline.report.common import TEMPLATES
+    from pipeline.report.prose import TEMPLATES
 
     return {t.name: hashlib.sha256(t.read_bytes()).hexdigest() for t in sorted(TEMPLATES.glob("*.md"))}
 
@@ -66,6 +63,10 @@ def fingerprint(params) -> dict[str, str]:
 def run(ctx: Context) -> dict:
     """Write report.md and every section's tables and figures from the upstream artefacts; returns the
     model count and the best model by validation for stage.json."""
+    # here, not at the top: `status` imports this module for its fingerprint, and must not import plotting
+    from pipeline.report.common import Study
+    from pipeline.report.sections import SECTIONS
+
     study = Study.load(ctx, DEPS)
     study.summary.to_csv(ctx.output("table_csv", "summary"), index=False)
     renderers = [section(study) for section in SECTIONS]

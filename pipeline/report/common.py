@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Callable
 import matplotlib
 
 matplotlib.use("Agg")
-import jinja2  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
@@ -25,20 +24,6 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
     from pipeline.engine.runner import Context
 
 Render = Callable[[str], list[str]]
-TEMPLATES = Path(__file__).with_name("templates")  # the report's prose, one Markdown template per section
-_PROSE = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(TEMPLATES),
-    undefined=jinja2.StrictUndefined,  # a value the code forgot to give fails the report, not a blank
-    trim_blocks=True,
-    autoescape=False,  # Markdown, not HTML
-)
-_PROSE.filters |= {"g": lambda v: f"{v:g}", "pct": lambda v: f"{v:.0%}"}
-
-
-def prose(name: str, **values) -> list[str]:
-    """The lines of template `name` (templates/<name>.md) filled with `values`: the words live in the
-    template, the numbers and verdicts come from the code."""
-    return _PROSE.get_template(f"{name}.md").render(**values).split("\n")
 
 
 # One name per rule for L: the with/without tables compare L = 0 with the best encoded L (L >= 1, on

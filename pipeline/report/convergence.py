@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.report.common import Render, Study, engine_rule, prose
+from pipeline.report.common import Render, Study, engine_rule
+from pipeline.report.prose import prose
 
 
 def convergence_table(runs: pd.DataFrame) -> pd.DataFrame:

@@ -8,7 +8,8 @@ import re
 import pandas as pd
 
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import DEPLOYED_L, Render, Study, prose
+from pipeline.report.common import DEPLOYED_L, Render, Study
+from pipeline.report.prose import prose
 
 # Why an exported model answers otherwise than the model it came from, per family (found by hand: the
 # ONNX graph matched a uniform-vote KNN to 3e-8 and the fitted distance-weighted one only to 0.03)

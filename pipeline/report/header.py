@@ -12,7 +12,8 @@ from pipeline.learning import paper_results
 from pipeline.learning.families import FAMILIES, RF_TREES
 from pipeline.learning.names import model_name
 from pipeline.report import convergence
-from pipeline.report.common import Render, Study, engine_rule, prose
+from pipeline.report.common import Render, Study, engine_rule
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 

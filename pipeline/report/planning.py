@@ -9,7 +9,8 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from pipeline.deployment import motion_planning, plan_summaries, repairs
-from pipeline.report.common import Render, Study, prose
+from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 
 EDGE_SPEEDUP_TARGET = 2.0  # x: a learned validator in front of coal against coal alone, per state
 FRONTED = "learned + coal"  # the validators' kind of a learned checker in front of coal

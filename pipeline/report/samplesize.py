@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule, prose
+from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 

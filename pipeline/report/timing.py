@@ -8,7 +8,8 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
-from pipeline.report.common import DEPLOYED_L, Render, Study, prose
+from pipeline.report.common import DEPLOYED_L, Render, Study
+from pipeline.report.prose import prose
 
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
 TARGET_VS_FCL = 10  # x: a learned checker's single call against FCL precise's (the paper's MLP9: 6.6x)
