@@ -108,6 +108,8 @@ def bad(tmp_path, section, key, value):
             "train.convergence.holdout: Input should be less than 0.5",
         ),
         ("train", "other_L", [1], "train.other_L: must hold 0 and only values of encode.L"),
+        ("sensitivity", "models", [], "sensitivity.models: List should have at least 1 item"),
+        ("sensitivity", "repeats", 11, "sensitivity.repeats: at most train.repeats"),
         ("execution", "device", "tpu", "execution.device: Input should be 'auto', 'cpu' or 'cuda'"),
         ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
         (

@@ -227,7 +227,8 @@ class SensitivityParams(_Section):
     repeats: int = Field(ge=2)  # train's repeats 0..repeats-1 (seeds and rows paired with train's)
     # converged: |mean test-accuracy change| below this and its 95 % interval holds 0
     tolerance: float = Field(gt=0, lt=0.05)
-    models: list[str] | None  # train's model names; None: every model of the MLP and network tables
+    # train's model names; None: every model of the MLP and network tables
+    models: Annotated[list[str], Field(min_length=1)] | None
 
 
 class ExecutionParams(_Section):
