@@ -772,5 +772,5 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
     half = stats.t.ppf(0.975, 3) * d.std(ddof=1) / 2
     assert table.loc["with: difference [points]", "XGB3"] == round(d.mean(), 2)
     assert table.loc["with: 95% CI [points]", "XGB3"] == f"[{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
-    text = beside_paper.summary_sentence(table)
+    text = beside_paper.paragraph(table)
     assert "MLP3 (paper) lie within 0.5 points" in text and "XGB3 do not" in text

@@ -12,6 +12,7 @@ from scipy import stats
 from pipeline.learning import paper_results as paper
 from pipeline.learning.paper_results import PROTOCOL
 from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 TARGET_POINTS = 0.5  # the reproduction target: each arm within this many points of the paper's number
@@ -77,43 +78,36 @@ def beside_table(runs: pd.DataFrame, cmp: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def summary_sentence(table: pd.DataFrame) -> str:
-    """Which models reach the paper on both arms (both intervals inside the target), computed from the table."""
-    if table.empty:
-        return "No model of this profile has a row in the paper."
+def reached(table: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """(the models within the target on both arms, the others), from the table's verdict rows."""
     arms = [c for c in table.index if c.endswith(f"within {TARGET_POINTS} points")]
-    reached = [m for m in table.columns if all(table.loc[a, m] == "yes" for a in arms)]
-    missed = [m for m in table.columns if m not in reached]
-    rows = int(table.loc["training rows"].max())
-    text = f"At {rows:,} training rows (the paper: {PROTOCOL['generate.n_train']:,}), "
-    if not missed:
-        return (
-            text
-            + f"every model lies within {TARGET_POINTS} points of the paper on both arms (95 % intervals)."
-        )
-    return (
-        text
-        + (
-            f"{', '.join(reached)} lie within {TARGET_POINTS} points of the paper on both arms; "
-            if reached
-            else ""
-        )
-        + f"{', '.join(missed)} do not (an interval reaches beyond {TARGET_POINTS} points, or cannot be formed)."
-    )
+    within = [m for m in table.columns if all(table.loc[a, m] == "yes" for a in arms)]
+    return within, [m for m in table.columns if m not in within]
+
+
+def _values(table: pd.DataFrame, md: str) -> dict:
+    """What templates/beside_paper.md states: the target, the row count, who reaches the paper, the table."""
+    within, missed = reached(table)
+    return {
+        "target": TARGET_POINTS,
+        "models": list(table.columns),
+        "rows": int(table.loc["training rows"].max()) if not table.empty else 0,
+        "paper_rows": PROTOCOL["generate.n_train"],
+        "reached": within,
+        "missed": missed,
+        "table": md,
+    }
+
+
+def paragraph(table: pd.DataFrame) -> str:
+    """The section's paragraph, its verdict computed from the table."""
+    return next(line for line in prose("beside_paper", **_values(table, "")) if line.startswith("The models"))
 
 
 def section(study: Study) -> Render:
-    """Table beside_paper (our rows of the paper's architectures against its published numbers) and its text."""
+    """Table beside_paper (our rows of the paper's architectures against its published numbers) and its
+    text (templates/beside_paper.md)."""
     table = beside_table(study.runs, study.cmp)
     md = study.table(table, "beside_paper", "The paper's rows beside ours, with each difference")
-    sentence = summary_sentence(table)
-    return lambda prefix: [
-        "",
-        "## The paper's rows beside ours",
-        "",
-        "The models trained with the paper's own architectures, and our boosted trees beside its best classical model (its gradient boosting), "
-        "against the accuracies it published, arm by arm: L = 0, and the encoded L we chose on validation against its best L (chosen on test). "
-        f"Each difference has its 95 % t-interval over our repeats; the target is {TARGET_POINTS} points. {sentence}",
-        "",
-        md,
-    ]
+    values = _values(table, md)
+    return lambda prefix: prose("beside_paper", **values)
