@@ -10,6 +10,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
@@ -96,20 +97,5 @@ def section(study: Study) -> Render:
             },
             study.figure("synthetic"),
         )
-    sentence = synthetic_sentence(runs, study.alpha)
-    scaled = f"{syn.n_samples:,} points, {syn.repeats} repeats, {syn.epochs} epochs"
-    return lambda prefix: [
-        "",
-        "## 2D synthetic study (paper: Preliminary experiments in 2D space, Fig. circles)",
-        "",
-        f"Points uniform in [0, 1]^2, collision inside any of {syn.n_circles} circles with centres uniform in the square and radii uniform in "
-        f"[{syn.radius[0]}, {syn.radius[1]}] (seed {syn.seed}; centres and radii in `results/synthetic/field.json`); {field['collision_fraction']:.1%} of the points collide. "
-        f"{scaled}; split {field['rows']['train']:,} / {field['rows']['test']:,} / {field['rows']['validation']:,} (train / test / validation). "
-        f"Network: {field['net']} ({' x '.join(map(str, syn.hidden))}, {syn.activation}), Adam {syn.learning_rate}, batches of {syn.batch_size}, no early stopping.",
-        "",
-        sentence,
-        "",
-        md,
-        "",
-        f"![2D study: truth and predictions]({prefix}synthetic.png)",
-    ]
+    values = {"syn": syn, "field": field, "sentence": synthetic_sentence(runs, study.alpha), "table": md}
+    return lambda prefix: prose("synthetic", **values, prefix=prefix)
