@@ -42,7 +42,8 @@ def section(study: Study) -> Render:
         "",
         "## MLP architectures per search L (paper Table 1)",
         "",
-        "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* is the paper's Table 1 architecture for that L "
+        "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* "
+        "is the paper's Table 1 architecture for that L "
         "(its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.",
         "",
         md,

@@ -72,13 +72,16 @@ def engine_rule(train: dict) -> str:
     if c["patience"] is None:
         return f"Adam on binary cross-entropy for {c['max_epochs']} epochs over every training row, no early stopping"
     cuts = (
-        f"; the first {c['decays']} such plateaus cut the step to a tenth, going on from the best weights, the next one stops it"
+        f"; the first {c['decays']} such plateaus cut the step to a tenth, going on from "
+        f"the best weights, the next one stops it"
         if c["decays"]
         else ""
     )
     return (
-        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:g} epochs "
-        f"(checked {c['checks_per_epoch']} times an epoch{cuts}; the best weights kept), at most {c['max_epochs']} epochs"
+        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut "
+        f"of the training rows has not improved for {c['patience']:g} epochs "
+        f"(checked {c['checks_per_epoch']} times an epoch{cuts}; the best weights kept), "
+        f"at most {c['max_epochs']} epochs"
     )
 
 

@@ -22,8 +22,10 @@ def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     untestable = int(cmp.p_value.isna().sum())
     tested = len(cmp) - untestable
     text = (
-        f"At the best encoded L (chosen on validation), positional encoding raises the test accuracy of {len(gain)} of {len(cmp)} models significantly "
-        f"(paired t-test over the repeats, Holm-corrected over the {tested} tests of this table, p < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
+        f"At the best encoded L (chosen on validation), positional encoding raises the test "
+        f"accuracy of {len(gain)} of {len(cmp)} models significantly "
+        f"(paired t-test over the repeats, Holm-corrected over the {tested} tests of this "
+        f"table, p < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
     )
     text += f" and lowers it significantly for {len(loss)}" + (
         f": {', '.join(loss.model)}" if len(loss) else ""
@@ -142,7 +144,8 @@ def _section(
     title: str,
     rows=None,
 ) -> Render:
-    """One comparison section: the table of `rows` (default: the table's models), the figure of every model of the table."""
+    """One comparison section: the table of `rows` (default: the table's models), the figure of every
+    model of the table."""
     cmp = study.cmp
     in_table = statistics.in_table(cmp, table)
     shown = statistics.corrected(

@@ -125,9 +125,11 @@ def section(study: Study) -> Render:
         "",
         "## Configuration-space maps (paper: Qualitative results, Fig. configuration_space)",
         "",
-        f"A {resolution} x {resolution} grid over {joints[0]} x {joints[1]} across their sampling ranges, every other joint at the default configuration; "
-        f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). Each model is repeat 0's, as train kept it, raw (top row) and encoded at its L chosen on validation (bottom row). "
-        + map_verdicts(tests, ctx.params.report.alpha),
+        f"A {resolution} x {resolution} grid over {joints[0]} x {joints[1]} across their "
+        f"sampling ranges, every other joint at the default configuration; "
+        f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). "
+        f"Each model is repeat 0's, as train kept it, raw (top row) and encoded at its L "
+        f"chosen on validation (bottom row). " + map_verdicts(tests, ctx.params.report.alpha),
         "",
         md,
         "",

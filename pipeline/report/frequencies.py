@@ -83,7 +83,8 @@ def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
             )
             where = "at the same L" if label == "same L" else "each at its own L"
             bits.append(
-                f"{verdict} {where} ({gain:+.2f} points, CI {c[f'{label}: 95% CI [points]']}, Holm p = {q.rstrip(' *')})"
+                f"{verdict} {where} ({gain:+.2f} points, CI {c[f'{label}: 95% CI [points]']}, "
+                f"Holm p = {q.rstrip(' *')})"
             )
         parts.append(f"{model}: learned frequencies are " + "; ".join(bits))
     head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
@@ -142,8 +143,11 @@ def section(study: Study) -> Render:
             "",
             "## Learned encoding frequencies (beyond the paper: its future work)",
             "",
-            "The encoding's frequencies f[k, j] (band k, joint j) become parameters trained with the network, initialised at the paper's 2^k pi; the width stays dof (1 + 2L). "
-            "PT-MLP3 is the paper's MLP3 (3 x 51, ReLU) in PyTorch. At L = 0 there are no frequencies, so fixed and learned are the same network.",
+            "The encoding's frequencies f[k, j] (band k, joint j) become parameters trained "
+            "with the network, initialised at the paper's 2^k pi; the width stays dof (1 "
+            "+ 2L). "
+            "PT-MLP3 is the paper's MLP3 (3 x 51, ReLU) in PyTorch. At L = 0 there are no "
+            "frequencies, so fixed and learned are the same network.",
             "",
             sentence,
             "",

@@ -29,7 +29,9 @@ def section(study: Study) -> Render:
         "",
         "## The robot's two collision models (paper Fig. fcl_models)",
         "",
-        "Drawn from the meshes the checker loads, posed at the default configuration: the precise model labels the data; the simplified one is what FCL-simplified is timed on. "
+        "Drawn from the meshes the checker loads, posed at the default configuration: the "
+        "precise model labels the data; the simplified one is what FCL-simplified is timed "
+        "on. "
         "Primitives (boxes, cylinders) are drawn tessellated; FCL checks them as primitives.",
         "",
         md,

@@ -96,7 +96,9 @@ def section(study: Study) -> Render:
         "",
         "## False negatives of the best models",
         "",
-        "A false negative is a collision predicted free, the dangerous error for a planner. Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation accuracy.",
+        "A false negative is a collision predicted free, the dangerous error for a planner. "
+        "Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation "
+        "accuracy.",
         "",
         md,
         "",

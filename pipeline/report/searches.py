@@ -32,7 +32,8 @@ def section(study: Study) -> Render:
         "",
         "## Searches",
         "",
-        "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's holdout), not the dataset's validation split.",
+        "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's "
+        "holdout), not the dataset's validation split.",
         "",
         md,
         "",

@@ -41,8 +41,10 @@ def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
     p, p_text = statistics.welch(enc, raw)
     pr, pe = paper.SYNTHETIC_ACCURACY
     return (
-        f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain of {100 * (enc.mean() - raw.mean()):+.2f} points "
-        f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} against {pe:.4f} ({100 * (pe - pr):+.2f} points)."
+        f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain "
+        f"of {100 * (enc.mean() - raw.mean()):+.2f} points "
+        f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} "
+        f"against {pe:.4f} ({100 * (pe - pr):+.2f} points)."
     )
 
 
