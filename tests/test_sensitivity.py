@@ -129,3 +129,5 @@ def test_it_retrains_the_tables_models_at_L0_and_the_chosen_L_with_longer_patien
     assert {t.key for t in out} <= {t.key for t in tasks}  # the same run keys: paired with train's by name
     only = sensitivity.tasks(tasks, chosen, repeats=3, factor=2, models=["PT-MLP3"])
     assert {t.model for t in only} == {"PT-MLP3"}
+    with pytest.raises(ValueError, match=r"sensitivity\.models: \['LDA3', 'MLP9'\]"):
+        sensitivity.tasks(tasks, chosen, repeats=3, factor=2, models=["PT-MLP3", "LDA3", "MLP9"])

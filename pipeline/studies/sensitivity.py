@@ -33,6 +33,10 @@ def tasks(
 ) -> list[Task]:
     """The longer-rule twins of train's tasks of the MLP and network tables (or of `models`), at L = 0 and
     at each model's chosen L (`selection`, indexed by model), repeats 0..repeats-1."""
+    tabled = {t.model for t in train_tasks if FAMILIES[t.family].table in TABLES}
+    unknown = sorted(set(models or ()) - tabled)
+    if unknown:
+        raise ValueError(f"sensitivity.models: {unknown} are not in the MLP or network tables {sorted(tabled)}")
     keep = [
         t
         for t in train_tasks
