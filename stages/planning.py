@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import motion_planning, plan_summaries, planner_bench
+from pipeline.deployment import motion_planning, plan_summaries, planner_bench, repairs
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
@@ -90,7 +90,7 @@ def run(ctx: Context) -> dict:
     plans, edges, paths = planner_bench.plan_queries(validators, queries, bot, p, precise)
     np.savez_compressed(ctx.output("paths"), **paths)
     plans.to_csv(ctx.output("plans"), index=False)
-    summary = plan_summaries.summarise_plans(plans).merge(edges, on="checker", how="left")
+    summary = plan_summaries.summarise_plans(plans).merge(edges, on="validator", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.repair.configs].astype(np.float64)
@@ -101,7 +101,10 @@ def run(ctx: Context) -> dict:
     repair.to_csv(ctx.output("repair"), index=False)
     planner_bench.trajopt(mlp, queries, plans, bot, p, precise).to_csv(ctx.output("trajopt"), index=False)
     return {
-        "models": {"lightest MLP": light, "best": best, "best with a gradient": differentiable},
-        "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
-        "repair success": repair.groupby("method").success.mean().round(3).to_dict(),
+        "models": {"lightest_mlp": light, "best": best, "best_with_gradient": differentiable},
+        "success": {r.validator: round(float(r.success), 3) for r in summary.itertuples()},
+        "repair success": {
+            repairs.key(*m): round(float(v), 3)
+            for m, v in repair.groupby(["method", "model"]).success.mean().items()
+        },
     }

@@ -14,6 +14,9 @@ from pipeline.labelling.robot import load_robot
 LO, HI = np.array([-1.5, -1.5]), np.array([1.5, 1.5])
 
 
+ID = motion_planning.ValidatorId("fcl", batched=False)  # the validators' id where none is compared
+
+
 def wall(q: np.ndarray) -> np.ndarray:
     """A thin wall in joint space: |q0| < 0.1 above q1 = -0.8 (0.2 rad thick); free below it."""
     q = np.atleast_2d(q)
@@ -25,13 +28,13 @@ def test_fine_recheck_finds_the_collisions_a_coarse_validator_misses():
     motion_planning.seed_ompl(0)
     # every 0.3 rad: the states of the straight edge land at q0 = +-0.143, both sides of the wall
     coarse = motion_planning.plan(
-        motion_planning.Validator.per_state("coarse", wall), start, goal, LO, HI, 0.3, 1.0, 0.2
+        motion_planning.Validator.per_state(ID, wall), start, goal, LO, HI, 0.3, 1.0, 0.2
     )
     assert coarse.solved and not wall(motion_planning.edge_states(start, goal, 0.3)).any()
     rc = motion_planning.recheck(coarse.simplified, wall, 0.01)
     assert rc.collides and 0.15 < rc.penetration < 0.25  # the 0.2 rad wall, crossed straight
     fine = motion_planning.plan(
-        motion_planning.Validator.per_state("fine", wall), start, goal, LO, HI, 0.01, 2.0, 0.5
+        motion_planning.Validator.per_state(ID, wall), start, goal, LO, HI, 0.01, 2.0, 0.5
     )
     assert fine.solved and not motion_planning.recheck(fine.simplified, wall, 0.005).collides
     assert fine.simplified[:, 1].min() <= -0.8  # around the wall's lower end
@@ -53,7 +56,7 @@ def test_planning_on_a_urdf_with_fcl(toy_urdf):
     assert not check(np.stack([start, goal])).any()
     motion_planning.seed_ompl(1)
     r = motion_planning.plan(
-        motion_planning.Validator.per_edge("fcl", check, check),
+        motion_planning.Validator.per_edge(motion_planning.FCL_EDGES, check, check),
         start,
         goal,
         toy.lower,
@@ -68,7 +71,7 @@ def test_planning_on_a_urdf_with_fcl(toy_urdf):
 def test_the_learned_first_edge_validator_never_accepts_an_edge_fcl_rejects():
     rng = np.random.default_rng(0)
     model = lambda q: rng.random(len(q)) < 0.05  # noqa: E731  a model that calls almost everything free
-    v = motion_planning.Validator.per_edge("first", wall, model, wall)
+    v = motion_planning.Validator.per_edge(ID, wall, model, wall)
     accepted = rejected_by_fcl = 0
     for _ in range(500):
         a, b = rng.uniform(LO, HI), rng.uniform(LO, HI)
@@ -165,8 +168,7 @@ def test_summary_of_a_robot_where_nothing_was_solved():
     plans = pd.DataFrame(
         [
             {
-                "checker": "m",
-                "kind": "learned alone",
+                **motion_planning.ValidatorId("learned", True, "m", "alone").columns(),
                 "query": q,
                 "solved": False,
                 "reason": motion_planning.ENDPOINTS_REJECTED,
@@ -177,9 +179,9 @@ def test_summary_of_a_robot_where_nothing_was_solved():
     s = plan_summaries.summarise_plans(plans).iloc[0]
     assert (
         s.success == 0
-        and s["endpoints rejected"] == 3
-        and np.isnan(s["plan median [s]"])
-        and np.isnan(s["colliding paths"])
+        and s.endpoints_rejected == 3
+        and np.isnan(s.plan_median)
+        and np.isnan(s.colliding_paths)
     )
 
 
@@ -191,13 +193,13 @@ def test_speedup_of_a_checker_that_solved_nothing():
     from pipeline.report.planning import _times
 
     plans = pd.DataFrame(
-        [{"checker": "fcl", "query": q, "solved": True, "plan_s": 0.1 * (q + 1)} for q in range(3)]
-        + [{"checker": "learned", "query": q, "solved": False, "plan_s": np.nan} for q in range(3)]
+        [{"validator": "fcl", "query": q, "solved": True, "plan_s": 0.1 * (q + 1)} for q in range(3)]
+        + [{"validator": "learned", "query": q, "solved": False, "plan_s": np.nan} for q in range(3)]
     )
     ratio, n = plan_summaries.speedup(plans, "learned", "fcl")
     assert np.isnan(ratio) and n == 0
     assert _times(ratio, "FCL") == "cannot be compared with FCL (no query solved by both)"
-    plans.loc[plans.checker == "learned", ["solved", "plan_s"]] = [True, 0.05]
+    plans.loc[plans.validator == "learned", ["solved", "plan_s"]] = [True, 0.05]
     assert plan_summaries.speedup(plans, "learned", "fcl") == (pytest.approx(0.2 / 0.05), 3)
 
 

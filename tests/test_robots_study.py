@@ -10,6 +10,7 @@ import pytest
 import yaml
 from matplotlib.container import BarContainer
 
+from pipeline.deployment import motion_planning
 from pipeline.engine import declarations
 from pipeline.engine.errors import ConfigError
 from pipeline.studies import robots_study
@@ -139,35 +140,34 @@ def test_planning_table_sets_the_cascades_against_coal(tmp_path):
     validator (the FCL rows left out), the speed-up the median ratio over the queries both solved, and the
     report's sentence naming the fastest validator in front of coal; a planning robot not in `robots`
     is refused naming it."""
-    coal, cascade, fcl = (
-        "coal precise (compiled), per state",
-        "M cascade (coal), per state",
-        "FCL precise, per state",
+    ids = (
+        motion_planning.COAL_STATES,
+        motion_planning.ValidatorId("learned", False, "M", "cascade"),
+        motion_planning.ValidatorId("fcl", batched=False),
     )
+    coal, cascade, fcl = (i.key for i in ids)
     for robot, slow in (("a", 0.004), ("b", 0.010)):
         folder = tmp_path / robot / "planning"
         folder.mkdir(parents=True)
-        kinds = {coal: "coal", cascade: "learned + coal", fcl: "FCL"}
         pd.DataFrame(
-            {
-                "checker": list(kinds),
-                "kind": list(kinds.values()),
-                "queries": 3,
-                "success": [1.0, 2 / 3, 1.0],
-                "endpoints rejected": [0, 1, 0],
-                "plan median [s]": [slow, slow / 2, 10 * slow],
-                "colliding paths": [0.0, 0.0, 0.0],
-                "checker share": [0.9, 0.5, 0.99],
-            }
+            [i.columns() for i in ids],
+        ).assign(
+            queries=3,
+            success=[1.0, 2 / 3, 1.0],
+            endpoints_rejected=[0, 1, 0],
+            plan_median=[slow, slow / 2, 10 * slow],
+            colliding_paths=[0.0, 0.0, 0.0],
+            checker_share=[0.9, 0.5, 0.99],
         ).to_csv(folder / "planning.csv", index=False)
         plans = [
-            {"checker": c, "query": q, "solved": not (c == cascade and q == 2), "plan_s": t}
+            {"validator": c, "query": q, "solved": not (c == cascade and q == 2), "plan_s": t}
             for q in range(3)
             for c, t in ((coal, slow * (q + 1)), (cascade, slow * (q + 1) / 4), (fcl, slow))
         ]
         pd.DataFrame(plans).to_csv(folder / "plans.csv", index=False)
     study = robots_study.StudyConfig(robots={"a": {}, "b": {}}, models=["MLP0"], planning=["a", "b"])
     table = robots_study.planning(study, tmp_path)
+    coal, cascade = "coal precise (compiled), per state", "M cascade (coal), per state"  # their labels
     assert list(table.validator) == [coal, cascade] * 2 and list(table.robot) == ["a", "a", "b", "b"]
     fronted = table[table.kind == "learned + coal"]
     assert (fronted["speed-up over coal"] == 4.0).all() and (fronted["queries both solved"] == 2).all()

@@ -26,7 +26,7 @@ import pytest
 import yaml
 from sklearn.linear_model import LogisticRegression
 
-from pipeline.deployment import compiled, motion_planning, plan_summaries, repairs, thresholds
+from pipeline.deployment import compiled, plan_summaries, planner_bench, repairs, thresholds
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import declarations
 from pipeline.engine.config import load_params
@@ -207,16 +207,13 @@ def test_smoke_profile_end_to_end(built, fcl):
         q = np.concatenate([z["start"], z["goal"]])
         assert not fcl.check(q, n_jobs=1).any() and (q >= bot.lower).all() and (q <= bot.upper).all()
     repair = pd.read_csv(declarations.artefact(root, "planning", "repair"))
-    assert (
-        "rejection sampling" in set(repair.method)
-        and repair.method.str.startswith(repairs.DESCENT_PREFIX).any()
-    )
-    assert (repair.groupby("method").size() == 8).all()
+    assert repairs.REJECTION in set(repair.method) and repairs.DESCENT in set(repair.method)
+    assert (repair.groupby(["method", "model"], dropna=False).size() == 8).all()
     with np.load(declarations.artefact(root, "planning", "repaired")) as z:
         assert fcl.check(z["colliding"], n_jobs=1).all()
-        for method, g in repair.groupby("method"):
+        for (method, model), g in repair.fillna({"model": ""}).groupby(["method", "model"]):
             ok = g.sort_values("config").success.to_numpy()
-            assert not ok.any() or not fcl.check(z[method][ok], n_jobs=1).any()
+            assert not ok.any() or not fcl.check(z[repairs.key(method, model)][ok], n_jobs=1).any()
     # the README's OMPL snippet runs as written against an exported checker
     readme = (ROOT / "README.md").read_text()
     snippet = readme[readme.index("### Planning with an exported checker") :].split("```python\n", 1)[1]
@@ -362,13 +359,13 @@ def test_planning_recheck_matches_a_fine_fcl_recheck(built, fcl):
     with np.load(declarations.artefact(built.root, "planning", "paths")) as z:
         assert len(z.files) == len(solved)
         for r in solved.itertuples():
-            path = z[f"{r.checker}|{r.query}"]
+            path = z[planner_bench.path_key(r.validator, r.query)]
             states = [path[0]]
             for a, b in zip(path[:-1], path[1:]):
                 n = max(1, math.ceil(np.abs(b - a).max() / step))
                 states += [a + (b - a) * k / n for k in range(1, n + 1)]
             hits = int(sum(fcl.check(s[None], n_jobs=1)[0] for s in states))
-            assert (hits, hits > 0) == (r.colliding_states, bool(r.collides)), (r.checker, r.query)
+            assert (hits, hits > 0) == (r.colliding_states, bool(r.collides)), (r.validator, r.query)
 
 
 @pytest.mark.slow
@@ -424,12 +421,14 @@ def test_report_says_so_when_nothing_is_there(built, tmp_path):
     root = tmp_path / "results"
     shutil.copytree(built.root, root, ignore=shutil.ignore_patterns(".work", ".tmp"))
     plans = pd.read_csv(root / "planning" / "plans.csv")
-    first = plans.checker.str.contains(motion_planning.FIRST_ON_EDGES)
+    first = plans.role == "first"
     plans.loc[first, "solved"] = False
     plans.to_csv(root / "planning" / "plans.csv", index=False)
     summary = pd.read_csv(root / "planning" / "planning.csv")
-    edges = summary.drop(columns=[c for c in plan_summaries.summarise_plans(plans).columns if c != "checker"])
-    plan_summaries.summarise_plans(plans).merge(edges, on="checker").to_csv(
+    edges = summary.drop(
+        columns=[c for c in plan_summaries.summarise_plans(plans).columns if c != "validator"]
+    )
+    plan_summaries.summarise_plans(plans).merge(edges, on="validator").to_csv(
         root / "planning" / "planning.csv", index=False
     )
     exports = pd.read_csv(root / "export" / "exports.csv")

@@ -11,22 +11,51 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Callable
 
 import numpy as np
 
 from pipeline.engine.errors import PipelineError
 
-ENDPOINTS_REJECTED = "start or goal called colliding"  # why a query failed before planning
-FCL_STATES = "FCL precise, per state"  # OMPL's default validation with the ground truth
-FCL_EDGES = (
-    "FCL precise, batched edges"  # FCL's Python path at its best: what the learned-first validator races
+ENDPOINTS_REJECTED = (
+    "endpoints_rejected"  # plans.csv's reason: start or goal called colliding, nothing planned
 )
-COAL_STATES = "coal precise (compiled), per state"  # the same labels in C++ (pipeline.labelling.fast_exact)
-FIRST_ON_EDGES = "first on batched edges"  # in the name of the learned-first edge validator
+TIME_LIMIT = "time_limit"  # plans.csv's reason: no path within the time limit
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)
+
+
+@dataclass(frozen=True)
+class ValidatorId:
+    """Which checker a validator asks, and how: plans.csv's and planning.csv's columns of these names, and
+    `key`, the row's id there. Rows are found by these fields, never by a label; pipeline.report.names
+    makes the labels."""
+
+    checker: (
+        str  # "fcl" | "fcl_simplified" (the labels' Python path) | "coal" (compiled, precise) | "learned"
+    )
+    batched: bool  # True: all of an edge's states in one call; False: one state a call (OMPL's default)
+    model: str = ""  # the learned model's name; "" for the exact checkers
+    # a learned model: "alone" (its safe threshold), "verified" or "cascade" (in front of coal, per state),
+    # "first" (on edges at planning.first_threshold, coal confirming every edge it calls free)
+    role: str = ""
+
+    @property
+    def key(self) -> str:
+        """The row's id in plans.csv and planning.csv (and in paths.npz's keys)."""
+        return ":".join(
+            filter(None, (self.checker, self.model, self.role, "edges" if self.batched else "states"))
+        )
+
+    def columns(self) -> dict:
+        """plans.csv's and planning.csv's id columns of this validator."""
+        return {"validator": self.key} | asdict(self)
+
+
+FCL_EDGES = ValidatorId("fcl", batched=True)  # FCL's Python path at its best: what learned-first races
+COAL_STATES = ValidatorId("coal", batched=False)  # the same labels in C++ (pipeline.labelling.fast_exact)
+ID_COLUMNS = ["validator", *(f.name for f in fields(ValidatorId))]  # ValidatorId.columns()'s names
 
 
 class Meter:
@@ -62,21 +91,23 @@ class Validator:
     an edge (start excluded) in one call and returns True when the edge collides. Every check either
     uses is wrapped in a Meter listed in `meters`, so the checker's time and calls are known."""
 
-    name: str
+    id: ValidatorId
     state: Check
     edge: Check | None = None  # (k, dof) states of one edge -> (1,) bool, True = the edge collides
     meters: list[Meter] = field(default_factory=list)
     passed_on: Callable[[], float] | None = None  # share of the states asked that a cascade passed to coal
 
     @classmethod
-    def per_state(cls, name: str, check: Check) -> "Validator":
+    def per_state(cls, id: ValidatorId, check: Check) -> "Validator":
         """A Validator answering every state, interpolated edge states included, one at a time by
         `check` (OMPL's default motion validation)."""
         m = Meter(check)
-        return cls(name, m, None, [m])
+        return cls(id, m, None, [m])
 
     @classmethod
-    def per_edge(cls, name: str, state: Check, edge_any: Check, confirm: Check | None = None) -> "Validator":
+    def per_edge(
+        cls, id: ValidatorId, state: Check, edge_any: Check, confirm: Check | None = None
+    ) -> "Validator":
         """Single states by `state`; an edge collides when `edge_any` flags any of its states, and, when
         `confirm` is given (FCL), an edge `edge_any` accepts is accepted only if `confirm` flags none."""
         ms, me = Meter(state), Meter(edge_any)
@@ -92,23 +123,23 @@ class Validator:
                 hit = bool(mc(q).any())
             return np.array([hit])
 
-        return cls(name, ms, edge, meters)
+        return cls(id, ms, edge, meters)
 
     def edge_stats(self) -> dict[str, float]:
         """Over every edge asked so far: how many, the share the first edge check flagged as colliding
         and the share of its seconds those took, and (with a confirming check) how many edges it
         passed on to the confirmation; for a cascade, the share of states it passed on to coal."""
-        out = {} if self.passed_on is None else {"states passed to coal": self.passed_on()}
+        out = {} if self.passed_on is None else {"states_passed_to_coal": self.passed_on()}
         if self.edge is None:
             return out
         first = self.meters[1]
         out |= {
             "edges": first.calls,
-            "edges flagged": first.hit_calls / max(first.calls, 1),
-            "flagged time share": first.hit_seconds / max(first.seconds, 1e-12),
+            "edges_flagged": first.hit_calls / max(first.calls, 1),
+            "flagged_time_share": first.hit_seconds / max(first.seconds, 1e-12),
         }
         if len(self.meters) > 2:
-            out["edges confirmed"] = self.meters[2].calls
+            out["edges_confirmed"] = self.meters[2].calls
         return out
 
     def totals(self) -> tuple[int, int, float]:

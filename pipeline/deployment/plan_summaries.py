@@ -1,17 +1,17 @@
-"""The planning stage's plans.csv per checker: success, planning time, the checker's share of it, calls,
+"""The planning stage's plans.csv per validator: success, planning time, the checker's share of it, calls,
 path lengths, the fine re-check; and the speed-up of one checker over another on the queries both solved."""
 
 from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.deployment.motion_planning import ENDPOINTS_REJECTED
+from pipeline.deployment.motion_planning import ENDPOINTS_REJECTED, ID_COLUMNS
 
 
 def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
-    """Per checker (plans.csv of the planning stage): success rate, planning time over the solved
-    queries (median, p90), the checker's share of it, calls, path lengths and the fine re-check's
-    colliding share and worst penetration."""
+    """Per validator (plans.csv of the planning stage; its id columns kept): success rate, planning time
+    over the solved queries in seconds (median, p90), the checker's share of it, calls, path lengths [rad]
+    and the fine re-check's colliding share and worst penetration [rad]."""
     solved_columns = [
         "plan_s",
         "simplify_s",
@@ -27,33 +27,37 @@ def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
         columns=[*plans.columns, *(c for c in solved_columns if c not in plans)]
     )  # absent when no query was tried or solved
     rows = []
-    for (name, kind), g in plans.groupby(["checker", "kind"], sort=False):
+    for _, g in plans.groupby("validator", sort=False):
         s = g[g.solved]
         rows.append(
-            {
-                "checker": name,
-                "kind": kind,
+            g.iloc[0][ID_COLUMNS].to_dict()
+            | {
                 "queries": len(g),
                 "success": g.solved.mean(),
-                "endpoints rejected": int((g.reason == ENDPOINTS_REJECTED).sum()),
-                "plan median [s]": s.plan_s.median(),
-                "plan p90 [s]": s.plan_s.quantile(0.9),
-                "simplify median [s]": s.simplify_s.median(),
-                "checker share": s.checker_plan_s.sum() / max(s.plan_s.sum(), 1e-12),
-                "calls median": s.calls.median(),
-                "configurations median": s.configurations.median(),
-                "length raw": s.length_raw.median(),
-                "length simplified": s.length_simplified.median(),
-                "colliding paths": s.collides.astype(float).mean(),
-                "worst penetration [rad]": s.penetration.max(),
+                "endpoints_rejected": int((g.reason == ENDPOINTS_REJECTED).sum()),
+                "plan_median": s.plan_s.median(),
+                "plan_p90": s.plan_s.quantile(0.9),
+                "simplify_median": s.simplify_s.median(),
+                "checker_share": s.checker_plan_s.sum() / max(s.plan_s.sum(), 1e-12),
+                "calls_median": s.calls.median(),
+                "configurations_median": s.configurations.median(),
+                "length_raw": s.length_raw.median(),
+                "length_simplified": s.length_simplified.median(),
+                "colliding_paths": s.collides.astype(float).mean(),
+                "worst_penetration": s.penetration.max(),
             }
         )
     return pd.DataFrame(rows)
 
 
 def speedup(plans: pd.DataFrame, fast: str, slow: str) -> tuple[float, int]:
-    """(median planning time of `slow` over that of `fast` on the queries both solved, their count)."""
+    """(median planning time of validator `slow` over that of `fast` (their keys) on the queries both
+    solved, their count)."""
     solved = plans[plans.solved.astype(bool)]
-    # reindex: a checker that solved no query has no column (the Unitree Z1's learned-first validator)
-    t = solved.pivot(index="query", columns="checker", values="plan_s").reindex(columns=[fast, slow]).dropna()
+    # reindex: a validator that solved no query has no column (the Unitree Z1's learned-first validator)
+    t = (
+        solved.pivot(index="query", columns="validator", values="plan_s")
+        .reindex(columns=[fast, slow])
+        .dropna()
+    )
     return (float(t[slow].median() / t[fast].median()) if len(t) else float("nan")), len(t)

@@ -23,6 +23,8 @@ if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
     from pipeline.engine.config import PlanningParams
 
 Query = tuple[np.ndarray, np.ndarray]  # (start, goal) radians
+TRAJOPT = "trajopt"  # trajopt.csv's method: trajectory optimisation on a model's logit (its `model`)
+RRT = "rrt"  # trajopt.csv's method: RRTConnect + simplification with FCL's batched edges
 
 
 def choose_models(
@@ -57,8 +59,8 @@ def choose_models(
 
 def validators(
     bot, fcl_precise, fcl_simplified, onnx: Mapping[str, Path], light: str, best: str, first_threshold: float
-) -> list[tuple[str, motion_planning.Validator]]:
-    """(kind, validator) in the report's order: FCL on the labels' precise and simplified models
+) -> list[motion_planning.Validator]:
+    """The validators in the report's order: FCL on the labels' precise and simplified models
     (`fcl_precise`, `fcl_simplified`), the compiled exact checker (coal, precise), the learned `light` and
     `best` alone at their safe thresholds, and `light` in front of coal: verified and as a cascade (its
     card's thresholds) per state, and first on edges at `first_threshold`; `onnx` maps each model to its
@@ -71,25 +73,19 @@ def validators(
     }  # the card's safe threshold
     first = LearnedChecker.load(onnx[light], threshold=first_threshold)
     fronted = {mode: LearnedChecker.load(onnx[light], mode=mode) for mode in ("verified", "cascade")}
-    V = motion_planning.Validator
+    V, Id = motion_planning.Validator, motion_planning.ValidatorId
     return [
-        ("FCL", V.per_state(motion_planning.FCL_STATES, precise)),
-        ("FCL", V.per_edge(motion_planning.FCL_EDGES, precise, precise)),
-        ("FCL simplified", V.per_state("FCL simplified, per state", simplified)),
-        ("coal", V.per_state(motion_planning.COAL_STATES, coal)),
+        V.per_state(Id("fcl", batched=False), precise),
+        V.per_edge(motion_planning.FCL_EDGES, precise, precise),
+        V.per_state(Id("fcl_simplified", batched=False), simplified),
+        V.per_state(motion_planning.COAL_STATES, coal),
+        *[V.per_edge(Id("learned", True, m, "alone"), c.check, c.check) for m, c in alone.items()],
         *[
-            ("learned alone", V.per_edge(f"{m} alone (safe threshold), batched edges", c.check, c.check))
-            for m, c in alone.items()
-        ],
-        *[
-            ("learned + coal", _passing(V.per_state(f"{light} {mode} (coal), per state", c.check), c))
+            _passing(V.per_state(Id("learned", False, light, mode), c.check), c)
             for mode, c in fronted.items()
         ],
         # single states by coal, as the coal validator: the two differ in their edges alone
-        (
-            "learned + coal",
-            V.per_edge(f"{light} {motion_planning.FIRST_ON_EDGES}, coal confirms", coal, first.check, coal),
-        ),
+        V.per_edge(Id("learned", True, light, "first"), coal, first.check, coal),
     ]
 
 
@@ -99,9 +95,9 @@ def _passing(v: motion_planning.Validator, cascade: LearnedChecker) -> motion_pl
     return v
 
 
-def path_key(checker: str, query: int) -> str:
-    """paths.npz's key of one returned (simplified) path."""
-    return f"{checker}|{query}"
+def path_key(validator: str, query: int) -> str:
+    """paths.npz's key of one returned (simplified) path: the validator's key and the query."""
+    return f"{validator}|{query}"
 
 
 def _plan_row(
@@ -116,7 +112,7 @@ def _plan_row(
     )
     row = {
         "solved": r.solved,
-        "reason": "" if r.solved else "time limit",
+        "reason": "" if r.solved else motion_planning.TIME_LIMIT,
         "plan_s": r.plan_seconds,
         "simplify_s": r.simplify_seconds,
         "checker_plan_s": r.checker_plan_seconds,
@@ -139,25 +135,25 @@ def _plan_row(
 
 
 def plan_queries(
-    validators: list[tuple[str, motion_planning.Validator]],
+    validators: list[motion_planning.Validator],
     queries: list[Query],
     bot,
     p: PlanningParams,
     precise: motion_planning.Check,
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, np.ndarray]]:
-    """(plans: per checker and query; edges: per checker with batched edges or a cascade, its edge
+    """(plans: per validator and query; edges: per validator with batched edges or a cascade, its edge
     statistics and share passed to coal; every simplified path by `path_key`, so that its re-check can be
     repeated)."""
     rows, edges, paths = [], [], {}
-    for kind, v in tqdm(validators, desc="planning", unit="checker"):
+    for v in tqdm(validators, desc="planning", unit="checker"):
         for i, query in enumerate(queries):
-            row = {"checker": v.name, "kind": kind, "query": i} | _plan_row(v, query, bot, p, precise)
+            row = v.id.columns() | {"query": i} | _plan_row(v, query, bot, p, precise)
             if "path" in row:
-                paths[path_key(v.name, i)] = row.pop("path")
+                paths[path_key(v.id.key, i)] = row.pop("path")
             rows.append(row)
         stats = v.edge_stats()  # batched edges' statistics, a cascade's share passed to coal
         if stats:
-            edges.append({"checker": v.name, **stats})
+            edges.append({"validator": v.id.key, **stats})
     gc.collect()  # OMPL's Python validators hold reference cycles; free them before the interpreter exits
     return pd.DataFrame(rows), pd.DataFrame(edges), paths
 
@@ -184,7 +180,7 @@ def repair(
             r_p.max_steps,
             r_p.rounds,
         )
-        results[f"{repairs.DESCENT_PREFIX}{lc.card['model']})"] = (
+        results[(repairs.DESCENT, lc.card["model"])] = (
             q,
             ok,
             steps,
@@ -194,20 +190,21 @@ def repair(
     q, ok = repairs.rejection_repair(
         precise, q0, bot.lower, bot.upper, r_p.radius, 2.0, r_p.max_radius, r_p.samples, p.seed
     )
-    results["rejection sampling"] = (q, ok, None, (time.perf_counter() - t) / len(q0))
+    results[(repairs.REJECTION, "")] = (q, ok, None, (time.perf_counter() - t) / len(q0))
     rows = [
         {
             "method": method,
+            "model": model,
             "config": i,
             "success": bool(ok[i]),
             "displacement": float(np.linalg.norm(q[i] - q0[i])),
             "seconds per config": sec,
             "steps": None if steps is None else int(steps[i]),
         }
-        for method, (q, ok, steps, sec) in results.items()
+        for (method, model), (q, ok, steps, sec) in results.items()
         for i in range(len(q0))
     ]
-    return pd.DataFrame(rows), {method: r[0] for method, r in results.items()}
+    return pd.DataFrame(rows), {repairs.key(*m): r[0] for m, r in results.items()}
 
 
 def _trajopt_row(
@@ -234,7 +231,8 @@ def _trajopt_row(
     rc = motion_planning.recheck(tr.path, precise, p.recheck_step)
     return {
         "query": i,
-        "method": f"trajectory optimisation ({logit_checker.card['model']} logit)",
+        "method": TRAJOPT,
+        "model": logit_checker.card["model"],
         "success": not rc.collides,
         "model free": tr.model_free,
         "seconds": sec,
@@ -248,7 +246,8 @@ def _rrt_row(i: int, r: pd.Series) -> dict:
     """trajopt.csv's row of RRTConnect with FCL's batched edges plus simplification (plans.csv's row r)."""
     return {
         "query": i,
-        "method": "RRTConnect + simplification (FCL precise, batched edges)",
+        "method": RRT,
+        "model": "",
         "success": bool(r.solved) and not bool(r.get("collides", False)),
         "model free": None,
         "seconds": float(np.nansum([r.get("plan_s", np.nan), r.get("simplify_s", np.nan)])),
@@ -263,7 +262,7 @@ def trajopt(
 ) -> pd.DataFrame:
     """trajopt.csv: per query of the first `trajopt.queries`, trajectory optimisation on the checker's
     logit against RRTConnect with FCL's batched edges (its rows of `plans`)."""
-    rrt = plans[plans.checker == motion_planning.FCL_EDGES].set_index("query")
+    rrt = plans[plans.validator == motion_planning.FCL_EDGES.key].set_index("query")
     rows = []
     for i, query in enumerate(queries[: p.trajopt.queries]):
         rows += [_trajopt_row(logit_checker, i, query, bot, p, precise), _rrt_row(i, rrt.loc[i])]

@@ -10,7 +10,13 @@ import numpy as np
 
 from pipeline.deployment.motion_planning import Check, Logit
 
-DESCENT_PREFIX = "gradient descent ("  # repair.csv's method of descent on a model's logit: "<this><model>)"
+DESCENT = "descent"  # repair.csv's method: gradient descent on its `model`'s logit
+REJECTION = "rejection_sampling"  # repair.csv's method: rejection sampling in growing boxes (no model)
+
+
+def key(method: str, model: str) -> str:
+    """repaired.npz's key of one method's repaired configurations."""
+    return ":".join(filter(None, (method, model)))
 
 
 def logit_threshold(p: float) -> float:

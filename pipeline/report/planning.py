@@ -9,13 +9,12 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from pipeline.deployment import motion_planning, plan_summaries, repairs
+from pipeline.report import names
 from pipeline.report.common import Render, Study
 from pipeline.report.prose import prose
 
 EDGE_SPEEDUP_TARGET = 2.0  # x: a learned validator in front of coal against coal alone, per state
-FRONTED = "learned + coal"  # the validators' kind of a learned checker in front of coal
 REPAIR_TARGET = 0.9  # share of colliding configurations repaired
-FCL_BATCHED = "FCL's batched edges"
 
 
 def _times(ratio: float, other: str) -> str:
@@ -32,10 +31,11 @@ def _share(x: float) -> str:
 
 
 def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
-    """The per-checker summary with readable units (ms) and rounding."""
-    t = summary.set_index("checker").drop(columns="kind")
-    for col in ("plan median [s]", "plan p90 [s]", "simplify median [s]"):
-        t[col.replace("[s]", "[ms]")] = (1000 * t.pop(col)).round(1)
+    """The per-validator summary under its labels (pipeline.report.names), times in ms, rounded."""
+    cols = [c for c in names.PLANNING_COLUMNS if c in summary]
+    t = pd.DataFrame(
+        {names.PLANNING_COLUMNS[c][0]: names.PLANNING_COLUMNS[c][1] * summary[c] for c in cols}
+    ).set_axis(pd.Index([names.validator(r) for r in summary.itertuples()], name="checker"))
     return t.round(
         {
             "success": 3,
@@ -46,14 +46,23 @@ def planning_table(summary: pd.DataFrame) -> pd.DataFrame:
             "worst penetration [rad]": 3,
             "edges flagged": 3,
             "flagged time share": 3,
+            "plan median [ms]": 1,
+            "plan p90 [ms]": 1,
+            "simplify median [ms]": 1,
         }
     )
+
+
+def _by_method(rows: pd.DataFrame):
+    """`rows` (repair.csv or trajopt.csv) grouped by their method's label, in order of appearance."""
+    labels = pd.Series([names.method(r) for r in rows.itertuples()], index=rows.index, name="method")
+    return rows.groupby(labels, sort=False)
 
 
 def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
     """Per repair method (repair.csv, one row per configuration): configurations, success rate, median
     displacement of the successes [rad] and ms per configuration."""
-    g = repair.groupby("method", sort=False)
+    g = _by_method(repair)
     return pd.DataFrame(
         {
             "configurations": g.size(),
@@ -67,10 +76,10 @@ def repair_table(repair: pd.DataFrame) -> pd.DataFrame:
 def trajopt_table(trajopt: pd.DataFrame) -> pd.DataFrame:
     """Per method (trajopt.csv, one row per query): queries, success under FCL's re-check, median time [ms]
     and median path length of the successes [rad]."""
-    g = trajopt.groupby("method", sort=False)
     columns = ["queries", "success (FCL re-check)", "median time [ms]", "median length [rad] (successes)"]
     if trajopt.empty:  # groupby.apply has no shape to return
         return pd.DataFrame(columns=columns)
+    g = _by_method(trajopt)
     return pd.DataFrame(
         {
             "queries": g.size(),
@@ -86,15 +95,15 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     """Median planning time against success rate per checker; hollow red rings mark checkers with
     colliding paths (their share written beside)."""
     fig, ax = plt.subplots(figsize=(11, 5))
-    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", FRONTED: "o"}
-    for r in summary.to_dict("records"):
-        t = 1000 * max(r["plan median [s]"], 1e-3)
-        ax.scatter(t, r["success"], marker=markers.get(r["kind"], "o"), s=70, label=r["checker"], zorder=3)
-        if r["colliding paths"] > 0:  # NaN (nothing solved) compares False
-            ax.scatter(t, r["success"], s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
+    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", names.FRONTED: "o"}
+    for r in summary.itertuples():
+        t = 1000 * max(r.plan_median, 1e-3)
+        ax.scatter(t, r.success, marker=markers[names.group(r)], s=70, label=names.validator(r), zorder=3)
+        if r.colliding_paths > 0:  # NaN (nothing solved) compares False
+            ax.scatter(t, r.success, s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
             ax.annotate(
-                f"{r['colliding paths']:.0%} colliding",
-                (t, r["success"]),
+                f"{r.colliding_paths:.0%} colliding",
+                (t, r.success),
                 textcoords="offset points",
                 xytext=(8, -12),
                 color="red",
@@ -121,87 +130,97 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     plt.close(fig)
 
 
+def _learned(s: pd.DataFrame, alone: bool) -> pd.DataFrame:
+    """The learned validators of the summary `s`: those alone, or those in front of coal."""
+    return s[(s.checker == "learned") & ((s.role == "alone") == alone)]
+
+
 def _fronted(plans: pd.DataFrame, s: pd.DataFrame) -> list[dict]:
     """Each validator with a learned checker in front of coal against coal alone per state: the median
     planning time over the queries both solved, success, colliding paths, and whether it met the goal."""
-    coal = s.loc[motion_planning.COAL_STATES]
+    coal = s.loc[motion_planning.COAL_STATES.key]
     rows = []
-    for name, r in s[s.kind == FRONTED].iterrows():
-        ratio, n = plan_summaries.speedup(plans, name, motion_planning.COAL_STATES)
-        equal = r.success >= coal.success and not r["colliding paths"] > coal["colliding paths"]
-        passed = r.get("states passed to coal", np.nan)
+    for key, r in _learned(s, alone=False).iterrows():
+        ratio, n = plan_summaries.speedup(plans, key, motion_planning.COAL_STATES.key)
+        equal = r.success >= coal.success and not r.colliding_paths > coal.colliding_paths
+        passed = r.get("states_passed_to_coal", np.nan)
         rows.append(
             {
-                "name": name,
+                "name": names.validator(r),
                 "times": _times(ratio, "coal alone per state"),
                 "n": n,
                 "reached": bool(ratio >= EDGE_SPEEDUP_TARGET and equal),
                 "success": r.success,
-                "colliding": _share(r["colliding paths"]),
-                "share": r["checker share"],
+                "colliding": _share(r.colliding_paths),
+                "share": r.checker_share,
                 "passed": None if pd.isna(passed) else passed,
             }
         )
     return rows
 
 
-def _values(p, s: pd.DataFrame, plans: pd.DataFrame, models: dict, rep: pd.DataFrame) -> dict:
-    """What templates/planning.md states, computed: the setting, the speed-ups against coal, the edge
-    bound, the models alone, the repairs."""
-    coal = s.loc[motion_planning.COAL_STATES]
-    first_name = s.index[s.index.str.contains(motion_planning.FIRST_ON_EDGES)][0]
-    first, fcl = s.loc[first_name], s.loc[motion_planning.FCL_EDGES]
-    light = models["lightest MLP"]
-    mlp_repair = f"{repairs.DESCENT_PREFIX}{light})"
+def _repairs(repair: pd.DataFrame, light: str) -> dict:
+    """What the template says of the repairs: the configurations, the success of descent on `light`'s
+    logit, on the other models' and of rejection sampling."""
+    descent = repair[repair.method == repairs.DESCENT]
+    mine = descent[descent.model == light]
+    return {
+        "configurations": len(mine),
+        "light": float(mine.success.mean()),
+        "target": REPAIR_TARGET,
+        "others": [
+            (m, g.success.mean()) for m, g in descent[descent.model != light].groupby("model", sort=False)
+        ],
+        "rejection": repair[repair.method == repairs.REJECTION].success.mean(),
+    }
+
+
+def _values(p, s: pd.DataFrame, plans: pd.DataFrame, models: dict, repair: pd.DataFrame) -> dict:
+    """What templates/planning.md states, computed from the summary `s` (indexed by validator key): the
+    setting, the speed-ups against coal, the edge bound, the models alone, the repairs."""
+    coal = s.loc[motion_planning.COAL_STATES.key]
+    first = s[(s.checker == "learned") & (s.role == "first")].iloc[0]
+    fcl = s.loc[motion_planning.FCL_EDGES.key]
+    light = models["lightest_mlp"]
     return {
         "p": p,
         "queries": int(fcl.queries),
         "light": light,
         "best": models["best"],
-        "best_gradient": models["best with a gradient"],
-        "coal_states": motion_planning.COAL_STATES,
+        "best_gradient": models["best_with_gradient"],
+        "coal_states": names.validator(motion_planning.COAL_STATES),
         "target": EDGE_SPEEDUP_TARGET,
         "fronted": _fronted(plans, s),
         "coal": {
             "success": coal.success,
-            "colliding": _share(coal["colliding paths"]),
-            "share": coal["checker share"],
+            "colliding": _share(coal.colliding_paths),
+            "share": coal.checker_share,
             # even free checks plan at most this much faster: the rest of planning stays
-            "bound": 1 / max(1 - coal["checker share"], 1e-9),
+            "bound": 1 / max(1 - coal.checker_share, 1e-9),
         },
         "edges": {
             "asked": int(fcl.edges),
-            "flagged": fcl["edges flagged"],
-            "flagged_time": fcl["flagged time share"],
+            "flagged": fcl.edges_flagged,
+            "flagged_time": fcl.flagged_time_share,
             # the most a learned-first validator could save: the time on the edges that collide (a perfect
             # model rejects those for nothing and passes every free edge on to the exact checker)
-            "bound": 1 / max(1 - fcl["flagged time share"], 1e-9),
-            "first_flagged": first["edges flagged"],
+            "bound": 1 / max(1 - fcl.flagged_time_share, 1e-9),
+            "first_flagged": first.edges_flagged,
             "first_edges": int(first.edges),
-            "first_confirmed": int(first["edges confirmed"]),
+            "first_confirmed": int(first.edges_confirmed),
         },
         "alone": [
             {
-                "name": name,
+                "name": names.validator(r),
                 "success": r.success,
-                "colliding": r["colliding paths"],
-                "penetration": r["worst penetration [rad]"],
-                "rejected": int(r["endpoints rejected"]),
+                "colliding": r.colliding_paths,
+                "penetration": r.worst_penetration,
+                "rejected": int(r.endpoints_rejected),
                 "queries": int(r.queries),
             }
-            for name, r in s[s.kind == "learned alone"].iterrows()
+            for _, r in _learned(s, alone=True).iterrows()
         ],
-        "repair": {
-            "configurations": int(rep.loc[mlp_repair, "configurations"]),
-            "light": float(rep.loc[mlp_repair, "success"]),
-            "target": REPAIR_TARGET,
-            "others": [
-                (m.removeprefix(repairs.DESCENT_PREFIX).rstrip(")"), r.success)
-                for m, r in rep.iterrows()
-                if m.startswith(repairs.DESCENT_PREFIX) and m != mlp_repair
-            ],
-            "rejection": rep.loc["rejection sampling", "success"],
-        },
+        "repair": _repairs(repair, light),
     }
 
 
@@ -238,5 +257,5 @@ def section(study: Study) -> Render:
     )
     md = _tables(study, summary, repair, trajopt)
     plot_planning(summary, study.figure("planning"))
-    values = _values(p, summary.set_index("checker"), plans, models, repair_table(repair))
+    values = _values(p, summary.set_index("validator", drop=False), plans, models, repair)
     return lambda prefix: prose("planning", **values, tables=md, prefix=prefix)

@@ -35,8 +35,6 @@ from pipeline.studies import statistics
 
 STAGES = ["train"]  # and what it needs: generate, encode, search
 PLANNING = ["planning"]  # on the robots robots.yaml names under `planning` (and what it needs: export)
-# the planning rows the study sets side by side: coal alone, and the lightest MLP in front of coal
-PLANNED = ("coal", "learned + coal")
 
 
 class StudyConfig(BaseModel):
@@ -120,32 +118,38 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
     fine re-check, the checker's share of planning time and a cascade's share of states passed to coal;
     from each robot's planning stage."""
     from pipeline.deployment import motion_planning, plan_summaries
+    from pipeline.report import names
 
+    coal_key = motion_planning.COAL_STATES.key
     rows = []
     for name in study.planning:
         summary = pd.read_csv(declarations.artefact(root / name, "planning", "planning"))
         plans = pd.read_csv(declarations.artefact(root / name, "planning", "plans"))
-        solved = int(plans[plans.checker == motion_planning.COAL_STATES].solved.astype(bool).sum())
-        for _, r in summary[summary.kind.isin(PLANNED)].iterrows():
+        solved = int(plans[plans.validator == coal_key].solved.astype(bool).sum())
+        # side by side: coal alone, and the lightest MLP in front of coal
+        planned = (summary.validator == coal_key) | (
+            (summary.checker == "learned") & (summary.role != "alone")
+        )
+        for r in summary[planned].itertuples():
             ratio, both = (
                 (1.0, solved)
-                if r.checker == motion_planning.COAL_STATES
-                else plan_summaries.speedup(plans, r.checker, motion_planning.COAL_STATES)
+                if r.validator == coal_key
+                else plan_summaries.speedup(plans, r.validator, coal_key)
             )
             rows.append(
                 {
                     "robot": name,
-                    "validator": r.checker,
-                    "kind": r.kind,
+                    "validator": names.validator(r),
+                    "kind": names.group(r),
                     "queries": r.queries,
                     "success": r.success,
-                    "endpoints rejected": r["endpoints rejected"],
-                    "plan median [ms]": 1000 * r["plan median [s]"],
+                    "endpoints rejected": r.endpoints_rejected,
+                    "plan median [ms]": 1000 * r.plan_median,
                     "speed-up over coal": ratio,
                     "queries both solved": both,
-                    "colliding paths": r["colliding paths"],
-                    "checker share": r["checker share"],
-                    "states passed to coal": r.get("states passed to coal", np.nan),
+                    "colliding paths": r.colliding_paths,
+                    "checker share": r.checker_share,
+                    "states passed to coal": getattr(r, "states_passed_to_coal", np.nan),
                 }
             )
     return pd.DataFrame(rows)
@@ -293,11 +297,14 @@ def _planning_text(plans: pd.DataFrame) -> list[str]:
     validator in front of coal against coal alone."""
     if plans.empty:
         return []
+    from pipeline.report.names import GROUPS
+
+    coal_kind = GROUPS["coal"]
     best = []
     for robot, g in plans.groupby("robot", sort=False):
-        fronted = g[g.kind != "coal"].sort_values("speed-up over coal", ascending=False)
-        if len(fronted) and (g.kind == "coal").any():
-            r, coal = fronted.iloc[0], g[g.kind == "coal"].iloc[0]
+        fronted = g[g.kind != coal_kind].sort_values("speed-up over coal", ascending=False)
+        if len(fronted) and (g.kind == coal_kind).any():
+            r, coal = fronted.iloc[0], g[g.kind == coal_kind].iloc[0]
             best.append(
                 f"{robot}: {r.validator}, {r['speed-up over coal']:.2f}x coal's median planning "
                 f"time over {int(r['queries both solved'])} queries both solved, "
@@ -305,9 +312,9 @@ def _planning_text(plans: pd.DataFrame) -> list[str]:
                 f"against {coal['colliding paths']:.0%}"
             )
     reached = plans[
-        (plans.kind != "coal")
+        (plans.kind != coal_kind)
         & (plans["speed-up over coal"] >= 2)
-        & (plans.success >= 1.0 * plans.robot.map(plans[plans.kind == "coal"].set_index("robot").success))
+        & (plans.success >= 1.0 * plans.robot.map(plans[plans.kind == coal_kind].set_index("robot").success))
     ]
     return [
         "## Planning against coal",

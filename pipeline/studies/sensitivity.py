@@ -36,7 +36,9 @@ def tasks(
     tabled = {t.model for t in train_tasks if FAMILIES[t.family].table in TABLES}
     unknown = sorted(set(models or ()) - tabled)
     if unknown:
-        raise ValueError(f"sensitivity.models: {unknown} are not in the MLP or network tables {sorted(tabled)}")
+        raise ValueError(
+            f"sensitivity.models: {unknown} are not in the MLP or network tables {sorted(tabled)}"
+        )
     keep = [
         t
         for t in train_tasks
