@@ -21,7 +21,8 @@ early exit: pipeline.labelling.fast_exact), and conservative sphere
 covers of the precise model (pipeline.deployment.spheres) at each of decision.SPHERES_PER_LINK spheres per link.
 
 Writes verified.csv (per workload: configurations, collision rate, share sent to coal, microseconds per
-configuration verified and coal alone, speed-up, false negatives) and timing.csv: checker, kind (model /
+configuration verified and coal alone, speed-up, false negatives) and timing.csv: checker (a model's
+name, fcl, coal or spheres) with at_scale, geometry and spheres_per_link, kind (model /
 model at scale / cascade / verified / exact / spheres), engine (onnx / compiled / compiled + coal / python
 / coal / numpy), L, training rows, test accuracy, FN and FP rates at the operating point, the share of
 test configurations sent to coal, mean and std microseconds per single call, microseconds per configuration in
@@ -96,9 +97,9 @@ def run(ctx: Context) -> dict:
     table.to_csv(ctx.output("timing"), index=False)
     models = table[(table.kind == "model") & (table.engine == "onnx")]
     fastest = models.sort_values("single_us_mean").iloc[0] if len(models) else None
-    precise = table[table.checker == "FCL precise"].iloc[0]
+    precise = table[(table.checker == "fcl") & (table.geometry == "precise")].iloc[0]
     return {
-        "fastest model": None if fastest is None else fastest.checker,
-        "FCL precise single [µs]": round(float(precise.single_us_mean), 1),
+        "fastest_model": None if fastest is None else fastest.checker,
+        "fcl_precise_single_us": round(float(precise.single_us_mean), 1),
         "machine": decision.machine((*PACKAGES, "ompl", "onnx", "skl2onnx", "onnxmltools")),
     }

@@ -365,14 +365,27 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
 ENGINES = {"model": "onnx", "exact": "coal", "spheres": "numpy", "cascade": "compiled + coal"}
 
 
+def _ids(c) -> dict:
+    """timing.csv's id columns of a fixture's checker: a model's name, (fcl | coal, geometry) or (spheres,
+    spheres per link)."""
+    name, x = (c, None) if isinstance(c, str) else c
+    spheres = name == "spheres"
+    return {
+        "checker": name,
+        "at_scale": False,
+        "geometry": None if spheres else x,
+        "spheres_per_link": x if spheres else None,
+    }
+
+
 def _timing(rows, engines=None) -> pd.DataFrame:
-    """timing.csv rows: (checker, kind, family, single µs, batched µs, FN, FP, training rows); the engine
-    by kind (ENGINES) unless `engines` gives one per row."""
+    """timing.csv rows: (checker (see _ids), kind, family, single µs, batched µs, FN, FP, training rows); the
+    engine by kind (ENGINES) unless `engines` gives one per row."""
     engines = engines or [ENGINES[r[1]] for r in rows]
     return pd.DataFrame(
         [
             {
-                "checker": c,
+                **_ids(c),
                 "kind": k,
                 "engine": e,
                 "family": f,
@@ -402,10 +415,10 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     timing = _timing(
         [
             ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-            ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-            ("FCL simplified", "exact", "fcl", simplified_us, 100.0, 0.0, 0.1, 0),
-            ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-            ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+            (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+            (("fcl", "simplified"), "exact", "fcl", simplified_us, 100.0, 0.0, 0.1, 0),
+            (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+            (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
         ]
     )
     lines = timing_section.timing_sentences(timing)
@@ -645,21 +658,21 @@ def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "finest_fp, says", [(1.0, "cannot resolve"), (0.12, "the best is spheres (64 per link)")]
+    "finest_fp, says", [(1.0, "cannot resolve"), (0.12, "the best is spheres, 64 per link")]
 )
 def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
     """The sentence that no cover resolves the kept pairs is printed only when even the finest cover calls
     nearly every free configuration colliding; a cover that does resolve them is named instead."""
     base = [
         ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+        (("fcl", "simplified"), "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+        (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+        (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
     ]
     covers = [
-        ("spheres (8 per link)", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
-        ("spheres (64 per link)", "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
+        (("spheres", 8), "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        (("spheres", 64), "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
     ]
     sentence = timing_section.timing_sentences(_timing(base + covers))[0]
     assert says in sentence and f"call {finest_fp:.0%} to 100% of free configurations colliding" in sentence
@@ -669,10 +682,10 @@ def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
 
 # the exact checkers every timing fixture needs (FCL and coal on both models), and their engines
 EXACT = [
-    ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-    ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-    ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-    ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+    (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+    (("fcl", "simplified"), "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+    (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+    (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
 ]
 EXACT_ENGINES = ["python", "python", "coal", "coal"]
 
@@ -684,8 +697,8 @@ def test_the_refined_spheres_sentence_follows_their_rates(refined_fp, word):
     rows = [
         *EXACT,
         ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-        ("spheres, 8 per link", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
-        ("spheres, 8 per link", "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
+        (("spheres", 8), "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        (("spheres", 8), "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
     ]
     engines = [*EXACT_ENGINES, "onnx", "numpy", "numpy + coal"]
     lines = timing_section.timing_sentences(_timing(rows, engines))

@@ -374,9 +374,11 @@ def test_timing_scores_every_checker_against_the_labels(built, splits):
     sphere cover is conservative, and each exported model's test FN / FP rates equal the export table's
     (two computations: the export stage's scores, the timing stage's LearnedChecker)."""
     every = pd.read_csv(declarations.artefact(built.root, "timing", "timing"))
-    timing = every[every.kind.isin(["exact", "spheres"]) | (every.engine == "onnx")].set_index("checker")
-    for name in ("FCL precise", "coal precise (compiled)"):
-        assert timing.loc[name, "test_accuracy"] == 1.0
+    exact = every[(every.kind == "exact") & (every.geometry == "precise")]
+    assert set(exact.checker) == {"fcl", "coal"} and (exact.test_accuracy == 1.0).all()
+    timing = every[(every.kind.isin(["model", "spheres"])) & (every.engine != "compiled")].set_index(
+        "checker"
+    )
     assert (timing[timing.kind == "spheres"].fnr == 0).all() and (timing.kind == "spheres").sum() >= 1
     exports = pd.read_csv(declarations.artefact(built.root, "export", "exports")).set_index("model")
     models = exported_models(built.root)

@@ -1,7 +1,9 @@
 """The timing stage's decision table: every checker (exported models through ONNX Runtime and, for the
 MLPs and networks, compiled; each of those in a cascade and in verified mode in front of coal; FCL's two
 paths on both models; sphere covers) scored on the test split at its operating point and timed one
-configuration per call and in batches, one process, one thread; and the verified mode against coal alone."""
+configuration per call and in batches, one process, one thread; and the verified mode against coal alone.
+timing.csv names a row by ids: `checker` (a model's name, "fcl", "coal" or "spheres") with `at_scale`,
+`geometry` and `spheres_per_link`; pipeline.report.names makes the labels."""
 
 from __future__ import annotations
 
@@ -184,7 +186,8 @@ def model_rows(
             lc = LearnedChecker.load(path, mode=mode, engine=engine, exact=exact)
             kind = ("model at scale" if at_scale else "model") if mode == "model" else mode
             row = {
-                "checker": card["model"] + (" (pool)" if at_scale else ""),
+                "checker": card["model"],
+                "at_scale": at_scale,
                 "kind": kind,
                 "engine": engine if mode == "model" else "compiled + coal",
                 "family": card["family"],
@@ -213,7 +216,8 @@ def sphere_rows(
             (refined, "numpy + coal"),
         ):
             row = {
-                "checker": f"spheres, {k} per link",
+                "checker": "spheres",
+                "spheres_per_link": k,
                 "kind": "spheres",
                 "engine": engine,
                 "family": "spheres",
@@ -239,10 +243,11 @@ def exact_rows(
         fast = fast_exact.FastChecker(bot, geometry, fcl.acm)
         checkers[geometry] = (fcl, fast)
         for name, engine, check in (
-            (f"FCL {geometry}", "python", lambda x, c=fcl: c.check(x, n_jobs=1)),
-            (f"coal {geometry} (compiled)", "coal", fast.check),
+            ("fcl", "python", lambda x, c=fcl: c.check(x, n_jobs=1)),
+            ("coal", "coal", fast.check),  # compiled: Pinocchio FK + coal
         ):
-            row = {"checker": name, "kind": "exact", "engine": engine, "family": "fcl", "L": None}
+            row = {"checker": name, "geometry": geometry, "kind": "exact", "engine": engine, "family": "fcl"}
+            row |= {"L": None}
             row |= {"training_rows": 0, **_scored(check, q_test, y_test), "gradient": False}
             rows.append((row, Timer(check, q, singles)))
     return rows, checkers

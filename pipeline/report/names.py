@@ -1,11 +1,15 @@
-"""The one table of the report's names: the labels of the stages' ids (validators, repair and trajectory
-methods, exact checkers) and of their id columns with the units they are shown in. The stages write ids
+"""The one table of the report's names: the labels of the stages' ids (the timing stage's checkers, the
+planning stage's validators, repair and trajectory methods) and of their columns with the units they are
+shown in. The stages write ids
 and SI units (seconds, radians); only the report makes labels, here, and nothing parses a label back."""
 
 from __future__ import annotations
 
 import pandas as pd
 
+# timing.csv's checkers that are not models (pipeline.deployment.decision) -> labels
+CHECKERS = {"fcl": "FCL {geometry}", "coal": "coal {geometry} (compiled)", "spheres": "spheres, {k} per link"}
+AT_SCALE = "{model} (pool)"  # a model retrained on the export stage's pool
 # (checker, role, batched) of motion_planning.ValidatorId -> its label; {model} is the learned model
 VALIDATORS = {
     ("fcl", "", False): "FCL precise, per state",
@@ -54,6 +58,16 @@ METHODS = {
 def _text(x) -> str:
     """An id field as read back from a CSV: an empty string comes back NaN."""
     return "" if pd.isna(x) else str(x)
+
+
+def checker(r) -> str:
+    """The label of a timing.csv row's checker from its ids: a model's name (marked when at scale), or
+    the exact checker on its geometry, or the sphere cover with its spheres per link."""
+    if r.checker == "spheres":
+        return CHECKERS["spheres"].format(k=int(r.spheres_per_link))
+    if r.checker in CHECKERS:
+        return CHECKERS[r.checker].format(geometry=r.geometry)
+    return AT_SCALE.format(model=r.checker) if not pd.isna(r.at_scale) and bool(r.at_scale) else r.checker
 
 
 def validator(r) -> str:

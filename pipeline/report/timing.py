@@ -8,6 +8,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
+from pipeline.report import names
 from pipeline.report.common import DEPLOYED_L, Render, Study
 from pipeline.report.prose import prose
 
@@ -17,7 +18,6 @@ TARGET_BATCH_GAIN = 40  # x: batches of 100 against one call at a time (the pape
 SPHERES_USELESS_FPR = (
     0.95  # a sphere cover calling at least this share of free configurations colliding resolves nothing
 )
-BEST_EXACT = "coal precise (compiled)"  # the exact baseline at its best: Pinocchio FK + coal (pipeline.labelling.fast_exact)
 TARGET_COMPILED_US = 3.0  # µs: a compiled MLP's single call, encoding included
 TARGET_COMPILED_BATCH_US = 0.3  # µs per configuration in batches of 100
 ENGINE_NAMES = {"onnx": "ONNX Runtime", "compiled": "compiled"}  # how a learned row's engine is named
@@ -29,13 +29,21 @@ FRONTED = ("cascade", "verified")  # kinds of a learned checker in front of coal
 
 def label(row) -> str:
     """A timing.csv row's name in the report: the checker, and for a learned one how it answers."""
+    name = names.checker(row)
     if row.kind in FRONTED:
-        return f"{row.checker} {row.kind} (compiled + coal)"
+        return f"{name} {row.kind} (compiled + coal)"
     if row.kind in LEARNED:
-        return f"{row.checker} ({ENGINE_NAMES[row.engine]})"
+        return f"{name} ({ENGINE_NAMES[row.engine]})"
     if row.engine == REFINED_SPHERES:
-        return f"{row.checker} + coal on {int(row.pairs_to_coal)} tight pairs"
-    return row.checker
+        return f"{name} + coal on {int(row.pairs_to_coal)} tight pairs"
+    return name
+
+
+def exact(timing: pd.DataFrame, checker: str, geometry: str) -> pd.Series | None:
+    """timing.csv's row of the exact `checker` ("fcl": the labels' Python path; "coal": Pinocchio FK + coal,
+    compiled, the exact checker at its best) on `geometry`; None where it was not timed."""
+    rows = timing[(timing.checker == checker) & (timing.geometry == geometry)]
+    return rows.iloc[0] if len(rows) else None
 
 
 def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
@@ -44,7 +52,8 @@ def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
     the share of test configurations a cascade sends to coal, single-call and batched microseconds, the
     single-call speed-up over the best exact checker (coal), gradient and training data."""
     t = timing.sort_values("single_us_mean")
-    best = timing.set_index("checker").single_us_mean.get(BEST_EXACT, np.nan)
+    coal = exact(timing, "coal", "precise")
+    best = np.nan if coal is None else coal.single_us_mean
     return pd.DataFrame(
         {
             "checker": [label(r) for r in t.itertuples()],
@@ -101,8 +110,8 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
     models = timing[timing.kind == "model"]
     neural = models[models.family.map(lambda f: FAMILIES[f].table in ("mlp", "nets"))]
     engines = _engine_sentences(neural) + _cascade_sentences(timing)
-    by = timing.set_index("checker")
-    precise, simplified, best = (by.loc[c] for c in ("FCL precise", "FCL simplified", BEST_EXACT))
+    precise, simplified = exact(timing, "fcl", "precise"), exact(timing, "fcl", "simplified")
+    best, best_simplified = exact(timing, "coal", "precise"), exact(timing, "coal", "simplified")
     if neural.empty:
         return ["No MLP or network was exported: nothing to set against FCL."]
     fastest = neural.sort_values("single_us_mean").iloc[0]
@@ -122,7 +131,7 @@ def timing_sentences(timing: pd.DataFrame) -> list[str]:
             f"and {_ratio(vs_best)} the same meshes and matrix through Pinocchio's FK and coal, compiled ({best.single_us_mean:.0f} µs), the exact checker at its best.",
             f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least {TARGET_BATCH_GAIN}x: {hit(batch >= TARGET_BATCH_GAIN)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
             f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call through the Python path "
-            f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(by.loc['coal simplified (compiled)'].single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
+            f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(best_simplified.single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
         ]
         + engines
     )
@@ -135,8 +144,8 @@ def _engine_sentences(neural: pd.DataFrame) -> list[str]:
         return []
     c, o = by["compiled"], by["onnx"]
     hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
-    within = c[c.single_us_mean <= TARGET_COMPILED_US].checker.tolist()
-    batched = c[c.batch_us_per_config <= TARGET_COMPILED_BATCH_US].checker.tolist()
+    within = [names.checker(r) for r in c[c.single_us_mean <= TARGET_COMPILED_US].itertuples()]
+    batched = [names.checker(r) for r in c[c.batch_us_per_config <= TARGET_COMPILED_BATCH_US].itertuples()]
     return [
         f"Compiled (one numba function: encoding, layers and sigmoid, the ONNX graph's answers), the MLPs and networks answer one configuration through the checker in "
         f"{c.single_us_mean.min():.1f} to {c.single_us_mean.max():.1f} µs, against {o.single_us_mean.min():.1f} to {o.single_us_mean.max():.1f} µs through ONNX Runtime "
@@ -148,13 +157,13 @@ def _engine_sentences(neural: pd.DataFrame) -> list[str]:
 
 def _cascade_sentences(timing: pd.DataFrame) -> list[str]:
     """The fastest cascade and verified checker against coal alone, with the share each sends to coal."""
-    by = timing.set_index("checker")
+    coal = exact(timing, "coal", "precise")
     out = []
     for kind in FRONTED:
         rows = timing[timing.kind == kind].sort_values("single_us_mean")
-        if rows.empty or BEST_EXACT not in by.index:
+        if rows.empty or coal is None:
             continue
-        r, coal = rows.iloc[0], by.loc[BEST_EXACT]
+        r = rows.iloc[0]
         out.append(
             f"The fastest {kind} checker, {label(r)}, sends {r.sent_to_coal:.0%} of the test configurations to coal and answers in {r.single_us_mean:.1f} µs a call "
             f"({_ratio(coal.single_us_mean / r.single_us_mean)} coal precise alone, {coal.single_us_mean:.0f} µs), FN {r.fnr:.4f}, FP {r.fpr:.4f}."
@@ -174,10 +183,10 @@ def _sphere_sentences(covers: pd.DataFrame) -> list[str]:
     if len(plain):
         rates = (
             f"The conservative sphere covers alone miss {plain.fnr.max():.0%} of collisions and call {plain.fpr.iloc[0]:.0%} to "
-            f"{plain.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(plain.checker)})"
+            f"{plain.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(map(names.checker, plain.itertuples()))})"
         )
         if plain.fpr.iloc[0] < SPHERES_USELESS_FPR:
-            out.append(f"{rates}; the best is {plain.checker.iloc[0]}.")
+            out.append(f"{rates}; the best is {names.checker(next(plain.itertuples()))}.")
         else:
             out.append(
                 f"{rates}: even the finest cover calls at least {SPHERES_USELESS_FPR:.0%} of free configurations colliding, so spheres that hold "
@@ -222,8 +231,8 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
         label="one configuration per call (mean, std)",
     )
     ax.scatter(t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration")
-    names = [label(r) for r in t.itertuples()]
-    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(names, t.L)], fontsize=7)
+    labels = [label(r) for r in t.itertuples()]
+    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(labels, t.L)], fontsize=7)
     ax.set_xscale("log")
     ax.set_xlabel(
         "time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale, purple: in front of coal)"
