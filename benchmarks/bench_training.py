@@ -81,9 +81,8 @@ def main() -> None:
                     Body([Layer(width, act)] * 3, 42, None), Xt, yt, batch, args.epochs, device
                 )
         rows.append(row)
-    theta = torch.from_numpy(
-        rng.uniform(-np.pi, np.pi, (args.rows // 4, 6))
-    )  # the networks encode raw angles themselves (L = 3: 42 inputs)
+    # the networks encode raw angles themselves (L = 3: 42 inputs)
+    theta = torch.from_numpy(rng.uniform(-np.pi, np.pi, (args.rows // 4, 6)))
     for net in NETS:
         row = {"network": net}
         for device in devices:

@@ -82,9 +82,8 @@ def run(ctx: Context) -> dict:
                     **rates(truth, pred),
                 }
             )
-    rows.sort(
-        key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"]))
-    )  # the figure's order: raw row, then encoded
+    # the figure's order: raw row, then encoded
+    rows.sort(key=lambda r: (r["variant"] == "encoded", p.models.index(r["model"])))
     pd.DataFrame(rows).to_csv(ctx.output("cspace"), index=False)
     names = [bot.joint_names[a] for a in axes]
     np.savez_compressed(ctx.output("maps"), joints=np.array(names), **maps)

@@ -47,6 +47,7 @@ PACKAGES = (
     "python-fcl",
     "numba",
 )
+# pool.csv when export.pool.rows > 0
 OUTPUTS = {
     "exports": "exports.csv",
     "pool": "pool.csv",
@@ -54,7 +55,7 @@ OUTPUTS = {
     "card": "{}" + card.CARD_SUFFIX,
     "logit": "{}.pt",
     "program": "{}" + compiled.SUFFIX,
-}  # pool.csv when export.pool.rows > 0
+}
 
 
 def _export(
@@ -94,9 +95,8 @@ def _pool(ctx: Context, scaled: list[train.Task], splits: dataset.Splits) -> tup
         big = dataclasses.replace(
             splits, theta={**splits.theta, "train": q}, y={**splits.y, "train": collision}
         )
-        jobs = [
-            (dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled
-        ]  # fitted here, on the whole pool
+        # fitted here, on the whole pool
+        jobs = [(dataclasses.replace(t, max_samples=None, subsample=1.0), None) for t in scaled]
         return _export(ctx, jobs, big, n_jobs, "export at scale", card.POOL_SUFFIX), draws
 
 

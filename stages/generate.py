@@ -18,6 +18,7 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
 NAME = "generate"
 PARAMS = ("robot", "generate")
 DEPS: tuple[str, ...] = ()
+# distributions whose versions its results depend on
 PACKAGES = (
     "numpy",
     "scipy",
@@ -25,11 +26,12 @@ PACKAGES = (
     "trimesh",
     "yourdfpy",
     "airo-models",
-)  # distributions whose versions its results depend on
+)
+# what it writes; consumers ask ctx.input("generate", name)
 OUTPUTS = {
     "dataset": "dataset.parquet",
     "manifest": "manifest.json",
-}  # what it writes; consumers ask ctx.input("generate", name)
+}
 
 
 def fingerprint(params: Params) -> dict[str, str]:

@@ -47,6 +47,7 @@ NAME = "planning"
 PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl", "pin", "coal")
+# read back by pipeline.report.planning
 OUTPUTS = {
     "plans": "plans.csv",
     "planning": "planning.csv",
@@ -55,7 +56,7 @@ OUTPUTS = {
     "repaired": "repair.npz",
     "queries": "queries.npz",
     "paths": "paths.npz",
-}  # read back by pipeline.report.planning
+}
 
 
 def run(ctx: Context) -> dict:

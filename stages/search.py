@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
 NAME = "search"
 PARAMS = ("search",)
 DEPS = ("generate",)
+# distributions whose versions its results depend on
 PACKAGES = (
     "numpy",
     "scipy",
@@ -30,11 +31,12 @@ PACKAGES = (
     "smac",
     "ConfigSpace",
     "xgboost-cpu",
-)  # distributions whose versions its results depend on
+)
+# every incumbent; the trials of each (family, L) search, history-mlp-L0.csv
 OUTPUTS = {
     "incumbents": "incumbents.json",
     "history": "history-{}.csv",
-}  # every incumbent; the trials of each (family, L) search, history-mlp-L0.csv
+}
 
 
 def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
@@ -74,9 +76,8 @@ def run(ctx: Context) -> dict:
             folder = done[(res.family, res.L)]  # the driver persists each finished search, not the worker
             folder.mkdir(parents=True, exist_ok=True)
             res.history.to_csv(folder / "history.csv", index=False)
-            write_json(
-                folder / "incumbent.json", res.to_json()
-            )  # written last: its presence marks the search done
+            # written last: its presence marks the search done
+            write_json(folder / "incumbent.json", res.to_json())
     incumbents = []
     for t in tasks:
         ctx.output("history", done[t].name).write_bytes((done[t] / "history.csv").read_bytes())

@@ -25,19 +25,21 @@ if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this modu
 NAME = "train"
 PARAMS = ("train",)
 DEPS = ("generate", "encode", "search")
+# distributions whose versions its results depend on
 PACKAGES = (
     "numpy",
     "scipy",
     "scikit-learn",
     "xgboost-cpu",
     "torch",
-)  # distributions whose versions its results depend on
+)
+# fitted-models/: repeat 0's models (train.model_path)
 OUTPUTS = {
     "runs": "runs.csv",
     "curves": "curves.json",
     "selection": "selection.csv",
     "models": "fitted-models",
-}  # fitted-models/: repeat 0's models (train.model_path)
+}
 
 
 def run(ctx: Context) -> dict:

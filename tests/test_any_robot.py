@@ -106,9 +106,8 @@ def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
     path = tmp_path / "limits.urdf"
     path.write_text(f'<robot name="limits">{body}</robot>')
     robot = load_robot(path)
-    np.testing.assert_allclose(
-        robot.lower, [-1, -np.pi, -np.pi]
-    )  # within a turn: the limits; +-6.3: the turn around 0
+    # within a turn: the limits; +-6.3: the turn around 0
+    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])
     np.testing.assert_allclose(robot.upper, [2, np.pi, np.pi])
     assert load_robot(path, ranges={"wide": (0.0, 1.0)}).lower.tolist() == [-1, 0.0, -np.pi]
     kinova = tmp_path / "kinova.urdf"  # Kinova Jaco2's joint 2: the whole of [0.820, 5.463], not [0.820, pi]
@@ -118,9 +117,8 @@ def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
         .replace('lower="-6.3" upper="6.3"', 'lower="-5" upper="3"')
     )
     robot = load_robot(kinova)
-    np.testing.assert_allclose(
-        robot.lower, [0.820, -1 - np.pi, -np.pi]
-    )  # -5..3 is wider than a turn: the turn around its midpoint -1
+    # -5..3 is wider than a turn: the turn around its midpoint -1
+    np.testing.assert_allclose(robot.lower, [0.820, -1 - np.pi, -np.pi])
     np.testing.assert_allclose(robot.upper, [5.463, -1 + np.pi, np.pi])
     empty = tmp_path / "empty.urdf"
     empty.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="2" upper="2"'))
@@ -177,10 +175,11 @@ def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
 @pytest.mark.parametrize(
     "shape,reach",
     [
+        # round: the same reach at every angle
         (
             '<geometry><cylinder radius="0.1" length="0.2"/></geometry>',
             lambda a: 0.1,
-        ),  # round: the same reach at every angle
+        ),
         (
             '<geometry><box size="0.2 0.2 0.2"/></geometry>',
             lambda a: 0.1 / max(abs(np.cos(a)), abs(np.sin(a))),

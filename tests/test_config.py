@@ -131,12 +131,13 @@ def bad(tmp_path, section, key, value):
             "train.max_samples.random_forest: Input should be greater than 1, got 1",
         ),
         ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
+        # networks are not searched
         (
             "search",
             "families",
             {"mlp": [0], "nerf": [0]},
             "search.families.nerf",
-        ),  # networks are not searched
+        ),
         (
             "train",
             "nets",
@@ -144,12 +145,13 @@ def bad(tmp_path, section, key, value):
             "train.nets: nerf: list each frequency mode (fixed, learned) once",
         ),
         ("train", "nets", {"nerf": ["random"]}, "train.nets.nerf.0: Input should be 'fixed' or 'learned'"),
+        # the scikit-learn MLP is not a network of pipeline.learning.bodies
         (
             "train",
             "nets",
             {"mlp": ["fixed"]},
             "train.nets.mlp",
-        ),  # the scikit-learn MLP is not a network of pipeline.learning.bodies
+        ),
         ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
         ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
         (

@@ -496,9 +496,8 @@ def test_verified_and_cascade_modes_ask_coal_between_their_thresholds(toy_urdf, 
     alone = checker.LearnedChecker.load(tmp_path / "toy.onnx").check(q)
     verified = checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="verified").check(q)
     assert (y & ~alone).sum() > 0  # the model alone misses collisions
-    assert not (y & ~verified).any() and np.array_equal(
-        verified, alone | y
-    )  # verified: FCL's answer wherever the model said free
+    # verified: FCL's answer wherever the model said free
+    assert not (y & ~verified).any() and np.array_equal(verified, alone | y)
     p = checker.LearnedChecker.load(tmp_path / "toy.onnx").predict_proba(q)
     low, high = np.quantile(p, [0.3, 0.7])  # a third of the configurations on each side
     cascade = checker.LearnedChecker.load(tmp_path / "toy.onnx", mode="cascade", threshold=low, high=high)

@@ -75,9 +75,8 @@ def test_batch_norm_sits_before_each_relu():
         kinds = [type(m) for m in block]
         assert kinds == ([nn.Linear, nn.BatchNorm1d, nn.ReLU] if nn.ReLU in kinds else [nn.Linear, kinds[-1]])
     assert not any(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp", 18).modules())
-    assert (
-        sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8
-    )  # 10 layers less the linear and the sigmoid one
+    # 10 layers less the linear and the sigmoid one
+    assert sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8
 
 
 @pytest.mark.parametrize("L", [0, 1, 5, 16])
@@ -130,9 +129,8 @@ def test_learned_frequencies_receive_gradients_and_move():
     fixed = NetClassifier("mlp3", L=3, frequencies="fixed", epochs=5, batch_size=64).fit(q, y)
     assert learned.frequencies_.shape == (3, 2) and np.abs(learned.frequencies_ - initial).max() > 1e-3
     assert np.array_equal(fixed.frequencies_, initial)
-    assert "encoding.frequencies" not in dict(
-        fixed.module_.named_parameters()
-    )  # fixed: a buffer, not trained
+    # fixed: a buffer, not trained
+    assert "encoding.frequencies" not in dict(fixed.module_.named_parameters())
 
 
 def test_learned_and_fixed_are_the_same_network_at_L0():

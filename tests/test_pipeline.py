@@ -155,9 +155,8 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     monkeypatch.setattr(train, "run_task", counting)
     run(tmp_path, params, resolved, ["train"])
     runs = pd.read_csv(declarations.artefact(tmp_path / "results", "train", "runs"))
-    assert (
-        len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3
-    )  # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
+    # (MLP at 3 L + LDA at train.other_L's 2) x 2 repeats, 3 reused
+    assert len(runs) == (3 + 2) * 2 and count["n"] == len(runs) - 3
     assert sorted(runs[runs.family == "lda"].L.unique()) == [0, 1] and sorted(
         runs[runs.family == "mlp"].L.unique()
     ) == [0, 1, 2]
@@ -175,10 +174,11 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     root = tmp_path / "dask"
     runner.run(root, dparams, dresolved, ["train"], log=lambda *_: None)
     dask_runs = pd.read_csv(declarations.artefact(root, "train", "runs"))
+    # labelled on Dask
     pd.testing.assert_frame_equal(
         pd.read_parquet(declarations.artefact(tmp_path / "results", "generate", "dataset")),
         pd.read_parquet(declarations.artefact(root, "generate", "dataset")),
-    )  # labelled on Dask
+    )
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
 

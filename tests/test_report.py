@@ -436,13 +436,14 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     )
     assert "and 88% faster through Pinocchio and coal" in lines[2]
     table = timing_section.decision_table(timing)
+    # sorted by single-call time
     assert list(table.index) == [
         "coal simplified (compiled)",
         "MLP3 (ONNX Runtime)",
         "coal precise (compiled)",
         "FCL simplified" if simplified_us < 400 else "FCL precise",
         "FCL precise" if simplified_us < 400 else "FCL simplified",
-    ]  # sorted by single-call time
+    ]
     assert (
         table.loc["MLP3 (ONNX Runtime)", "speed-up over coal precise"] == 4.0
         and table.loc["MLP3 (ONNX Runtime)", "training data"] == "yes"

@@ -31,6 +31,7 @@ FORBIDDEN_PARTS = (
     "node_modules",
     "build",
 )
+# the default profile's report; the study across robots' report, tables and figure
 COMMITTED_RESULTS = (
     "results/report.md",
     "results/report/",
@@ -38,7 +39,7 @@ COMMITTED_RESULTS = (
     "results/robots/gains.csv",
     "results/robots/gains.png",
     "results/robots/planning.csv",
-)  # the default profile's report; the study across robots' report, tables and figure
+)
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
 

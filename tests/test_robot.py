@@ -28,9 +28,8 @@ def test_default_robot(robot):
     ]
     assert 120_000 < sum(len(precise[l].faces) for l in arm) < 130_000  # UR5e visual meshes, ~126k triangles
     assert sum(len(m.faces) for m in simplified.values()) < sum(len(m.faces) for m in precise.values()) / 10
-    assert all(
-        "airo_models" in p for p in robot.source_hashes() if p != "urdf"
-    )  # meshes come from the installed package
+    # meshes come from the installed package
+    assert all("airo_models" in p for p in robot.source_hashes() if p != "urdf")
 
 
 def test_batch_fk_matches_yourdfpy(robot):

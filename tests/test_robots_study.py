@@ -127,9 +127,10 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
 
     again: list[str] = []
     robots_study.run(study, params_file, root, n_jobs=1, log=again.append)
+    # 4 stages per robot, all fresh
     assert sum("nothing to do" in line for line in again) == 2 * 4 and not any(
         "running" in line for line in again
-    )  # 4 stages per robot, all fresh
+    )
 
     with pytest.raises(ConfigError, match=r"models: \['XGB0'\] were not trained for toy"):
         robots_study.gains(study.model_copy(update={"models": ["MLP0", "XGB0"]}), root)

@@ -201,9 +201,8 @@ def test_two_trial_smac_search_is_deterministic(tmp_path, tiny_data):
         and res.ended_by == "trials"
     )
     assert res.history.accuracy.max() == pytest.approx(res.holdout_accuracy)
-    assert json.loads(res.history.config[0]) == dict(
-        configspace("lda").get_default_configuration()
-    )  # default first, as auto-sklearn
+    # default first, as auto-sklearn
+    assert json.loads(res.history.config[0]) == dict(configspace("lda").get_default_configuration())
     again = backends.smac_search("lda", 0, X, y, backends.Budget(None, 2), 0, MLP, tmp_path / "other")
     assert again.config == res.config and again.holdout_accuracy == res.holdout_accuracy
 

@@ -220,9 +220,8 @@ def test_smoke_profile_end_to_end(built, fcl):
     scope: dict = {}
     code = snippet.split("```", 1)[0].replace("results/export/MLP3.onnx", str(root / "export" / "MLP1.onnx"))
     exec(code.replace("ss.solve(2.0)", "ss.solve(30.0)"), scope)  # a loaded machine may need more than 2 s
-    assert (
-        "path" in scope and not fcl.check(scope["path"], n_jobs=1).any()
-    )  # every vertex confirmed free by FCL
+    # every vertex confirmed free by FCL
+    assert "path" in scope and not fcl.check(scope["path"], n_jobs=1).any()
 
 
 @pytest.mark.slow

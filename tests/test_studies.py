@@ -107,9 +107,8 @@ def _ctx_with_knn1_runs(tmp_path, Ls=(0, 1), **sections) -> Context:
     ]
 
     pd.DataFrame(rows).to_csv(tmp_path / "train" / "runs.csv", index=False)
-    selection.select(pd.DataFrame(rows)).to_csv(
-        tmp_path / "train" / "selection.csv", index=False
-    )  # what train writes beside it
+    # what train writes beside it
+    selection.select(pd.DataFrame(rows)).to_csv(tmp_path / "train" / "selection.csv", index=False)
     return Context(
         params=params,
         resolved=resolved,

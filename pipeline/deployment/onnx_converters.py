@@ -99,13 +99,11 @@ def _interp(w: _Writer, x: str, xp: np.ndarray, fp: np.ndarray, steps: int, offs
     """np.interp per column: j = the last index with xp[j] <= x (0 below xp[0]), then the line to j + 1."""
     const, node = w.const, w.node
     n_q, n_f = xp.shape
-    padded = np.vstack(
-        [xp, np.full((2**steps + 1 - n_q, n_f), np.inf)]
-    )  # +inf never <= x: the search stays in range
+    # +inf never <= x: the search stays in range
+    padded = np.vstack([xp, np.full((2**steps + 1 - n_q, n_f), np.inf)])
     table = const(padded.T.ravel())
-    j = node(
-        "Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)]
-    )  # zeros (n, n_f)
+    # zeros (n, n_f)
+    j = node("Mul", [node("Cast", [x], to=TensorProto.INT64), const(np.int64(0), TensorProto.INT64)])
     for k in reversed(range(steps)):
         candidate = node("Add", [j, const(np.int64(2**k), TensorProto.INT64)])
         ok = node("LessOrEqual", [node("Gather", [table, node("Add", [candidate, offsets])], axis=0), x])

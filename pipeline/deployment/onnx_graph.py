@@ -38,9 +38,8 @@ def encoding_graph(dof: int, frequencies: np.ndarray) -> onnx.ModelProto:
             numpy_helper.from_array(np.tile(np.arange(dof), L).astype(np.int64), "cols"),
         ]
         nodes += [
-            helper.make_node(
-                "Gather", [INPUT, "cols"], ["q_tiled"], axis=1
-            ),  # (n, L dof): theta repeated per band
+            # (n, L dof): theta repeated per band
+            helper.make_node("Gather", [INPUT, "cols"], ["q_tiled"], axis=1),
             helper.make_node("Mul", ["q_tiled", "freq"], ["angles"]),
             helper.make_node("Sin", ["angles"], ["sin"]),
             helper.make_node("Cos", ["angles"], ["cos"]),

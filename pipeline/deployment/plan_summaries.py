@@ -23,9 +23,8 @@ def summarise_plans(plans: pd.DataFrame) -> pd.DataFrame:
         "collides",
         "penetration",
     ]
-    plans = plans.reindex(
-        columns=[*plans.columns, *(c for c in solved_columns if c not in plans)]
-    )  # absent when no query was tried or solved
+    # absent when no query was tried or solved
+    plans = plans.reindex(columns=[*plans.columns, *(c for c in solved_columns if c not in plans)])
     rows = []
     for _, g in plans.groupby("validator", sort=False):
         s = g[g.solved]

@@ -68,9 +68,8 @@ def validators(
     precise = lambda q: fcl_precise.check(q, n_jobs=1)  # noqa: E731
     coal = fast_exact.FastChecker(bot, "precise", fcl_precise.acm).check  # the same labels, in C++
     simplified = lambda q: fcl_simplified.check(q, n_jobs=1)  # noqa: E731
-    alone = {
-        m: LearnedChecker.load(onnx[m]) for m in dict.fromkeys((light, best))
-    }  # the card's safe threshold
+    # the card's safe threshold
+    alone = {m: LearnedChecker.load(onnx[m]) for m in dict.fromkeys((light, best))}
     first = LearnedChecker.load(onnx[light], threshold=first_threshold)
     fronted = {mode: LearnedChecker.load(onnx[light], mode=mode) for mode in ("verified", "cascade")}
     V, Id = motion_planning.Validator, motion_planning.ValidatorId

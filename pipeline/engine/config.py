@@ -165,15 +165,13 @@ class ConvergenceParams(_Section):
     """`train.convergence`: when every PyTorch MLP and network training stops, counted in epochs (passes
     over its fitted rows) so that it does not depend on how many rows it has."""
 
-    holdout: float = Field(
-        gt=0, lt=0.5
-    )  # share of a training's rows held out to watch its loss on (not the validation split)
+    # share of a training's rows held out to watch its loss on (not the validation split)
+    holdout: float = Field(gt=0, lt=0.5)
     checks_per_epoch: int = Field(gt=0)  # held-out loss evaluations per epoch
     # epochs without a held-out improvement before the step is cut or it stops; None: none
     patience: float | None = Field(gt=0)
-    decays: int = Field(
-        ge=0
-    )  # plateaus answered by a tenth of the step (from the best weights) before one stops it
+    # plateaus answered by a tenth of the step (from the best weights) before one stops it
+    decays: int = Field(ge=0)
     max_epochs: int = Field(gt=0)  # cap
 
     @model_validator(mode="after")
@@ -191,18 +189,15 @@ class TrainParams(_Section):
     classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
 
     repeats: int = Field(gt=0)
-    subsample: float = Field(
-        gt=0, le=1
-    )  # share of the training split each repeat draws (its seed's rows, the same at every L)
-    paper_architectures: list[
-        TableOneL
-    ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    # share of the training split each repeat draws (its seed's rows, the same at every L)
+    subsample: float = Field(gt=0, le=1)
+    # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    paper_architectures: list[TableOneL]
     other_L: list[int]  # the L values the classical families (Table 4) are trained at (a part of encode.L)
     max_samples: dict[FamilyName, Annotated[int, Field(gt=1)]]
     convergence: ConvergenceParams  # when an MLP or network training stops (every one trains in PyTorch)
-    mlp_batch_size: int | None = Field(
-        gt=1
-    )  # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
+    # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
+    mlp_batch_size: int | None = Field(gt=1)
     nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
     net_mlp: TableOneL  # mlp_torch's architecture: the paper's Table 1 MLP of this L
     net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
@@ -250,9 +245,8 @@ class ExecutionParams(_Section):
 class PoolParams(_Section):
     """`export.pool`: rows and seed of the fresh labelled pool the paper-scale checkers are retrained on."""
 
-    rows: int = Field(
-        ge=0
-    )  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    rows: int = Field(ge=0)
     seed: int = Field(ge=0)  # seed of its samples
 
 
@@ -262,9 +256,8 @@ class ExportParams(_Section):
     paper-scale pool."""
 
     target_fnr: float = Field(ge=0, lt=1)
-    cascade_fpr: float = Field(
-        ge=0, lt=1
-    )  # the cascade's high threshold: its bound on free ones called colliding
+    # the cascade's high threshold: its bound on free ones called colliding
+    cascade_fpr: float = Field(ge=0, lt=1)
     confidence: float = Field(gt=0, lt=1)
     pool: PoolParams  # the checkers at the paper's scale
 
@@ -360,9 +353,8 @@ class RepairParams(_Section):
     rejection-sampling baseline."""
 
     configs: int = Field(gt=0)  # colliding test configurations to repair
-    margin: float = Field(
-        gt=0
-    )  # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    margin: float = Field(gt=0)
     step: float = Field(gt=0)  # rad per gradient step, along the normalised gradient
     max_steps: int = Field(gt=0)  # gradient steps per round before a configuration is given up
     rounds: int = Field(gt=0)  # rounds of descent with FCL confirming
@@ -394,9 +386,8 @@ class PlanningParams(_Section):
     simplify_limit: float = Field(gt=0)  # s cap of OMPL's path simplification
     resolution: float = Field(gt=0)  # rad between the states checked on an edge
     recheck_step: float = Field(gt=0)  # rad per joint between the states FCL re-checks on a returned path
-    first_threshold: float = Field(
-        gt=0, lt=1
-    )  # probability at which the learned-first and verified validators call a state colliding
+    # probability at which the learned-first and verified validators call a state colliding
+    first_threshold: float = Field(gt=0, lt=1)
     repair: RepairParams
     trajopt: TrajoptParams
 

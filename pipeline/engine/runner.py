@@ -55,9 +55,8 @@ LOCK_FILE = ".lock"
 UNITS_DIR = ".units"  # per stage, finished units by content key (Context.unit_key); safe to delete
 
 
-UNKEYED_PARAMS = (
-    "execution",
-)  # where work runs, not what it gives: every stage may read it, none is keyed on it
+# where work runs, not what it gives: every stage may read it, none is keyed on it
+UNKEYED_PARAMS = ("execution",)
 
 
 class DeclaredParams:

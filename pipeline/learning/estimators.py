@@ -93,9 +93,8 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
     def _rows(self, X: np.ndarray, y: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Validated rows as tensors: (X (n, dof) float64, target (n,) float32: 1 for the second class);
         sets classes_ and n_features_in_."""
-        X, y = validate_data(
-            self, X, y, dtype=np.float64
-        )  # finite 2-D dense rows, one label each; sets n_features_in_
+        # finite 2-D dense rows, one label each; sets n_features_in_
+        X, y = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
         kind = type_of_target(y, input_name="y", raise_unknown=True)
         if kind != "binary":
@@ -177,9 +176,8 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         (1 = collision); trains the network and stores it as `mlp_`. Returns self."""
         X = np.asarray(X, dtype=np.float32)
         y = np.asarray(y)
-        batch = (
-            min(200, len(X)) if self.batch_size is None else self.batch_size
-        )  # None: scikit-learn's 'auto'
+        # None: scikit-learn's 'auto'
+        batch = min(200, len(X)) if self.batch_size is None else self.batch_size
         with Threads(self.threads):
             torch.manual_seed(self.seed)
             body = self._initialised(X.shape[1])

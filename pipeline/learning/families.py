@@ -44,9 +44,8 @@ class Engine:
     patience: float | None
     decays: int  # plateaus answered by a tenth of the step before one stops it
     max_epochs: int  # cap
-    mlp_batch_size: (
-        int | None
-    )  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    mlp_batch_size: int | None
     device: str = "cpu"  # auto | cpu | cuda
 
 
@@ -70,9 +69,8 @@ class Family:
 
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
-    space: (
-        Callable[[], list] | None
-    )  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
+    # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
+    space: Callable[[], list] | None
     build: Callable[[Mapping[str, Any], Fit], Any]  # classifier hyperparameters (without prefix) -> estimator
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # its fit depends on the seed (False: its repeats differ only in their training rows)
@@ -385,6 +383,7 @@ FAMILIES: dict[str, Family] = {
     for f in (
         Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
         Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
+        # no hyperparameters
         Family(
             "gaussian_nb",
             "GNB",
@@ -394,7 +393,7 @@ FAMILIES: dict[str, Family] = {
             seeded=False,
             slow=False,
             table="other",
-        ),  # no hyperparameters
+        ),
         Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
         Family(
             "k_nearest_neighbors",
@@ -406,6 +405,7 @@ FAMILIES: dict[str, Family] = {
             slow=False,
             table="other",
         ),
+        # libsvm max_iter=-1
         Family(
             "libsvm_svc",
             "SVM",
@@ -416,7 +416,8 @@ FAMILIES: dict[str, Family] = {
             slow=True,
             table="other",
             unbounded=True,
-        ),  # libsvm max_iter=-1
+        ),
+        # seed matters only with early stopping
         Family(
             "gradient_boosting",
             "GB",
@@ -426,19 +427,17 @@ FAMILIES: dict[str, Family] = {
             seeded=True,
             slow=False,
             table="other",
-        ),  # seed matters only with early stopping
+        ),
         Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
         # PyTorch networks (pipeline.learning.encoding_layer), trained at the paper's fixed architectures
-        Family(
-            "nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
-        ),  # the original NeRF
+        # the original NeRF
+        Family("nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
         Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
         Family(
             "nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
         ),
-        Family(
-            "mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True
-        ),  # a Table 1 MLP in PyTorch: PT-MLP3
+        # a Table 1 MLP in PyTorch: PT-MLP3
+        Family("mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True),
     )
 }
 

@@ -10,13 +10,14 @@ from pipeline.learning.families import family as family_of
 PAPER_SUFFIX = " (paper)"
 LEARNED_SUFFIX = " (learned freq.)"
 
+# what a run is (search_L: NaN for fixed networks)
 IDENTITY = [
     "model",
     "family",
     "architecture",
     "frequencies",
     "search_L",
-]  # what a run is (search_L: NaN for fixed networks)
+]
 
 
 def model_name(

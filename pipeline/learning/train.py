@@ -39,9 +39,8 @@ class Task:
     architecture: (
         str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
     )
-    search_L: (
-        int | None
-    )  # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
+    # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
+    search_L: int | None
     config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict
     L: int
     repeat: int

@@ -16,10 +16,11 @@ from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 TARGET_POINTS = 0.5  # the reproduction target: each arm within this many points of the paper's number
+# our boosted trees, beside the paper's best classical model (its GB)
 BOOSTED = (
     "gradient_boosting",
     "xgboost",
-)  # our boosted trees, beside the paper's best classical model (its GB)
+)
 
 
 def counterpart(record) -> tuple[float, float, int] | None:

@@ -31,11 +31,12 @@ Render = Callable[[str], list[str]]
 # validation over the whole grid, L = 0 included).
 BEST_ENCODED_L = "best encoded L (validation)"
 DEPLOYED_L = "deployed L (validation)"
+# per architecture / frequency mode, in every figure
 COLOURS = {
     "searched": "tab:blue",
     "paper": "tab:purple",
     "learned": "tab:green",
-}  # per architecture / frequency mode, in every figure
+}
 # The paper's colours for a map's cells: blue TP, green TN, orange FP, red FN (the 2D and configuration-space maps)
 OUTCOMES = (("TP", "tab:blue"), ("TN", "tab:green"), ("FP", "tab:orange"), ("FN", "tab:red"))
 OUTCOME_CMAP = ListedColormap([c for _, c in OUTCOMES])

@@ -148,9 +148,8 @@ def _section(
     model of the table."""
     cmp = study.cmp
     in_table = statistics.in_table(cmp, table)
-    shown = statistics.corrected(
-        cmp[in_table if rows is None else rows], study.alpha
-    )  # Holm's family: the table
+    # Holm's family: the table
+    shown = statistics.corrected(cmp[in_table if rows is None else rows], study.alpha)
     md = study.table(comparison_table(shown, paper_rows), name, caption)
     models = cmp[in_table].model.tolist()
     if models:
@@ -187,9 +186,8 @@ def nets(study: Study) -> Render:
     """From train's runs: table comparison-nets (the paper's Table 3 networks, fixed frequencies), figure
     accuracy-nets (with the learned-frequency variants) and their section."""
     cmp = study.cmp
-    fixed = (
-        statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
-    )  # the paper's Table 3 networks
+    # the paper's Table 3 networks
+    fixed = statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
     trained = [m for m in NETWORKS if m in set(cmp.model[fixed])]
     left_out = [m for m in NETWORKS if m not in trained]
     heading = [

@@ -54,9 +54,8 @@ def fidelity(exported: pd.DataFrame) -> str:
 
 def _pool(study: Study, pool: pd.DataFrame) -> dict:
     """Table pool (the checkers retrained at the paper's scale) and the values its paragraph states."""
-    shown = pool[POOL_COLUMNS].assign(
-        **{"training rows": pool["training rows"].map("{:,}".format)}
-    )  # tabulate prints 1e+06 for a float column
+    # tabulate prints 1e+06 for a float column
+    shown = pool[POOL_COLUMNS].assign(**{"training rows": pool["training rows"].map("{:,}".format)})
     best = pool.loc[pool["test accuracy (0.5)"].idxmax()]
     return {
         "table": study.table(

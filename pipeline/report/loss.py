@@ -51,9 +51,8 @@ def _robot_panel(study: Study) -> tuple[str, dict[str, np.ndarray]] | None:
         label: [study.curves[names.run_key(model, l, r)]["loss"] for r in range(t.repeats)]
         for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))
     }
-    epochs = min(
-        len(c) for rs in runs.values() for c in rs
-    )  # each run stops when it converges: the epochs every one ran
+    # each run stops when it converges: the epochs every one ran
+    epochs = min(len(c) for rs in runs.values() for c in rs)
     return f"Robot (6D): {model}, raw against L = {L}, first {epochs} epochs", {
         label: np.array([c[:epochs] for c in rs]) for label, rs in runs.items()
     }

@@ -118,9 +118,8 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(
-        fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0
-    )  # outside: points sit in every corner
+    # outside: points sit in every corner
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
     ax.set_title(
         "OMPL RRTConnect with each checker (red ring: paths that collide under FCL's fine re-check)",
         fontsize=10,

@@ -41,9 +41,8 @@ class StudyConfig(BaseModel):
     """robots.yaml: which robots, what they share, which models to compare."""
 
     model_config = ConfigDict(extra="forbid")
-    robots: dict[
-        str, dict
-    ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    robots: dict[str, dict]
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
     planning: list[str] = []  # robots that also run the planning stage (coal against the learned cascades)
