@@ -5,6 +5,7 @@ CLI alone ends its workers."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -74,18 +75,21 @@ def summary(root: Path, stage: str) -> dict:
     return json.loads((root / stage / "stage.json").read_text())["summary"]
 
 
-@pytest.mark.slow
-def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
-    clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
-    clean_dir.mkdir(), killed_dir.mkdir()
-    clean, killed = (
-        write_params(clean_dir, "smoke", **SECTIONS),
-        write_params(killed_dir, "smoke", **SECTIONS),
-    )
-    # Up to train, the stages it kills and compares (the later stages' resuming is the smoke test's).
-    done = run_to_end(cli(clean, "train"), 600, cwd=ROOT)
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory) -> Path:
+    """The results folder of a run up to train, the stages the tests kill and compare, never interrupted
+    (the later stages' resuming is the smoke test's)."""
+    folder = tmp_path_factory.mktemp("clean")
+    done = run_to_end(cli(write_params(folder, "smoke", **SECTIONS), "train"), 600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
+    return folder / "results"
 
+
+@pytest.mark.slow
+def test_sigkill_in_generate_search_and_train_then_resume(tmp_path, clean):
+    killed_dir = tmp_path / "killed"
+    killed_dir.mkdir()
+    killed = write_params(killed_dir, "smoke", **SECTIONS)
     # Patterns skip dot-files: an atomic write in flight is `.<name>.<pid>.tmp<suffix>`, not a finished unit.
     kill_when(killed, ".work/generate-*/chunk_*.npz", 3)
     kill_when(killed, ".work/search-*/done/*/incumbent.json", 2)
@@ -96,7 +100,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
     assert final.returncode == 0, final.stderr[-3000:]
     assert summary(killed_dir / "results", "train")["reused"] >= 3
 
-    a, b = clean_dir / "results", killed_dir / "results"
+    a, b = clean, killed_dir / "results"
     pd.testing.assert_frame_equal(
         pd.read_parquet(declarations.artefact(a, "generate", "dataset")),
         pd.read_parquet(declarations.artefact(b, "generate", "dataset")),
@@ -154,13 +158,16 @@ def _descendants(pid: int) -> list[psutil.Process]:
 
 
 @pytest.mark.slow
-def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path):
+def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path, clean):
     """`kill PID` (what timeout, Slurm, systemd and CI send) during train with 2 loky workers: the CLI exits
     143 within 10 s, none of its processes outlives it, no joblib memory-map folder is left in /dev/shm,
-    and the next run resumes from the finished units."""
+    and every unit it finished is kept whole for the next run (the SIGKILL test resumes from them). It
+    starts at train: generate, encode and search come from the clean run."""
     params = write_params(tmp_path, "smoke", **SECTIONS)
     root = tmp_path / "results"
-    cmd = [*cli(params)[:-1], "2"]
+    for stage in ("generate", "encode", "search"):
+        shutil.copytree(clean / stage, root / stage)
+    cmd = [*cli(params)[:-1], "2", "train"]
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
     )
@@ -178,13 +185,13 @@ def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
     assert "stopped by SIGTERM" in err
+    assert all(records.read_stage(root, s) == records.read_stage(clean, s) for s in ("generate", "search"))
     _, alive = psutil.wait_procs(children, timeout=2)
     assert not alive, [p.cmdline() for p in alive]
     assert not list(Path("/dev/shm").glob(f"joblib_memmapping_folder_{proc.pid}_*"))
     assert not (root / "train" / "stage.json").exists() and not list((root / ".tmp").glob("train-*"))
-    resumed = run_to_end([*cmd, "train"], 600, cwd=ROOT)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert summary(root, "train")["reused"] >= 1
+    units = list(root.glob(".units/train/[!.]*.json"))
+    assert units and all(json.loads(u.read_text()) for u in units)
 
 
 def _running(pid: int) -> bool:
