@@ -15,7 +15,12 @@ _PROSE = jinja2.Environment(
     trim_blocks=True,
     autoescape=False,  # Markdown, not HTML
 )
-_PROSE.filters |= {"g": lambda v: f"{v:g}", "pct": lambda v: f"{v:.0%}"}
+_PROSE.filters |= {
+    "g": lambda v: f"{v:g}",
+    "pct": lambda v: f"{v:.0%}",
+    # a ratio of times, the other's over this one's: '2.3x faster than' or '1.8x slower than'
+    "ratio": lambda r: f"{r:.1f}x faster than" if r >= 1 else f"{1 / r:.1f}x slower than",
+}
 
 
 def prose(name: str, **values) -> list[str]:

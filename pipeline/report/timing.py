@@ -74,139 +74,122 @@ def decision_table(timing: pd.DataFrame) -> pd.DataFrame:
     ).set_index("checker")
 
 
+def _facts(r, name: str | None = None) -> dict:
+    """What the sentences say of one timing.csv row: its name and its times and rates."""
+    return {
+        "name": label(r) if name is None else name,
+        "single": r.single_us_mean,
+        "ci": r.single_us_ci,
+        "std": r.single_us_std,
+        "batch": r.batch_us_per_config,
+        "batch_speedup": r.batch_speedup,
+        "fnr": r.fnr,
+        "fpr": r.fpr,
+    }
+
+
 def recommendation(timing: pd.DataFrame, fn: float = FN_TARGET, fp: float = FP_TARGET) -> str:
     """The fastest checker (single call) whose FN rate is at most `fn` and FP rate at most `fp`, computed
-    from the table, and the next; a tie where their 95 % intervals overlap; says so when none is."""
+    from the table, and the next; a tie where their 95 % intervals overlap; says so when none is
+    (templates/timing_advice.md)."""
     ok = timing[(timing.fnr <= fn) & (timing.fpr <= fp)].sort_values("single_us_mean")
-    if ok.empty:
-        return f"No checker reaches FN <= {fn:.1%} and FP <= {fp:.0%} on the test split."
-    r = ok.iloc[0]
-    runner_up = ok.iloc[1] if len(ok) > 1 else None
-    tie = (
-        runner_up is not None
-        and r.single_us_mean + r.single_us_ci >= runner_up.single_us_mean - runner_up.single_us_ci
-    )
-    verdict = (
-        f" Their single-call times lie within each other's 95 % intervals (± {r.single_us_ci:.1f} and ± {runner_up.single_us_ci:.1f} µs): a tie."
-        if tie
-        else " It is the exact checker: no learned checker, alone or in front of coal, is faster at these rates."
-        if r.kind == "exact"
-        else ""
-    )
-    return (
-        f"The fastest checker with FN <= {fn:.1%} and FP <= {fp:.0%} on the test split is **{label(r)}** "
-        f"({r.single_us_mean:.1f} µs a call, {r.batch_us_per_config:.2f} µs per configuration in batches; "
-        f"FN {r.fnr:.4f}, FP {r.fpr:.4f}; {'needs' if r['needs training data'] else 'needs no'} training data"
-        + ("" if runner_up is None else f"; next: {label(runner_up)}, {runner_up.single_us_mean:.1f} µs")
-        + ")."
-        + verdict
-    )
+    best = runner_up = None
+    tie = False
+    if len(ok):
+        r = ok.iloc[0]
+        best = _facts(r) | {"needs_data": bool(r["needs training data"]), "exact": r.kind == "exact"}
+        if len(ok) > 1:
+            runner_up = _facts(ok.iloc[1])
+            tie = best["single"] + best["ci"] >= runner_up["single"] - runner_up["ci"]
+    advice = {"fn": fn, "fp": fp, "best": best, "next": runner_up, "tie": tie}
+    return " ".join(line for line in prose("timing_advice", advice=advice) if line)
 
 
 def timing_sentences(timing: pd.DataFrame) -> list[str]:
-    """The measured ratios against the issue's targets and the paper's anchors, for the fastest MLP or
-    network (the paper's claim is about neural checkers), against FCL's Python path (the paper's kind of
-    baseline) and against Pinocchio's FK with coal, compiled (the exact checker at its best)."""
+    """The measured ratios against the targets and the paper's anchors (templates/timing_facts.md), for the
+    fastest MLP or network (the paper's claim is about neural checkers), against FCL's Python path (the
+    paper's kind of baseline) and against Pinocchio's FK with coal, compiled (the exact checker at its
+    best); the sphere covers first, then the compiled engine and the checkers in front of coal."""
     models = timing[timing.kind == "model"]
-    neural = models[models.family.map(lambda f: FAMILIES[f].table in ("mlp", "nets"))]
-    engines = _engine_sentences(neural) + _cascade_sentences(timing)
-    precise, simplified = exact(timing, "fcl", "precise"), exact(timing, "fcl", "simplified")
-    best, best_simplified = exact(timing, "coal", "precise"), exact(timing, "coal", "simplified")
-    if neural.empty:
-        return ["No MLP or network was exported: nothing to set against FCL."]
-    fastest = neural.sort_values("single_us_mean").iloc[0]
-    vs_fcl = precise.single_us_mean / fastest.single_us_mean
-    vs_best = best.single_us_mean / fastest.single_us_mean
-    batch = fastest.batch_speedup
-
-    def relation(ratio: float) -> str:  # simplified / precise time
-        return f"{100 * (1 - ratio):.0f}% faster" if ratio <= 1 else f"{100 * (ratio - 1):.0f}% slower"
-
-    hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
-    return (
-        _sphere_sentences(timing[timing.kind == "spheres"])
-        + [
-            f"The fastest MLP or network, {label(fastest)}, answers one configuration in {fastest.single_us_mean:.1f} µs: {vs_fcl:.1f}x faster than FCL precise through the labels' Python path "
-            f"({precise.single_us_mean:.0f} µs, std {precise.single_us_std:.0f} µs; target at least {TARGET_VS_FCL}x: {hit(vs_fcl >= TARGET_VS_FCL)}; the paper: {paper.TIMING['mlp9_vs_fcl_precise']}x for MLP9), "
-            f"and {_ratio(vs_best)} the same meshes and matrix through Pinocchio's FK and coal, compiled ({best.single_us_mean:.0f} µs), the exact checker at its best.",
-            f"In batches of 100 it needs {fastest.batch_us_per_config:.2f} µs per configuration, {batch:.0f}x less than one at a time (target at least {TARGET_BATCH_GAIN}x: {hit(batch >= TARGET_BATCH_GAIN)}; the paper: about {paper.TIMING['batch100_speedup']}x).",
-            f"FCL on the simplified model is {relation(simplified.single_us_mean / precise.single_us_mean)} than on the precise one per single call through the Python path "
-            f"(the paper: {paper.TIMING['simplified_faster_pct']}% faster), and {relation(best_simplified.single_us_mean / best.single_us_mean)} through Pinocchio and coal.",
-        ]
-        + engines
-    )
-
-
-def _engine_sentences(neural: pd.DataFrame) -> list[str]:
-    """The MLPs' and networks' single calls and batches compiled against ONNX Runtime, with the targets."""
-    by = {e: neural[neural.engine == e] for e in ENGINE_NAMES}
-    if by["compiled"].empty:
-        return []
-    c, o = by["compiled"], by["onnx"]
-    hit = lambda ok: "target reached" if ok else "target missed"  # noqa: E731
-    within = [names.checker(r) for r in c[c.single_us_mean <= TARGET_COMPILED_US].itertuples()]
-    batched = [names.checker(r) for r in c[c.batch_us_per_config <= TARGET_COMPILED_BATCH_US].itertuples()]
-    return [
-        f"Compiled (one numba function: encoding, layers and sigmoid, the ONNX graph's answers), the MLPs and networks answer one configuration through the checker in "
-        f"{c.single_us_mean.min():.1f} to {c.single_us_mean.max():.1f} µs, against {o.single_us_mean.min():.1f} to {o.single_us_mean.max():.1f} µs through ONNX Runtime "
-        f"(target at most {TARGET_COMPILED_US:g} µs: {hit(len(within) == len(c))}; within it: {', '.join(within) or 'none'}); "
-        f"in batches of 100, {c.batch_us_per_config.min():.2f} to {c.batch_us_per_config.max():.2f} µs per configuration "
-        f"(target at most {TARGET_COMPILED_BATCH_US:g} µs: {hit(len(batched) == len(c))}; within it: {', '.join(batched) or 'none'})."
-    ]
-
-
-def _cascade_sentences(timing: pd.DataFrame) -> list[str]:
-    """The fastest cascade and verified checker against coal alone, with the share each sends to coal."""
-    coal = exact(timing, "coal", "precise")
-    out = []
-    for kind in FRONTED:
-        rows = timing[timing.kind == kind].sort_values("single_us_mean")
-        if rows.empty or coal is None:
-            continue
-        r = rows.iloc[0]
-        out.append(
-            f"The fastest {kind} checker, {label(r)}, sends {r.sent_to_coal:.0%} of the test configurations to coal and answers in {r.single_us_mean:.1f} µs a call "
-            f"({_ratio(coal.single_us_mean / r.single_us_mean)} coal precise alone, {coal.single_us_mean:.0f} µs), FN {r.fnr:.4f}, FP {r.fpr:.4f}."
+    neural = models[models.family.map(lambda f: FAMILIES[f].table in ("mlp", "nets")).astype(bool)]
+    exact_rows = {
+        name: _facts(exact(timing, checker, geometry), name)
+        for name, checker, geometry in (
+            ("precise", "fcl", "precise"),
+            ("simplified", "fcl", "simplified"),
+            ("coal", "coal", "precise"),
+            ("coal_simplified", "coal", "simplified"),
         )
-    return out
+    }
+    fastest = None if neural.empty else _facts(neural.sort_values("single_us_mean").iloc[0])
+    values = {
+        "fastest": fastest,
+        "useless": SPHERES_USELESS_FPR,
+        "paper": paper.TIMING,
+        "targets": {
+            "vs_fcl": TARGET_VS_FCL,
+            "batch": TARGET_BATCH_GAIN,
+            "compiled": TARGET_COMPILED_US,
+            "compiled_batch": TARGET_COMPILED_BATCH_US,
+        },
+        "compiled": _compiled(neural),
+        "fronted": [
+            _facts(rows.iloc[0]) | {"kind": kind, "sent": rows.iloc[0].sent_to_coal}
+            for kind in FRONTED
+            if len(rows := timing[timing.kind == kind].sort_values("single_us_mean"))
+        ],
+        **exact_rows,
+        **_covers(timing[timing.kind == "spheres"]),
+    }
+    return [line for line in prose("timing_facts", **values) if line]
 
 
-def _sphere_sentences(covers: pd.DataFrame) -> list[str]:
-    """What the sphere covers' rows say: their FN and FP range; only where even the best plain cover calls
-    nearly every free configuration colliding, that no plain cover resolves the pairs the matrix keeps;
-    and what the covers with their tight pairs left to coal reach against the FP target."""
-    if covers.empty:
-        return []
+def _compiled(neural: pd.DataFrame) -> dict | None:
+    """The MLPs' and networks' single calls and batches compiled against ONNX Runtime (None: none
+    compiled), with the names of those within the targets."""
+    c, o = (neural[neural.engine == e] for e in ("compiled", "onnx"))
+    if c.empty:
+        return None
+    return {
+        "count": len(c),
+        "single_low": c.single_us_mean.min(),
+        "single_high": c.single_us_mean.max(),
+        "onnx_low": o.single_us_mean.min(),
+        "onnx_high": o.single_us_mean.max(),
+        "batch_low": c.batch_us_per_config.min(),
+        "batch_high": c.batch_us_per_config.max(),
+        "within": [names.checker(r) for r in c[c.single_us_mean <= TARGET_COMPILED_US].itertuples()],
+        "batched": [
+            names.checker(r) for r in c[c.batch_us_per_config <= TARGET_COMPILED_BATCH_US].itertuples()
+        ],
+    }
+
+
+def _covers(covers: pd.DataFrame) -> dict:
+    """The sphere covers' rates: the plain covers' (their names, best first) and those with their tight
+    pairs left to coal (the best's times), each None where there is none."""
     plain = covers[covers.engine != REFINED_SPHERES].sort_values("fpr")
     refined = covers[covers.engine == REFINED_SPHERES].sort_values("fpr")
-    out = []
+    out = {"plain": None, "refined": None}
     if len(plain):
-        rates = (
-            f"The conservative sphere covers alone miss {plain.fnr.max():.0%} of collisions and call {plain.fpr.iloc[0]:.0%} to "
-            f"{plain.fpr.iloc[-1]:.0%} of free configurations colliding ({', '.join(map(names.checker, plain.itertuples()))})"
-        )
-        if plain.fpr.iloc[0] < SPHERES_USELESS_FPR:
-            out.append(f"{rates}; the best is {names.checker(next(plain.itertuples()))}.")
-        else:
-            out.append(
-                f"{rates}: even the finest cover calls at least {SPHERES_USELESS_FPR:.0%} of free configurations colliding, so spheres that hold "
-                "every triangle of the precise meshes cannot resolve the pairs the allowed-collision matrix keeps, which pass within centimetres."
-            )
+        out["plain"] = {
+            "fnr": plain.fnr.max(),
+            "fpr_low": plain.fpr.iloc[0],
+            "fpr_high": plain.fpr.iloc[-1],
+            "names": [names.checker(r) for r in plain.itertuples()],
+        }
     if len(refined):
         best = refined.iloc[0]
-        hit = "target reached" if best.fpr <= SPHERES_TARGET_FPR else "target missed"
-        out.append(
-            f"With the link pairs a cover cannot resolve left to coal on those pairs alone (found on free validation configurations), the covers miss "
-            f"{refined.fnr.max():.0%} of collisions and call {refined.fpr.iloc[0]:.1%} to {refined.fpr.iloc[-1]:.1%} of free test configurations colliding "
-            f"(target at most {SPHERES_TARGET_FPR:.0%}: {hit}); the best, {label(best)}, takes {best.single_us_mean:.0f} µs a call and "
-            f"{best.batch_us_per_config:.1f} µs per configuration in batches (numpy: a cover pays per call what a batch amortises)."
-        )
+        out["refined"] = {
+            "fnr": refined.fnr.max(),
+            "fpr_low": refined.fpr.iloc[0],
+            "fpr_high": refined.fpr.iloc[-1],
+            "target": SPHERES_TARGET_FPR,
+            "best": label(best),
+            "single": best.single_us_mean,
+            "batch": best.batch_us_per_config,
+        }
     return out
-
-
-def _ratio(r: float) -> str:
-    """'2.3x faster than' or '1.8x slower than' for a ratio of times (other over this)."""
-    return f"{r:.1f}x faster than" if r >= 1 else f"{1 / r:.1f}x slower than"
 
 
 def plot_timing(timing: pd.DataFrame, path) -> None:
@@ -235,7 +218,8 @@ def plot_timing(timing: pd.DataFrame, path) -> None:
     ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(labels, t.L)], fontsize=7)
     ax.set_xscale("log")
     ax.set_xlabel(
-        "time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale, purple: in front of coal)"
+        "time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale, "
+        "purple: in front of coal)"
     )
     ax.grid(alpha=0.3, axis="x", which="both")
     ax.legend(fontsize=7, loc="lower right")
@@ -275,7 +259,7 @@ def section(study: Study) -> Render:
             "workloads": [
                 {
                     "name": w,
-                    "ratio": _ratio(r["speed-up"]),
+                    "ratio": r["speed-up"],
                     "sent": r["sent to coal"],
                     "fn": r["false negatives"],
                     "fp": r["false positives"],
