@@ -15,42 +15,39 @@ from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
+def _lines(name: str, **values) -> list[str]:
+    """The non-empty lines of template `name`: one sentence each."""
+    return [line for line in prose(name, **values) if line]
+
+
 def sample_size_sentences(summary: pd.DataFrame, fit: dict) -> list[str]:
     """The train-test gap at the largest size against the paper's, whether the encoding's gain grows or
-    shrinks with data, and the extrapolation to the paper's dataset size."""
+    shrinks with data, and the extrapolation to the paper's dataset size (templates/samplesize_facts.md)."""
     L0, Lb = 0, fit["best_L"]
     s = {L: g.set_index("n_train") for L, g in summary.groupby("L")}
     n_max, n_min = summary.n_train.max(), summary.n_train.min()
-    gap = ", ".join(f"{100 * s[L].gap_mean[n_max]:.2f} points at L = {L}" for L in s)
-    paper_gap = ", ".join(f"{v} points at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items())
-    out = [f"Train-test gap at our largest size ({n_max:,} rows): {gap} (the paper: {paper_gap})."]
+    trend = None
     if Lb in s and Lb != L0:
-        g_small, g_large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
-        trend = "grows" if g_large > g_small else "shrinks"
-        out.append(
-            f"The encoding's test-accuracy gain (L = {Lb}, chosen on validation for {fit['reference_model']}, against L = 0) is {g_small:+.2f} points at {n_min:,} rows "
-            f"and {g_large:+.2f} points at {n_max:,}: it {trend} with data over the sizes run."
-        )
+        small, large = (100 * (s[Lb].test_mean[n] - s[L0].test_mean[n]) for n in (n_min, n_max))
+        trend = {"L": Lb, "model": fit["reference_model"], "small": small, "large": large}
+    fits = []
     for L, f in fit["fits"].items():
-        if fit["target"] in s[int(L)].index:  # measured: the report gives it, not an extrapolation
-            m = s[int(L)].loc[fit["target"]]
-            out.append(
-                f"L = {L}: measured {m.test_mean:.4f} (std {m.test_std:.4f}) mean test accuracy at {fit['target']:,} rows"
-                + (
-                    ""
-                    if f is None
-                    else f"; the power law {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} fitted through it (RMSE {f['rmse']:.4f})"
-                )
-                + "."
-            )
-        elif f is None:
-            out.append(f"L = {L}: the power law did not converge; no extrapolation.")
-        else:
-            out.append(
-                f"L = {L}: test accuracy fitted as {f['a']:.4f} - {f['b']:.3g} n^-{f['c']:.3f} (RMSE {f['rmse']:.4f}), extrapolated to {f['at_target']:.4f} at {fit['target']:,} rows "
-                f"({fit['target'] / n_max:.0f}x beyond the data: an estimate, not a measurement)."
-            )
-    return out
+        measured = fit["target"] in s[int(L)].index  # measured: the report gives it, not an extrapolation
+        m = s[int(L)].loc[fit["target"]] if measured else None
+        fits.append(
+            {"L": L, "law": f, "measured": measured}
+            | ({"mean": m.test_mean, "std": m.test_std} if measured else {})
+        )
+    return _lines(
+        "samplesize_facts",
+        n_max=n_max,
+        n_min=n_min,
+        gaps=[f"{100 * s[L].gap_mean[n_max]:.2f} points at L = {L}" for L in s],
+        paper_gaps=[f"{v} points at {n:,}" for n, v in paper.SAMPLE_SIZE_GAP_PCT.items()],
+        trend=trend,
+        fits=fits,
+        target=fit["target"],
+    )
 
 
 def consistency_sentence(
@@ -59,29 +56,36 @@ def consistency_sentence(
     """Table 2's gain for the sample-size study's architecture beside that study's at the size nearest
     the tables' training rows (the same model, engine and stopping rule, on different rows). They are
     consistent when the 95 % interval of the difference of the two gains holds 0 (not "agree": a wide
-    interval holds 0 too, so the sentence gives it), and disagree when it does not."""
+    interval holds 0 too, so the sentence gives it), and disagree when it does not
+    (templates/samplesize_consistency.md)."""
     ref = cmp.set_index("model").loc[ss_fit["reference_model"]]
     n = min(ss_runs.n_train.unique(), key=lambda v: abs(v - train_rows))
     Lb = ss_fit["best_L"]
     if Lb == 0 or Lb not in set(ss_runs.L):
-        return f"The sample-size study ran at L = 0 only (its reference model's chosen L is 0), so it gives no second verdict on {ss_fit['reference_model']}."
+        return " ".join(_lines("samplesize_consistency", at_zero=True, model=ss_fit["reference_model"]))
     mine = runs[runs.model == ref.name]
     a, b = (mine[mine.L == L].set_index("repeat").test_accuracy for L in (ref.chosen_L, 0))
     at_n = ss_runs[ss_runs.n_train == n]
     c, d = (at_n[at_n.L == L].test_accuracy.to_numpy() for L in (Lb, 0))
-    table_gain, study_gain = 100 * (a.mean() - b.mean()), 100 * (c.mean() - d.mean())
     # the table's gain is a mean of paired differences (one sample); the study's trials are independent samples
     diff, low, high = (100 * v for v in statistics.contrast_interval([(a - b).to_numpy(), d], [c]))
-    if np.isnan(low):
-        verdict = "cannot be compared (no spread in the repeats)"
-    else:
-        verdict = "are consistent (the data cannot tell them apart)" if low <= 0 <= high else "disagree"
-        verdict += f": their difference, {diff:+.2f} points, has the 95 % interval [{low:+.2f}, {high:+.2f}] (Welch-Satterthwaite over the table's paired differences and the study's trials), which {'holds' if low <= 0 <= high else 'excludes'} 0"
-    return (
-        f"Table 2 gives {ss_fit['reference_model']} {table_gain:+.2f} points at L = {ref.chosen_L} against L = 0 ({train_rows:,} training rows, "
-        f"{len(a)} paired repeats, p = {ref.p_text.removesuffix(' *')}); the sample-size study, with the same architecture, engine and stopping rule on its own pool, gives {study_gain:+.2f} points "
-        f"at L = {Lb} with {n:,} rows ({len(c)} trials). They {verdict}."
-    )
+    values = {
+        "at_zero": False,
+        "model": ss_fit["reference_model"],
+        "table_gain": 100 * (a.mean() - b.mean()),
+        "study_gain": 100 * (c.mean() - d.mean()),
+        "chosen_L": ref.chosen_L,
+        "train_rows": train_rows,
+        "repeats": len(a),
+        "p": ref.p_text.removesuffix(" *"),
+        "Lb": Lb,
+        "n": n,
+        "trials": len(c),
+        "diff": diff,
+        "low": None if np.isnan(low) else low,
+        "high": high,
+    }
+    return " ".join(_lines("samplesize_consistency", **values))
 
 
 TABLES_GAIN = "the tables' gain [points] (their rows)"
@@ -119,21 +123,21 @@ def scale_table(scale_runs: pd.DataFrame, cmp: pd.DataFrame, alpha: float) -> pd
 
 
 def scale_sentence(table: pd.DataFrame) -> str:
-    """The measured gain at scale in words: which models it helps or hurts after Holm's correction."""
-    rows = int(table.loc["training rows"].max())
-    parts = []
-    for model, c in table.items():
-        significant = str(c["p (Holm, within this table)"]).endswith("*")
-        verdict = (
-            ("raises" if c["gain [points]"] > 0 else "lowers")
-            if significant
-            else "does not significantly change"
-        )
-        parts.append(
-            f"{model} {verdict} ({c['gain [points]']:+.2f} points at L = {c[BEST_ENCODED_L]}, CI {c['gain 95% CI [points] (paired t)']}, "
-            f"Holm p = {str(c['p (Holm, within this table)']).removesuffix(' *')}; {c[TABLES_GAIN]:+.2f} at the tables' rows)"
-        )
-    return f"Measured at {rows:,} training rows, positional encoding: " + "; ".join(parts) + "."
+    """The measured gain at scale in words: which models it helps or hurts after Holm's correction
+    (templates/samplesize_scale.md)."""
+    models = [
+        {
+            "model": model,
+            "significant": str(c["p (Holm, within this table)"]).endswith("*"),
+            "gain": c["gain [points]"],
+            "L": c[BEST_ENCODED_L],
+            "ci": c["gain 95% CI [points] (paired t)"],
+            "holm": str(c["p (Holm, within this table)"]).removesuffix(" *"),
+            "tables": c[TABLES_GAIN],
+        }
+        for model, c in table.items()
+    ]
+    return " ".join(_lines("samplesize_scale", rows=int(table.loc["training rows"].max()), models=models))
 
 
 def plot_sample_size(table, fit: dict, target: int, paper_gap: dict[int, float], path) -> None:
