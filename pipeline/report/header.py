@@ -38,114 +38,40 @@ def _scaled(resolved: dict) -> list[str]:
         out.append(
             f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})"
         )
-    table_one = sorted(int(name.removeprefix("MLP")) for name in paper_results.ARCHITECTURES)
-    if resolved["train"]["paper_architectures"] != table_one:
-        out.append(
-            f"`train.paper_architectures` = {resolved['train']['paper_architectures']} (paper: its Table 1's {table_one})"
-        )
+    table_one = sorted(a["L"] for a in paper_results.ARCHITECTURES.values())  # each Table 1 MLP's search L
+    ours = resolved["train"]["paper_architectures"]
+    if ours != table_one:
+        out.append(f"`train.paper_architectures` = {ours} (paper: its Table 1's {table_one})")
     return out + [
         f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
     ]
 
 
-def _repeats(t: dict) -> str:
-    """How the repeats differ, and so what pairs them."""
-    rowwise = sorted(f.short for f in FAMILIES.values() if not f.seeded)
-    return (
-        f"{t['repeats']} per (model, L), paired: repeat i of every model and L has seed i and fits on the same rows, "
-        f"{t['subsample']:.0%} of the training split drawn without replacement with seed i (then train.max_samples' cap), "
-        f"so that the models which ignore the seed ({', '.join(rowwise)}) vary between repeats too"
-    )
-
-
-def _mlp_protocol(resolved: dict, runs: pd.DataFrame) -> str:
-    """How the MLPs were trained, and what the stopping rule left them."""
-    s, t = resolved["search"], resolved["train"]
-    mlp = runs[statistics.in_table(runs, "mlp")]
-    ran = (
-        f"; they ran a median {mlp.n_iter.median():,.0f} epochs ({mlp.n_iter.min():,.0f} to {mlp.n_iter.max():,.0f}), {mlp.capped.mean():.0%} of them to the cap"
-        if len(mlp)
-        else ""
-    )
-    batch = (
-        f"mini-batches of {t['mlp_batch_size']}"
-        if t["mlp_batch_size"]
-        else "each configuration's own mini-batch (auto-sklearn's min(200, rows))"
-    )
-    return (
-        f"the PyTorch engine (`pipeline.learning.training.train_module`, one thread per worker): each scikit-learn configuration's layers, widths, activation, "
-        f"L2 penalty (alpha) and learning rate, {batch}, scikit-learn's initialisation; {engine_rule(t)}{ran}. Its own early_stopping key is replaced by that rule. "
-        f"Search trials: scikit-learn's MLPClassifier, up to {s['mlp_max_epochs']} epochs, patience {s['mlp_patience']} epochs (auto-sklearn: 512 and 32)."
-    )
-
-
-def _net_protocol(resolved: dict, torch_version: str) -> str:
-    t = resolved["train"]
-    rows = (
-        ", ".join(f"{n} {t['max_samples'][n]:,}" for n in t["nets"] if n in t["max_samples"])
-        or "the whole training split"
-    )
-    return (
-        f"PyTorch {torch_version}, {engine_rule(t)}, learning rate {t['net_learning_rate']}, mini-batches of {t['net_batch_size']}, one thread per worker; "
-        f"at L {t['net_L']}; training rows: {rows}; networks and frequency modes: "
-        + ", ".join(f"{n} {'/'.join(m)}" for n, m in t["nets"].items())
-    )
-
-
-def _machine(m: dict | None) -> str:
-    """The timing stage's machine: CPU, cores, threads timed and the versions of every library timed."""
-    if m is None:
-        return "not recorded (a timing stage built before it named its machine)"
-    return f"{m['cpu']} ({m['cores']} cores; every checker timed on {m['threads']} thread); " + ", ".join(
-        f"{k} {v}" for k, v in m["versions"].items()
-    )
-
-
-def _search(s: dict) -> str:
-    """The search's protocol: backend, trials per (family, L), safety net, rows, and each family's L."""
-    trials = f"{s['n_trials']} trials" + (
-        f" ({', '.join(f'{f} {n}' for f, n in s['family_trials'].items())})" if s["family_trials"] else ""
-    )
-    net = (
-        "no wall-clock safety net"
-        if s["walltime_s"] is None
-        else f"wall-clock safety net {s['walltime_s']} s"
-    )
-    return (
-        f"backend {s['backend']}, {trials} per (family, L), {net}, on {s['max_samples']:,} training rows; "
-        + ", ".join(f"{f} at L {g}" for f, g in s["families"].items())
-    )
-
-
-def _header(study: Study) -> dict:
-    """The header's list, by label: robot, sampling, dataset, protocol, versions, machine, compute time."""
-    manifest, resolved = study.manifest, study.ctx.resolved
-    counts = manifest["counts"]
-    return {
-        "robot": f"{manifest['robot']} ({len(manifest['joints'])} configuration joints; precise model: visual geometry, {manifest['triangles']['precise']:,} triangles, "
-        f"{manifest['primitives']['precise']} primitives; simplified model: {manifest['simplified_model']}, {manifest['triangles']['simplified']:,} triangles, {manifest['primitives']['simplified']} primitives)",
-        "sampling ranges [rad]": ", ".join(
-            f"{j} [{lo:.3f}, {hi:.3f}]" for j, (lo, hi) in manifest["sampling_ranges"].items()
-        ),
-        "joints left out": "; ".join(f"{j} ({why})" for j, why in manifest.get("idle_joints", {}).items())
-        or "none (every joint changes labels)",
-        "profile": resolved["profile"],
-        "dataset": ", ".join(f"{s} {c['collision'] + c['free']:,}" for s, c in counts.items())
-        + f" (balanced 1:1; raw collision rate {manifest['raw_collision_rate']['precise']:.3f})",
-        "L grid (train)": resolved["encode"]["L"],
-        "search": _search(resolved["search"]),
-        "repeats": _repeats(resolved["train"]),
-        "MLP training": _mlp_protocol(resolved, study.runs),
-        "network training": _net_protocol(
-            resolved, study.stages["train"]["packages"].get("torch", "not installed")
-        ),
-        "package versions": ", ".join(f"{k} {v}" for k, v in manifest["versions"].items()),
-        "kernel and thread pins": ", ".join(
-            f"{k}={study.stages['train']['packages'].get(k, 'unpinned')}" for k in kernels.PINS
-        ),
-        "timed on": _machine(study.stages["timing"]["summary"].get("machine")),
-        "compute time per stage [s]": ", ".join(f"{s} {st['seconds']:.0f}" for s, st in study.stages.items()),
+def _header(study: Study) -> list[str]:
+    """The header's list (templates/header_items.md), one item a line: robot, sampling, dataset, protocol,
+    versions, machine, compute time."""
+    resolved, packages = study.ctx.resolved, study.stages["train"]["packages"]
+    mlp = study.runs[statistics.in_table(study.runs, "mlp")]
+    values = {
+        "manifest": study.manifest,
+        "resolved": resolved,
+        "idle": study.manifest.get("idle_joints", {}),
+        "rowwise": sorted(f.short for f in FAMILIES.values() if not f.seeded),
+        "rule": engine_rule(resolved["train"]),
+        "mlp": None
+        if mlp.empty
+        else {
+            "median": mlp.n_iter.median(),
+            "min": mlp.n_iter.min(),
+            "max": mlp.n_iter.max(),
+            "capped": mlp.capped.mean(),
+        },
+        "torch": packages.get("torch", "not installed"),
+        "pins": {k: packages.get(k, "unpinned") for k in kernels.PINS},
+        "machine": study.stages["timing"]["summary"].get("machine"),
+        "stages": study.stages,
     }
+    return [line for line in prose("header_items", **values) if line]
 
 
 def section(study: Study) -> Render:
