@@ -9,30 +9,26 @@ import pandas as pd
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import BEST_ENCODED_L, COLOURS, Render, Study
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
 def significance_sentence(cmp: pd.DataFrame, alpha: float) -> str:
     """How many of the table's models (`cmp`, through statistics.corrected) the encoding changes
-    significantly at their best encoded L, after Holm's correction within the table, and before it."""
-    gain = cmp[cmp.significant_holm & (cmp.gain_points > 0)]
-    loss = cmp[cmp.significant_holm & (cmp.gain_points < 0)]
-    raw_up = int((cmp.significant & (cmp.gain_points > 0)).sum())
-    raw_down = int((cmp.significant & (cmp.gain_points < 0)).sum())
+    significantly at their best encoded L, after Holm's correction within the table, and before it
+    (templates/significance.md)."""
     untestable = int(cmp.p_value.isna().sum())
-    tested = len(cmp) - untestable
-    text = (
-        f"At the best encoded L (chosen on validation), positional encoding raises the test "
-        f"accuracy of {len(gain)} of {len(cmp)} models significantly "
-        f"(paired t-test over the repeats, Holm-corrected over the {tested} tests of this "
-        f"table, p < {alpha}, marked *; before the correction {raw_up} up, {raw_down} down)"
-    )
-    text += f" and lowers it significantly for {len(loss)}" + (
-        f": {', '.join(loss.model)}" if len(loss) else ""
-    )
-    if untestable:
-        text += f"; {untestable} cannot be tested (every paired difference equal, or a single repeat)"
-    return text + "."
+    values = {
+        "gain": int((cmp.significant_holm & (cmp.gain_points > 0)).sum()),
+        "loss": cmp.model[cmp.significant_holm & (cmp.gain_points < 0)].tolist(),
+        "models": len(cmp),
+        "tested": len(cmp) - untestable,
+        "untestable": untestable,
+        "raw_up": int((cmp.significant & (cmp.gain_points > 0)).sum()),
+        "raw_down": int((cmp.significant & (cmp.gain_points < 0)).sum()),
+        "alpha": alpha,
+    }
+    return " ".join(line for line in prose("significance", **values) if line)
 
 
 def _interval(low: float, high: float) -> str:
@@ -136,16 +132,18 @@ def _section(
     study: Study,
     table: str,
     name: str,
-    heading: list[str],
+    title: str,
     paper_rows: dict,
     caption: str,
     figure: str,
     alt: str,
-    title: str,
+    figure_title: str,
     rows=None,
+    networks: dict | None = None,
 ) -> Render:
-    """One comparison section: the table of `rows` (default: the table's models), the figure of every
-    model of the table."""
+    """One comparison section (templates/comparison.md): the table of `rows` (default: the table's
+    models), the figure of every model of the table; `networks`, the Table 3 networks trained and left
+    out."""
     cmp = study.cmp
     in_table = statistics.in_table(cmp, table)
     # Holm's family: the table
@@ -153,11 +151,16 @@ def _section(
     md = study.table(comparison_table(shown, paper_rows), name, caption)
     models = cmp[in_table].model.tolist()
     if models:
-        plot_accuracy(study.summary, cmp, models, study.figure(figure), title)
-    sentence = significance_sentence(shown, study.alpha)
-    return lambda prefix: (
-        [*heading, sentence, "", md] + (["", f"![{alt}]({prefix}{figure}.png)"] if models else [])
-    )
+        plot_accuracy(study.summary, cmp, models, study.figure(figure), figure_title)
+    values = {
+        "title": title,
+        "networks": networks,
+        "sentence": significance_sentence(shown, study.alpha),
+        "table": md,
+        "figure": figure if models else None,
+        "alt": alt,
+    }
+    return lambda prefix: prose("comparison", **values, prefix=prefix)
 
 
 def mlp(study: Study) -> Render:
@@ -166,7 +169,7 @@ def mlp(study: Study) -> Render:
         study,
         "mlp",
         "comparison-mlp",
-        ["", "## MLPs with and without positional encoding (paper Table 2)", ""],
+        "MLPs with and without positional encoding (paper Table 2)",
         paper.COMPARISON_MLP,
         "Mean test accuracy without and with positional encoding, MLPs",
         "accuracy-mlp",
@@ -190,27 +193,18 @@ def nets(study: Study) -> Render:
     fixed = statistics.in_table(cmp, "nets") & (cmp.frequencies == "fixed") & cmp.search_L.isna()
     trained = [m for m in NETWORKS if m in set(cmp.model[fixed])]
     left_out = [m for m in NETWORKS if m not in trained]
-    heading = [
-        "",
-        "## NeRF-like networks with and without positional encoding (paper Table 3)",
-        "",
-        f"Of the paper's three networks (its Fig. architectures b-d), {len(trained)} in PyTorch, not searched: "
-        + "; ".join(f"{m} ({NETWORKS[m]})" for m in trained)
-        + (f" ({', '.join(left_out)}: not in this profile's `train.nets`)" if left_out else "")
-        + ". The encoding is the network's first layer.",
-        "",
-    ]
     return _section(
         study,
         "nets",
         "comparison-nets",
-        heading,
+        "NeRF-like networks with and without positional encoding (paper Table 3)",
         paper.COMPARISON_NETS,
         "Mean test accuracy without and with positional encoding, NeRF-like networks",
         "accuracy-nets",
         "Network accuracy vs L",
         "PyTorch networks: mean test accuracy vs L, fixed and learned frequencies",
         rows=fixed,
+        networks={"trained": [(m, NETWORKS[m]) for m in trained], "left_out": left_out},
     )
 
 
@@ -221,7 +215,7 @@ def other(study: Study) -> Render:
         study,
         "other",
         "comparison-other",
-        ["", "## Classical classifiers with and without positional encoding (paper Table 4)", ""],
+        "Classical classifiers with and without positional encoding (paper Table 4)",
         paper.COMPARISON_OTHER,
         "Mean test accuracy without and with positional encoding, classical classifiers",
         "accuracy-other",
