@@ -9,6 +9,7 @@ import pandas as pd
 from scipy import stats
 
 from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
@@ -76,22 +77,15 @@ def mcnemar(truth: np.ndarray, raw: np.ndarray, encoded: np.ndarray) -> tuple[in
 
 
 def map_verdicts(tests: dict[str, tuple[int, int, float]], alpha: float) -> str:
-    """The encoding's effect on each model's map in words, after Holm's correction over the models."""
+    """The encoding's effect on each model's map in words, after Holm's correction over the models
+    (templates/cspace_verdicts.md)."""
     models = list(tests)
     p_holm = statistics.holm(np.array([tests[m][2] for m in models]))
     raised = [m for m, q in zip(models, p_holm) if q < alpha and tests[m][0] > tests[m][1]]
     lowered = [m for m, q in zip(models, p_holm) if q < alpha and tests[m][0] < tests[m][1]]
     same = [m for m in models if m not in raised + lowered]
-    parts = [
-        f"{label} for {', '.join(names)}"
-        for label, names in (("raises", raised), ("lowers", lowered), ("does not significantly change", same))
-        if names
-    ]
-    return (
-        f"On this slice, encoding {'; it '.join(parts)} (McNemar's exact test on the grid cells the two maps "
-        f"classify differently, Holm's correction over the {len(models)} models, alpha {alpha:g}). One fitted "
-        "model on one 2-D slice: the maps show where the errors lie; Tables 2-4 test the gain over repeats."
-    )
+    values = {"raised": raised, "lowered": lowered, "same": same, "count": len(models), "alpha": alpha}
+    return " ".join(line for line in prose("cspace_verdicts", **values) if line)
 
 
 def section(study: Study) -> Render:
@@ -120,18 +114,11 @@ def section(study: Study) -> Render:
         "cspace",
         "Agreement of each model with FCL on the configuration-space grid",
     )
-    resolution = ctx.params.cspace.resolution
-    return lambda prefix: [
-        "",
-        "## Configuration-space maps (paper: Qualitative results, Fig. configuration_space)",
-        "",
-        f"A {resolution} x {resolution} grid over {joints[0]} x {joints[1]} across their "
-        f"sampling ranges, every other joint at the default configuration; "
-        f"FCL on the precise model gives the truth ({truth_rate:.1%} of the grid collides). "
-        f"Each model is repeat 0's, as train kept it, raw (top row) and encoded at its L "
-        f"chosen on validation (bottom row). " + map_verdicts(tests, ctx.params.report.alpha),
-        "",
-        md,
-        "",
-        f"![configuration-space maps]({prefix}cspace.png)",
-    ]
+    values = {
+        "resolution": ctx.params.cspace.resolution,
+        "joints": joints,
+        "truth_rate": truth_rate,
+        "verdicts": map_verdicts(tests, ctx.params.report.alpha),
+        "table": md,
+    }
+    return lambda prefix: prose("cspace", **values, prefix=prefix)
