@@ -36,16 +36,17 @@ def synthetic_table(runs: pd.DataFrame, widths: dict[str, int]) -> pd.DataFrame:
 
 def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
     """Raw against encoded mean test accuracy of the 2D study, the gain in points with Welch's p, and
-    the paper's figures."""
+    the paper's figures (templates/synthetic_sentence.md)."""
     raw, enc = (runs[runs.input == k].test_accuracy for k in ("raw", "encoded"))
     p, p_text = statistics.welch(enc, raw)
-    pr, pe = paper.SYNTHETIC_ACCURACY
-    return (
-        f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain "
-        f"of {100 * (enc.mean() - raw.mean()):+.2f} points "
-        f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} "
-        f"against {pe:.4f} ({100 * (pe - pr):+.2f} points)."
-    )
+    values = {
+        "raw": raw.mean(),
+        "encoded": enc.mean(),
+        "p_text": p_text,
+        "significant": p < alpha,
+        "paper": paper.SYNTHETIC_ACCURACY,
+    }
+    return " ".join(line for line in prose("synthetic_sentence", **values) if line)
 
 
 def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) -> None:
