@@ -18,6 +18,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from pipeline.report.prose import prose  # noqa: E402
 from pipeline.studies import statistics  # noqa: E402
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -68,22 +69,9 @@ def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
 
 
 def engine_rule(train: dict) -> str:
-    """The PyTorch engine's stopping rule in words, from the resolved train section."""
-    c = train["convergence"]
-    if c["patience"] is None:
-        return f"Adam on binary cross-entropy for {c['max_epochs']} epochs over every training row, no early stopping"
-    cuts = (
-        f"; the first {c['decays']} such plateaus cut the step to a tenth, going on from "
-        f"the best weights, the next one stops it"
-        if c["decays"]
-        else ""
-    )
-    return (
-        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut "
-        f"of the training rows has not improved for {c['patience']:g} epochs "
-        f"(checked {c['checks_per_epoch']} times an epoch{cuts}; the best weights kept), "
-        f"at most {c['max_epochs']} epochs"
-    )
+    """The PyTorch engine's stopping rule in words, from the resolved train section
+    (templates/engine_rule.md)."""
+    return " ".join(line for line in prose("engine_rule", convergence=train["convergence"]) if line)
 
 
 @dataclass(frozen=True)
