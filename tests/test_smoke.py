@@ -74,8 +74,10 @@ def smoke_params(folder: Path, repeats: int | None = None, **execution) -> Path:
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
     raw["execution"] |= {"device": "cpu", **execution}
     raw["profiles"]["smoke"]["search"]["walltime_s"] = None
-    if repeats is not None:
-        raw["profiles"]["smoke"]["train"]["repeats"] = repeats
+    if repeats is not None:  # the sensitivity stage retrains at most train's repeats
+        smoke = raw["profiles"]["smoke"]
+        smoke["train"]["repeats"] = repeats
+        smoke["sensitivity"]["repeats"] = min(smoke["sensitivity"]["repeats"], repeats)
     path = folder / "params.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
