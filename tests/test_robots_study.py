@@ -13,6 +13,7 @@ from matplotlib.container import BarContainer
 from pipeline.deployment import motion_planning
 from pipeline.engine import declarations
 from pipeline.engine.errors import ConfigError
+from pipeline.report.prose import prose
 from pipeline.studies import robots_study
 from tests.conftest import write_params
 from tests.figures import closed_figures, colour_pixels, png_pixels
@@ -173,7 +174,7 @@ def test_planning_table_sets_the_cascades_against_coal(tmp_path):
     fronted = table[table.kind == "learned + coal"]
     assert (fronted["speed-up over coal"] == 4.0).all() and (fronted["queries both solved"] == 2).all()
     assert (table[table.kind == "coal"]["speed-up over coal"] == 1.0).all()
-    text = "\n".join(robots_study._planning_text(table))
+    text = "\n".join(prose("robots_planning", planning=robots_study._planning(table)))
     assert (
         f"a: {cascade}, 4.00x coal's median planning time over 2 queries both solved, success 67% against 100%"
         in text
