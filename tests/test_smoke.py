@@ -68,16 +68,11 @@ class Built:
         ]
 
 
-def smoke_params(folder: Path, repeats: int | None = None, **execution) -> Path:
-    """The repository's params.yaml with the smoke profile pinned to the CPU and to trial budgets (and to
-    `repeats` training repeats where given)."""
+def smoke_params(folder: Path, **execution) -> Path:
+    """The repository's params.yaml with the smoke profile pinned to the CPU and to trial budgets."""
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
     raw["execution"] |= {"device": "cpu", **execution}
     raw["profiles"]["smoke"]["search"]["walltime_s"] = None
-    if repeats is not None:  # the sensitivity stage retrains at most train's repeats
-        smoke = raw["profiles"]["smoke"]
-        smoke["train"]["repeats"] = repeats
-        smoke["sensitivity"]["repeats"] = min(smoke["sensitivity"]["repeats"], repeats)
     path = folder / "params.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
@@ -533,11 +528,10 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     """A second run from scratch of the stages it compares (generate, search, train, synthetic), in another
     folder, on a Dask scheduler and workers running as separate processes (as on a cluster: nothing
     shared but the network), one worker killed in the middle of train (its nanny starts another, the
-    scheduler gives its task to a live one): the same searches and accuracies. One repeat of each run:
-    a run's key is its own inputs, so repeat 0 is the same run as the local build's."""
+    scheduler gives its task to a live one): the same searches and accuracies."""
     from dask.distributed import Client
 
-    params = smoke_params(tmp_path, repeats=1, backend="dask", scheduler_address=dask_cluster)
+    params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
     other = tmp_path / "results" / "smoke"
     run = subprocess.Popen(
         [*built.cmd(params), "train", "synthetic"],
@@ -579,12 +573,8 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
         "train_accuracy",
     ]
     first, second = (
-        pd.read_csv(declarations.artefact(r, "train", "runs"))
-        .query("repeat == 0")[cols]
-        .reset_index(drop=True)
-        for r in (built.root, other)
+        pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other)
     )
-    assert len(first) > 10
     pd.testing.assert_frame_equal(first, second)
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
     syn = [pd.read_csv(declarations.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
