@@ -60,7 +60,7 @@ status: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
-	$(PY) -m pytest -q -rs -n 2 --dist loadfile
+	$(PY) -m pytest -q -rs -n 2 --dist loadgroup
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_labelling.py

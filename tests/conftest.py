@@ -11,6 +11,14 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+LONGEST = ("test_smoke.py", "test_resume.py")  # the end-to-end modules, several minutes each
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The longest modules first, so that make test's two workers do not end waiting on one of them
+    (longest processing time first); every other test keeps its order."""
+    rank = {name: i for i, name in enumerate(LONGEST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONGEST)))
 
 
 def run_to_end(cmd: list[str], timeout: float, **kwargs) -> subprocess.CompletedProcess:

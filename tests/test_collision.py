@@ -11,6 +11,9 @@ from pipeline.labelling.collision import (
 )
 from pipeline.labelling.robot import load_robot
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_collision")
+
 
 @pytest.fixture(scope="module")
 def robot():

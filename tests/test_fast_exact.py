@@ -18,6 +18,9 @@ from pipeline.labelling.fast_exact import FastChecker
 from pipeline.labelling.robot import load_robot
 from tests.conftest import box_link, joint
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_fast_exact")
+
 
 @pytest.fixture(scope="module")
 def robot():

@@ -24,6 +24,9 @@ import yourdfpy
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.labelling.robot import load_robot
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_reference_labels")
+
 N_LABELS = 500  # configurations compared per robot and geometry
 N_ACM = 200  # samples of each side's always-colliding rule (params: 2000, too slow for a test)
 ALWAYS = 0.95  # robot.acm_always_fraction

@@ -19,6 +19,9 @@ import pytest
 from pipeline.engine import declarations, records
 from tests.conftest import ROOT, run_to_end, write_params
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_resume")
+
 SECTIONS = {
     "robot": {"acm_samples": 200},
     "generate": {"n_train": 4000, "chunk_size": 500},

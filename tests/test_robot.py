@@ -6,6 +6,9 @@ from pipeline.engine.errors import RobotError
 from pipeline.labelling.robot import DEFAULT_JOINTS, load_robot
 from tests.conftest import box_link, joint
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_robot")
+
 
 @pytest.fixture(scope="module")
 def robot():

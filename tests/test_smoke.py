@@ -36,6 +36,9 @@ from pipeline.labelling.robot import load_robot
 from pipeline.learning import train
 from tests.conftest import ROOT, run_to_end
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_smoke")
+
 # The end-to-end floors (2,000 training rows, engines capped at 40 epochs). A model that learned nothing,
 # or was scored on shuffled labels, sits at the majority class (0.5, balanced): every (model, L) must beat
 # it by MAJORITY_MARGIN on the test split. A logistic regression on the raw angles, fitted here on the same

@@ -12,6 +12,9 @@ from pipeline.deployment.spheres import (
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.labelling.robot import Element, load_robot
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_spheres")
+
 COUNTS = (4, 12)
 
 
