@@ -18,9 +18,8 @@ import numpy as np
 
 from pipeline.engine.errors import PipelineError
 
-ENDPOINTS_REJECTED = (
-    "endpoints_rejected"  # plans.csv's reason: start or goal called colliding, nothing planned
-)
+# plans.csv's reason: start or goal called colliding, nothing planned
+ENDPOINTS_REJECTED = "endpoints_rejected"
 TIME_LIMIT = "time_limit"  # plans.csv's reason: no path within the time limit
 Check = Callable[[np.ndarray], np.ndarray]  # (n, dof) radians -> (n,) bool, True = self-collision
 Logit = Callable  # torch (n, dof) float64 -> (n,) collision logit (an exported TorchScript module)
@@ -32,9 +31,8 @@ class ValidatorId:
     `key`, the row's id there. Rows are found by these fields, never by a label; pipeline.report.names
     makes the labels."""
 
-    checker: (
-        str  # "fcl" | "fcl_simplified" (the labels' Python path) | "coal" (compiled, precise) | "learned"
-    )
+    # "fcl" | "fcl_simplified" (the labels' Python path) | "coal" (compiled, precise) | "learned"
+    checker: str
     batched: bool  # True: all of an edge's states in one call; False: one state a call (OMPL's default)
     model: str = ""  # the learned model's name; "" for the exact checkers
     # a learned model: "alone" (its safe threshold), "verified" or "cascade" (in front of coal, per state),

@@ -23,9 +23,8 @@ class Threshold:
     validation_misses: int  # collisions with p < value
     validation_fnr: float
     validation_fnr_upper: float  # one-sided Clopper-Pearson upper bound at `confidence`
-    bound_met: (
-        bool  # validation_fnr_upper <= target_fnr (False: too few validation collisions even at 0 misses)
-    )
+    # validation_fnr_upper <= target_fnr (False: too few validation collisions even at 0 misses)
+    bound_met: bool
     test_fnr: float
     test_fnr_upper: float
     test_fpr: float

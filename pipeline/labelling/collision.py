@@ -310,9 +310,8 @@ def _check_in_worker(spec: tuple, q: np.ndarray) -> np.ndarray:
     return _in_blocks(_worker_checker(spec)._check_serial, q)
 
 
-SERIAL_BLOCK = (
-    2048  # configurations per FK batch: bounds the (block, links, 4, 4) arrays whatever the batch size
-)
+# configurations per FK batch: bounds the (block, links, 4, 4) arrays whatever the batch size
+SERIAL_BLOCK = 2048
 
 
 def _in_blocks(check, q: np.ndarray) -> np.ndarray:

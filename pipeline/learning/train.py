@@ -36,9 +36,8 @@ class Task:
 
     model: str
     family: str
-    architecture: (
-        str  # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
-    )
+    # 'searched' (our search's incumbent) or 'paper' (the paper's Table 1, or its fixed networks)
+    architecture: str
     # the L it was searched at (the paper's Table 1 L for its MLPs); None: a fixed network
     search_L: int | None
     config: tuple[tuple[str, Any], ...]  # hashable form of the configuration dict

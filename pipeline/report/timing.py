@@ -15,9 +15,8 @@ from pipeline.report.prose import prose
 FN_TARGET, FP_TARGET = 0.005, 0.15  # the recommendation's bar: a planner's tolerable misses and waste
 TARGET_VS_FCL = 10  # x: a learned checker's single call against FCL precise's (the paper's MLP9: 6.6x)
 TARGET_BATCH_GAIN = 40  # x: batches of 100 against one call at a time (the paper: about 38x)
-SPHERES_USELESS_FPR = (
-    0.95  # a sphere cover calling at least this share of free configurations colliding resolves nothing
-)
+# a sphere cover calling at least this share of free configurations colliding resolves nothing
+SPHERES_USELESS_FPR = 0.95
 TARGET_COMPILED_US = 3.0  # µs: a compiled MLP's single call, encoding included
 TARGET_COMPILED_BATCH_US = 0.3  # µs per configuration in batches of 100
 ENGINE_NAMES = {"onnx": "ONNX Runtime", "compiled": "compiled"}  # how a learned row's engine is named

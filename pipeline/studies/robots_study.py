@@ -47,9 +47,8 @@ class StudyConfig(BaseModel):
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
     planning: list[str] = []  # robots that also run the planning stage (coal against the learned cascades)
-    alpha: float = (
-        0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
-    )
+    # significance level of the paired t-tests, after Holm's correction over the study's table
+    alpha: float = 0.05
 
 
 def load_study(path: Path) -> StudyConfig:

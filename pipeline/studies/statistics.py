@@ -15,9 +15,8 @@ from pipeline.learning.families import FAMILIES
 from pipeline.learning.names import IDENTITY, model_name
 
 REPEATS_IDENTICAL = "n/a (repeats identical)"  # Welch's p text where no repeat differs
-DIFFERENCES_IDENTICAL = (
-    "n/a (every paired difference equal)"  # the paired test's where its differences have no spread
-)
+# the paired test's where its differences have no spread
+DIFFERENCES_IDENTICAL = "n/a (every paired difference equal)"
 
 
 def search_L(value) -> int | None:
