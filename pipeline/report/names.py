@@ -21,10 +21,15 @@ VALIDATORS = {
     ("learned", "cascade", False): "{model} cascade (coal), per state",
     ("learned", "first", True): "{model} first on batched edges, coal confirms",
 }
-# a validator's group (the planning figure's markers, the robots study's rows): its checker, or for a
-# learned model whether it plans alone or in front of coal
-GROUPS = {"fcl": "FCL", "fcl_simplified": "FCL simplified", "coal": "coal", "alone": "learned alone"}
-FRONTED = "learned + coal"  # the group of a learned model in front of coal (any mode but alone)
+# a validator's group (the planning figure's markers, the robots study's rows) -> its label: its checker,
+# or for a learned model whether it plans alone or in front of coal (any role but alone)
+GROUPS = {
+    "fcl": "FCL",
+    "fcl_simplified": "FCL simplified",
+    "coal": "coal",
+    "alone": "learned alone",
+    "fronted": "learned + coal",
+}
 # planning.csv's measurement columns -> (label, factor from the stored unit), in the report's order
 PLANNING_COLUMNS = {
     "queries": ("queries", 1),
@@ -75,11 +80,16 @@ def validator(r) -> str:
     return VALIDATORS[(r.checker, _text(r.role), bool(r.batched))].format(model=_text(r.model))
 
 
+def group_id(r) -> str:
+    """A validator's group (a key of GROUPS) from its id fields."""
+    if r.checker != "learned":
+        return r.checker
+    return "alone" if r.role == "alone" else "fronted"
+
+
 def group(r) -> str:
     """The group label of a validator from its id fields."""
-    if r.checker != "learned":
-        return GROUPS[r.checker]
-    return GROUPS["alone"] if r.role == "alone" else FRONTED
+    return GROUPS[group_id(r)]
 
 
 def method(r) -> str:

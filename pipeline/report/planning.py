@@ -95,10 +95,10 @@ def plot_planning(summary: pd.DataFrame, path) -> None:
     """Median planning time against success rate per checker; hollow red rings mark checkers with
     colliding paths (their share written beside)."""
     fig, ax = plt.subplots(figsize=(11, 5))
-    markers = {"FCL": "s", "FCL simplified": "D", "coal": "P", "learned alone": "^", names.FRONTED: "o"}
+    markers = {"fcl": "s", "fcl_simplified": "D", "coal": "P", "alone": "^", "fronted": "o"}  # by group
     for r in summary.itertuples():
         t = 1000 * max(r.plan_median, 1e-3)
-        ax.scatter(t, r.success, marker=markers[names.group(r)], s=70, label=names.validator(r), zorder=3)
+        ax.scatter(t, r.success, marker=markers[names.group_id(r)], s=70, label=names.validator(r), zorder=3)
         if r.colliding_paths > 0:  # NaN (nothing solved) compares False
             ax.scatter(t, r.success, s=260, facecolors="none", edgecolors="red", linewidths=1.5, zorder=2)
             ax.annotate(
