@@ -1,7 +1,7 @@
 """The one table of the report's names: the labels of the stages' ids (the timing stage's checkers, the
 planning stage's validators, repair and trajectory methods) and of their columns with the units they are
-shown in. The stages write ids
-and SI units (seconds, radians); only the report makes labels, here, and nothing parses a label back."""
+shown in. The stages write ids and SI units (seconds, radians); only the report makes labels, here, and
+nothing parses a label back."""
 
 from __future__ import annotations
 
