@@ -21,10 +21,11 @@ rejection sampling in a growing box; and CHOMP-style optimisation, on the lighte
 safe threshold, of the straight path of each query, against RRTConnect with FCL's batched edges plus
 simplification.
 
-Writes queries.npz, plans.csv (per checker and query), paths.npz (each returned path), planning.csv (per
-checker, with the edge
-statistics of the batched validators), repair.csv (per configuration and method), repair.npz (the
-colliding configurations and every method's results) and trajopt.csv (per query, both methods).
+Writes queries.npz, plans.csv (per validator and query, the validator's id columns first), paths.npz (each
+returned path), planning.csv (per validator, with the edge statistics of the batched validators; times
+in seconds), repair.csv (per configuration, method and model), repair.npz (the colliding configurations
+and every method's results) and trajopt.csv (per query, both methods). Rows carry ids, not labels
+(pipeline.report.names labels them).
 """
 
 from __future__ import annotations
