@@ -70,6 +70,9 @@ def _header(study: Study) -> list[str]:
         "pins": {k: packages.get(k, "unpinned") for k in kernels.PINS},
         "machine": study.stages["timing"]["summary"].get("machine"),
         "stages": study.stages,
+        # a resumed stage's seconds are its last run's: the fits' own times give train's whole cost
+        "fit_hours": study.runs.fit_seconds.sum() / 3600,
+        "runs": len(study.runs),
     }
     return [line for line in prose("header_items", **values) if line]
 
