@@ -1,7 +1,7 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`: 10 paired repeats, breadth cut to fit about 2 hours on 2 cores; resumable run by run).
+# (`make reproduce`: 10 paired repeats, about 4 hours on 2 cores, train's 400 fits 5.1 core-hours of it; resumable run by run).
 # `profiles:` at the bottom override only the keys that differ.
 
 robot:
