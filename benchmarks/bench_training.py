@@ -1,4 +1,4 @@
-"""Training throughput of the PyTorch engine (pipeline.learning.nets.train_module) against scikit-learn's
+"""Training throughput of the PyTorch engine (pipeline.learning.training.train_module) against scikit-learn's
 MLPClassifier, in row-epochs per second, one thread, per architecture: the measured cost per fit the
 docs/scaling.md's time estimates for the `paper` profile are built from.
 
@@ -19,7 +19,9 @@ import numpy as np
 import torch
 from sklearn.neural_network import MLPClassifier
 
-from pipeline.learning.nets import Body, CollisionNet, Layer, resolve_device, train_module
+from pipeline.learning.bodies import Body, Layer
+from pipeline.learning.encoding_layer import CollisionNet
+from pipeline.learning.training import resolve_device, train_module
 
 MLPS = {"3x51 ReLU (MLP3)": (51, "relu"), "3x176 ReLU (MLP1)": (176, "relu"), "3x263 tanh": (263, "tanh")}
 NETS = ("nerf", "nerf_mlp_bn")
@@ -79,9 +81,8 @@ def main() -> None:
                     Body([Layer(width, act)] * 3, 42, None), Xt, yt, batch, args.epochs, device
                 )
         rows.append(row)
-    theta = torch.from_numpy(
-        rng.uniform(-np.pi, np.pi, (args.rows // 4, 6))
-    )  # the networks encode raw angles themselves (L = 3: 42 inputs)
+    # the networks encode raw angles themselves (L = 3: 42 inputs)
+    theta = torch.from_numpy(rng.uniform(-np.pi, np.pi, (args.rows // 4, 6)))
     for net in NETS:
         row = {"network": net}
         for device in devices:
@@ -94,7 +95,8 @@ def main() -> None:
         {k for r in rows for k in r if k != "network"}, key=lambda c: (not c.startswith("scikit"), c)
     )
     print(
-        f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} epochs (NeRF networks: a quarter of the rows, 1 epoch)"
+        f"row-epochs per second, one thread, {args.rows:,} rows x 42 features, {args.epochs} "
+        f"epochs (NeRF networks: a quarter of the rows, 1 epoch)"
     )
     print("| network | " + " | ".join(columns) + " |")
     print("|---|" + "---|" * len(columns))
@@ -108,7 +110,8 @@ def main() -> None:
         if "scikit-learn, batch 200" in r:
             best = max(v for k, v in r.items() if k.startswith("engine cpu"))
             print(
-                f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x"
+                f"{r['network']}: engine at batch 200 {r['engine cpu, batch 200'] / r['scikit-learn, batch 200']:.2f}x "
+                f"scikit-learn; its best CPU batch {best / r['scikit-learn, batch 200']:.2f}x"
             )
     if args.out:
         with open(args.out, "w") as f:

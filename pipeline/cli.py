@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.engine import runner, signals
+from pipeline.engine import declarations, runner, signals
 from pipeline.engine.config import DEFAULT_PROFILE, load_params
 from pipeline.engine.errors import PipelineError
 
@@ -51,7 +51,7 @@ def _add_stage_commands(sub) -> None:
         p.add_argument("--root", type=Path, help="results folder (default: results/ or results/<profile>/)")
         if name == "run":
             p.add_argument(
-                "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(runner.STAGE_ORDER)}"
+                "stages", nargs="*", metavar="STAGE", help=f"any of {', '.join(declarations.STAGE_ORDER)}"
             )
             p.add_argument("--jobs", type=int, help="worker processes (overrides execution.n_jobs)")
 
@@ -86,7 +86,8 @@ def _add_check(sub) -> None:
 def _add_robots(sub) -> None:
     r = sub.add_parser(
         "robots",
-        help="the study across robots: each robot of robots.yaml through train, then gains.csv, gains.png and report.md",
+        help="the study across robots: each robot of robots.yaml through train, "
+        "then gains.csv, gains.png and report.md",
     )
     r.add_argument(
         "--file",
@@ -109,7 +110,8 @@ def _add_robots(sub) -> None:
 def _add_compare(sub) -> None:
     c = sub.add_parser(
         "compare",
-        help="two report folders (two runs): equal cells per table and the corrected verdicts; exit 1 when a verdict differs",
+        help="two report folders (two runs): equal cells per table and the corrected verdicts; "
+        "exit 1 when a verdict differs",
     )
     c.add_argument("a", type=Path, help="a report folder (e.g. results/report)")
     c.add_argument("b", type=Path, help="the other")
@@ -180,7 +182,8 @@ def _stages(args) -> int:
         root = args.root
         params, resolved, source = runner.built_with(root)
         print(
-            f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); --params FILE compares with a file"
+            f"judged against the params {root} was built with ({source}, profile {resolved['profile']}); "
+            f"--params FILE compares with a file"
         )
     else:
         args.params = args.params or Path("params.yaml")
@@ -190,9 +193,9 @@ def _stages(args) -> int:
         for name, state, why in runner.status(root, resolved, params):
             print(f"{name:<9} {state:<8} {why}")
         return 0
-    unknown = [s for s in args.stages if s not in runner.STAGE_ORDER]
+    unknown = [s for s in args.stages if s not in declarations.STAGE_ORDER]
     if unknown:
-        raise PipelineError(f"unknown stage {unknown}; stages are {list(runner.STAGE_ORDER)}")
+        raise PipelineError(f"unknown stage {unknown}; stages are {list(declarations.STAGE_ORDER)}")
     did = runner.run(root, params, resolved, args.stages or None, args.jobs)
     if not any(did.values()):
         print("everything is fresh: no work done")
@@ -220,7 +223,8 @@ def _check(args) -> int:
     for w in caught[:1]:
         print(f"warning: {w.message}", file=sys.stderr)
     print(
-        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode {lc.mode}, engine {lc.engine}; joints {', '.join(lc.joints)}"
+        f"# {lc.card['model']} at L = {lc.card['L']}, threshold {lc.threshold:.4g}, mode "
+        f"{lc.mode}, engine {lc.engine}; joints {', '.join(lc.joints)}"
     )
     for pi, h in zip(p, hit):
         print(f"{'collision' if h else 'free':<9} p={pi:.4f}")

@@ -21,9 +21,11 @@ rejection sampling in a growing box; and CHOMP-style optimisation, on the lighte
 safe threshold, of the straight path of each query, against RRTConnect with FCL's batched edges plus
 simplification.
 
-Writes queries.npz, plans.csv (per checker and query), paths.npz (each returned path), planning.csv (per checker, with the edge
-statistics of the batched validators), repair.csv (per configuration and method), repair.npz (the
-colliding configurations and every method's results) and trajopt.csv (per query, both methods).
+Writes queries.npz, plans.csv (per validator and query, the validator's id columns first), paths.npz (each
+returned path), planning.csv (per validator, with the edge statistics of the batched validators; times
+in seconds), repair.csv (per configuration, method and model), repair.npz (the colliding configurations
+and every method's results) and trajopt.csv (per query, both methods). Rows carry ids, not labels
+(pipeline.report.names labels them).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from pipeline.deployment import motion_planning, planner_bench
+from pipeline.deployment import motion_planning, plan_summaries, planner_bench, repairs
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
@@ -46,6 +48,7 @@ NAME = "planning"
 PARAMS = ("planning", "robot")
 DEPS = ("generate", "train", "export")
 PACKAGES = ("numpy", "ompl", "onnxruntime", "torch", "python-fcl", "pin", "coal")
+# read back by pipeline.report.planning
 OUTPUTS = {
     "plans": "plans.csv",
     "planning": "planning.csv",
@@ -54,7 +57,7 @@ OUTPUTS = {
     "repaired": "repair.npz",
     "queries": "queries.npz",
     "paths": "paths.npz",
-}  # read back by pipeline.report.planning
+}
 
 
 def run(ctx: Context) -> dict:
@@ -89,7 +92,7 @@ def run(ctx: Context) -> dict:
     plans, edges, paths = planner_bench.plan_queries(validators, queries, bot, p, precise)
     np.savez_compressed(ctx.output("paths"), **paths)
     plans.to_csv(ctx.output("plans"), index=False)
-    summary = motion_planning.summarise_plans(plans).merge(edges, on="checker", how="left")
+    summary = plan_summaries.summarise_plans(plans).merge(edges, on="validator", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
     splits = dataset.load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.repair.configs].astype(np.float64)
@@ -100,7 +103,10 @@ def run(ctx: Context) -> dict:
     repair.to_csv(ctx.output("repair"), index=False)
     planner_bench.trajopt(mlp, queries, plans, bot, p, precise).to_csv(ctx.output("trajopt"), index=False)
     return {
-        "models": {"lightest MLP": light, "best": best, "best with a gradient": differentiable},
-        "success": {r.checker: round(float(r.success), 3) for r in summary.itertuples()},
-        "repair success": repair.groupby("method").success.mean().round(3).to_dict(),
+        "models": {"lightest_mlp": light, "best": best, "best_with_gradient": differentiable},
+        "success": {r.validator: round(float(r.success), 3) for r in summary.itertuples()},
+        "repair success": {
+            repairs.key(*m): round(float(v), 3)
+            for m, v in repair.groupby(["method", "model"]).success.mean().items()
+        },
     }

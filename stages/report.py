@@ -9,10 +9,8 @@ report-linked.md, the same text with links into report/, which the runner publis
 
 from __future__ import annotations
 
+import hashlib
 from typing import TYPE_CHECKING
-
-from pipeline.report.common import Study
-from pipeline.report.sections import SECTIONS
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -21,6 +19,7 @@ NAME = "report"
 PARAMS = (
     "report",
     "train",
+    "sensitivity",
     "export",
     "timing.segment_step",
     "planning",
@@ -33,6 +32,7 @@ DEPS = (
     "encode",
     "search",
     "train",
+    "sensitivity",
     "export",
     "timing",
     "planning",
@@ -52,9 +52,21 @@ OUTPUTS = {
 PUBLISH = {"linked": "report"}  # the runner copies it into <results>/ under report's name after the commit
 
 
+def fingerprint(params) -> dict[str, str]:
+    """The report's prose templates (pipeline/report/templates/), which are text, not code: their hashes
+    key the report as its code does."""
+    from pipeline.report.prose import TEMPLATES
+
+    return {t.name: hashlib.sha256(t.read_bytes()).hexdigest() for t in sorted(TEMPLATES.glob("*.md"))}
+
+
 def run(ctx: Context) -> dict:
     """Write report.md and every section's tables and figures from the upstream artefacts; returns the
     model count and the best model by validation for stage.json."""
+    # here, not at the top: `status` imports this module for its fingerprint, and must not import plotting
+    from pipeline.report.common import Study
+    from pipeline.report.sections import SECTIONS
+
     study = Study.load(ctx, DEPS)
     study.summary.to_csv(ctx.output("table_csv", "summary"), index=False)
     renderers = [section(study) for section in SECTIONS]

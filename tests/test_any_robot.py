@@ -97,16 +97,17 @@ def test_ros2_ament_index_and_folder_names_resolve(tmp_path, monkeypatch):
 def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
     body = (
         '<link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
-        '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
-        '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
+        '<joint name="narrow" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 '
+        '0 1"/><limit lower="-1" upper="2" effort="1" velocity="1"/></joint>'
+        '<joint name="wide" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 '
+        '0 1"/><limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
         '<joint name="spin" type="continuous"><parent link="c"/><child link="d"/><axis xyz="0 0 1"/></joint>'
     )
     path = tmp_path / "limits.urdf"
     path.write_text(f'<robot name="limits">{body}</robot>')
     robot = load_robot(path)
-    np.testing.assert_allclose(
-        robot.lower, [-1, -np.pi, -np.pi]
-    )  # within a turn: the limits; +-6.3: the turn around 0
+    # within a turn: the limits; +-6.3: the turn around 0
+    np.testing.assert_allclose(robot.lower, [-1, -np.pi, -np.pi])
     np.testing.assert_allclose(robot.upper, [2, np.pi, np.pi])
     assert load_robot(path, ranges={"wide": (0.0, 1.0)}).lower.tolist() == [-1, 0.0, -np.pi]
     kinova = tmp_path / "kinova.urdf"  # Kinova Jaco2's joint 2: the whole of [0.820, 5.463], not [0.820, pi]
@@ -116,9 +117,8 @@ def test_ranges_default_to_urdf_limits_or_a_turn_inside_them(tmp_path):
         .replace('lower="-6.3" upper="6.3"', 'lower="-5" upper="3"')
     )
     robot = load_robot(kinova)
-    np.testing.assert_allclose(
-        robot.lower, [0.820, -1 - np.pi, -np.pi]
-    )  # -5..3 is wider than a turn: the turn around its midpoint -1
+    # -5..3 is wider than a turn: the turn around its midpoint -1
+    np.testing.assert_allclose(robot.lower, [0.820, -1 - np.pi, -np.pi])
     np.testing.assert_allclose(robot.upper, [5.463, -1 + np.pi, np.pi])
     empty = tmp_path / "empty.urdf"
     empty.write_text(path.read_text().replace('lower="-1" upper="2"', 'lower="2" upper="2"'))
@@ -161,7 +161,8 @@ def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
     """A fixed primitive at the origin and a 1 cm sphere carried on a circle of radius d around the z axis."""
     body = (
         f'<link name="base"><collision>{base}</collision></link>'
-        '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision></link>'
+        '<link name="arm"><collision><origin xyz="0 0 1"/><geometry><box size="0.01 0.01 '
+        '0.01"/></geometry></collision></link>'
         '<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>'
         + joint("turn", "base", "arm")
         + joint("weld", "arm", "tip", "fixed", xyz=(d, 0, 0))
@@ -174,10 +175,11 @@ def primitive_robot(tmp_path: Path, base: str, d: float) -> Path:
 @pytest.mark.parametrize(
     "shape,reach",
     [
+        # round: the same reach at every angle
         (
             '<geometry><cylinder radius="0.1" length="0.2"/></geometry>',
             lambda a: 0.1,
-        ),  # round: the same reach at every angle
+        ),
         (
             '<geometry><box size="0.2 0.2 0.2"/></geometry>',
             lambda a: 0.1 / max(abs(np.cos(a)), abs(np.sin(a))),
@@ -229,7 +231,7 @@ def test_never_colliding_robots_stop_with_a_clear_error(tmp_path, toy_urdf):
     (tmp_path / "w").mkdir()
     with pytest.raises(
         RobotError,
-        match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)",
+        match=r"1,000 draws \(generate.max_draws = 1,000\) gave 0 collisions and 1,000 free configurations \(collision rate 0.00e\+00\)",  # noqa: E501
     ):
         dataset.label_until_balanced(
             [straight], 100, 0, 500, tmp_path / "w", 1, max_draws=1000, progress=False

@@ -92,22 +92,24 @@ def bad(tmp_path, section, key, value):
         (
             "train",
             "convergence",
-            {"holdout": 0.1, "eval_every": 10, "patience": 50, "max_updates": 50},
-            "train.convergence: patience (50) must be below max_updates (50), or early stopping can never fire",
+            {"holdout": 0.1, "checks_per_epoch": 4, "patience": 50, "decays": 2, "max_epochs": 50},
+            "train.convergence: patience (50.0) must be below max_epochs (50), or early stopping can never fire",
         ),
         (
             "train",
             "convergence",
-            {"holdout": 0.1, "eval_every": 60, "patience": 50, "max_updates": 500},
-            "train.convergence: eval_every (60) must not exceed patience (50)",
+            {"holdout": 0.1, "checks_per_epoch": 0, "patience": 5, "decays": 2, "max_epochs": 50},
+            "train.convergence.checks_per_epoch: Input should be greater than 0",
         ),
         (
             "train",
             "convergence",
-            {"holdout": 0.6, "eval_every": 10, "patience": 50, "max_updates": 500},
+            {"holdout": 0.6, "checks_per_epoch": 4, "patience": 5, "decays": 2, "max_epochs": 50},
             "train.convergence.holdout: Input should be less than 0.5",
         ),
         ("train", "other_L", [1], "train.other_L: must hold 0 and only values of encode.L"),
+        ("sensitivity", "models", [], "sensitivity.models: List should have at least 1 item"),
+        ("sensitivity", "repeats", 11, "sensitivity.repeats: at most train.repeats"),
         ("execution", "device", "tpu", "execution.device: Input should be 'auto', 'cpu' or 'cuda'"),
         ("search", "mlp_patience", 32, "search: mlp_patience (32) must be below mlp_max_epochs (5)"),
         (
@@ -129,12 +131,13 @@ def bad(tmp_path, section, key, value):
             "train.max_samples.random_forest: Input should be greater than 1, got 1",
         ),
         ("search", "family_trials", {"forest": 3}, "search.family_trials.forest"),
+        # networks are not searched
         (
             "search",
             "families",
             {"mlp": [0], "nerf": [0]},
             "search.families.nerf",
-        ),  # networks are not searched
+        ),
         (
             "train",
             "nets",
@@ -142,12 +145,13 @@ def bad(tmp_path, section, key, value):
             "train.nets: nerf: list each frequency mode (fixed, learned) once",
         ),
         ("train", "nets", {"nerf": ["random"]}, "train.nets.nerf.0: Input should be 'fixed' or 'learned'"),
+        # the scikit-learn MLP is not a network of pipeline.learning.bodies
         (
             "train",
             "nets",
             {"mlp": ["fixed"]},
             "train.nets.mlp",
-        ),  # the scikit-learn MLP is not a network of pipeline.learning.nets
+        ),
         ("train", "net_L", [1, 3], "train.net_L: must hold 0 and only values of encode.L"),
         ("train", "net_L", [0, 5], "train.net_L: must hold 0 and only values of encode.L"),
         (
@@ -253,16 +257,44 @@ def test_cli_missing_urdf_exit_2(tmp_path):
     assert not (tmp_path / "results" / "generate").exists()
 
 
-def test_plain_family_names_match_the_registry():
-    """config names the families without importing them; the registry and Table 1 are the truth."""
-    from pipeline.engine import config
-    from pipeline.learning.families import FAMILIES
-    from pipeline.learning.paper_results import ARCHITECTURES
+def test_a_family_is_one_registry_entry_and_reading_the_registry_imports_no_model_code(tmp_path):
+    """In a fresh interpreter: validating params imports neither scikit-learn, ConfigSpace nor torch; a toy
+    family added as one registry entry (a nearest-centroid classifier with one hyperparameter) is then a
+    valid search family of the params, gets its search space, and builds and fits an estimator."""
+    script = """
+import sys
+from dataclasses import replace
+from pipeline.learning import families
 
-    assert config.SEARCHED_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.space is not None)
-    assert config.NET_FAMILIES == tuple(n for n, f in FAMILIES.items() if f.encodes)
-    assert set(config.SEARCHED_FAMILIES + config.NET_FAMILIES) == set(FAMILIES)
-    assert config.TABLE_ONE_L == tuple(sorted(a["L"] for a in ARCHITECTURES.values()))
+def space():
+    return [families._c("metric", ["euclidean", "manhattan"], "euclidean")]
+
+def build(c, fit):
+    from sklearn.neighbors import NearestCentroid
+    return NearestCentroid(metric=c["metric"])
+
+lda = families.FAMILIES["lda"]
+families.FAMILIES["centroid"] = replace(lda, name="centroid", short="NC", space=space, build=build, autosklearn=None)
+from pipeline.engine import config
+heavy = [m for m in ("sklearn", "ConfigSpace", "torch") if m in sys.modules]
+assert not heavy, heavy
+params, _ = config.load_params(sys.argv[1], "smoke")
+assert "centroid" in params.search.families
+import numpy as np
+from pipeline.learning.search.builder import build_estimator
+from pipeline.learning.search.spaces import configspace
+cs = configspace("centroid", seed=0)
+c = dict(cs.sample_configuration())
+X = np.random.default_rng(0).normal(size=(60, 3)); y = (X[:, 0] > 0).astype(int)
+assert build_estimator("centroid", c, 3).fit(X, y).score(X, y) > 0.8
+print("ok")
+"""
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["profiles"]["smoke"]["search"]["families"] = {"centroid": [1], "mlp": [0, 1]}
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    proc = subprocess.run([sys.executable, "-c", script, str(path)], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
 
 
 def test_a_stage_reads_only_the_params_it_declares():
@@ -275,7 +307,7 @@ def test_a_stage_reads_only_the_params_it_declares():
     assert view.execution is params.execution  # where work runs: readable by every stage, keyed by none
     with pytest.raises(
         PipelineError,
-        match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare",
+        match=r"stage 'timing' reads params key 'generate.n_train', which its PARAMS \['timing', 'generate.seed'\] do not declare",  # noqa: E501
     ):
         view.generate.n_train  # noqa: B018 (the read itself must raise)
     with pytest.raises(PipelineError, match="reads params key 'report'"):

@@ -1,4 +1,5 @@
-"""The PyTorch networks of pipeline.learning.nets: shapes and layers for every L, the skip path, batch-norm order,
+"""The PyTorch networks (pipeline.learning.bodies, encoding_layer, training, estimators): shapes and layers for
+every L, the skip path, batch-norm order,
 training lowers the loss, seeds repeat, learned frequencies move; the encoding layer against the numpy
 reference of the paper's equation (1)."""
 
@@ -12,17 +13,11 @@ import torch
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from torch import nn
 
+from pipeline.learning.bodies import SKIP_LAYER, build
 from pipeline.learning.encoding import encoded_width, positional_encoding
-from pipeline.learning.nets import (
-    SKIP_LAYER,
-    CollisionNet,
-    Encoding,
-    NetClassifier,
-    TorchMLP,
-    build,
-    resolve_device,
-    train_module,
-)
+from pipeline.learning.encoding_layer import CollisionNet, Encoding
+from pipeline.learning.estimators import NetClassifier, TorchMLP
+from pipeline.learning.training import resolve_device, train_module
 
 GRID = [0, 1, 2, 3, 4, 6, 9, 12, 16, 20]
 DOF = 6
@@ -80,9 +75,8 @@ def test_batch_norm_sits_before_each_relu():
         kinds = [type(m) for m in block]
         assert kinds == ([nn.Linear, nn.BatchNorm1d, nn.ReLU] if nn.ReLU in kinds else [nn.Linear, kinds[-1]])
     assert not any(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp", 18).modules())
-    assert (
-        sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8
-    )  # 10 layers less the linear and the sigmoid one
+    # 10 layers less the linear and the sigmoid one
+    assert sum(isinstance(m, nn.BatchNorm1d) for m in build("nerf_mlp_bn", 18).modules()) == 8
 
 
 @pytest.mark.parametrize("L", [0, 1, 5, 16])
@@ -135,9 +129,8 @@ def test_learned_frequencies_receive_gradients_and_move():
     fixed = NetClassifier("mlp3", L=3, frequencies="fixed", epochs=5, batch_size=64).fit(q, y)
     assert learned.frequencies_.shape == (3, 2) and np.abs(learned.frequencies_ - initial).max() > 1e-3
     assert np.array_equal(fixed.frequencies_, initial)
-    assert "encoding.frequencies" not in dict(
-        fixed.module_.named_parameters()
-    )  # fixed: a buffer, not trained
+    # fixed: a buffer, not trained
+    assert "encoding.frequencies" not in dict(fixed.module_.named_parameters())
 
 
 def test_learned_and_fixed_are_the_same_network_at_L0():
@@ -167,28 +160,17 @@ def _field(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def test_engine_matches_scikit_learn_on_the_same_configuration():
     """The search scores configurations with scikit-learn's MLPClassifier and the train stage trains them
     in the engine: with the same rows, configuration (3 x 51 ReLU, alpha 1e-4, learning rate 1e-3, batch
-    200) and budget (60 epochs' updates, no early stopping: patience beyond the cap, a 4-row held-out cut),
+    200) and budget (60 epochs over every row, no early stopping),
     the engine's mean test accuracy over two seeds is within 2 points of scikit-learn's, and both learn
     the field (chance is 0.5)."""
     from sklearn.neural_network import MLPClassifier
 
     X, y = _field(4000, 0)
     Xt, yt = _field(3000, 1)
-    epochs, n_fit = 60, 4000 - 4
+    epochs = 60
     ours, theirs = [], []
     for seed in (0, 1):
-        engine = TorchMLP(
-            (51,) * 3,
-            "relu",
-            1e-4,
-            1e-3,
-            None,
-            max_updates=epochs * -(-n_fit // 200),
-            patience=10**9,
-            eval_every=10**9,
-            holdout=0.001,
-            seed=seed,
-        ).fit(X, y)
+        engine = TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, epochs=epochs, patience=None, seed=seed).fit(X, y)
         ref = MLPClassifier(
             (51,) * 3,
             activation="relu",
@@ -208,10 +190,10 @@ def test_engine_matches_scikit_learn_on_the_same_configuration():
     assert abs(np.mean(ours) - np.mean(theirs)) <= 0.02, (ours, theirs)
 
 
-def test_patience_counts_updates_and_keeps_the_best_weights():
-    """Random labels: the held-out loss stops improving early, so the run ends exactly `patience` updates
-    after its best evaluation, with the weights of that evaluation (the held-out cut is the seed's first
-    permutation, recomputed here)."""
+def test_patience_counts_epochs_and_keeps_the_best_weights():
+    """Random labels: the held-out loss stops improving early, so the run ends exactly `patience` epochs'
+    updates after its best evaluation, with the weights of that evaluation (the held-out cut is the seed's
+    first permutation, recomputed here), and held-out checks come `checks_per_epoch` times an epoch."""
     rng = np.random.default_rng(0)
     X = torch.as_tensor(rng.normal(size=(2000, 4)), dtype=torch.float32)
     y = torch.as_tensor(rng.integers(0, 2, 2000), dtype=torch.float32)
@@ -224,17 +206,32 @@ def test_patience_counts_updates_and_keeps_the_best_weights():
         batch_size=32,
         learning_rate=1e-2,
         seed=5,
-        max_updates=5000,
-        patience=200,
-        eval_every=50,
+        epochs=100,
+        patience=3,
+        checks_per_epoch=4,
         holdout=0.1,
     )
-    assert not done.capped and done.n_updates - done.best_update == 200 and done.n_updates < 5000
-    assert len(done.heldout_curve) == done.n_updates // 50
+    per_epoch = -(-1800 // 32)  # 1,800 fitted rows (200 held out) in batches of 32
+    assert done.updates_per_epoch == per_epoch
+    every = per_epoch // 4  # held-out checks: 4 an epoch
+    assert not done.capped and 0 <= done.n_updates - done.best_update - 3 * per_epoch < every
+    assert len(done.heldout_curve) == done.n_updates // every and done.n_updates % every == 0
+    assert done.best_epoch == done.best_update / per_epoch and len(done.loss_curve) < 100
     held = torch.randperm(2000, generator=torch.Generator().manual_seed(5))[:200]
     with torch.no_grad():
         kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
     assert kept == pytest.approx(min(done.heldout_curve), rel=1e-5)
+    # One step cut: the same run up to its first plateau, then at least `patience` more epochs at a
+    # tenth of the step, from the best weights; it still ends on the best held-out loss it saw.
+    torch.manual_seed(0)
+    body = build("relu64x64", 4)
+    cut = train_module(body, X, y, batch_size=32, learning_rate=1e-2, seed=5, epochs=20, patience=3, decays=1)
+    assert cut.heldout_curve[: len(done.heldout_curve)] == pytest.approx(done.heldout_curve, rel=1e-6)
+    assert cut.n_updates >= done.n_updates + 3 * per_epoch
+    assert cut.capped or cut.n_updates - cut.best_update >= 3 * per_epoch  # in 20 epochs it may still improve
+    with torch.no_grad():
+        kept = float(nn.BCEWithLogitsLoss()(body(X[held]), y[held]))
+    assert kept == pytest.approx(min(cut.heldout_curve), rel=1e-5)
     capped = train_module(
         build("relu8", 4),
         X,
@@ -242,19 +239,16 @@ def test_patience_counts_updates_and_keeps_the_best_weights():
         batch_size=32,
         learning_rate=1e-3,
         seed=0,
-        max_updates=30,
-        patience=1000,
-        eval_every=10,
+        epochs=2,
+        patience=None,
     )
-    assert capped.capped and capped.n_updates == 30
+    assert capped.capped and capped.n_updates == 2 * -(-2000 // 32) and not capped.heldout_curve
 
 
 def test_engine_mlp_is_deterministic_per_seed():
     X, y = _field(800, 2)
     fits = [
-        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, 64, max_updates=200, patience=100, eval_every=20, seed=s).fit(
-            X, y
-        )
+        TorchMLP((16, 16), "tanh", 1e-4, 1e-2, batch_size=64, epochs=20, patience=5, seed=s).fit(X, y)
         for s in (7, 7, 8)
     ]
     assert all(np.array_equal(a, b) for a, b in zip(fits[0].mlp_.coefs_, fits[1].mlp_.coefs_))
@@ -278,9 +272,7 @@ def test_device_cuda_or_a_clear_error():
     Xt, yt = _field(2000, 4)
     acc = {
         d: (
-            TorchMLP(
-                (51,) * 3, "relu", 1e-4, 1e-3, 200, max_updates=6000, patience=1000, eval_every=100, device=d
-            )
+            TorchMLP((51,) * 3, "relu", 1e-4, 1e-3, batch_size=200, epochs=300, patience=20, device=d)
             .fit(X, y)
             .predict(Xt)
             == yt

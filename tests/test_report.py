@@ -365,14 +365,27 @@ def test_sample_size_sentences_say_whether_the_gain_grows(gain_small, gain_large
 ENGINES = {"model": "onnx", "exact": "coal", "spheres": "numpy", "cascade": "compiled + coal"}
 
 
+def _ids(c) -> dict:
+    """timing.csv's id columns of a fixture's checker: a model's name, (fcl | coal, geometry) or (spheres,
+    spheres per link)."""
+    name, x = (c, None) if isinstance(c, str) else c
+    spheres = name == "spheres"
+    return {
+        "checker": name,
+        "at_scale": False,
+        "geometry": None if spheres else x,
+        "spheres_per_link": x if spheres else None,
+    }
+
+
 def _timing(rows, engines=None) -> pd.DataFrame:
-    """timing.csv rows: (checker, kind, family, single µs, batched µs, FN, FP, training rows); the engine
-    by kind (ENGINES) unless `engines` gives one per row."""
+    """timing.csv rows: (checker (see _ids), kind, family, single µs, batched µs, FN, FP, training rows); the
+    engine by kind (ENGINES) unless `engines` gives one per row."""
     engines = engines or [ENGINES[r[1]] for r in rows]
     return pd.DataFrame(
         [
             {
-                "checker": c,
+                **_ids(c),
                 "kind": k,
                 "engine": e,
                 "family": f,
@@ -402,16 +415,16 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     timing = _timing(
         [
             ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-            ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-            ("FCL simplified", "exact", "fcl", simplified_us, 100.0, 0.0, 0.1, 0),
-            ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-            ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+            (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+            (("fcl", "simplified"), "exact", "fcl", simplified_us, 100.0, 0.0, 0.1, 0),
+            (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+            (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
         ]
     )
     lines = timing_section.timing_sentences(timing)
     assert (
-        "MLP3 (ONNX Runtime), answers one configuration in 10.0 µs: 40.0x faster than FCL precise through the labels' Python path"
-        in lines[0]
+        "MLP3 (ONNX Runtime), answers one configuration in 10.0 µs: 40.0x faster than FCL "
+        "precise through the labels' Python path" in lines[0]
     )
     assert (
         "and 4.0x faster than the same meshes and matrix through Pinocchio's FK and coal, compiled (40 µs)"
@@ -423,13 +436,14 @@ def test_timing_sentences_name_which_fcl(simplified_us, word):
     )
     assert "and 88% faster through Pinocchio and coal" in lines[2]
     table = timing_section.decision_table(timing)
+    # sorted by single-call time
     assert list(table.index) == [
         "coal simplified (compiled)",
         "MLP3 (ONNX Runtime)",
         "coal precise (compiled)",
         "FCL simplified" if simplified_us < 400 else "FCL precise",
         "FCL precise" if simplified_us < 400 else "FCL simplified",
-    ]  # sorted by single-call time
+    ]
     assert (
         table.loc["MLP3 (ONNX Runtime)", "speed-up over coal precise"] == 4.0
         and table.loc["MLP3 (ONNX Runtime)", "training data"] == "yes"
@@ -480,21 +494,21 @@ def test_one_selection_chosen_on_validation_never_on_test(runs):
     assert sel.loc["MLP3", "chosen_L"] == 2 and sel.loc["GB3", "operating_L"] == 0
 
 
-def test_convergence_table_counts_updates_and_the_capped_share(runs):
-    """Median and largest updates per engine family and the share capped, by hand; GB (no updates) is left out."""
+def test_convergence_table_counts_epochs_and_the_capped_share(runs):
+    """Median and largest epochs, the median kept epoch per engine family and the share capped, by hand;
+    GB (no engine updates) is left out."""
     runs = runs.assign(
         n_updates=np.where(runs.family == "mlp", np.arange(len(runs)) * 10.0, np.nan),
+        n_iter=np.arange(len(runs)) % 7 + 3,
+        best_epoch=np.where(runs.family == "mlp", (np.arange(len(runs)) % 5) + 0.25, np.nan),
         capped=np.where(runs.family == "mlp", np.arange(len(runs)) % 4 == 0, None),
     )
     table = convergence.convergence_table(runs)
     mlp = runs[runs.family == "mlp"]
     assert list(table.index) == ["mlp"]
     row = table.loc["mlp"]
-    assert (
-        row.runs == len(mlp) == 24
-        and row.median_updates == int(np.median(mlp.n_updates))
-        and row.max_updates == mlp.n_updates.max()
-    )
+    assert row.runs == len(mlp) == 24 and row.median_epochs == np.median(mlp.n_iter)
+    assert row.max_epochs == mlp.n_iter.max() and row.median_best_epoch == np.median(mlp.best_epoch)
     assert row.capped_share == pytest.approx(np.mean(np.arange(len(runs))[runs.family == "mlp"] % 4 == 0))
 
 
@@ -597,10 +611,10 @@ def test_fidelity_names_the_exports_that_differ_from_their_model_and_why():
         {"max |ONNX - model|": [3e-7, 0.0344, 2e-6], "rows > 1e-4": [0.0, 0.988, 0.004]},
         index=["MLP3", "KNN3", "RF3"],
     )
-    text = export._fidelity(table)
+    text = export.fidelity(table)
     assert text.startswith("KNN3 differs by up to 0.034 on 98.8% of the test rows (skl2onnx")
     assert "The other 2 ONNX graphs answer as the models they were exported from to within 2e-06" in text
-    assert export._fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")
+    assert export.fidelity(table.drop("KNN3")).startswith("All 2 ONNX graphs")
 
 
 def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
@@ -645,21 +659,21 @@ def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "finest_fp, says", [(1.0, "cannot resolve"), (0.12, "the best is spheres (64 per link)")]
+    "finest_fp, says", [(1.0, "cannot resolve"), (0.12, "the best is spheres, 64 per link")]
 )
 def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
     """The sentence that no cover resolves the kept pairs is printed only when even the finest cover calls
     nearly every free configuration colliding; a cover that does resolve them is named instead."""
     base = [
         ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-        ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-        ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-        ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-        ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+        (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+        (("fcl", "simplified"), "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+        (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+        (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
     ]
     covers = [
-        ("spheres (8 per link)", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
-        ("spheres (64 per link)", "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
+        (("spheres", 8), "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        (("spheres", 64), "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
     ]
     sentence = timing_section.timing_sentences(_timing(base + covers))[0]
     assert says in sentence and f"call {finest_fp:.0%} to 100% of free configurations colliding" in sentence
@@ -669,10 +683,10 @@ def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
 
 # the exact checkers every timing fixture needs (FCL and coal on both models), and their engines
 EXACT = [
-    ("FCL precise", "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
-    ("FCL simplified", "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
-    ("coal precise (compiled)", "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
-    ("coal simplified (compiled)", "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
+    (("fcl", "precise"), "exact", "fcl", 400.0, 100.0, 0.0, 0.0, 0),
+    (("fcl", "simplified"), "exact", "fcl", 300.0, 100.0, 0.0, 0.1, 0),
+    (("coal", "precise"), "exact", "fcl", 40.0, 30.0, 0.0, 0.0, 0),
+    (("coal", "simplified"), "exact", "fcl", 5.0, 3.0, 0.0, 0.1, 0),
 ]
 EXACT_ENGINES = ["python", "python", "coal", "coal"]
 
@@ -684,8 +698,8 @@ def test_the_refined_spheres_sentence_follows_their_rates(refined_fp, word):
     rows = [
         *EXACT,
         ("MLP3", "model", "mlp", 10.0, 0.5, 0.004, 0.3, 1000),
-        ("spheres, 8 per link", "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
-        ("spheres, 8 per link", "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
+        (("spheres", 8), "spheres", "spheres", 20.0, 2.0, 0.0, 1.0, 0),
+        (("spheres", 8), "spheres", "spheres", 30.0, 4.0, 0.0, refined_fp, 0),
     ]
     engines = [*EXACT_ENGINES, "onnx", "numpy", "numpy + coal"]
     lines = timing_section.timing_sentences(_timing(rows, engines))
@@ -714,3 +728,63 @@ def test_the_compiled_sentence_follows_the_times(compiled_us, word):
     assert f"target at most 3 µs: {word}" in line
     assert ("within it: MLP3); in batches" in line) == (compiled_us <= 3)
     assert "target at most 0.3 µs: target reached; within it: MLP3)." in line
+
+
+def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
+    """MLP3 (paper) planted at the paper's numbers (+-0.05 points over its repeats) lies within the
+    0.5-point target on both arms; XGB3, planted 1 point under the paper's GB on both arms, does not; a
+    searched MLP has no paper row. The interval is scipy's t over the repeats, by hand."""
+    from scipy import stats
+
+    from pipeline.learning import paper_results as paper
+    from pipeline.report import beside_paper
+
+    jitter = np.array([0.0005, -0.0005, 0.0003, -0.0003])
+    planted = {
+        ("MLP3 (paper)", "mlp", "paper"): paper.COMPARISON_MLP["MLP3"][:2],
+        ("XGB3", "xgboost", "searched"): tuple(
+            v - 0.01 for v in paper.COMPARISON_OTHER["gradient_boosting"][:2]
+        ),
+        ("MLP1", "mlp", "searched"): (0.9, 0.91),
+    }
+    rows = [
+        {
+            "model": m,
+            "family": f,
+            "architecture": a,
+            "frequencies": "fixed",
+            "search_L": 3,
+            "L": L,
+            "repeat": r,
+            "validation_accuracy": acc + jitter[r],
+            "test_accuracy": acc + jitter[r],
+            "false_negative_rate": 0.05,
+            "false_positive_rate": 0.05,
+            "train_accuracy": acc,
+            "fit_seconds": 1.0,
+            "predict_us_per_sample": 1.0,
+            "n_train_rows": 1000,
+        }
+        for (m, f, a), (without, with_) in planted.items()
+        for L, acc in ((0, without), (1, with_))
+        for r in range(4)
+    ]
+    runs = pd.DataFrame(rows)
+    table = beside_paper.beside_table(runs, statistics.compare(runs, 0.05))
+    assert list(table.columns) == ["MLP3 (paper)", "XGB3"]  # MLP1 (searched) has no paper row
+    assert (
+        table.loc["without: within 0.5 points", "MLP3 (paper)"]
+        == "yes"
+        == table.loc["with: within 0.5 points", "MLP3 (paper)"]
+    )
+    assert (
+        table.loc["without: within 0.5 points", "XGB3"]
+        == "no"
+        == table.loc["with: within 0.5 points", "XGB3"]
+    )
+    d = 100 * jitter - 1.0
+    half = stats.t.ppf(0.975, 3) * d.std(ddof=1) / 2
+    assert table.loc["with: difference [points]", "XGB3"] == round(d.mean(), 2)
+    assert table.loc["with: 95% CI [points]", "XGB3"] == f"[{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
+    text = beside_paper.paragraph(table)
+    assert "MLP3 (paper) lie within 0.5 points" in text and "XGB3 do not" in text

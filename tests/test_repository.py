@@ -18,6 +18,8 @@ from pathlib import Path, PurePosixPath
 
 import pytest
 
+from pipeline.engine import code_keys, declarations
+
 ROOT = Path(__file__).resolve().parents[1]
 # path components that mark an environment, a cache or a build folder
 FORBIDDEN_PARTS = (
@@ -29,6 +31,7 @@ FORBIDDEN_PARTS = (
     "node_modules",
     "build",
 )
+# the default profile's report; the study across robots' report, tables and figure
 COMMITTED_RESULTS = (
     "results/report.md",
     "results/report/",
@@ -36,7 +39,7 @@ COMMITTED_RESULTS = (
     "results/robots/gains.csv",
     "results/robots/gains.png",
     "results/robots/planning.csv",
-)  # the default profile's report; the study across robots' report, tables and figure
+)
 IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
 
 
@@ -132,9 +135,8 @@ def test_the_guard_fails_on_each_kind_of_problem(tmp_path: Path):
 
 def test_the_stage_table_lists_what_each_stage_declares():
     """The README's stage table: one row per stage, in
-    runner.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
+    declarations.STAGE_ORDER, whose 'reads' column is the stage's PARAMS (in backticks) and then its DEPS (the
     report: 'all above'), and whose 'writes' column names every output its OUTPUTS declare."""
-    from pipeline.engine import runner
 
     lines = (ROOT / "README.md").read_text().splitlines()
     start = lines.index("| stage | reads | writes |") + 2
@@ -145,15 +147,40 @@ def test_the_stage_table_lists_what_each_stage_declares():
         stage, reads = (c.strip() for c in line.strip("|").split(" | ")[:2])
         rows[stage.strip("`")] = reads
         writes[stage.strip("`")] = line.strip("|").split(" | ")[2]
-    assert list(rows) == list(runner.STAGE_ORDER)
+    assert list(rows) == list(declarations.STAGE_ORDER)
     for stage, reads in rows.items():
-        dec = runner.declaration(stage)
+        dec = declarations.declaration(stage)
         deps = ["all above"] if stage == "report" else list(dec.deps)
         assert reads == ", ".join([f"`{k}`" for k in dec.params] + deps), stage
-        for name, pattern in runner.stage_module(
+        for name, pattern in declarations.stage_module(
             stage
         ).OUTPUTS.items():  # every declared output, its fixed parts at least
             assert all(piece in writes[stage] for piece in pattern.split("{}")), (stage, name, pattern)
+
+
+def test_the_params_table_names_the_stages_keyed_on_each_section():
+    """docs/stages.md's params table: its 'stages keyed on it' column is what the stages' PARAMS declare,
+    in declarations.STAGE_ORDER: a stage that reads the whole section by name, one that reads a key of it with
+    the key in backticks; 'none' where no stage reads it."""
+    from pipeline.engine.config import Params
+
+    def keyed_on(section: str) -> str:
+        out = []
+        for stage in declarations.STAGE_ORDER:
+            for p in declarations.declaration(stage).params:
+                out += (
+                    [stage] if p == section else [f"{stage} (`{p}`)"] if p.startswith(section + ".") else []
+                )
+        return ", ".join(out) or "none"
+
+    rows = {}
+    for line in (ROOT / "docs" / "stages.md").read_text().splitlines():
+        m = re.match(r"\| `(\w+)` \| .* \| (.*) \|$", line)
+        if m and m.group(1) in Params.model_fields:
+            rows[m.group(1)] = m.group(2)
+    assert set(rows) == set(Params.model_fields)
+    for section, column in rows.items():
+        assert column.split(" (changes")[0] == keyed_on(section), section
 
 
 def test_every_artefact_file_name_is_spelt_once():
@@ -162,16 +189,16 @@ def test_every_artefact_file_name_is_spelt_once():
     the path). Drivers outside the stages (the robots study) name their own files."""
     import ast
 
-    from pipeline.engine import runner
-
     declared = {
         pattern: stage
-        for stage in runner.STAGE_ORDER
-        for pattern in runner.stage_module(stage).OUTPUTS.values()
+        for stage in declarations.STAGE_ORDER
+        for pattern in declarations.stage_module(stage).OUTPUTS.values()
         if "{}" not in pattern
     }
     spelt = []
-    closure = sorted({f for stage in runner.STAGE_ORDER for f in runner.code_closure(f"stages.{stage}")})
+    closure = sorted(
+        {f for stage in declarations.STAGE_ORDER for f in code_keys.code_closure(f"stages.{stage}")}
+    )
     for path in (ROOT / f for f in closure):
         tree = ast.parse(path.read_text())
         outputs = [
@@ -295,7 +322,7 @@ def test_the_module_map_check_sees_a_missing_and_an_extra_module(tmp_path: Path)
     for f in ("pipeline/__init__.py", "pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"):
         (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / f).write_text("")
-    text = "# X\n\n## Module map\n\n| module | what |\n|---|---|\n| `pipeline/a.py` | a |\n| `pipeline/gone.py` | g |\n\n## Next\n| `stages/s.py` | s |\n"
+    text = "# X\n\n## Module map\n\n| module | what |\n|---|---|\n| `pipeline/a.py` | a |\n| `pipeline/gone.py` | g |\n\n## Next\n| `stages/s.py` | s |\n"  # noqa: E501
     listed = set(documented_modules(text))
     actual = python_modules(tmp_path)
     assert actual == {"pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"}

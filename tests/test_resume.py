@@ -5,6 +5,7 @@ CLI alone ends its workers."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,8 +16,11 @@ import pandas as pd
 import psutil
 import pytest
 
-from pipeline.engine import runner
+from pipeline.engine import declarations, records
 from tests.conftest import ROOT, run_to_end, write_params
+
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_resume")
 
 SECTIONS = {
     "robot": {"acm_samples": 200},
@@ -34,7 +38,7 @@ SECTIONS = {
         "repeats": 2,
         "paper_architectures": [3],
         "max_samples": {},
-        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
         "other_L": [0, 1],
         "nets": {},
     },
@@ -43,8 +47,8 @@ SECTIONS = {
 }
 
 
-def cli(params: Path) -> list[str]:
-    return [sys.executable, "-m", "pipeline", "run", "--params", str(params), "--jobs", "1"]
+def cli(params: Path, *stages: str) -> list[str]:
+    return [sys.executable, "-m", "pipeline", "run", "--params", str(params), "--jobs", "1", *stages]
 
 
 def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> None:
@@ -52,7 +56,11 @@ def kill_when(params: Path, pattern: str, count: int, timeout: float = 240) -> N
     results folder; fail if the run ends first (then nothing was interrupted)."""
     root = params.parent / "results"
     proc = subprocess.Popen(
-        cli(params), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        cli(params, "train"),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
     )
     deadline = time.time() + timeout
     while len(list(root.glob(pattern))) < count:
@@ -70,35 +78,39 @@ def summary(root: Path, stage: str) -> dict:
     return json.loads((root / stage / "stage.json").read_text())["summary"]
 
 
-@pytest.mark.slow
-def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
-    clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
-    clean_dir.mkdir(), killed_dir.mkdir()
-    clean, killed = (
-        write_params(clean_dir, "smoke", **SECTIONS),
-        write_params(killed_dir, "smoke", **SECTIONS),
-    )
-    done = run_to_end(cli(clean), 600, cwd=ROOT)
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory) -> Path:
+    """The results folder of a run up to train, the stages the tests kill and compare, never interrupted
+    (the later stages' resuming is the smoke test's)."""
+    folder = tmp_path_factory.mktemp("clean")
+    done = run_to_end(cli(write_params(folder, "smoke", **SECTIONS), "train"), 600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
+    return folder / "results"
 
+
+@pytest.mark.slow
+def test_sigkill_in_generate_search_and_train_then_resume(tmp_path, clean):
+    killed_dir = tmp_path / "killed"
+    killed_dir.mkdir()
+    killed = write_params(killed_dir, "smoke", **SECTIONS)
     # Patterns skip dot-files: an atomic write in flight is `.<name>.<pid>.tmp<suffix>`, not a finished unit.
     kill_when(killed, ".work/generate-*/chunk_*.npz", 3)
     kill_when(killed, ".work/search-*/done/*/incumbent.json", 2)
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
     kill_when(killed, ".units/train/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
-    final = run_to_end(cli(killed), 600, cwd=ROOT)
+    final = run_to_end(cli(killed, "train"), 600, cwd=ROOT)
     assert final.returncode == 0, final.stderr[-3000:]
     assert summary(killed_dir / "results", "train")["reused"] >= 3
 
-    a, b = clean_dir / "results", killed_dir / "results"
+    a, b = clean, killed_dir / "results"
     pd.testing.assert_frame_equal(
-        pd.read_parquet(runner.artefact(a, "generate", "dataset")),
-        pd.read_parquet(runner.artefact(b, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(a, "generate", "dataset")),
+        pd.read_parquet(declarations.artefact(b, "generate", "dataset")),
     )
     strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads(runner.artefact(a, "search", "incumbents").read_text())) == strip(
-        json.loads(runner.artefact(b, "search", "incumbents").read_text())
+    assert strip(json.loads(declarations.artefact(a, "search", "incumbents").read_text())) == strip(
+        json.loads(declarations.artefact(b, "search", "incumbents").read_text())
     )
     cols = [
         "model",
@@ -112,15 +124,16 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         "n_iter",
     ]
     pd.testing.assert_frame_equal(
-        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
     )
 
     # A damaged cache: one unit truncated (a full disk), one artefact edited. status names both; the next
     # run fits that unit alone again, and the tables are the undamaged run's.
+    key = records.read_stage(b, "train")["key"]
     unit = sorted((b / ".units" / "train").glob("[!.]*.json"))[1]
     unit.write_text(unit.read_text()[:40])
-    runs = runner.artefact(b, "train", "runs")
+    runs = declarations.artefact(b, "train", "runs")
     runs.write_text(runs.read_text().replace("0.", "1.", 1))
     status = run_to_end([*cli(killed)[:3], "status", "--params", str(killed)], 120, cwd=ROOT)
     train = next(line for line in status.stdout.splitlines() if line.startswith("train "))
@@ -129,15 +142,15 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path):
         and "runs.csv edited" in train
         and f"damaged units in .units/train/: {unit.name}" in train
     )
-    healed = run_to_end(cli(killed), 600, cwd=ROOT)
+    healed = run_to_end(cli(killed, "train"), 600, cwd=ROOT)
     assert healed.returncode == 0, healed.stderr[-3000:]
     assert f"[train] rebuilding 1 damaged unit(s): {unit.stem}" in healed.stdout
     assert summary(b, "train")["fitted"] == 1
     pd.testing.assert_frame_equal(
-        pd.read_csv(runner.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(runner.artefact(b, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
+        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
     )
-    assert "[report] fresh" in healed.stdout  # train's key is unchanged: nothing downstream reruns
+    assert records.read_stage(b, "train")["key"] == key  # unchanged: nothing downstream would rerun
 
 
 def _descendants(pid: int) -> list[psutil.Process]:
@@ -148,13 +161,16 @@ def _descendants(pid: int) -> list[psutil.Process]:
 
 
 @pytest.mark.slow
-def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path):
+def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path, clean):
     """`kill PID` (what timeout, Slurm, systemd and CI send) during train with 2 loky workers: the CLI exits
     143 within 10 s, none of its processes outlives it, no joblib memory-map folder is left in /dev/shm,
-    and the next run resumes from the finished units."""
+    and every unit it finished is kept whole for the next run (the SIGKILL test resumes from them). It
+    starts at train: generate, encode and search come from the clean run."""
     params = write_params(tmp_path, "smoke", **SECTIONS)
     root = tmp_path / "results"
-    cmd = [*cli(params)[:-1], "2"]
+    for stage in ("generate", "encode", "search"):
+        shutil.copytree(clean / stage, root / stage)
+    cmd = [*cli(params)[:-1], "2", "train"]
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
     )
@@ -172,13 +188,13 @@ def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
     assert "stopped by SIGTERM" in err
+    assert all(records.read_stage(root, s) == records.read_stage(clean, s) for s in ("generate", "search"))
     _, alive = psutil.wait_procs(children, timeout=2)
     assert not alive, [p.cmdline() for p in alive]
     assert not list(Path("/dev/shm").glob(f"joblib_memmapping_folder_{proc.pid}_*"))
     assert not (root / "train" / "stage.json").exists() and not list((root / ".tmp").glob("train-*"))
-    resumed = run_to_end([*cmd, "train"], 600, cwd=ROOT)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert summary(root, "train")["reused"] >= 1
+    units = list(root.glob(".units/train/[!.]*.json"))
+    assert units and all(json.loads(u.read_text()) for u in units)
 
 
 def _running(pid: int) -> bool:

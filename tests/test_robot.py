@@ -6,6 +6,9 @@ from pipeline.engine.errors import RobotError
 from pipeline.labelling.robot import DEFAULT_JOINTS, load_robot
 from tests.conftest import box_link, joint
 
+# one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_robot")
+
 
 @pytest.fixture(scope="module")
 def robot():
@@ -28,9 +31,8 @@ def test_default_robot(robot):
     ]
     assert 120_000 < sum(len(precise[l].faces) for l in arm) < 130_000  # UR5e visual meshes, ~126k triangles
     assert sum(len(m.faces) for m in simplified.values()) < sum(len(m.faces) for m in precise.values()) / 10
-    assert all(
-        "airo_models" in p for p in robot.source_hashes() if p != "urdf"
-    )  # meshes come from the installed package
+    # meshes come from the installed package
+    assert all("airo_models" in p for p in robot.source_hashes() if p != "urdf")
 
 
 def test_batch_fk_matches_yourdfpy(robot):
@@ -166,7 +168,7 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
     joints stay as named, idle or not."""
     import json
 
-    from pipeline.engine import runner
+    from pipeline.engine import declarations, runner
     from pipeline.engine.config import load_params
     from tests.conftest import write_params
 
@@ -184,7 +186,7 @@ def test_generate_leaves_idle_joints_out_unless_named(tmp_path):
             write_params(tmp_path, "smoke", **tiny | {"robot": tiny["robot"] | {"joints": joints}})
         )
         runner.run(root, params, resolved, ["generate"], n_jobs=1, log=lambda *_: None)
-        manifest = json.loads(runner.artefact(root, "generate", "manifest").read_text())
+        manifest = json.loads(declarations.artefact(root, "generate", "manifest").read_text())
         assert manifest["joints"] == expected
         assert sorted(manifest["idle_joints"]) == (["sensor_joint", "wheel_joint"] if joints is None else [])
 

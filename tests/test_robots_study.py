@@ -10,8 +10,10 @@ import pytest
 import yaml
 from matplotlib.container import BarContainer
 
-from pipeline.engine import runner
+from pipeline.deployment import motion_planning
+from pipeline.engine import declarations
 from pipeline.engine.errors import ConfigError
+from pipeline.report.prose import prose
 from pipeline.studies import robots_study
 from tests.conftest import write_params
 from tests.figures import closed_figures, colour_pixels, png_pixels
@@ -22,7 +24,7 @@ SHARED = {
     "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
     "train": {
         "repeats": 2,
-        "convergence": {"holdout": 0.1, "eval_every": 10, "patience": 30, "max_updates": 100},
+        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
         "max_samples": {},
         "paper_architectures": [],
         "other_L": [0, 1],
@@ -111,7 +113,7 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
         and (table["training rows"] == 360).all()  # train.subsample 0.9 of the 400 training rows
     )
     for r in table.to_dict("records"):
-        runs = pd.read_csv(runner.artefact(root / r["robot"], "train", "runs"))
+        runs = pd.read_csv(declarations.artefact(root / r["robot"], "train", "runs"))
         assert np.isclose(r["gain [points]"], _direct_gain(runs, r["model"]), atol=1e-9), r
     built = yaml.safe_load((root / "chain7" / "params.yaml").read_text())
     assert (
@@ -126,9 +128,10 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
 
     again: list[str] = []
     robots_study.run(study, params_file, root, n_jobs=1, log=again.append)
+    # 4 stages per robot, all fresh
     assert sum("nothing to do" in line for line in again) == 2 * 4 and not any(
         "running" in line for line in again
-    )  # 4 stages per robot, all fresh
+    )
 
     with pytest.raises(ConfigError, match=r"models: \['XGB0'\] were not trained for toy"):
         robots_study.gains(study.model_copy(update={"models": ["MLP0", "XGB0"]}), root)
@@ -139,40 +142,39 @@ def test_planning_table_sets_the_cascades_against_coal(tmp_path):
     validator (the FCL rows left out), the speed-up the median ratio over the queries both solved, and the
     report's sentence naming the fastest validator in front of coal; a planning robot not in `robots`
     is refused naming it."""
-    coal, cascade, fcl = (
-        "coal precise (compiled), per state",
-        "M cascade (coal), per state",
-        "FCL precise, per state",
+    ids = (
+        motion_planning.COAL_STATES,
+        motion_planning.ValidatorId("learned", False, "M", "cascade"),
+        motion_planning.ValidatorId("fcl", batched=False),
     )
+    coal, cascade, fcl = (i.key for i in ids)
     for robot, slow in (("a", 0.004), ("b", 0.010)):
         folder = tmp_path / robot / "planning"
         folder.mkdir(parents=True)
-        kinds = {coal: "coal", cascade: "learned + coal", fcl: "FCL"}
         pd.DataFrame(
-            {
-                "checker": list(kinds),
-                "kind": list(kinds.values()),
-                "queries": 3,
-                "success": [1.0, 2 / 3, 1.0],
-                "endpoints rejected": [0, 1, 0],
-                "plan median [s]": [slow, slow / 2, 10 * slow],
-                "colliding paths": [0.0, 0.0, 0.0],
-                "checker share": [0.9, 0.5, 0.99],
-            }
+            [i.columns() for i in ids],
+        ).assign(
+            queries=3,
+            success=[1.0, 2 / 3, 1.0],
+            endpoints_rejected=[0, 1, 0],
+            plan_median=[slow, slow / 2, 10 * slow],
+            colliding_paths=[0.0, 0.0, 0.0],
+            checker_share=[0.9, 0.5, 0.99],
         ).to_csv(folder / "planning.csv", index=False)
         plans = [
-            {"checker": c, "query": q, "solved": not (c == cascade and q == 2), "plan_s": t}
+            {"validator": c, "query": q, "solved": not (c == cascade and q == 2), "plan_s": t}
             for q in range(3)
             for c, t in ((coal, slow * (q + 1)), (cascade, slow * (q + 1) / 4), (fcl, slow))
         ]
         pd.DataFrame(plans).to_csv(folder / "plans.csv", index=False)
     study = robots_study.StudyConfig(robots={"a": {}, "b": {}}, models=["MLP0"], planning=["a", "b"])
     table = robots_study.planning(study, tmp_path)
+    coal, cascade = "coal precise (compiled), per state", "M cascade (coal), per state"  # their labels
     assert list(table.validator) == [coal, cascade] * 2 and list(table.robot) == ["a", "a", "b", "b"]
     fronted = table[table.kind == "learned + coal"]
     assert (fronted["speed-up over coal"] == 4.0).all() and (fronted["queries both solved"] == 2).all()
     assert (table[table.kind == "coal"]["speed-up over coal"] == 1.0).all()
-    text = "\n".join(robots_study._planning_text(table))
+    text = "\n".join(prose("robots_planning", planning=robots_study._planning(table)))
     assert (
         f"a: {cascade}, 4.00x coal's median planning time over 2 queries both solved, success 67% against 100%"
         in text

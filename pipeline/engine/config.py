@@ -25,26 +25,14 @@ from pydantic import (
 )
 
 from pipeline.engine.errors import ConfigError
+from pipeline.learning.families import FAMILIES
+from pipeline.learning.paper_results import ARCHITECTURES
 
-# Plain names, so that validating params imports no model code and the FCL ground truth's cache key
-# covers no model module (tests check them against pipeline.learning.families and pipeline.learning.paper_results).
-SEARCHED_FAMILIES = (
-    "mlp",
-    "lda",
-    "gaussian_nb",
-    "random_forest",
-    "k_nearest_neighbors",
-    "libsvm_svc",
-    "gradient_boosting",
-    "xgboost",
-)
-NET_FAMILIES = (
-    "nerf",
-    "nerf_mlp",
-    "nerf_mlp_bn",
-    "mlp_torch",
-)  # the PyTorch networks of pipeline.learning.nets (not searched)
-TABLE_ONE_L = (0, 1, 3, 6, 9, 12, 16)  # the search L of each of the paper's Table 1 MLPs
+# Names from the one registry (pipeline.learning.families, which imports no model code until a space or an
+# estimator is built) and the paper's Table 1.
+SEARCHED_FAMILIES = tuple(name for name, f in FAMILIES.items() if f.space is not None)
+NET_FAMILIES = tuple(name for name, f in FAMILIES.items() if f.encodes)  # the PyTorch networks (not searched)
+TABLE_ONE_L = tuple(sorted(a["L"] for a in ARCHITECTURES.values()))  # the search L of each Table 1 MLP
 
 FamilyName = Literal[SEARCHED_FAMILIES + NET_FAMILIES]  # a family name of the registry
 Searched = Literal[SEARCHED_FAMILIES]  # families with a search space
@@ -158,7 +146,8 @@ class SearchParams(_Section):
             raise ValueError("set walltime_s, n_trials or both (the search needs a budget)")
         if self.mlp_patience >= self.mlp_max_epochs:
             raise ValueError(
-                f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), or early stopping can never fire"
+                f"mlp_patience ({self.mlp_patience}) must be below mlp_max_epochs ({self.mlp_max_epochs}), "
+                f"or early stopping can never fire"
             )
         return self
 
@@ -173,24 +162,25 @@ TableOneL = Annotated[int, AfterValidator(_table_1_L)]  # an L of the paper's Ta
 
 
 class ConvergenceParams(_Section):
-    """`train.convergence`: held-out share, evaluation interval, patience and update cap that stop
-    every PyTorch MLP and network training."""
+    """`train.convergence`: when every PyTorch MLP and network training stops, counted in epochs (passes
+    over its fitted rows) so that it does not depend on how many rows it has."""
 
-    holdout: float = Field(
-        gt=0, lt=0.5
-    )  # share of a training's rows held out to watch its loss on (not the validation split)
-    eval_every: int = Field(gt=0)  # updates between held-out loss evaluations
-    patience: int = Field(gt=0)  # updates without a held-out improvement before it stops
-    max_updates: int = Field(gt=0)  # cap
+    # share of a training's rows held out to watch its loss on (not the validation split)
+    holdout: float = Field(gt=0, lt=0.5)
+    checks_per_epoch: int = Field(gt=0)  # held-out loss evaluations per epoch
+    # epochs without a held-out improvement before the step is cut or it stops; None: none
+    patience: float | None = Field(gt=0)
+    # plateaus answered by a tenth of the step (from the best weights) before one stops it
+    decays: int = Field(ge=0)
+    max_epochs: int = Field(gt=0)  # cap
 
     @model_validator(mode="after")
     def _patience_below_cap(self):
-        if self.patience >= self.max_updates:
+        if self.patience is not None and self.patience >= self.max_epochs:
             raise ValueError(
-                f"patience ({self.patience}) must be below max_updates ({self.max_updates}), or early stopping can never fire"
+                f"patience ({self.patience}) must be below max_epochs ({self.max_epochs}), "
+                f"or early stopping can never fire"
             )
-        if self.eval_every > self.patience:
-            raise ValueError(f"eval_every ({self.eval_every}) must not exceed patience ({self.patience})")
         return self
 
 
@@ -199,18 +189,15 @@ class TrainParams(_Section):
     classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
 
     repeats: int = Field(gt=0)
-    subsample: float = Field(
-        gt=0, le=1
-    )  # share of the training split each repeat draws (its seed's rows, the same at every L)
-    paper_architectures: list[
-        TableOneL
-    ]  # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    # share of the training split each repeat draws (its seed's rows, the same at every L)
+    subsample: float = Field(gt=0, le=1)
+    # search L values of the paper's own configurations (families with one: the MLP's Table 1)
+    paper_architectures: list[TableOneL]
     other_L: list[int]  # the L values the classical families (Table 4) are trained at (a part of encode.L)
     max_samples: dict[FamilyName, Annotated[int, Field(gt=1)]]
     convergence: ConvergenceParams  # when an MLP or network training stops (every one trains in PyTorch)
-    mlp_batch_size: int | None = Field(
-        gt=1
-    )  # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
+    # mini-batch of the scikit-learn MLP configurations; None = their own (min(200, rows))
+    mlp_batch_size: int | None = Field(gt=1)
     nets: dict[Net, list[Literal["fixed", "learned"]]]  # network -> encoding-frequency modes to train it with
     net_mlp: TableOneL  # mlp_torch's architecture: the paper's Table 1 MLP of this L
     net_L: list[int]  # the L values the networks are trained at (a part of encode.L)
@@ -224,6 +211,19 @@ class TrainParams(_Section):
             if not modes or len(set(modes)) != len(modes):
                 raise ValueError(f"{net}: list each frequency mode (fixed, learned) once, got {modes}")
         return v
+
+
+class SensitivityParams(_Section):
+    """`sensitivity`: convergence measured. The models of the MLP and network tables retrained at L = 0 and
+    their chosen L with train.convergence's patience and cap times `factor`, on train's first `repeats`
+    repeats, and the rule that calls a row converged."""
+
+    factor: float = Field(gt=1)  # patience and epoch cap multiplier of the longer training
+    repeats: int = Field(ge=2)  # train's repeats 0..repeats-1 (seeds and rows paired with train's)
+    # converged: |mean test-accuracy change| below this and its 95 % interval holds 0
+    tolerance: float = Field(gt=0, lt=0.05)
+    # train's model names; None: every model of the MLP and network tables
+    models: Annotated[list[str], Field(min_length=1)] | None
 
 
 class ExecutionParams(_Section):
@@ -245,9 +245,8 @@ class ExecutionParams(_Section):
 class PoolParams(_Section):
     """`export.pool`: rows and seed of the fresh labelled pool the paper-scale checkers are retrained on."""
 
-    rows: int = Field(
-        ge=0
-    )  # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    # balanced training rows of the pool the scaled checkers are retrained on; 0 = none
+    rows: int = Field(ge=0)
     seed: int = Field(ge=0)  # seed of its samples
 
 
@@ -257,9 +256,8 @@ class ExportParams(_Section):
     paper-scale pool."""
 
     target_fnr: float = Field(ge=0, lt=1)
-    cascade_fpr: float = Field(
-        ge=0, lt=1
-    )  # the cascade's high threshold: its bound on free ones called colliding
+    # the cascade's high threshold: its bound on free ones called colliding
+    cascade_fpr: float = Field(ge=0, lt=1)
     confidence: float = Field(gt=0, lt=1)
     pool: PoolParams  # the checkers at the paper's scale
 
@@ -321,14 +319,15 @@ class SampleSizeParams(_Section):
 
     sizes: list[Annotated[int, Field(gt=1)]]
     trials: int = Field(gt=0)
-    net_mlp: TableOneL  # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in train.paper_architectures)
+    # the paper's Table 1 MLP of this L gives the architecture (the samplesize stage needs it in
+    # train.paper_architectures)
+    net_mlp: TableOneL
     batch_size: int = Field(gt=1)
     learning_rate: float = Field(gt=0)
     seed: int
     extrapolate_to: int = Field(gt=1)
-    scale_models: list[str] = Field(
-        min_length=1
-    )  # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L
+    # trained models (train's names) retrained on the whole pool at L = 0 and their best encoded L; [] = none
+    scale_models: list[str]
     scale_repeats: int = Field(gt=0)  # paired repeats of each (seeds 0, 1, ...; at most train.repeats)
 
     @field_validator("sizes")
@@ -354,9 +353,8 @@ class RepairParams(_Section):
     rejection-sampling baseline."""
 
     configs: int = Field(gt=0)  # colliding test configurations to repair
-    margin: float = Field(
-        gt=0
-    )  # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    # logit units below the logit of first_threshold the descent aims for (doubled each round FCL disagrees)
+    margin: float = Field(gt=0)
     step: float = Field(gt=0)  # rad per gradient step, along the normalised gradient
     max_steps: int = Field(gt=0)  # gradient steps per round before a configuration is given up
     rounds: int = Field(gt=0)  # rounds of descent with FCL confirming
@@ -388,9 +386,8 @@ class PlanningParams(_Section):
     simplify_limit: float = Field(gt=0)  # s cap of OMPL's path simplification
     resolution: float = Field(gt=0)  # rad between the states checked on an edge
     recheck_step: float = Field(gt=0)  # rad per joint between the states FCL re-checks on a returned path
-    first_threshold: float = Field(
-        gt=0, lt=1
-    )  # probability at which the learned-first and verified validators call a state colliding
+    # probability at which the learned-first and verified validators call a state colliding
+    first_threshold: float = Field(gt=0, lt=1)
     repair: RepairParams
     trajopt: TrajoptParams
 
@@ -416,6 +413,7 @@ class Params(_Section):
     encode: EncodeParams
     search: SearchParams
     train: TrainParams
+    sensitivity: SensitivityParams
     export: ExportParams
     timing: TimingParams
     synthetic: SyntheticParams
@@ -439,6 +437,10 @@ class Params(_Section):
                 raise ValueError(
                     f"train.{key}: must hold 0 and only values of encode.L {self.encode.L}, got {grid}"
                 )
+        if self.sensitivity.repeats > self.train.repeats:
+            raise ValueError(
+                f"sensitivity.repeats: at most train.repeats ({self.train.repeats}), got {self.sensitivity.repeats}"
+            )
         if self.report.loss_L not in self.train.net_L:
             raise ValueError(
                 f"report.loss_L: must be one of train.net_L {self.train.net_L}, got {self.report.loss_L}"

@@ -1,7 +1,8 @@
 """The one registry of model families: per family its short name, auto-sklearn 0.15 search space, the
 builder of its scikit-learn estimator, its auto-sklearn name, the paper's configuration, whether its
 repeats depend on the seed, whether it is slow to train and which report table it belongs to; the PyTorch
-networks of pipeline.learning.nets are families too (not searched, encoding inside). Adding a family is one entry here.
+networks of pipeline.learning.encoding_layer are families too (not searched, encoding inside). Adding a family
+is one entry here.
 
 Spaces are read from autosklearn/pipeline/components/classification/*.py at v0.15.0; `xgboost` is not
 in auto-sklearn 0.15 and follows auto-sklearn 0.4's xgradient_boosting component (the last with one).
@@ -23,22 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from ConfigSpace import (
-    CategoricalHyperparameter,
-    ConfigurationSpace,
-    EqualsCondition,
-    InCondition,
-    UniformFloatHyperparameter,
-    UniformIntegerHyperparameter,
-)
-from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
-from sklearn.naive_bayes import GaussianNB
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.neural_network import MLPClassifier
-from sklearn.svm import SVC
-
 from pipeline.learning.paper_results import ARCHITECTURES
+
+# ConfigSpace and each estimator are imported where a space or an estimator is built, so that reading the
+# registry (the params' validation, `status`) imports no model code.
 
 RF_TREES = 64  # auto-sklearn's final forest has 512; on 56k rows that is ~2 min a fit here, 64 trees ~15 s
 HGB_MAX_ITER = 512
@@ -46,16 +35,17 @@ HGB_MAX_ITER = 512
 
 @dataclass(frozen=True)
 class Engine:
-    """How the train stage trains every MLP and network (pipeline.learning.nets.train_module, PyTorch): until the
-    loss on a held-out cut of its rows stops improving, and where."""
+    """How the train stage trains every MLP and network (pipeline.learning.training.train_module, PyTorch): until the
+    loss on a held-out cut of its rows stops improving, counted in epochs, and where."""
 
     holdout: float  # share of the training rows held out to watch the loss on
-    eval_every: int  # updates between held-out evaluations
-    patience: int  # updates without improvement before it stops
-    max_updates: int  # cap
-    mlp_batch_size: (
-        int | None
-    )  # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    checks_per_epoch: int  # held-out evaluations per epoch
+    # epochs without improvement before the step is cut or it stops; None: none (it trains max_epochs)
+    patience: float | None
+    decays: int  # plateaus answered by a tenth of the step before one stops it
+    max_epochs: int  # cap
+    # the MLP configurations' mini-batch; None = their own (scikit-learn's min(200, rows))
+    mlp_batch_size: int | None
     device: str = "cpu"  # auto | cpu | cuda
 
 
@@ -79,33 +69,47 @@ class Family:
 
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
-    space: (
-        Callable[[], list] | None
-    )  # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
+    # the classifier's hyperparameters and conditions ('classifier:<hp>'); None: not searched (the paper fixes it)
+    space: Callable[[], list] | None
     build: Callable[[Mapping[str, Any], Fit], Any]  # classifier hyperparameters (without prefix) -> estimator
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # its fit depends on the seed (False: its repeats differ only in their training rows)
     slow: bool  # trained first so that no straggler starts last
-    table: str  # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table 3)
+    # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table
+    # 3)
+    table: str
     unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap
-    encodes: bool = False  # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
+    # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
+    encodes: bool = False
     paper: Callable[[int], dict] | None = None  # the paper's classifier hyperparameters for a search L
 
 
 def _f(name, lo, hi, default, log=False):
+    from ConfigSpace import UniformFloatHyperparameter
+
     return UniformFloatHyperparameter(f"classifier:{name}", lo, hi, default_value=default, log=log)
 
 
 def _i(name, lo, hi, default, log=False):
+    from ConfigSpace import UniformIntegerHyperparameter
+
     return UniformIntegerHyperparameter(f"classifier:{name}", lo, hi, default_value=default, log=log)
 
 
 def _c(name, choices, default):
+    from ConfigSpace import CategoricalHyperparameter
+
     return CategoricalHyperparameter(f"classifier:{name}", list(choices), default_value=default)
 
 
 def _bool(value: Any) -> bool:
     return value in (True, "True")
+
+
+def _gnb(c, fit: Fit):
+    from sklearn.naive_bayes import GaussianNB
+
+    return GaussianNB()
 
 
 def _mlp_space():
@@ -124,7 +128,7 @@ def _mlp(c, fit: Fit):
     if (
         fit.engine is not None
     ):  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
-        from pipeline.learning.nets import TorchMLP
+        from pipeline.learning.estimators import TorchMLP
 
         e = fit.engine
         return TorchMLP(
@@ -132,14 +136,17 @@ def _mlp(c, fit: Fit):
             c["activation"],
             c["alpha"],
             c["learning_rate_init"],
-            e.mlp_batch_size,
-            e.max_updates,
-            e.patience,
-            e.eval_every,
-            e.holdout,
-            fit.seed,
+            batch_size=e.mlp_batch_size,
+            epochs=e.max_epochs,
+            patience=e.patience,
+            checks_per_epoch=e.checks_per_epoch,
+            decays=e.decays,
+            holdout=e.holdout,
+            seed=fit.seed,
             device=e.device,
         )
+    from sklearn.neural_network import MLPClassifier
+
     return MLPClassifier(
         hidden_layer_sizes=hidden,
         activation=c["activation"],
@@ -166,6 +173,8 @@ def _mlp_paper(L: int) -> dict:
 
 
 def _lda_space():
+    from ConfigSpace import EqualsCondition
+
     shrinkage, factor = (
         _c("shrinkage", ["None", "auto", "manual"], "None"),
         _f("shrinkage_factor", 0.0, 1.0, 0.5),
@@ -179,6 +188,8 @@ def _lda_space():
 
 
 def _lda(c, fit: Fit):
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
     if c["shrinkage"] == "None":
         return LinearDiscriminantAnalysis(solver="svd", tol=c["tol"])
     return LinearDiscriminantAnalysis(
@@ -197,6 +208,8 @@ def _rf_space():
 
 
 def _rf(c, fit: Fit):
+    from sklearn.ensemble import RandomForestClassifier
+
     return RandomForestClassifier(
         n_estimators=RF_TREES,
         criterion=c["criterion"],
@@ -220,12 +233,16 @@ def _knn_space():
 
 
 def _knn(c, fit: Fit):
+    from sklearn.neighbors import KNeighborsClassifier
+
     return KNeighborsClassifier(
         n_neighbors=int(c["n_neighbors"]), weights=c["weights"], p=int(c["p"]), n_jobs=1
     )
 
 
 def _svc_space():
+    from ConfigSpace import EqualsCondition, InCondition
+
     kernel, degree, coef0 = (
         _c("kernel", ["rbf", "poly", "sigmoid"], "rbf"),
         _i("degree", 2, 5, 3),
@@ -245,6 +262,8 @@ def _svc_space():
 
 
 def _svc(c, fit: Fit):
+    from sklearn.svm import SVC
+
     return SVC(
         C=c["C"],
         kernel=c["kernel"],
@@ -261,6 +280,8 @@ def _svc(c, fit: Fit):
 
 
 def _gb_space():
+    from ConfigSpace import EqualsCondition, InCondition
+
     early, n_iter, frac = (
         _c("early_stop", ["off", "valid", "train"], "off"),
         _i("n_iter_no_change", 1, 20, 10),
@@ -280,6 +301,8 @@ def _gb_space():
 
 
 def _gb(c, fit: Fit):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
     early = c["early_stop"]
     return HistGradientBoostingClassifier(
         loss="log_loss",
@@ -334,7 +357,7 @@ def _xgb(c, fit: Fit):
 
 
 def _net(c, fit: Fit):
-    from pipeline.learning.nets import NetClassifier
+    from pipeline.learning.estimators import NetClassifier
 
     e = fit.engine
     if e is None:
@@ -343,13 +366,13 @@ def _net(c, fit: Fit):
         net=c["net"],
         L=fit.L,
         frequencies=c["frequencies"],
-        epochs=None,
+        epochs=e.max_epochs,
         batch_size=int(c["batch_size"]),
         learning_rate=float(c["learning_rate"]),
         seed=fit.seed,
-        max_updates=e.max_updates,
         patience=e.patience,
-        eval_every=e.eval_every,
+        checks_per_epoch=e.checks_per_epoch,
+        decays=e.decays,
         holdout=e.holdout,
         device=e.device,
     )
@@ -360,16 +383,17 @@ FAMILIES: dict[str, Family] = {
     for f in (
         Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
         Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
+        # no hyperparameters
         Family(
             "gaussian_nb",
             "GNB",
             list,
-            lambda c, fit: GaussianNB(),
+            _gnb,
             "gaussian_nb",
             seeded=False,
             slow=False,
             table="other",
-        ),  # no hyperparameters
+        ),
         Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
         Family(
             "k_nearest_neighbors",
@@ -381,6 +405,7 @@ FAMILIES: dict[str, Family] = {
             slow=False,
             table="other",
         ),
+        # libsvm max_iter=-1
         Family(
             "libsvm_svc",
             "SVM",
@@ -391,7 +416,8 @@ FAMILIES: dict[str, Family] = {
             slow=True,
             table="other",
             unbounded=True,
-        ),  # libsvm max_iter=-1
+        ),
+        # seed matters only with early stopping
         Family(
             "gradient_boosting",
             "GB",
@@ -401,19 +427,17 @@ FAMILIES: dict[str, Family] = {
             seeded=True,
             slow=False,
             table="other",
-        ),  # seed matters only with early stopping
+        ),
         Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
-        # PyTorch networks (pipeline.learning.nets), trained at the paper's fixed architectures
-        Family(
-            "nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
-        ),  # the original NeRF
+        # PyTorch networks (pipeline.learning.encoding_layer), trained at the paper's fixed architectures
+        # the original NeRF
+        Family("nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
         Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
         Family(
             "nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
         ),
-        Family(
-            "mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True
-        ),  # a Table 1 MLP in PyTorch: PT-MLP3
+        # a Table 1 MLP in PyTorch: PT-MLP3
+        Family("mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True),
     )
 }
 
@@ -426,7 +450,7 @@ def family(name: str) -> Family:
         raise ValueError(f"unknown family {name!r}; choose one of {list(FAMILIES)}") from None
 
 
-def space_of(name: str, cs: ConfigurationSpace) -> None:
+def space_of(name: str, cs) -> None:
     """Add family `name`'s classifier hyperparameters to `cs`."""
     space = family(name).space
     if space is None:

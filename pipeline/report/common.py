@@ -18,22 +18,26 @@ import pandas as pd  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from pipeline.report.prose import prose  # noqa: E402
 from pipeline.studies import statistics  # noqa: E402
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
 
 Render = Callable[[str], list[str]]
+
+
 # One name per rule for L: the with/without tables compare L = 0 with the best encoded L (L >= 1, on
 # validation); every deployed model (safety, export, timing, planning) uses the deployed L (on
 # validation over the whole grid, L = 0 included).
 BEST_ENCODED_L = "best encoded L (validation)"
 DEPLOYED_L = "deployed L (validation)"
+# per architecture / frequency mode, in every figure
 COLOURS = {
     "searched": "tab:blue",
     "paper": "tab:purple",
     "learned": "tab:green",
-}  # per architecture / frequency mode, in every figure
+}
 # The paper's colours for a map's cells: blue TP, green TN, orange FP, red FN (the 2D and configuration-space maps)
 OUTCOMES = (("TP", "tab:blue"), ("TN", "tab:green"), ("FP", "tab:orange"), ("FN", "tab:red"))
 OUTCOME_CMAP = ListedColormap([c for _, c in OUTCOMES])
@@ -65,12 +69,9 @@ def write_table(df: pd.DataFrame, folder: Path, name: str, caption: str) -> str:
 
 
 def engine_rule(train: dict) -> str:
-    """The PyTorch engine's stopping rule in words, from the resolved train section."""
-    c = train["convergence"]
-    return (
-        f"Adam on binary cross-entropy until the loss on a {c['holdout']:.0%} held-out cut of the training rows has not improved for {c['patience']:,} updates "
-        f"(checked every {c['eval_every']:,}; the best weights kept), at most {c['max_updates']:,} updates"
-    )
+    """The PyTorch engine's stopping rule in words, from the resolved train section
+    (templates/engine_rule.md)."""
+    return " ".join(line for line in prose("engine_rule", convergence=train["convergence"]) if line)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
@@ -35,14 +36,17 @@ def synthetic_table(runs: pd.DataFrame, widths: dict[str, int]) -> pd.DataFrame:
 
 def synthetic_sentence(runs: pd.DataFrame, alpha: float) -> str:
     """Raw against encoded mean test accuracy of the 2D study, the gain in points with Welch's p, and
-    the paper's figures."""
+    the paper's figures (templates/synthetic_sentence.md)."""
     raw, enc = (runs[runs.input == k].test_accuracy for k in ("raw", "encoded"))
     p, p_text = statistics.welch(enc, raw)
-    pr, pe = paper.SYNTHETIC_ACCURACY
-    return (
-        f"Raw input: mean test accuracy {raw.mean():.4f}; encoded: {enc.mean():.4f}, a gain of {100 * (enc.mean() - raw.mean()):+.2f} points "
-        f"(Welch p = {p_text}{', significant' if p < alpha else ''}). The paper: {pr:.4f} against {pe:.4f} ({100 * (pe - pr):+.2f} points)."
-    )
+    values = {
+        "raw": raw.mean(),
+        "encoded": enc.mean(),
+        "p_text": p_text,
+        "significant": p < alpha,
+        "paper": paper.SYNTHETIC_ACCURACY,
+    }
+    return " ".join(line for line in prose("synthetic_sentence", **values) if line)
 
 
 def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) -> None:
@@ -96,20 +100,5 @@ def section(study: Study) -> Render:
             },
             study.figure("synthetic"),
         )
-    sentence = synthetic_sentence(runs, study.alpha)
-    scaled = f"{syn.n_samples:,} points, {syn.repeats} repeats, {syn.epochs} epochs"
-    return lambda prefix: [
-        "",
-        "## 2D synthetic study (paper: Preliminary experiments in 2D space, Fig. circles)",
-        "",
-        f"Points uniform in [0, 1]^2, collision inside any of {syn.n_circles} circles with centres uniform in the square and radii uniform in "
-        f"[{syn.radius[0]}, {syn.radius[1]}] (seed {syn.seed}; centres and radii in `results/synthetic/field.json`); {field['collision_fraction']:.1%} of the points collide. "
-        f"{scaled}; split {field['rows']['train']:,} / {field['rows']['test']:,} / {field['rows']['validation']:,} (train / test / validation). "
-        f"Network: {field['net']} ({' x '.join(map(str, syn.hidden))}, {syn.activation}), Adam {syn.learning_rate}, batches of {syn.batch_size}, no early stopping.",
-        "",
-        sentence,
-        "",
-        md,
-        "",
-        f"![2D study: truth and predictions]({prefix}synthetic.png)",
-    ]
+    values = {"syn": syn, "field": field, "sentence": synthetic_sentence(runs, study.alpha), "table": md}
+    return lambda prefix: prose("synthetic", **values, prefix=prefix)

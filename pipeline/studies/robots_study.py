@@ -26,32 +26,29 @@ import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 from pydantic import BaseModel, ConfigDict, ValidationError  # noqa: E402
 
-from pipeline.engine import runner  # noqa: E402
+from pipeline.engine import declarations, records, runner  # noqa: E402
 from pipeline.engine.atomic import write_text  # noqa: E402
 from pipeline.engine.config import load_params  # noqa: E402
 from pipeline.engine.errors import ConfigError  # noqa: E402
 from pipeline.labelling import urdf_files
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 STAGES = ["train"]  # and what it needs: generate, encode, search
 PLANNING = ["planning"]  # on the robots robots.yaml names under `planning` (and what it needs: export)
-# the planning rows the study sets side by side: coal alone, and the lightest MLP in front of coal
-PLANNED = ("coal", "learned + coal")
 
 
 class StudyConfig(BaseModel):
     """robots.yaml: which robots, what they share, which models to compare."""
 
     model_config = ConfigDict(extra="forbid")
-    robots: dict[
-        str, dict
-    ]  # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    # robot name -> its `robot` section overrides (urdf null: the bundled mobile UR5e)
+    robots: dict[str, dict]
     params: dict = {}  # overrides of params.yaml's default profile shared by every robot
     models: list[str]  # the models compared, by train's names (e.g. 'XGB0', 'MLP3 (paper)', 'NeRF_MLP')
     planning: list[str] = []  # robots that also run the planning stage (coal against the learned cascades)
-    alpha: float = (
-        0.05  # significance level of the paired t-tests, after Holm's correction over the study's table
-    )
+    # significance level of the paired t-tests, after Holm's correction over the study's table
+    alpha: float = 0.05
 
 
 def load_study(path: Path) -> StudyConfig:
@@ -119,33 +116,39 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
     median planning time, its ratio to coal's over the queries both solved, colliding paths after the
     fine re-check, the checker's share of planning time and a cascade's share of states passed to coal;
     from each robot's planning stage."""
-    from pipeline.deployment import motion_planning
+    from pipeline.deployment import motion_planning, plan_summaries
+    from pipeline.report import names
 
+    coal_key = motion_planning.COAL_STATES.key
     rows = []
     for name in study.planning:
-        summary = pd.read_csv(runner.artefact(root / name, "planning", "planning"))
-        plans = pd.read_csv(runner.artefact(root / name, "planning", "plans"))
-        solved = int(plans[plans.checker == motion_planning.COAL_STATES].solved.astype(bool).sum())
-        for _, r in summary[summary.kind.isin(PLANNED)].iterrows():
+        summary = pd.read_csv(declarations.artefact(root / name, "planning", "planning"))
+        plans = pd.read_csv(declarations.artefact(root / name, "planning", "plans"))
+        solved = int(plans[plans.validator == coal_key].solved.astype(bool).sum())
+        # side by side: coal alone, and the lightest MLP in front of coal
+        planned = (summary.validator == coal_key) | (
+            (summary.checker == "learned") & (summary.role != "alone")
+        )
+        for r in summary[planned].itertuples():
             ratio, both = (
                 (1.0, solved)
-                if r.checker == motion_planning.COAL_STATES
-                else motion_planning.speedup(plans, r.checker, motion_planning.COAL_STATES)
+                if r.validator == coal_key
+                else plan_summaries.speedup(plans, r.validator, coal_key)
             )
             rows.append(
                 {
                     "robot": name,
-                    "validator": r.checker,
-                    "kind": r.kind,
+                    "validator": names.validator(r),
+                    "kind": names.group(r),
                     "queries": r.queries,
                     "success": r.success,
-                    "endpoints rejected": r["endpoints rejected"],
-                    "plan median [ms]": 1000 * r["plan median [s]"],
+                    "endpoints rejected": r.endpoints_rejected,
+                    "plan median [ms]": 1000 * r.plan_median,
                     "speed-up over coal": ratio,
                     "queries both solved": both,
-                    "colliding paths": r["colliding paths"],
-                    "checker share": r["checker share"],
-                    "states passed to coal": r.get("states passed to coal", np.nan),
+                    "colliding paths": r.colliding_paths,
+                    "checker share": r.checker_share,
+                    "states passed to coal": getattr(r, "states_passed_to_coal", np.nan),
                 }
             )
     return pd.DataFrame(rows)
@@ -153,12 +156,13 @@ def planning(study: StudyConfig, root: Path) -> pd.DataFrame:
 
 def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
     """One row per robot and model: accuracy at L = 0 and at the L chosen on validation, the gain in
-    points with its 95 % paired interval, the paired t-test's p and Holm's over the whole table; with the robot's joints, raw collision rate, precise-model triangles and the minutes
+    points with its 95 % paired interval, the paired t-test's p and Holm's over the whole table; with the
+    robot's joints, raw collision rate, precise-model triangles and the minutes
     its stages took."""
     rows = []
     for name in study.robots:
-        runs = pd.read_csv(runner.artefact(root / name, "train", "runs"))
-        manifest = json.loads(runner.artefact(root / name, "generate", "manifest").read_text())
+        runs = pd.read_csv(declarations.artefact(root / name, "train", "runs"))
+        manifest = json.loads(declarations.artefact(root / name, "generate", "manifest").read_text())
         missing = [m for m in study.models if m not in set(runs.model)]
         if missing:
             raise ConfigError(
@@ -174,7 +178,7 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
                     "raw collision rate": manifest["raw_collision_rate"]["precise"],
                     "triangles": manifest["triangles"]["precise"],
                     "training rows": int(runs[runs.model == model].n_train_rows.iloc[0]),
-                    "compute [min]": sum(runner.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
+                    "compute [min]": sum(records.read_stage(root / name, s)["seconds"] for s in STAGES) / 60,
                     "model": model,
                     "accuracy L = 0": r.acc_L0,
                     "L (validation)": r.chosen_L,
@@ -191,23 +195,22 @@ def gains(study: StudyConfig, root: Path) -> pd.DataFrame:
     return table.assign(**{"p (Holm)": p_holm, "significant": p_holm < study.alpha})
 
 
-def sentence(table: pd.DataFrame, alpha: float) -> str:
-    """The study's answer in one sentence."""
-    up, down = (
-        table.significant & (table["gain [points]"] > 0),
-        table.significant & (table["gain [points]"] < 0),
-    )
-    robots = table.robot.nunique()
-    held = [
-        r for r, g in table.groupby("robot", sort=False) if (g.significant & (g["gain [points]"] > 0)).any()
-    ]
-    return (
-        f"Across {robots} robots and {table.model.nunique()} models, positional encoding at the L chosen on validation raises test accuracy significantly "
-        f"(paired t-test, Holm-corrected over the {len(table)} robot-model tests, p < {alpha}) in {int(up.sum())} of {len(table)} robot-model pairs and lowers it significantly in {int(down.sum())}; "
-        f"the gain holds for at least one model on {len(held)} of {robots} robots"
-        + (f" ({', '.join(held)})" if held else "")
-        + "."
-    )
+def answer(table: pd.DataFrame, alpha: float) -> dict:
+    """The study's answer (templates/robots.md's "Answer."): per robot-model pair significantly up or down
+    after Holm, and the robots where the gain holds for at least one model."""
+    significant = table.significant.astype(bool)
+    return {
+        "models": table.model.nunique(),
+        "tests": len(table),
+        "alpha": alpha,
+        "up": int((significant & (table["gain [points]"] > 0)).sum()),
+        "down": int((significant & (table["gain [points]"] < 0)).sum()),
+        "held": [
+            r
+            for r, g in table.groupby("robot", sort=False)
+            if (g.significant.astype(bool) & (g["gain [points]"] > 0)).any()
+        ],
+    }
 
 
 def plot_gains(table: pd.DataFrame, path: Path) -> None:
@@ -255,70 +258,63 @@ def write_outputs(table: pd.DataFrame, plans: pd.DataFrame, study: StudyConfig, 
             ],
         }
     ).drop(columns=["significant", "compute [min]", "CI low [points]", "CI high [points]"])
-    facts = "; ".join(
-        f"{r}: {g.joints.iloc[0]} joints, raw collision rate {g['raw collision rate'].iloc[0]:.3f}, {g.triangles.iloc[0]:,} triangles, "
-        f"{g['compute [min]'].iloc[0]:.1f} min to build (generate to train, as recorded when each stage ran)"
+    robots = [
+        {
+            "name": r,
+            "joints": g.joints.iloc[0],
+            "rate": g["raw collision rate"].iloc[0],
+            "triangles": g.triangles.iloc[0],
+            "minutes": g["compute [min]"].iloc[0],
+        }
         for r, g in table.groupby("robot", sort=False)
-    )
-    text = [
-        "# Positional encoding across robots",
-        "",
-        "Generated by `make robots` (`python -m pipeline robots`) from the pipeline's own runs, one results folder per robot beside this file "
-        "(its `params.yaml` is what it was built from). Per robot and model: mean test accuracy at L = 0 and at the L chosen on validation, "
-        "the gain's 95 % paired interval and the paired t-test over the repeats (repeat i of both L: the same seed and rows), "
-        "significant (*) only after Holm's correction over every test of the table.",
-        "",
-        f"**Answer.** {sentence(table, study.alpha)}",
-        "",
-        f"Robots: {facts}.",
-        "",
-        shown[["robot", "model", *shown.columns.drop(["robot", "model"])]].round(4).to_markdown(index=False),
-        "",
-        "![gain per robot and model](gains.png)",
-        "",
-    ] + _planning_text(plans)
-    write_text(root / "report.md", "\n".join(text))
+    ]
+    values = {
+        **answer(table, study.alpha),
+        "robots": robots,
+        "table": shown[["robot", "model", *shown.columns.drop(["robot", "model"])]]
+        .round(4)
+        .to_markdown(index=False),
+        "planning": _planning(plans),
+    }
+    write_text(root / "report.md", "\n".join(prose("robots", **values)))
 
 
-def _planning_text(plans: pd.DataFrame) -> list[str]:
-    """The planning section of the study's report: the setting, the table, and per robot the fastest
-    validator in front of coal against coal alone."""
+def _planning(plans: pd.DataFrame) -> dict | None:
+    """What the report's planning section says (None: no robot planned): per robot the fastest validator
+    in front of coal against coal alone, those at least EDGE_SPEEDUP_TARGET x coal's speed at coal's
+    success, and the table."""
     if plans.empty:
-        return []
+        return None
+    from pipeline.report.names import GROUPS
+    from pipeline.report.planning import EDGE_SPEEDUP_TARGET
+
+    coal_kind = GROUPS["coal"]
     best = []
     for robot, g in plans.groupby("robot", sort=False):
-        fronted = g[g.kind != "coal"].sort_values("speed-up over coal", ascending=False)
-        if len(fronted) and (g.kind == "coal").any():
-            r, coal = fronted.iloc[0], g[g.kind == "coal"].iloc[0]
+        fronted = g[g.kind != coal_kind].sort_values("speed-up over coal", ascending=False)
+        if len(fronted) and (g.kind == coal_kind).any():
+            r, coal = fronted.iloc[0], g[g.kind == coal_kind].iloc[0]
             best.append(
-                f"{robot}: {r.validator}, {r['speed-up over coal']:.2f}x coal's median planning time over {int(r['queries both solved'])} queries both solved, "
-                f"success {r.success:.0%} against {coal.success:.0%}, colliding paths {r['colliding paths']:.0%} against {coal['colliding paths']:.0%}"
+                {
+                    "robot": robot,
+                    "validator": r.validator,
+                    "speedup": r["speed-up over coal"],
+                    "both": int(r["queries both solved"]),
+                    "success": r.success,
+                    "coal_success": coal.success,
+                    "colliding": r["colliding paths"],
+                    "coal_colliding": coal["colliding paths"],
+                }
             )
+    coal_success = plans.robot.map(plans[plans.kind == coal_kind].set_index("robot").success)
     reached = plans[
-        (plans.kind != "coal")
-        & (plans["speed-up over coal"] >= 2)
-        & (plans.success >= 1.0 * plans.robot.map(plans[plans.kind == "coal"].set_index("robot").success))
+        (plans.kind != coal_kind)
+        & (plans["speed-up over coal"] >= EDGE_SPEEDUP_TARGET)
+        & (plans.success >= 1.0 * coal_success)
     ]
-    return [
-        "## Planning against coal",
-        "",
-        "Each robot's planning stage (`make reproduce`'s, on that robot): OMPL's RRTConnect on the same queries for every validator, coal (Pinocchio + coal on the precise model) "
-        "alone one state at a time, and the lightest exported MLP, compiled, in front of coal: verified (coal answers every state short of the card's high threshold), "
-        "as a cascade (free below its safe threshold, collision at or above its high one, coal in between) and first on whole edges. Speed-ups are the ratio of median "
-        "planning times over the queries both solved; colliding paths are those FCL's fine re-check finds inside collision between the planner's states.",
-        "",
-        "Fastest in front of coal per robot: "
-        + "; ".join(best)
-        + ". "
-        + (
-            "At least 2x coal's speed at coal's success: "
-            + ", ".join(f"{r.validator} on {r.robot}" for r in reached.itertuples())
-            + "."
-            if len(reached)
-            else "No validator in front of coal reaches 2x coal's speed at coal's success on any robot: where a cascade gains, it loses queries "
-            "(start or goal called colliding: the endpoints column), and a verified one passes nearly every state a planner asks on to coal (the last column)."
-        ),
-        "",
-        plans.round(3).to_markdown(index=False),
-        "",
-    ]
+    return {
+        "best": best,
+        "reached": [{"validator": r.validator, "robot": r.robot} for r in reached.itertuples()],
+        "target": EDGE_SPEEDUP_TARGET,
+        "table": plans.round(3).to_markdown(index=False),
+    }

@@ -13,7 +13,7 @@ from scipy.optimize import curve_fit
 
 from pipeline.labelling.dataset import Splits
 from pipeline.learning.decide import collides
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning.estimators import NetClassifier
 
 
 def power_law(n: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
@@ -63,14 +63,14 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
     clf = NetClassifier(
         task["net"],
         task["L"],
-        "fixed",
-        None,
-        task["batch_size"],
-        task["learning_rate"],
+        frequencies="fixed",
+        epochs=c.max_epochs,
+        batch_size=task["batch_size"],
+        learning_rate=task["learning_rate"],
         seed=task["trial"],
-        max_updates=c.max_updates,
         patience=c.patience,
-        eval_every=c.eval_every,
+        checks_per_epoch=c.checks_per_epoch,
+        decays=c.decays,
         holdout=c.holdout,
         device=task["device"],
     )
@@ -81,7 +81,12 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
     acc |= {s: float((collides(clf, splits.theta[s]) == splits.y[s]).mean()) for s in ("test", "validation")}
     return (
         {k: task[k] for k in ("n_train", "L", "trial")}
-        | {"n_updates": clf.n_updates_, "capped": clf.capped_}
+        | {
+            "n_updates": clf.n_updates_,
+            "epochs": clf.n_iter_,
+            "best_epoch": clf.best_epoch_,
+            "capped": clf.capped_,
+        }
         | {f"{s}_accuracy": a for s, a in acc.items()}
         | {"fit_seconds": fit_s}
     )
@@ -106,6 +111,7 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
             gap_mean=("gap", "mean"),
             gap_std=("gap", "std"),
             updates=("n_updates", "median"),
+            epochs=("epochs", "median"),
         )
         .reset_index()
     )

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.learning.nets import NetClassifier
+from pipeline.learning.estimators import NetClassifier
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ def grid(resolution: int) -> np.ndarray:
 
 
 def network(hidden: list[int], activation: str) -> str:
-    """pipeline.learning.nets name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
+    """pipeline.learning.bodies name of the MLP: [32, 32], 'relu' -> 'relu32x32'."""
     return activation + "x".join(map(str, hidden))
 
 
@@ -74,10 +74,10 @@ def train_once(
     clf = NetClassifier(
         task["net"],
         task["L"],
-        "fixed",
-        task["epochs"],
-        task["batch_size"],
-        task["learning_rate"],
+        frequencies="fixed",
+        epochs=task["epochs"],
+        batch_size=task["batch_size"],
+        learning_rate=task["learning_rate"],
         seed=task["repeat"],
     )
     t = time.perf_counter()
