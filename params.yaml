@@ -25,7 +25,7 @@ generate:
   max_draws: 5000000      # stop with an error after this many samples if a class is still short (a robot that almost never collides)
 
 encode:
-  L: [0, 1, 3]            # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). 0 and the MLP search L only, to afford converged trainings with 10 repeats (over [0, 1, 2, 3, 5], every MLP and network chose L = 1 on validation)
+  L: [0, 1, 3]            # L grid (sin/cos pairs per joint; width 6(1+2L)); must hold 0 and every search L (paper: 0..20). 0 and the MLP search L only, to afford trainings to the stopping rule with 10 repeats (over [0, 1, 2, 3, 5], every MLP and network chose L = 1 on validation)
 
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
@@ -65,9 +65,9 @@ train:
     max_epochs: 200       # cap (the paper's 200 epochs); the report gives the share of runs that reach it
   mlp_batch_size: null    # mini-batch of the scikit-learn MLP configurations; null = their own (auto-sklearn's min(200, rows))
   nets:                   # PyTorch networks (not searched: the paper fixes them) -> encoding frequencies to train each with: fixed (2^k pi) and/or learned
-    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net. The paper's 256-wide networks (nerf, nerf_mlp, nerf_mlp_bn) are in the paper and smoke profiles only: converged, 10 repeats of NeRF_MLP+BN alone cost ~2 hours on 2 cores
+    mlp_torch: [fixed, learned]    # the Table 1 MLP of net_mlp in PyTorch (PT-MLP3), to test learned frequencies on a small net. The paper's 256-wide networks (nerf, nerf_mlp, nerf_mlp_bn) are in the paper and smoke profiles only: trained to the stopping rule, 10 repeats of NeRF_MLP+BN alone cost ~2 hours on 2 cores
   net_mlp: 3              # mlp_torch's architecture: the paper's MLP3 (3 x 51, ReLU)
-  net_L: [0, 1]           # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 1 only, to afford converged trainings with 10 repeats (over [0, 1, 2], every network chose L = 1 on validation)
+  net_L: [0, 1]           # L values the networks train at, a part of encode.L with 0 (paper: 0..20; its best L for them: 1, 2, 5). 1 only, to afford trainings to the stopping rule with 10 repeats (over [0, 1, 2], every network chose L = 1 on validation)
   net_batch_size: 512     # Adam mini-batch (the paper does not say)
   net_learning_rate: 0.001  # Adam's step (the paper does not say; Adam's and TensorFlow's default)
 
@@ -215,7 +215,7 @@ profiles:
       trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1, margin: 1.0}
     report:
       loss_L: 1
-  scale:                  # the paper's rows at its scale (`make scale`, results/scale/): 1,000,000 training rows, the paper's MLP3 and MLP12 and XGBoost's incumbent, converged, 10 paired repeats. Resumable run by run; with execution.device: auto it trains on a GPU where torch sees one
+  scale:                  # the paper's rows at its scale (`make scale`, results/scale/): 1,000,000 training rows, the paper's MLP3 and MLP12 and XGBoost's incumbent under the stopping rule (its convergence measured by the sensitivity stage), 10 paired repeats. Resumable run by run; with execution.device: auto it trains on a GPU where torch sees one
     generate:
       n_train: 1000000
       max_draws: 20000000
