@@ -676,7 +676,8 @@ def test_the_sphere_conclusion_follows_the_covers_rates(finest_fp, says):
         (("spheres", 64), "spheres", "spheres", 60.0, 6.0, 0.0, finest_fp, 0),
     ]
     sentence = timing_section.timing_sentences(_timing(base + covers))[0]
-    assert says in sentence and f"call {finest_fp:.0%} to 100% of free configurations colliding" in sentence
+    rates = "100%" if finest_fp == 1 else f"{finest_fp:.0%} to 100%"  # one value is said once
+    assert says in sentence and f"call {rates} of free configurations colliding" in sentence
     if finest_fp < 1:
         assert "cannot resolve" not in sentence
 
