@@ -168,6 +168,8 @@ def test_smoke_profile_end_to_end(built, fcl):
     ):
         assert heading in text
     assert "(paper)" in text and "timed on" in text
+    # a resumed train's seconds are its last run's: the header sums the fits themselves
+    assert f"train's {len(runs):,} fits took {runs.fit_seconds.sum() / 60:.0f} core-minutes in all" in text
     for figure in (
         "accuracy-mlp.png",
         "accuracy-nets.png",
