@@ -1,7 +1,8 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`: 10 paired repeats, about 4 hours on 2 cores, train's 400 fits 5.1 core-hours of it; resumable run by run).
+# (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores; resumable run by run). It cuts breadth, never convergence or repeats:
+# MLP0, MLP12 (paper), the random forest and the 1M-row checkers are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
 # `profiles:` at the bottom override only the keys that differ.
 
 robot:
@@ -30,17 +31,15 @@ encode:
 search:
   backend: smac           # smac (SMAC3 with auto-sklearn 0.15's spaces) | autosklearn (real auto-sklearn 0.15, make autosklearn-env) | paper (the paper's Table 1 MLPs, classical defaults)
   families:               # family: the L values it is searched at; each incumbent is then trained on the whole L grid
-    mlp: [0, 1, 3]        # the paper's MLP0, MLP1, MLP3 (it searched 0, 1, 3, 6, 9, 12, 16; its best L for every MLP lie in 1-3)
+    mlp: [1, 3]           # the paper's MLP1, MLP3 (it searched 0, 1, 3, 6, 9, 12, 16; its best L for every MLP lie in 1-3). MLP0 (76 core-minutes of 10 repeats) is the paper profile's
     lda: [3]              # the paper searched every classical family at L = 3
     gaussian_nb: [3]
-    random_forest: [3]
     k_nearest_neighbors: [3]
     libsvm_svc: [3]
     gradient_boosting: [3]
     xgboost: [3]          # not in the paper: XGBoost beside its gradient boosting
   n_trials: 30            # trial budget per search: a search that ends on trials repeats exactly (paper: 6 hours of wall time instead)
   family_trials:          # trial budget of the families whose trials are slow on 2 cores (the rest take n_trials)
-    random_forest: 6      # ~17 s a trial (512 trees)
     libsvm_svc: 12
     gradient_boosting: 15
   walltime_s: null        # wall-clock safety net per search in s (and a third of it per trial); the report names any search it ended, as that one is not deterministic; null = none: trial budgets alone, so a loaded machine gives the same incumbents (400 s ended the MLP searches under load)
@@ -52,7 +51,7 @@ search:
 train:
   repeats: 10             # trainings per (model, L), paired across L: repeat i of every L has seed i and the same rows (the paper's 10)
   subsample: 0.9          # share of the training split each repeat draws without replacement, with its seed (then train.max_samples caps it), so that deterministic models vary between repeats too (paper: every row, 10 seeds)
-  paper_architectures: [3, 12]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. Two of its seven to afford 10 repeats: MLP3 (PT-MLP3's and the sample-size network), MLP12 (its best)
+  paper_architectures: [3]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. MLP3 (PT-MLP3's and the sample-size network); MLP12 (its best, 44 core-minutes of 10 repeats) is the scale profile's
   other_L: [0, 1, 3]      # L values the classical families (Table 4) train at, a part of encode.L with 0: no encoding, the smallest, and the search's (a forest's fit grows with L: 14 s at L = 0, 62 s at L = 3)
   max_samples:            # training rows cap per family (missing: the whole training split)
     libsvm_svc: 10000     # kernel SVM is O(n^2) in memory and worse in time
@@ -82,7 +81,7 @@ export:
   cascade_fpr: 0.01       # the cascade's high threshold: the smallest whose validation false-positive rate has a one-sided upper bound at most this (above it the model answers "collision" without asking the exact checker)
   confidence: 0.95        # confidence of both bounds (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
-    rows: 1000000         # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none
+    rows: 0               # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none: the 1M-row checkers (~40 minutes on 2 cores) are `make scale`'s
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
 
 timing:
@@ -106,7 +105,7 @@ synthetic:                # the paper's "Preliminary experiments in 2D space": x
   learning_rate: 0.001    # Adam's step
 
 samplesize:               # the paper's Fig. "acc_vs_datano": train and test accuracy against training rows
-  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; its 1M rows are the paper-scale profile's)
+  sizes: [1000, 2000, 5000, 10000, 20000, 50000, 100000]  # training rows (balanced), a fresh FCL-labelled pool (paper: 100k to 5M; 200k to 1M rows are the scale profile's)
   trials: 2               # trainings per (size, L), differing in seed (the paper: 5)
   net_mlp: 3              # architecture: the paper's Table 1 MLP3, 3 x 51 ReLU (the paper's: MLP1, 3 x 176, about 3x slower a fit at 1M rows); its best L is train's for MLP3 (paper), so it must be in train.paper_architectures
   batch_size: 512         # mini-batch, as train.net_batch_size; each training stops by train.convergence, as the train stage's

@@ -38,13 +38,28 @@ def _scaled(resolved: dict) -> list[str]:
         out.append(
             f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})"
         )
+    unsearched = [f for f in paper_results.COMPARISON_OTHER if f not in resolved["search"]["families"]]
+    if unsearched:
+        out.append(
+            f"`search.families` leaves out {', '.join(unsearched)} "
+            f"(paper: {', '.join(paper_results.COMPARISON_OTHER)})"
+        )
     table_one = sorted(a["L"] for a in paper_results.ARCHITECTURES.values())  # each Table 1 MLP's search L
     ours = resolved["train"]["paper_architectures"]
     if ours != table_one:
         out.append(f"`train.paper_architectures` = {ours} (paper: its Table 1's {table_one})")
-    return out + [
-        f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
-    ]
+    if (
+        not resolved["export"]["pool"]["rows"]
+        and resolved["generate"]["n_train"] < paper_results.PROTOCOL["generate.n_train"]
+    ):
+        out.append(
+            "`export.pool.rows` = 0: no checkers retrained on the paper's 1,000,000 rows (the `scale` profile's)"
+        )
+    if "random_forest" in resolved["search"]["families"]:
+        out.append(
+            f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
+        )
+    return out
 
 
 def _header(study: Study) -> list[str]:
