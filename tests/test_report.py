@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from pipeline.engine.config import load_params
 from pipeline.learning import paper_results
 from pipeline.report import (
     architectures,
@@ -17,6 +18,7 @@ from pipeline.report import (
     comparison,
     convergence,
     frequencies,
+    header,
     samplesize,
     synthetic,
     two_reports,
@@ -789,3 +791,31 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
     assert table.loc["with: 95% CI [points]", "XGB3"] == f"[{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
     text = beside_paper.paragraph(table)
     assert "MLP3 (paper) lie within 0.5 points" in text and "XGB3 do not" in text
+
+
+@pytest.mark.parametrize(
+    "profile,present,absent",
+    [
+        (
+            "default",
+            ["`search.families` leaves out random_forest (", "`export.pool.rows` = 0"],
+            ["random forests"],
+        ),
+        (
+            "scale",
+            ["`search.families.mlp` = none (", "leaves out lda, libsvm_svc, gaussian_nb"],
+            ["export.pool"],
+        ),
+        (
+            "paper",
+            ["random forests grow"],
+            ["`search.families`", "= None", "export.pool", "`train.paper_arch"],
+        ),
+    ],
+)
+def test_the_scaling_list_names_each_profiles_cuts(profile, present, absent):
+    """The header's "Scaled from the paper" list from params.yaml's profiles: the scale profile searches no
+    MLP (its key reads "none"), the default searches no forest and retrains no 1M-row checker, and the
+    paper's protocol lists neither its own wall-clock budget nor its patience (both None) as cuts."""
+    items = "\n".join(header._scaled(load_params(ROOT / "params.yaml", profile)[1]))
+    assert all(p in items for p in present) and not any(a in items for a in absent), items

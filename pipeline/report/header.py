@@ -19,13 +19,15 @@ from pipeline.studies import statistics
 
 def _scaled(resolved: dict) -> list[str]:
     """What this profile changed from the paper's protocol."""
-    ours = {
-        k: functools.reduce(lambda d, part: d[part], k.split("."), resolved) for k in paper_results.PROTOCOL
+    ours = {  # a key a profile leaves out (the scale profile's search.families.mlp) is "none"
+        k: functools.reduce(lambda d, part: d.get(part, "none"), k.split("."), resolved)
+        for k in paper_results.PROTOCOL
     }
     out = [
         f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})"
         for k, v in ours.items()
         if v != paper_results.PROTOCOL[k]
+        and not (v is None and str(paper_results.PROTOCOL[k]).startswith("none"))
     ]
     out += [
         f"`train.max_samples.{f}` = {n} training rows (paper: all)"
