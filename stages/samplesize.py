@@ -5,7 +5,8 @@ times on the first n rows for each size,
 at L = 0 and at the L the train stage chose on validation for that MLP (MLP<net_mlp> (paper)); scored on
 the main dataset's test and validation splits, so every size is judged on the same rows. Then the gain at
 the paper's scale, measured: each of `scale_models` retrained on the whole pool (its train task, every
-row) at L = 0 and at its best encoded L, `scale_repeats` paired repeats (seed i at both L).
+row) at L = 0 and at its best encoded L, `scale_repeats` paired repeats (seed i at both L). Every fit is
+saved as it finishes (pipeline.engine.resumable): a killed run refits only those in flight.
 
 Writes runs.csv (n_train, L, trial, updates run, whether they hit the cap, train / test / validation accuracy,
 fit seconds), summary.csv
@@ -22,7 +23,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from pipeline.engine import parallel
+from pipeline.engine import parallel, resumable
 from pipeline.engine.atomic import write_json
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
@@ -117,15 +118,30 @@ def run(ctx: Context) -> dict:
     big = dataclasses.replace(
         splits, theta={**splits.theta, "train": pool_q}, y={**splits.y, "train": pool_y}
     )
+    # every fit is saved as it ends: a killed run refits only those in flight
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        rows = list(
-            parallel.imap(sample_size.train_once, tasks, n_jobs, "samplesize", pool_q, pool_y, splits)
+        rows, fitted = resumable.imap_saved(
+            sample_size.train_once,
+            tasks,
+            ctx.work / "curve",
+            sample_size.task_name,
+            n_jobs,
+            "samplesize",
+            pool_q,
+            pool_y,
+            splits,
         )
-        scaled = list(parallel.imap(train.run_task, scale, n_jobs, "samplesize at scale", big))
-    scale_runs = pd.DataFrame(
-        [{k: v for k, v in r.items() if k not in ("fitted", "curves")} for r in scaled],
-        columns=None if scaled else ["model", "L", "repeat"],  # no scale models: the header alone
-    )
+        scaled, fitted_at_scale = resumable.imap_saved(
+            sample_size.scale_run,
+            scale,
+            ctx.work / "scale",
+            lambda t: t.key,
+            n_jobs,
+            "samplesize at scale",
+            big,
+        )
+    no_runs = None if scaled else ["model", "L", "repeat"]  # no scale models: the header alone
+    scale_runs = pd.DataFrame(scaled, columns=no_runs)
     scale_runs.sort_values(["model", "L", "repeat"]).to_csv(ctx.output("scale"), index=False)
     gains = (
         {}
@@ -149,6 +165,8 @@ def run(ctx: Context) -> dict:
         },
     )
     return {
+        "fitted": fitted + fitted_at_scale,
+        "resumed": len(rows) + len(scaled) - fitted - fitted_at_scale,
         "best L": best_L,
         "extrapolated test accuracy": {
             L: None if f is None else round(f["at_target"], 4) for L, f in fits.items()

@@ -18,6 +18,7 @@ from pipeline.engine.errors import PipelineError
 from pipeline.engine.kernels import check_cluster, pinned_environment
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.learning import train
+from pipeline.studies import sample_size
 from tests.conftest import ROOT, write_params
 
 TINY = {
@@ -181,6 +182,46 @@ def test_train_resumes_after_kill_and_dask_matches_local(tmp_path, tiny, monkeyp
     )
     cols = ["model", "L", "repeat", "test_accuracy", "false_negative_rate", "train_accuracy"]
     pd.testing.assert_frame_equal(runs[cols], dask_runs[cols])
+
+
+def test_samplesize_resumes_after_kill(tmp_path, tiny, monkeypatch):
+    """A run killed in the sample-size curve keeps each finished fit: the rerun fits only the others (and
+    the scale runs), and its tables are a clean run's."""
+    params, resolved = tiny(
+        train={"paper_architectures": [3]},
+        samplesize={"sizes": [40, 80, 120], "trials": 2, "scale_models": ["LDA1"], "scale_repeats": 2},
+    )
+    clean = tmp_path / "clean"
+    runner.run(clean, params, resolved, ["samplesize"], n_jobs=1, log=lambda *_: None)
+    real_curve, real_scale = sample_size.train_once, sample_size.scale_run
+    calls = {"curve": 0, "scale": 0, "die_at": 3}
+
+    def curve(*args):
+        calls["curve"] += 1
+        if calls["curve"] == calls["die_at"]:
+            raise KeyboardInterrupt
+        return real_curve(*args)
+
+    def scale(*args):
+        calls["scale"] += 1
+        return real_scale(*args)
+
+    monkeypatch.setattr(sample_size, "train_once", curve)
+    monkeypatch.setattr(sample_size, "scale_run", scale)
+    with pytest.raises(KeyboardInterrupt):
+        run(tmp_path, params, resolved, ["samplesize"])
+    calls.update(curve=0, die_at=None)
+    run(tmp_path, params, resolved, ["samplesize"])
+    # 3 sizes x 2 L x 2 trials, 2 kept; LDA1 at L = 0 and its chosen L x 2 repeats, none run before
+    assert calls == {"curve": 12 - 2, "scale": 4, "die_at": None}
+    summary = records.read_stage(tmp_path / "results", "samplesize")["summary"]
+    assert (summary["fitted"], summary["resumed"]) == (12 - 2 + 4, 2)
+    for name in ("runs", "scale"):
+        a, b = (
+            pd.read_csv(declarations.artefact(r, "samplesize", name)) for r in (clean, tmp_path / "results")
+        )
+        timed = [c for c in a.columns if "seconds" in c or c.endswith("_us_per_sample")]
+        pd.testing.assert_frame_equal(a.drop(columns=timed), b.drop(columns=timed))
 
 
 WORKER_PROBE = """

@@ -14,6 +14,7 @@ from scipy.optimize import curve_fit
 from pipeline.labelling.dataset import Splits
 from pipeline.learning.decide import collides
 from pipeline.learning.estimators import NetClassifier
+from pipeline.learning.train import Task, run_task
 
 
 def power_law(n: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
@@ -56,6 +57,11 @@ def tasks(sizes, Ls, trials: int, common: dict) -> list[dict]:
     ]
 
 
+def task_name(task: dict) -> str:
+    """File name of one training's saved row."""
+    return f"n{task['n_train']}-L{task['L']}-trial{task['trial']}"
+
+
 def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dict) -> dict:
     """In a worker: one training on the first n_train pool rows, scored on train, test and validation."""
     n = task["n_train"]
@@ -90,6 +96,11 @@ def train_once(pool_q: np.ndarray, pool_y: np.ndarray, splits: Splits, task: dic
         | {f"{s}_accuracy": a for s, a in acc.items()}
         | {"fit_seconds": fit_s}
     )
+
+
+def scale_run(splits: Splits, task: Task) -> dict:
+    """In a worker: train's run of `task` (on every pool row), less its fitted model and curves."""
+    return {k: v for k, v in run_task(splits, task).items() if k not in ("fitted", "curves")}
 
 
 def runs_table(rows: list[dict]) -> pd.DataFrame:
