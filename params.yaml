@@ -2,7 +2,7 @@
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
 # (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores; resumable run by run). It cuts breadth, never convergence or repeats:
-# MLP0, MLP12 (paper), the random forest and the 1M-row checkers are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
+# MLP0, MLP12 (paper) and the random forest are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
 # `profiles:` at the bottom override only the keys that differ.
 
 robot:
@@ -81,7 +81,7 @@ export:
   cascade_fpr: 0.01       # the cascade's high threshold: the smallest whose validation false-positive rate has a one-sided upper bound at most this (above it the model answers "collision" without asking the exact checker)
   confidence: 0.95        # confidence of both bounds (on validation, where the threshold is chosen; the same bound is reported on test)
   pool:                   # checkers at the paper's scale: XGBoost's incumbent and the MLP with the fewest weights retrained on a fresh FCL-labelled pool
-    rows: 0               # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none: the 1M-row checkers (~40 minutes on 2 cores) are `make scale`'s
+    rows: 1000000         # balanced training rows (the paper's dataset: ~1.7M draws to label); 0 = none
     seed: 2               # seed of its samples (generate.seed: the main dataset's; samplesize.seed: its pool's)
 
 timing:
