@@ -71,11 +71,14 @@ class Built:
         ]
 
 
-def smoke_params(folder: Path, **execution) -> Path:
-    """The repository's params.yaml with the smoke profile pinned to the CPU and to trial budgets."""
+def smoke_params(folder: Path, nets: dict | None = None, **execution) -> Path:
+    """The repository's params.yaml with the smoke profile pinned to the CPU and to trial budgets (and
+    `nets` as its train.nets, where given)."""
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
     raw["execution"] |= {"device": "cpu", **execution}
     raw["profiles"]["smoke"]["search"]["walltime_s"] = None
+    if nets is not None:
+        raw["profiles"]["smoke"]["train"]["nets"] = nets
     path = folder / "params.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
@@ -533,10 +536,12 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     """A second run from scratch of the stages it compares (generate, search, train, synthetic), in another
     folder, on a Dask scheduler and workers running as separate processes (as on a cluster: nothing
     shared but the network), one worker killed in the middle of train (its nanny starts another, the
-    scheduler gives its task to a live one): the same searches and accuracies."""
+    scheduler gives its task to a live one): the same searches and accuracies. Of the PyTorch networks it
+    trains PT-MLP (both frequency modes): the 256-wide ones run the same engine, at most of train's cost."""
     from dask.distributed import Client
 
-    params = smoke_params(tmp_path, backend="dask", scheduler_address=dask_cluster)
+    nets = {"mlp_torch": ["fixed", "learned"]}
+    params = smoke_params(tmp_path, nets=nets, backend="dask", scheduler_address=dask_cluster)
     other = tmp_path / "results" / "smoke"
     run = subprocess.Popen(
         [*built.cmd(params), "train", "synthetic"],
@@ -580,7 +585,9 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     first, second = (
         pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other)
     )
-    pd.testing.assert_frame_equal(first, second)
+    left_out = first.model.str.startswith("NeRF")  # the 256-wide networks, not retrained on Dask
+    assert left_out.any() and not second.model.str.startswith("NeRF").any()
+    pd.testing.assert_frame_equal(first[~left_out].reset_index(drop=True), second)
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
     syn = [pd.read_csv(declarations.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
     pd.testing.assert_frame_equal(syn[0], syn[1])
