@@ -794,28 +794,36 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
 
 
 @pytest.mark.parametrize(
-    "profile,present,absent",
+    "profile,pool_rows,present,absent",
     [
         (
             "default",
-            ["`search.families` leaves out random_forest (", "`export.pool.rows` = 0"],
-            ["random forests"],
+            None,
+            ["`search.families` leaves out random_forest ("],
+            ["random forests", "export.pool"],
         ),
+        ("default", 0, ["`export.pool.rows` = 0"], []),
         (
             "scale",
+            None,
             ["`search.families.mlp` = none (", "leaves out lda, libsvm_svc, gaussian_nb"],
             ["export.pool"],
         ),
         (
             "paper",
+            None,
             ["random forests grow"],
             ["`search.families`", "= None", "export.pool", "`train.paper_arch"],
         ),
     ],
 )
-def test_the_scaling_list_names_each_profiles_cuts(profile, present, absent):
+def test_the_scaling_list_names_each_profiles_cuts(profile, pool_rows, present, absent):
     """The header's "Scaled from the paper" list from params.yaml's profiles: the scale profile searches no
-    MLP (its key reads "none"), the default searches no forest and retrains no 1M-row checker, and the
-    paper's protocol lists neither its own wall-clock budget nor its patience (both None) as cuts."""
-    items = "\n".join(header._scaled(load_params(ROOT / "params.yaml", profile)[1]))
+    MLP (its key reads "none", and its own 1M rows are no cut), the default searches no forest (and, without
+    its pool, retrains no 1M-row checker), and the paper's protocol lists neither its own wall-clock budget
+    nor its patience (both None) as cuts."""
+    resolved = load_params(ROOT / "params.yaml", profile)[1]
+    if pool_rows is not None:
+        resolved["export"]["pool"]["rows"] = pool_rows
+    items = "\n".join(header._scaled(resolved))
     assert all(p in items for p in present) and not any(a in items for a in absent), items
