@@ -51,6 +51,7 @@ search:
 
 train:
   repeats: 10             # trainings per (model, L), paired across L: repeat i of every L has seed i and the same rows (the paper's 10)
+  repeats_of: {}          # train's model names -> fewer repeats where `repeats` of them do not fit (the report's "Scaled from the paper" lists each); {} = every model trains `repeats`
   subsample: 0.9          # share of the training split each repeat draws without replacement, with its seed (then train.max_samples caps it), so that deterministic models vary between repeats too (paper: every row, 10 seeds)
   paper_architectures: [3]  # the paper's Table 1 MLPs ("MLP3 (paper)") trained beside the searched ones; [] = none. MLP3 (PT-MLP3's and the sample-size network); MLP12 (its best, 44 core-minutes of 10 repeats) is the scale profile's
   other_L: [0, 1, 3]      # L values the classical families (Table 4) train at, a part of encode.L with 0: no encoding, the smallest, and the search's (a forest's fit grows with L: 14 s at L = 0, 62 s at L = 3)

@@ -16,8 +16,8 @@ import numpy as np
 
 from pipeline.deployment.spheres import SphereChecker
 from pipeline.labelling.collision import SelfCollisionChecker
+from pipeline.labelling.metrics import rates
 from pipeline.labelling.robot import load_robot
-from pipeline.learning.metrics import rates
 
 
 def timings(check, q: np.ndarray, n_single: int, batch: int) -> tuple[float, float]:

@@ -169,9 +169,12 @@ def _command(args) -> int:
     if args.command == "compare":
         return _compare(args)
     if args.command == "robots":
+        from pipeline.report import robots
         from pipeline.studies import robots_study
 
-        robots_study.run(robots_study.load_study(args.file), args.params, args.root, args.jobs)
+        study = robots_study.load_study(args.file)
+        robots_study.run(study, args.params, args.root, args.jobs)
+        robots.write(study, args.root)
         return 0
     return _stages(args)
 

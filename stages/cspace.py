@@ -18,10 +18,10 @@ import pandas as pd
 from pipeline.engine import parallel
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
+from pipeline.labelling.metrics import rates
 from pipeline.learning import selection, train
 from pipeline.learning.decide import collides
 from pipeline.learning.encoding import positional_encoding
-from pipeline.learning.metrics import rates
 from pipeline.studies import cspace_map
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key

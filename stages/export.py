@@ -28,6 +28,7 @@ from pipeline.engine.atomic import write_json
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.splits import Splits, load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -58,9 +59,7 @@ OUTPUTS = {
 }
 
 
-def _export(
-    ctx: Context, jobs: list, data: dataset.Splits, n_jobs: int, desc: str, suffix: str
-) -> list[dict]:
+def _export(ctx: Context, jobs: list, data: Splits, n_jobs: int, desc: str, suffix: str) -> list[dict]:
     """Convert each job's model (or fit it on `data`'s training rows first) and write its ONNX model,
     TorchScript logit and card as <slug><suffix>; returns their exports.csv rows."""
     manifest = json.loads(ctx.input("generate", "manifest").read_text())
@@ -84,7 +83,7 @@ def _export(
     return rows
 
 
-def _pool(ctx: Context, scaled: list[train.Task], splits: dataset.Splits) -> tuple[list[dict], int]:
+def _pool(ctx: Context, scaled: list[train.Task], splits: Splits) -> tuple[list[dict], int]:
     """The `scaled` models fitted on a fresh pool of FCL-labelled rows and written; (their rows, draws)."""
     p, pr, g = ctx.params.export.pool, ctx.params.robot, ctx.params.generate
     path = ctx.input("generate", "manifest")
@@ -108,7 +107,7 @@ def run(ctx: Context) -> dict:
     incumbents = json.loads(ctx.input("search", "incumbents").read_text())
     tasks = train.tasks(ctx.params.train, grid, incumbents, ctx.params.execution.device)
     chosen = [t for t in tasks if t.repeat == 0 and t.L == cmp.loc[t.model].operating_L]
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         jobs = [(t, train.load_model(ctx.input("train", "models"), t.model, t.L)) for t in chosen]
         table = pd.DataFrame(_export(ctx, jobs, splits, n_jobs, "export", "")).sort_values("model")

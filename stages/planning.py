@@ -40,6 +40,7 @@ from pipeline.deployment import motion_planning, plan_summaries, planner_bench, 
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.splits import load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -94,7 +95,7 @@ def run(ctx: Context) -> dict:
     plans.to_csv(ctx.output("plans"), index=False)
     summary = plan_summaries.summarise_plans(plans).merge(edges, on="validator", how="left")
     summary.to_csv(ctx.output("planning"), index=False)
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     q0 = splits.theta["test"][splits.y["test"].astype(bool)][: p.repair.configs].astype(np.float64)
     mlp = LearnedChecker.load(onnx[light])
     models = [mlp] + ([LearnedChecker.load(onnx[differentiable])] if differentiable != light else [])

@@ -28,6 +28,7 @@ from pipeline.engine.atomic import write_json
 from pipeline.engine.errors import ConfigError
 from pipeline.labelling import dataset
 from pipeline.learning import names, selection, train
+from pipeline.learning.splits import load_splits
 from pipeline.studies import sample_size, statistics
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -114,7 +115,7 @@ def run(ctx: Context) -> dict:
         "device": ctx.params.execution.device,
     }
     tasks = sample_size.tasks(p.sizes, (0, best_L), p.trials, common)
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     big = dataclasses.replace(
         splits, theta={**splits.theta, "train": pool_q}, y={**splits.y, "train": pool_y}
     )
@@ -123,8 +124,7 @@ def run(ctx: Context) -> dict:
         rows, fitted = resumable.imap_saved(
             sample_size.train_once,
             tasks,
-            ctx.work / "curve",
-            sample_size.task_name,
+            lambda t: ctx.work / "curve" / f"{sample_size.task_name(t)}.json",
             n_jobs,
             "samplesize",
             pool_q,
@@ -134,8 +134,7 @@ def run(ctx: Context) -> dict:
         scaled, fitted_at_scale = resumable.imap_saved(
             sample_size.scale_run,
             scale,
-            ctx.work / "scale",
-            lambda t: t.key,
+            lambda t: ctx.work / "scale" / f"{t.key}.json",
             n_jobs,
             "samplesize at scale",
             big,

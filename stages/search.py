@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING
 
 from pipeline.engine import parallel
 from pipeline.engine.atomic import write_json
-from pipeline.labelling import dataset
 from pipeline.learning.search import backends
 from pipeline.learning.search.backends import Budget, MLPSchedule
 from pipeline.learning.search.spaces import paper_configuration
+from pipeline.learning.splits import Splits, load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -39,7 +39,7 @@ OUTPUTS = {
 }
 
 
-def _search(splits: dataset.Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
+def _search(splits: Splits, task: tuple[str, int], params, work: Path) -> backends.SearchResult:
     """One (family, L) search, in a worker. `work` holds only SMAC's scratch and its finished trials (for
     resuming a search killed midway); a worker on another host without the shared folder keeps them locally."""
     family, L = task
@@ -68,7 +68,7 @@ def run(ctx: Context) -> dict:
             paper_configuration(fam, L)  # a search L outside the paper's Table 1 fails now
     done = {t: ctx.work / "done" / f"{t[0]}-L{t[1]}" for t in tasks}
     todo = [t for t in tasks if not (done[t] / "incumbent.json").exists()]
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
         for res in parallel.imap(
             partial(_search, params=p, work=ctx.work), todo, min(n_jobs, len(todo) or 1), "search", splits

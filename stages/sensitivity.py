@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.splits import load_splits
 from pipeline.studies import sensitivity
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -38,7 +38,7 @@ def run(ctx: Context) -> dict:
     tasks = sensitivity.tasks(
         train.tasks(p, grid, incumbents, ctx.params.execution.device), chosen, s.repeats, s.factor, s.models
     )
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     rows, fitted = train.run_cached(tasks, splits, ctx, "sensitivity", keep_models=False)
     long = pd.DataFrame([{k: v for k, v in r.items() if k != "curves"} for r in rows])
     long.to_csv(ctx.output("runs"), index=False)

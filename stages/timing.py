@@ -42,6 +42,7 @@ from pipeline.deployment import decision
 from pipeline.deployment.card import POOL_SUFFIX
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.splits import load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -67,7 +68,7 @@ def run(ctx: Context) -> dict:
     """Time and score every checker (exported models, FCL's two paths on both models, sphere covers) into
     timing.csv, one process and one thread; returns the stage summary (with the machine) for stage.json."""
     p, pr, manifest = ctx.params.timing, ctx.params.robot, ctx.input("generate", "manifest")
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     q_test, y_test = splits.theta["test"].astype(np.float64), splits.y["test"].astype(bool)
     q = q_test[: p.n_configs]
     bot = dataset.labelled_robot(manifest, pr.urdf, pr.packages)

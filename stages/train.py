@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from pipeline.engine.atomic import link_or_copy, write_json
-from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.splits import load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.runner import Context
@@ -51,7 +51,7 @@ def run(ctx: Context) -> dict:
     tasks = train.tasks(p, grid, incumbents, ctx.params.execution.device)
     # Each run is cached by its own inputs (its task, the dataset, the code): adding an L or a model to
     # the params fits only the new runs, and a killed run keeps every finished one.
-    splits = dataset.load_splits(ctx.input("generate", "dataset"))
+    splits = load_splits(ctx.input("generate", "dataset"))
     rows, fitted = train.run_cached(tasks, splits, ctx, "train")
     write_json(ctx.output("curves"), {t.key: row.pop("curves") for t, row in zip(tasks, rows)})
     runs = pd.DataFrame(rows)

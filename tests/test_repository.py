@@ -10,6 +10,7 @@ against the files (and headings) it points at, and the README against its size b
 
 from __future__ import annotations
 
+import ast
 import os
 import re
 import shutil
@@ -327,3 +328,66 @@ def test_the_module_map_check_sees_a_missing_and_an_extra_module(tmp_path: Path)
     actual = python_modules(tmp_path)
     assert actual == {"pipeline/a.py", "pipeline/sub/b.py", "stages/s.py"}
     assert (actual - listed, listed - actual) == ({"pipeline/sub/b.py", "stages/s.py"}, {"pipeline/gone.py"})
+
+
+# The layers of pipeline/, lowest first: a module imports only its own layer and those below.
+LAYERS = ("engine", "labelling", "learning", "deployment", "studies", "report")
+# The one exception: the params' validation reads the family and architecture names from the registry,
+# whose modules import no model code at their top level (checked below), so `status` stays fast.
+REGISTRY = {"pipeline.learning.families", "pipeline.learning.paper_results"}
+MODEL_CODE = ("sklearn", "torch", "xgboost", "ConfigSpace", "smac", "onnx", "skl2onnx")
+
+
+def upward_imports(root: Path) -> list[str]:
+    """'module -> imported' for every import of a higher layer (the registry's exception aside)."""
+    rank = {layer: i for i, layer in enumerate(LAYERS)}
+    found = []
+    for f in sorted((root / "pipeline").rglob("*.py")):
+        layer = f.relative_to(root / "pipeline").parts[0]
+        if layer not in rank:
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for name in names:
+                parts = name.split(".")
+                if parts[0] == "pipeline" and len(parts) > 1 and rank.get(parts[1], -1) > rank[layer]:
+                    if not (layer == "engine" and name in REGISTRY):
+                        found.append(f"{f.relative_to(root).as_posix()} -> {name}")
+    return found
+
+
+def top_level_imports(path: Path) -> set[str]:
+    """The top-level packages a module imports at its top level (not inside a function)."""
+    found = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found.add(node.module.split(".")[0])
+    return found
+
+
+def test_no_layer_imports_one_above_it():
+    assert upward_imports(ROOT) == []
+    for module in REGISTRY:
+        heavy = top_level_imports(ROOT / (module.replace(".", "/") + ".py")) & set(MODEL_CODE)
+        assert not heavy, f"{module} imports model code at its top level: {sorted(heavy)}"
+
+
+def test_the_layer_check_sees_an_upward_import(tmp_path: Path):
+    for f, text in {
+        "pipeline/labelling/a.py": "from pipeline.learning import b\n",
+        "pipeline/learning/b.py": "from pipeline.labelling import a\n",
+        "pipeline/engine/config.py": "from pipeline.learning.families import X\nimport pipeline.report.c\n",
+    }.items():
+        (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / f).write_text(text)
+    assert upward_imports(tmp_path) == [
+        "pipeline/engine/config.py -> pipeline.report.c",
+        "pipeline/labelling/a.py -> pipeline.learning",
+    ]

@@ -13,6 +13,7 @@ from matplotlib.container import BarContainer
 from pipeline.deployment import motion_planning
 from pipeline.engine import declarations
 from pipeline.engine.errors import ConfigError
+from pipeline.report import robots as robots_report
 from pipeline.report.prose import prose
 from pipeline.studies import robots_study
 from tests.conftest import write_params
@@ -81,7 +82,7 @@ def test_gains_figure_plots_the_table(tmp_path, monkeypatch):
             "significant": [True, False, False, True, True, False],
         }
     )
-    robots_study.plot_gains(table, tmp_path / "gains.png")
+    robots_report.plot_gains(table, tmp_path / "gains.png")
     (fig,) = figures
     _check_gains_figure(fig, table)
     assert sum(t.get_text() == "*" for t in fig.axes[0].texts) == 3
@@ -103,6 +104,7 @@ def test_two_robots_through_train_and_the_gains_table(tmp_path, toy_urdf, chain7
     logs: list[str] = []
     figures = closed_figures(monkeypatch)
     robots_study.run(study, params_file, root, n_jobs=1, log=logs.append)
+    robots_report.write(study, root)
     table = pd.read_csv(root / "gains.csv")
     assert (
         list(table.robot) == ["toy", "toy", "chain7", "chain7"] and list(table.model) == ["MLP0", "LDA1"] * 2
@@ -168,13 +170,13 @@ def test_planning_table_sets_the_cascades_against_coal(tmp_path):
         ]
         pd.DataFrame(plans).to_csv(folder / "plans.csv", index=False)
     study = robots_study.StudyConfig(robots={"a": {}, "b": {}}, models=["MLP0"], planning=["a", "b"])
-    table = robots_study.planning(study, tmp_path)
+    table = robots_report.planning(study, tmp_path)
     coal, cascade = "coal precise (compiled), per state", "M cascade (coal), per state"  # their labels
     assert list(table.validator) == [coal, cascade] * 2 and list(table.robot) == ["a", "a", "b", "b"]
     fronted = table[table.kind == "learned + coal"]
     assert (fronted["speed-up over coal"] == 4.0).all() and (fronted["queries both solved"] == 2).all()
     assert (table[table.kind == "coal"]["speed-up over coal"] == 1.0).all()
-    text = "\n".join(prose("robots_planning", planning=robots_study._planning(table)))
+    text = "\n".join(prose("robots_planning", planning=robots_report._planning(table)))
     assert (
         f"a: {cascade}, 4.00x coal's median planning time over 2 queries both solved, success 67% against 100%"
         in text

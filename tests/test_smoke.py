@@ -34,6 +34,7 @@ from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning import train
+from pipeline.learning.splits import Splits, load_splits
 from tests.conftest import ROOT, run_to_end
 
 # one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
@@ -101,8 +102,8 @@ def built(tmp_path_factory) -> Built:
 
 
 @pytest.fixture(scope="module")
-def splits(built) -> dataset.Splits:
-    return dataset.load_splits(declarations.artefact(built.root, "generate", "dataset"))
+def splits(built) -> Splits:
+    return load_splits(declarations.artefact(built.root, "generate", "dataset"))
 
 
 @pytest.fixture(scope="module")

@@ -125,7 +125,7 @@ def test_power_law_fit_at_its_bounds_and_failing():
 def test_rates_against_counts_by_hand():
     """metrics.rates against a loop over the rows: FN = collisions called free / collisions, FP = free
     configurations called colliding / free ones; NaN where a class is absent."""
-    from pipeline.learning.metrics import rates
+    from pipeline.labelling.metrics import rates
 
     rng = np.random.default_rng(5)
     truth, pred = rng.random(500) < 0.3, rng.random(500) < 0.6

@@ -10,11 +10,11 @@ import pytest
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.svm import SVC
 
-from pipeline.labelling.dataset import Splits
 from pipeline.learning import train
 from pipeline.learning.decide import collides
 from pipeline.learning.families import Engine
 from pipeline.learning.search.spaces import paper_configuration
+from pipeline.learning.splits import Splits
 
 ENGINE = Engine(holdout=0.1, checks_per_epoch=4, patience=2, decays=1, max_epochs=3, mlp_batch_size=None)
 
@@ -82,3 +82,23 @@ def test_the_task_list_carries_the_subsample(subsample):
     incumbents = [{"family": "lda", "L": 1, "config": {}}]
     tasks = train.tasks(p, [0, 1], incumbents)
     assert tasks and all(t.subsample == subsample for t in tasks)
+
+
+def test_repeats_of_trains_fewer_repeats_of_the_models_it_names_and_rejects_an_unknown_one():
+    """train.repeats_of: MLP3 (paper) trains 2 repeats at every L (seeds 0 and 1, the other models'
+    first two), every other model train.repeats; a name that is not trained fails naming the key."""
+    from pipeline.engine.config import load_params
+    from pipeline.engine.errors import ConfigError
+
+    params, _ = load_params(Path(__file__).parents[1] / "params.yaml", "smoke")
+    p = params.train.model_copy(update={"repeats": 3, "repeats_of": {"MLP3 (paper)": 2}})
+    tasks = train.tasks(p, [0, 1], [{"family": "lda", "L": 1, "config": {}}])
+    repeats = {(t.model, t.L): [] for t in tasks}
+    for t in tasks:
+        repeats[t.model, t.L].append((t.repeat, t.seed))
+    assert repeats[("MLP3 (paper)", 0)] == repeats[("MLP3 (paper)", 1)] == [(0, 0), (1, 1)]
+    others = {k: v for k, v in repeats.items() if k[0] != "MLP3 (paper)"}
+    assert others and all(v == [(0, 0), (1, 1), (2, 2)] for v in others.values())
+    bad = p.model_copy(update={"repeats_of": {"MLP12 (paper)": 3}})
+    with pytest.raises(ConfigError, match=r"train\.repeats_of: \['MLP12 \(paper\)'\]"):
+        train.tasks(bad, [0, 1], [])

@@ -23,7 +23,7 @@ from pipeline.deployment.card import CARD_SUFFIX, POOL_SUFFIX
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset, fast_exact, robot
-from pipeline.learning.metrics import rates
+from pipeline.labelling.metrics import rates
 
 if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
     from pipeline.engine.config import TimingParams

@@ -11,16 +11,17 @@ import numpy as np
 import pandas as pd
 
 from pipeline.deployment import compiled, logit_module, onnx_graph, thresholds
-from pipeline.labelling import dataset
+from pipeline.labelling.metrics import rates
 from pipeline.learning import encoding, selection, train
 from pipeline.learning.decide import THRESHOLD
-from pipeline.learning.metrics import rates
+from pipeline.learning.families import FAMILIES
+from pipeline.learning.splits import Splits
 
 if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
     from pipeline.engine.config import ExportParams, RobotParams
 
 
-def convert(splits: dataset.Splits, job: tuple[train.Task, object | None]) -> dict:
+def convert(splits: Splits, job: tuple[train.Task, object | None]) -> dict:
     """In a worker: convert the task's fitted model (or fit it, given None), and score both the ONNX
     model and the in-memory one."""
     import onnxruntime as ort
@@ -168,10 +169,13 @@ def describe(
 
 
 def pool_models(chosen: list[train.Task], dof: int) -> list[train.Task]:
-    """The checkers retrained at scale: XGBoost's incumbent, and the MLP with the fewest weights."""
-    boosters = [t for t in chosen if t.family == "xgboost"]
-    light = selection.lightest_mlp({t.model: (dict(t.config), t.L, dof) for t in chosen if t.family == "mlp"})
-    return boosters[:1] + [t for t in chosen if t.model == light]
+    """The checkers retrained at scale: the first incumbent of a pool family (XGBoost's), and the layered
+    MLP with the fewest weights."""
+    pooled = [t for t in chosen if FAMILIES[t.family].pool]
+    light = selection.lightest_mlp(
+        {t.model: (dict(t.config), t.L, dof) for t in chosen if FAMILIES[t.family].layered}
+    )
+    return pooled[:1] + [t for t in chosen if t.model == light]
 
 
 def pool_table(table: pd.DataFrame, pool_rows: list[dict], draws: int) -> pd.DataFrame:

@@ -57,9 +57,8 @@ def optimise_path(
     for it in range(1, iterations + 1):  # noqa: B007 (read after the loop: the steps taken)
         d, pts = dense(inner)
         z = logit(d)
-        if (
-            float(z.detach()[1:-1].max()) < target
-        ):  # the fixed start and goal cannot move: judged by FCL alone
+        # the fixed start and goal cannot move: judged by FCL alone
+        if float(z.detach()[1:-1].max()) < target:
             break
         # a sharp softplus: states well below the target cost (almost) nothing, as CHOMP's obstacle
         # cost vanishes beyond its margin, so only the colliding stretch is pushed

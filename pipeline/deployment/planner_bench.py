@@ -18,6 +18,7 @@ from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine.errors import PipelineError
 from pipeline.labelling import fast_exact
 from pipeline.learning import selection
+from pipeline.learning.families import FAMILIES
 
 if TYPE_CHECKING:  # type-only: keeps the config out of this module's code key
     from pipeline.engine.config import PlanningParams
@@ -37,7 +38,11 @@ def choose_models(
     run to run. The MLP also has a gradient: repair and trajectory optimisation use it, and repair also
     the third."""
     light = selection.lightest_mlp(
-        {m: (c["config"], c["L"], len(c["joints"])) for m, c in cards.items() if c["family"] == "mlp"}
+        {
+            m: (c["config"], c["L"], len(c["joints"]))
+            for m, c in cards.items()
+            if FAMILIES[c["family"]].layered
+        }
     )
     if light is None:
         raise PipelineError(

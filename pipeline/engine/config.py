@@ -189,6 +189,8 @@ class TrainParams(_Section):
     classical families, PyTorch networks and their frequency modes), row caps and optimiser settings."""
 
     repeats: int = Field(gt=0)
+    # train's model names -> fewer repeats where `repeats` of them do not fit (the report lists each)
+    repeats_of: dict[str, Annotated[int, Field(ge=2)]] = {}
     # share of the training split each repeat draws (its seed's rows, the same at every L)
     subsample: float = Field(gt=0, le=1)
     # search L values of the paper's own configurations (families with one: the MLP's Table 1)

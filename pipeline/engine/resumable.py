@@ -23,20 +23,26 @@ def _tagged(fn: Callable[..., dict], *args: Any) -> tuple[int, dict]:
 def imap_saved(
     fn: Callable[..., dict],
     tasks: list[Any],
-    folder: Path,
-    name: Callable[[Any], str],
+    path: Callable[[Any], Path],
     n_jobs: int,
     desc: str,
     *shared: Any,
+    first: Callable[[Any], Any] | None = None,
+    keep: Callable[[Any, dict], dict] | None = None,
 ) -> tuple[list[dict], int]:
-    """fn(*shared, task) for every task without a finished file folder/<name(task)>.json, each row written
+    """fn(*shared, task) for every task without a finished file path(task) (a .json), each row written
     atomically as it finishes (JSON-able rows only); returns (every task's row in task order, rows
-    computed now)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = [folder / f"{name(t)}.json" for t in tasks]
+    computed now). `first`: a sort key of the tasks to start first (the longest, so that no straggler
+    starts last); `keep(task, row)`: run on the driver before the row is written, it saves what is not
+    JSON beside it and returns the row to write (the row comes last, so its file marks a finished task)."""
+    paths = [path(t) for t in tasks]
     if len(set(paths)) != len(paths):
         raise ValueError(f"{desc}: two tasks share a file name")
+    for folder in {p.parent for p in paths}:
+        folder.mkdir(parents=True, exist_ok=True)
     todo = [(i, t) for i, (t, p) in enumerate(zip(tasks, paths)) if not p.exists()]
+    if first is not None:
+        todo.sort(key=lambda it: first(it[1]))
     for i, row in parallel.imap(functools.partial(_tagged, fn), todo, n_jobs, desc, *shared):
-        write_json(paths[i], row)
+        write_json(paths[i], row if keep is None else keep(tasks[i], row))
     return [json.loads(p.read_text()) for p in paths], len(todo)

@@ -15,10 +15,9 @@ from tqdm.auto import tqdm
 
 from pipeline.engine.atomic import replacing
 from pipeline.engine.errors import RobotError
+from pipeline.labelling import metrics
 from pipeline.labelling.collision import AllowedCollisionMatrix, SelfCollisionChecker
 from pipeline.labelling.robot import Robot, load_robot
-from pipeline.learning import metrics
-from pipeline.learning.encoding import positional_encoding
 
 SPLITS = ("train", "test", "validation")
 LABEL_COLUMNS = ("collision", "collision_simplified", "split")
@@ -244,25 +243,6 @@ def manifest(
     }
 
 
-@dataclass(frozen=True, eq=False)
-class Splits:
-    """Raw joint angles and labels of every split: what a worker gets instead of a path, so workers need
-    no shared filesystem (joblib memory-maps it for local processes and scatters it once on Dask).
-    Encoding happens where the data is used: the raw angles are small at any L."""
-
-    theta: dict[str, np.ndarray]  # split -> (n, dof) radians, rows already shuffled
-    y: dict[str, np.ndarray]  # split -> (n,) bool, True = collision
-
-    def encoded(
-        self, split: str, L: int, max_rows: int | None = None, dtype: type = np.float32
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(X encoded at L, y) of one split; the first `max_rows` rows when given (rows are shuffled, so
-        that is a uniform, still balanced-in-expectation subsample). float32 halves memory at the paper's
-        size; networks that encode inside take raw float64 angles (L = 0)."""
-        theta, y = self.theta[split][:max_rows], self.y[split][:max_rows]
-        return positional_encoding(theta, L, dtype=dtype), y
-
-
 def labelled_pool(
     manifest: Path,
     robot: Robot,
@@ -298,14 +278,3 @@ def labels_checker(manifest: Path, robot: Robot, geometry: str) -> SelfCollision
     were made with, so its answers are comparable with those labels."""
     acm = json.loads(manifest.read_text())["allowed_collision_matrix"][geometry]
     return SelfCollisionChecker(robot, geometry, AllowedCollisionMatrix.from_json(acm))
-
-
-def load_splits(dataset: Path) -> Splits:
-    """The train / validation / test joint angles and precise labels of a generate dataset file."""
-    df = pd.read_parquet(dataset)
-    joints = joint_columns(df)
-    parts = {s: df[df["split"] == s] for s in SPLITS}
-    return Splits(
-        {s: p[joints].to_numpy() for s, p in parts.items()},
-        {s: p["collision"].to_numpy() for s, p in parts.items()},
-    )

@@ -54,15 +54,19 @@ class NetClassifier(ClassifierMixin, BaseEstimator):
         holdout: float = 0.1,
         device: str = "cpu",
     ):
-        self.net, self.L, self.frequencies, self.epochs = net, L, frequencies, epochs
-        self.batch_size, self.learning_rate, self.seed, self.threads = (
-            batch_size,
-            learning_rate,
-            seed,
-            threads,
-        )
-        self.patience, self.checks_per_epoch, self.decays = patience, checks_per_epoch, decays
-        self.holdout, self.device = holdout, device
+        self.net = net
+        self.L = L
+        self.frequencies = frequencies
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.seed = seed
+        self.threads = threads
+        self.patience = patience
+        self.checks_per_epoch = checks_per_epoch
+        self.decays = decays
+        self.holdout = holdout
+        self.device = device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "NetClassifier":
         """X (n, dof) raw joint angles, y (n,) two classes (collision the second, as np.unique orders them)."""
@@ -161,15 +165,19 @@ class TorchMLP(ClassifierMixin, BaseEstimator):
         threads: int = 1,
         device: str = "cpu",
     ):
-        self.hidden_layer_sizes, self.activation, self.alpha, self.learning_rate_init = (
-            hidden_layer_sizes,
-            activation,
-            alpha,
-            learning_rate_init,
-        )
-        self.batch_size, self.epochs, self.patience = batch_size, epochs, patience
-        self.checks_per_epoch, self.decays, self.holdout = checks_per_epoch, decays, holdout
-        self.seed, self.threads, self.device = seed, threads, device
+        self.hidden_layer_sizes = hidden_layer_sizes
+        self.activation = activation
+        self.alpha = alpha
+        self.learning_rate_init = learning_rate_init
+        self.batch_size = batch_size
+        self.epochs = epochs
+        self.patience = patience
+        self.checks_per_epoch = checks_per_epoch
+        self.decays = decays
+        self.holdout = holdout
+        self.seed = seed
+        self.threads = threads
+        self.device = device
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "TorchMLP":
         """X (n, n_features) rows as the Pipeline's earlier steps give them, y (n,) 0/1 labels

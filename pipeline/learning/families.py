@@ -62,10 +62,10 @@ class Fit:
     engine: Engine | None = None  # the train stage's PyTorch engine; None: the search's scikit-learn MLP
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Family:
     """One registry entry: names, search space, estimator builder, auto-sklearn name, the paper's
-    configuration, and how the train stage and the report treat the family."""
+    configuration, and how the train stage, the export, the planner and the report treat the family."""
 
     name: str  # params and file name, e.g. 'gradient_boosting'
     short: str  # model name prefix, e.g. 'GB' (GB3: the GB found at L = 3)
@@ -75,13 +75,19 @@ class Family:
     autosklearn: str | None  # auto-sklearn 0.15's classifier name; None: not in auto-sklearn 0.15
     seeded: bool  # its fit depends on the seed (False: its repeats differ only in their training rows)
     slow: bool  # trained first so that no straggler starts last
-    # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table
-    # 3)
+    # the report table of its rows: 'mlp' (the paper's Tables 1-2), 'other' (its Table 4), 'nets' (its Table 3)
     table: str
     unbounded: bool = False  # its fit has no iteration cap, so a search trial needs a time cap
     # a PyTorch network that reads raw joint angles and encodes them itself (fixed or learned frequencies)
     encodes: bool = False
     paper: Callable[[int], dict] | None = None  # the paper's classifier hyperparameters for a search L
+    # Roles (each read where it is used, never by family name):
+    # configurations of layers x nodes whose weights selection.lightest_mlp counts: the lightest exported one
+    # is the planner's MLP and one of the export pool's checkers
+    layered: bool = False
+    pool: bool = False  # its incumbent is retrained on the export pool as a checker at the paper's scale
+    boosted: bool = False  # boosted trees: set beside the paper's best classical model, its gradient boosting
+    table_1: bool = False  # a network whose body is the paper's Table 1 MLP of train.net_mlp (PT-MLP3)
 
 
 def _f(name, lo, hi, default, log=False):
@@ -125,17 +131,16 @@ def _mlp_space():
 
 def _mlp(c, fit: Fit):
     hidden = (int(c["num_nodes_per_layer"]),) * int(c["hidden_layer_depth"])
-    if (
-        fit.engine is not None
-    ):  # the same configuration in the PyTorch engine (its early_stopping is the engine's held-out rule)
+    # the train stage: the same configuration in the PyTorch engine (its early_stopping is the engine's rule)
+    if fit.engine is not None:
         from pipeline.learning.estimators import TorchMLP
 
         e = fit.engine
         return TorchMLP(
-            hidden,
-            c["activation"],
-            c["alpha"],
-            c["learning_rate_init"],
+            hidden_layer_sizes=hidden,
+            activation=c["activation"],
+            alpha=c["alpha"],
+            learning_rate_init=c["learning_rate_init"],
             batch_size=e.mlp_batch_size,
             epochs=e.max_epochs,
             patience=e.patience,
@@ -337,9 +342,8 @@ def _xgb_space():
 
 
 def _xgb(c, fit: Fit):
-    from xgboost import (
-        XGBClassifier,  # imported here: xgboost is slow to import and only this family needs it
-    )
+    # imported here: xgboost is slow to import and only this family needs it
+    from xgboost import XGBClassifier
 
     return XGBClassifier(
         n_estimators=int(c["n_estimators"]),
@@ -381,63 +385,116 @@ def _net(c, fit: Fit):
 FAMILIES: dict[str, Family] = {
     f.name: f
     for f in (
-        Family("mlp", "MLP", _mlp_space, _mlp, "mlp", seeded=True, slow=True, table="mlp", paper=_mlp_paper),
-        Family("lda", "LDA", _lda_space, _lda, "lda", seeded=False, slow=False, table="other"),
-        # no hyperparameters
         Family(
-            "gaussian_nb",
-            "GNB",
-            list,
-            _gnb,
-            "gaussian_nb",
+            name="mlp",
+            short="MLP",
+            space=_mlp_space,
+            build=_mlp,
+            autosklearn="mlp",
+            seeded=True,
+            slow=True,
+            table="mlp",
+            paper=_mlp_paper,
+            layered=True,
+        ),
+        Family(
+            name="lda",
+            short="LDA",
+            space=_lda_space,
+            build=_lda,
+            autosklearn="lda",
             seeded=False,
             slow=False,
             table="other",
         ),
-        Family("random_forest", "RF", _rf_space, _rf, "random_forest", seeded=True, slow=True, table="other"),
         Family(
-            "k_nearest_neighbors",
-            "KNN",
-            _knn_space,
-            _knn,
-            "k_nearest_neighbors",
+            name="gaussian_nb",
+            short="GNB",
+            space=list,
+            build=_gnb,
+            autosklearn="gaussian_nb",
             seeded=False,
             slow=False,
             table="other",
         ),
-        # libsvm max_iter=-1
         Family(
-            "libsvm_svc",
-            "SVM",
-            _svc_space,
-            _svc,
-            "libsvm_svc",
+            name="random_forest",
+            short="RF",
+            space=_rf_space,
+            build=_rf,
+            autosklearn="random_forest",
+            seeded=True,
+            slow=True,
+            table="other",
+        ),
+        Family(
+            name="k_nearest_neighbors",
+            short="KNN",
+            space=_knn_space,
+            build=_knn,
+            autosklearn="k_nearest_neighbors",
+            seeded=False,
+            slow=False,
+            table="other",
+        ),
+        # libsvm's fit has no iteration cap (max_iter=-1)
+        Family(
+            name="libsvm_svc",
+            short="SVM",
+            space=_svc_space,
+            build=_svc,
+            autosklearn="libsvm_svc",
             seeded=False,
             slow=True,
             table="other",
             unbounded=True,
         ),
-        # seed matters only with early stopping
+        # its seed matters only with early stopping
         Family(
-            "gradient_boosting",
-            "GB",
-            _gb_space,
-            _gb,
-            "gradient_boosting",
+            name="gradient_boosting",
+            short="GB",
+            space=_gb_space,
+            build=_gb,
+            autosklearn="gradient_boosting",
             seeded=True,
             slow=False,
             table="other",
+            boosted=True,
         ),
-        Family("xgboost", "XGB", _xgb_space, _xgb, None, seeded=True, slow=False, table="other"),
-        # PyTorch networks (pipeline.learning.encoding_layer), trained at the paper's fixed architectures
-        # the original NeRF
-        Family("nerf", "NeRF", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
-        Family("nerf_mlp", "NeRF_MLP", None, _net, None, seeded=True, slow=True, table="nets", encodes=True),
         Family(
-            "nerf_mlp_bn", "NeRF_MLP+BN", None, _net, None, seeded=True, slow=True, table="nets", encodes=True
+            name="xgboost",
+            short="XGB",
+            space=_xgb_space,
+            build=_xgb,
+            autosklearn=None,
+            seeded=True,
+            slow=False,
+            table="other",
+            boosted=True,
+            pool=True,
         ),
-        # a Table 1 MLP in PyTorch: PT-MLP3
-        Family("mlp_torch", "PT-MLP", None, _net, None, seeded=True, slow=False, table="nets", encodes=True),
+        # PyTorch networks (pipeline.learning.encoding_layer) at the paper's fixed architectures: the original
+        # NeRF, its MLP, the MLP with batch normalisation, and a Table 1 MLP in PyTorch (PT-MLP3)
+        *(
+            Family(
+                name=name,
+                short=short,
+                space=None,
+                build=_net,
+                autosklearn=None,
+                seeded=True,
+                slow=slow,
+                table="nets",
+                encodes=True,
+                table_1=table_1,
+            )
+            for name, short, slow, table_1 in (
+                ("nerf", "NeRF", True, False),
+                ("nerf_mlp", "NeRF_MLP", True, False),
+                ("nerf_mlp_bn", "NeRF_MLP+BN", True, False),
+                ("mlp_torch", "PT-MLP", False, True),
+            )
+        ),
     )
 }
 

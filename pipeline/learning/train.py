@@ -3,7 +3,6 @@ one run on the validation split (where every choice is made) and the test split 
 
 from __future__ import annotations
 
-import json
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -13,17 +12,18 @@ from typing import TYPE_CHECKING, Any
 import joblib
 import numpy as np
 
-from pipeline.engine import parallel
-from pipeline.engine.atomic import replacing, write_json
-from pipeline.labelling.dataset import Splits
+from pipeline.engine import parallel, resumable
+from pipeline.engine.atomic import replacing
+from pipeline.engine.errors import ConfigError
+from pipeline.labelling.metrics import rates
 from pipeline.learning.decide import collides
 from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.families import FAMILIES, Engine
 from pipeline.learning.families import family as family_of
-from pipeline.learning.metrics import rates
 from pipeline.learning.names import model_name, run_key, slug  # noqa: F401  (slug: train.slug for the stages)
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import paper_configuration
+from pipeline.learning.splits import Splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
     from pipeline.engine.config import TrainParams
@@ -73,7 +73,7 @@ def engine(p: TrainParams, device: str = "cpu") -> Engine:
 def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str = "cpu") -> list[Task]:
     """Every training run of the train stage: each MLP incumbent and each of the paper's Table 1 MLPs at
     every L of the grid, the other incumbents at every L of other_L, each network with each frequency mode at
-    every L of net_L, `repeats` times."""
+    every L of net_L, `repeats` times (`repeats_of` of the models it names)."""
     settings = engine(p, device)
     # (family, architecture, search L, configuration, L grid)
     other = [L for L in grid if L in p.other_L]
@@ -94,7 +94,7 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str =
         for L in p.paper_architectures
     ]
     for net, modes in p.nets.items():
-        search_L = p.net_mlp if net == "mlp_torch" else None  # PT-MLP3 is the paper's MLP3
+        search_L = p.net_mlp if FAMILIES[net].table_1 else None  # PT-MLP3's body is the paper's MLP3
         for mode in modes:
             config = {
                 "net": net if search_L is None else f"mlp{search_L}",
@@ -103,9 +103,14 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str =
                 "learning_rate": p.net_learning_rate,
             }
             configs.append((net, "paper", search_L, config, p.net_L))
+    named = [(model_name(f, s, a, c.get("frequencies", "fixed")), f, a, s, c, g) for f, a, s, c, g in configs]
+    trained = sorted({m for m, *_ in named})
+    unknown = sorted(set(p.repeats_of) - set(trained))
+    if unknown:
+        raise ConfigError(f"train.repeats_of: {unknown} are not trained models; trained: {trained}")
     return [
         Task(
-            model=model_name(family, search_L, architecture, config.get("frequencies", "fixed")),
+            model=model,
             family=family,
             architecture=architecture,
             search_L=search_L,
@@ -118,9 +123,9 @@ def tasks(p: TrainParams, grid: list[int], incumbents: list[dict], device: str =
             engine=settings,
             frequencies=config.get("frequencies", "fixed"),
         )
-        for family, architecture, search_L, config, L_grid in configs
+        for model, family, architecture, search_L, config, L_grid in named
         for L in L_grid
-        for r in range(p.repeats)
+        for r in range(p.repeats_of.get(model, p.repeats))
     ]
 
 
@@ -221,29 +226,39 @@ def unit_file(ctx: Context, task: Task) -> Path:
     return ctx.units / f"{task.key}-{ctx.unit_key(asdict(task), ('generate',))[:16]}"
 
 
+def _longest_first(task: Task) -> tuple:
+    """Sort key: networks, then the slow families (MLPs, forests), each from the largest L, so that no
+    straggler starts last; networks first of all: loky takes a worker's memory baseline after its first
+    task, so torch's ~300 MB must be in it, or loky restarts the worker as leaking."""
+    f = FAMILIES[task.family]
+    return (not f.encodes, not f.slow, -task.L)
+
+
 def run_cached(
     tasks: list[Task], splits: Splits, ctx: Context, desc: str, keep_models: bool = True
 ) -> tuple[list[dict], int]:
     """Every task's run_task row, in task order, fitting only those without a finished unit (unit_file)
-    and saving each as it finishes, so a killed run keeps every finished one; with `keep_models`, repeat
-    0's fitted model too. Returns (rows, runs fitted now)."""
-    ctx.units.mkdir(parents=True, exist_ok=True)
-    todo = [t for t in tasks if not unit_file(ctx, t).with_suffix(".json").exists()]
-    # Longest first (networks, MLPs and forests at large L) so that no straggler starts last; networks
-    # first of all: loky takes a worker's memory baseline after its first task, so torch's ~300 MB must
-    # be in it, or loky restarts the worker as leaking.
-    todo.sort(key=lambda t: (not FAMILIES[t.family].encodes, not FAMILIES[t.family].slow, -t.L))
-    by_key = {t.key: t for t in todo}
+    and saving each as it finishes (resumable.imap_saved), so a killed run keeps every finished one; with
+    `keep_models`, repeat 0's fitted model too. Returns (rows, runs fitted now)."""
+
+    def keep(task: Task, row: dict) -> dict:
+        fitted = row.pop("fitted", None)
+        if fitted is not None and keep_models:
+            with replacing(unit_file(ctx, task).with_suffix(".joblib")) as tmp:
+                joblib.dump(fitted, tmp)
+        return row
+
     with parallel.backend(ctx.params.execution, ctx.n_jobs) as n_jobs:
-        for row in parallel.imap(run_task, todo, n_jobs, desc, splits):  # in any order
-            path = unit_file(ctx, by_key[run_key(row["model"], row["L"], row["repeat"])])
-            fitted = row.pop("fitted", None)
-            if fitted is not None and keep_models:
-                with replacing(path.with_suffix(".joblib")) as tmp:
-                    joblib.dump(fitted, tmp)
-            # here, not in the worker; atomic, and after the model: a killed run keeps every finished repeat
-            write_json(path.with_suffix(".json"), row)
-    return [json.loads(unit_file(ctx, t).with_suffix(".json").read_text()) for t in tasks], len(todo)
+        return resumable.imap_saved(
+            run_task,
+            tasks,
+            lambda t: unit_file(ctx, t).with_suffix(".json"),
+            n_jobs,
+            desc,
+            splits,
+            first=_longest_first,
+            keep=keep,
+        )
 
 
 def model_path(models: Path, model: str, L: int) -> Path:
@@ -253,8 +268,6 @@ def model_path(models: Path, model: str, L: int) -> Path:
 
 def load_model(models: Path, model: str, L: int):
     """Repeat 0's fitted model at L, as train scored it (so export and cspace do not refit)."""
-    import joblib
-
     path = model_path(models, model, L)
     if not path.exists():
         raise FileNotFoundError(

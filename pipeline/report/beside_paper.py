@@ -10,17 +10,13 @@ import pandas as pd
 from scipy import stats
 
 from pipeline.learning import paper_results as paper
+from pipeline.learning.families import FAMILIES
 from pipeline.learning.paper_results import PROTOCOL
 from pipeline.report.common import Render, Study
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 TARGET_POINTS = 0.5  # the reproduction target: each arm within this many points of the paper's number
-# our boosted trees, beside the paper's best classical model (its GB)
-BOOSTED = (
-    "gradient_boosting",
-    "xgboost",
-)
 
 
 def counterpart(record) -> tuple[float, float, int] | None:
@@ -30,7 +26,7 @@ def counterpart(record) -> tuple[float, float, int] | None:
         row = paper.COMPARISON_MLP.get(statistics.base_name(record)) or paper.COMPARISON_NETS.get(
             record.model
         )
-    elif record.family in BOOSTED:
+    elif FAMILIES[record.family].boosted:
         row = paper.COMPARISON_OTHER["gradient_boosting"]
     else:
         row = None

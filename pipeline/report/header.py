@@ -33,6 +33,10 @@ def _scaled(resolved: dict) -> list[str]:
         f"`train.max_samples.{f}` = {n} training rows (paper: all)"
         for f, n in resolved["train"]["max_samples"].items()
     ]
+    out += [
+        f"`train.repeats_of`: {m} trains {n} repeats (paper: {paper_results.PROTOCOL['train.repeats']})"
+        for m, n in resolved["train"]["repeats_of"].items()
+    ]
     table_three = {f.name: model_name(f.name, None, "paper") for f in FAMILIES.values() if f.table == "nets"}
     table_three = {f: m for f, m in table_three.items() if m in paper_results.COMPARISON_NETS}
     left_out = [m for f, m in table_three.items() if f not in resolved["train"]["nets"]]

@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pipeline.learning import names
+from pipeline.learning.families import FAMILIES
 from pipeline.report.common import Render, Study
 
 
@@ -44,9 +45,10 @@ def plot_loss_curves(panels: list[tuple[str, dict[str, np.ndarray]]], path) -> N
 def _robot_panel(study: Study) -> tuple[str, dict[str, np.ndarray]] | None:
     """The robot's panel from train's curves: PT-MLP (fixed frequencies) at L = 0 and report.loss_L."""
     t, L = study.ctx.params.train, study.ctx.params.report.loss_L
-    if "fixed" not in t.nets.get("mlp_torch", []):
+    net = next((n for n, modes in t.nets.items() if FAMILIES[n].table_1 and "fixed" in modes), None)
+    if net is None:
         return None
-    model = names.model_name("mlp_torch", t.net_mlp)
+    model = names.model_name(net, t.net_mlp)
     runs = {
         label: [study.curves[names.run_key(model, l, r)]["loss"] for r in range(t.repeats)]
         for label, l in (("raw (L = 0)", 0), (f"encoded (L = {L})", L))

@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import curve_fit
 
-from pipeline.labelling.dataset import Splits
 from pipeline.learning.decide import collides
 from pipeline.learning.estimators import NetClassifier
+from pipeline.learning.splits import Splits
 from pipeline.learning.train import Task, run_task
 
 
