@@ -28,6 +28,7 @@ from pipeline.engine.atomic import write_json
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset
 from pipeline.learning import selection, train
+from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -70,7 +71,7 @@ def _export(ctx: Context, jobs: list, data: Splits, n_jobs: int, desc: str, suff
         if "skipped" in res:
             rows.append({"model": task.model, "L": task.L, "skipped": res["skipped"]})
             continue
-        stem, training = train.slug(task.model) + suffix, len(train.training_split(data, task)[1])
+        stem, training = slug(task.model) + suffix, len(train.training_split(data, task)[1])
         card, row = packaging.describe(
             res, y, training, manifest, ctx.params.robot, ctx.params.export, versions
         )

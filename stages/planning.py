@@ -39,7 +39,8 @@ import pandas as pd
 from pipeline.deployment import motion_planning, plan_summaries, planner_bench, repairs
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.labelling import dataset
-from pipeline.learning import selection, train
+from pipeline.learning import selection
+from pipeline.learning.names import slug
 from pipeline.learning.splits import load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -71,8 +72,8 @@ def run(ctx: Context) -> dict:
     bot = dataset.labelled_robot(manifest, pr.urdf, pr.packages)
     exported = pd.read_csv(ctx.input("export", "exports"))
     exported = exported[exported.skipped.isna()]
-    cards = {m: json.loads(ctx.input("export", "card", train.slug(m)).read_text()) for m in exported.model}
-    onnx = {m: ctx.input("export", "checker", train.slug(m)) for m in exported.model}
+    cards = {m: json.loads(ctx.input("export", "card", slug(m)).read_text()) for m in exported.model}
+    onnx = {m: ctx.input("export", "checker", slug(m)) for m in exported.model}
     light, best, differentiable = planner_bench.choose_models(
         exported, cards, selection.read(ctx.input("train", "selection"))
     )

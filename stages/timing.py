@@ -41,7 +41,8 @@ import pandas as pd
 from pipeline.deployment import decision
 from pipeline.deployment.card import POOL_SUFFIX
 from pipeline.labelling import dataset
-from pipeline.learning import selection, train
+from pipeline.learning import selection
+from pipeline.learning.names import slug
 from pipeline.learning.splits import load_splits
 
 if TYPE_CHECKING:  # type-only: keeps the runner and the config out of this module's code key
@@ -74,19 +75,19 @@ def run(ctx: Context) -> dict:
     bot = dataset.labelled_robot(manifest, pr.urdf, pr.packages)
     listed = pd.read_csv(ctx.input("export", "exports"))
     exported = listed.model[listed.skipped.isna()]
-    stems = [train.slug(m) for m in exported]
+    stems = [slug(m) for m in exported]
     pool = ctx.input("export", "pool")
     if pool.exists():
-        stems += [train.slug(m) + POOL_SUFFIX for m in pd.read_csv(pool).model.unique()]
+        stems += [slug(m) + POOL_SUFFIX for m in pd.read_csv(pool).model.unique()]
     exact, checkers = decision.exact_rows(manifest, bot, q, q_test, y_test, p.n_fcl)
     fcl, coal = checkers["precise"]
     paths = [ctx.input("export", "checker", s) for s in stems]
     rows = decision.timed(decision.model_rows(paths, q, q_test, y_test, coal) + exact, p)
     verify = None  # verified mode: the compiled model of best validation accuracy (else the best of all)
     if not exported.empty:
-        fast = [m for m in exported if ctx.input("export", "program", train.slug(m)).is_file()]
+        fast = [m for m in exported if ctx.input("export", "program", slug(m)).is_file()]
         best = selection.best_by_validation(selection.read(ctx.input("train", "selection")), fast or exported)
-        verify = ctx.input("export", "checker", train.slug(best))
+        verify = ctx.input("export", "checker", slug(best))
     q_segments = decision.segments(bot.lower, bot.upper, p.n_fcl, p.segment_step, ctx.params.generate.seed)
     decision.verified(verify, q[: p.n_fcl], q_segments, coal).to_csv(ctx.output("verified"), index=False)
     # the sphere covers last, timed among themselves: after building them, FCL's Python path measured

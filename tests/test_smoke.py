@@ -33,7 +33,7 @@ from pipeline.engine.config import load_params
 from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
-from pipeline.learning import train
+from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
 from tests.conftest import ROOT, run_to_end
 
@@ -265,7 +265,7 @@ def test_exports_score_what_the_tables_say(built, splits):
     exports = pd.read_csv(declarations.artefact(built.root, "export", "exports")).set_index("model")
     y = splits.y["test"].astype(bool)
     for model in exported_models(built.root):
-        path = declarations.artefact(built.root, "export", "checker", train.slug(model))
+        path = declarations.artefact(built.root, "export", "checker", slug(model))
         p = LearnedChecker.load(path, engine="onnx").predict_proba(splits.theta["test"])
         table = runs.loc[(model, exports.loc[model, "L"], 0), "test_accuracy"]
         # trees compare float32 thresholds in ONNX: the table states the share of rows that may differ
@@ -282,9 +282,9 @@ def test_compiled_forward_pass_answers_as_the_onnx_graph(built):
     decisions at the card's safe and high thresholds (but where ONNX's p lies within TOLERANCE of one);
     the models without a gradient have none."""
     for model in exported_models(built.root):
-        path = declarations.artefact(built.root, "export", "checker", train.slug(model))
+        path = declarations.artefact(built.root, "export", "checker", slug(model))
         onnx = LearnedChecker.load(path, engine="onnx")
-        if not declarations.artefact(built.root, "export", "program", train.slug(model)).exists():
+        if not declarations.artefact(built.root, "export", "program", slug(model)).exists():
             assert not onnx.card["gradient"], model
             continue
         fast = LearnedChecker.load(path, engine="compiled")
@@ -314,10 +314,8 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
     swapped_differs = 0
     models = exported_models(root)
     for model in models:
-        card = json.loads(declarations.artefact(root, "export", "card", train.slug(model)).read_text())
-        lc = LearnedChecker.load(
-            declarations.artefact(root, "export", "checker", train.slug(model)), engine="onnx"
-        )
+        card = json.loads(declarations.artefact(root, "export", "card", slug(model)).read_text())
+        lc = LearnedChecker.load(declarations.artefact(root, "export", "checker", slug(model)), engine="onnx")
         p = {s: lc.predict_proba(splits.theta[s]) for s in y}
         e = params.export
         mine = thresholds.safe_threshold(
@@ -347,7 +345,7 @@ def test_export_cards_and_thresholds_from_validation(built, splits):
         assert card["allowed_collision_matrix"] == manifest["allowed_collision_matrix"]["precise"]
         # smoke: train.max_samples {}, so repeat 0's share of the training split
         assert card["training_rows"] == round(params.train.subsample * len(splits.y["train"]))
-        assert card["gradient"] == declarations.artefact(root, "export", "logit", train.slug(model)).exists()
+        assert card["gradient"] == declarations.artefact(root, "export", "logit", slug(model)).exists()
         if card["frequencies_mode"] == "fixed":
             schedule = [[2.0**k * math.pi] * len(card["joints"]) for k in range(card["L"])]
             assert np.allclose(card["frequencies"], schedule, rtol=0, atol=1e-12)

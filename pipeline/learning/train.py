@@ -20,7 +20,7 @@ from pipeline.learning.decide import collides
 from pipeline.learning.encoding import encoded_width, positional_encoding
 from pipeline.learning.families import FAMILIES, Engine
 from pipeline.learning.families import family as family_of
-from pipeline.learning.names import model_name, run_key, slug  # noqa: F401  (slug: train.slug for the stages)
+from pipeline.learning.names import model_name, run_key
 from pipeline.learning.search.builder import build_estimator
 from pipeline.learning.search.spaces import paper_configuration
 from pipeline.learning.splits import Splits
