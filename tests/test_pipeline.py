@@ -662,3 +662,31 @@ def test_the_kernel_and_thread_pins_are_in_every_stage_key(monkeypatch):
         other = runner.stage_parts(resolved, params)
         assert [s for s in declarations.STAGE_ORDER if other[s]["key"] == pinned[s]["key"]] == [], k
         monkeypatch.setenv(k, v)
+
+
+def _square(task: int) -> dict:
+    return {"task": task, "square": task * task}
+
+
+def test_imap_saved_starts_the_first_key_first_keeps_before_the_row_and_skips_finished_tasks(tmp_path):
+    """resumable.imap_saved (one worker, so tasks finish in the order they start): the `first` key orders
+    the work, `keep` runs before each row's file is written and its returned row is what is saved, the rows
+    come back in task order, and a task whose file exists is not run again."""
+    from pipeline.engine import resumable
+
+    (tmp_path / "3.json").write_text(json.dumps({"task": 3, "square": -1}))  # finished by a killed run
+    seen = []
+
+    def keep(task: int, row: dict) -> dict:
+        assert not (tmp_path / f"{task}.json").exists()  # the row's file comes last: it marks a finished task
+        seen.append(task)
+        return row | {"kept": True}
+
+    rows, computed = resumable.imap_saved(
+        _square, [1, 2, 3, 4], lambda t: tmp_path / f"{t}.json", 1, "squares", first=lambda t: -t, keep=keep
+    )
+    assert seen == [4, 2, 1] and computed == 3
+    assert [r["square"] for r in rows] == [1, 4, -1, 16]
+    assert all(r.get("kept") for r in rows if r["task"] != 3)
+    with pytest.raises(ValueError, match="share a file name"):
+        resumable.imap_saved(_square, [1, 2], lambda t: tmp_path / "same.json", 1, "clash")
