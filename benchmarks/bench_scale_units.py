@@ -28,7 +28,12 @@ def main() -> None:
     a = ap.parse_args()
     os.environ.update(pinned_environment())  # the CLI's pins, inherited by the workers as the stage's are
     params, _ = load_params("params.yaml", "scale")
-    splits = load_splits(Path(a.root) / "generate" / "dataset.parquet")
+    dataset = Path(a.root) / "generate" / "dataset.parquet"
+    if not dataset.is_file():
+        raise SystemExit(
+            f"{dataset}: not found; label it first: python -m pipeline run --profile scale generate"
+        )
+    splits = load_splits(dataset)
     # the paper's architectures need no search; a searched model's incumbent comes from search's output
     todo = [t for t in train.tasks(params.train, [a.L], []) if t.model in a.models and t.repeat == 0]
     missing = set(a.models) - {t.model for t in todo}
