@@ -6,6 +6,7 @@ import yaml
 
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import ConfigError
+from pipeline.learning import train
 from tests.conftest import ROOT, write_params
 
 
@@ -21,7 +22,7 @@ def _folded(profile: str) -> dict:
     return raw
 
 
-@pytest.mark.parametrize("profile", ["default", "smoke", "paper"])
+@pytest.mark.parametrize("profile", ["default", "smoke", "scale", "paper"])
 def test_profiles_resolve_to_the_base_with_their_overrides(profile):
     """The resolved dict of each profile (what is saved beside every stage's artefacts) is the YAML's base
     folded with that profile's overrides, key for key; the bundled robot (robot.urdf null) and no
@@ -44,6 +45,28 @@ def test_profile_overrides_only_what_differs():
         and paper.train.repeats == 10
     )
     assert paper.generate.split == default.generate.split and paper.robot == default.robot
+
+
+def test_the_scale_target_trains_the_papers_rows_at_1m_rows_with_its_stated_repeats():
+    """`make scale`'s train stage, counted: every one of the 1,000,000 rows in each run, MLP3 (paper) and
+    XGB3 at 10 paired repeats and MLP12 (paper) at the 3 its repeats_of states, at L = 0 and every encoded
+    L of its grid, and no other model."""
+    params, _ = load_params(ROOT / "params.yaml", "scale")
+    assert params.generate.n_train == 1_000_000 and params.train.subsample == 1.0
+    xgb3 = {"family": "xgboost", "L": 3, "config": {}}
+    tasks = train.tasks(params.train, params.encode.L, [xgb3])
+    planned = {}
+    for t in tasks:
+        planned.setdefault(t.model, {}).setdefault(t.L, set()).add(t.seed)
+    grid = params.encode.L
+    assert 0 in grid and len(grid) >= 2
+    ten, three = set(range(10)), set(range(3))
+    assert planned == {
+        "MLP3 (paper)": {L: ten for L in grid},
+        "MLP12 (paper)": {L: three for L in grid},
+        "XGB3": {L: ten for L in grid if L in params.train.other_L},
+    }
+    assert set(planned["XGB3"]) == set(grid)  # the boosted trees too at every L of the grid
 
 
 def test_every_key_is_commented():
