@@ -216,7 +216,7 @@ profiles:
       trajopt: {queries: 2, waypoints: 8, subdivisions: 3, iterations: 50, learning_rate: 0.02, smoothness: 0.1, margin: 1.0}
     report:
       loss_L: 1
-  scale:                  # the paper's rows at its scale (`make scale`, results/scale/): 1,000,000 training rows, the paper's MLP3 and MLP12 and XGBoost's incumbent under the stopping rule (its convergence measured by the sensitivity stage), 10 paired repeats (MLP12: 3). About 22 core-hours (docs/scaling.md): a 16-core machine or Dask cluster (execution.backend: dask), or several resumed runs; resumable run by run; with execution.device: auto it trains on a GPU where torch sees one
+  scale:                  # the paper's rows at its scale (`make scale`, results/scale/): 1,000,000 training rows, the paper's MLP3 and MLP12 and XGBoost's incumbent under the stopping rule (its convergence measured by the sensitivity stage), 10 paired repeats (MLP12: 3). About 21 core-hours (docs/scaling.md): a 16-core machine or Dask cluster (execution.backend: dask), or several resumed runs; resumable run by run; with execution.device: auto it trains on a GPU where torch sees one
     generate:
       n_train: 1000000
       max_draws: 20000000
