@@ -1,13 +1,13 @@
 """Training K repeats of one architecture together as one batched model against one at a time, in
-member row-updates per second: the measurement behind not batching the train stage's repeats.
+member row-updates per second (docs/benchmarks.md: where batching the train stage's repeats would pay).
 
 The batched trainer stacks K copies of the network (torch.func.stack_module_state) and runs them
 through one vmapped forward and backward pass per step, each member on its own mini-batch, with one
 Adam over the stacked parameters (Adam is elementwise, so each member follows its own Adam). The single
-trainer is the same network, loss and Adam, one member at a time. Both run the same number of updates
-on the same random rows (30 features: the width at L = 2); no early stopping, so the figure is
-optimisation speed alone. CPU threads: as torch has them (`--threads`); with CUDA, the GPU is measured
-too. All in one run; quote ratios, not absolute times.
+trainer is the same network, loss and Adam, one member at a time; both use the engine's fused Adam.
+Both run the same number of updates on the same random rows (30 features: the width at L = 2); no
+early stopping, so the figure is optimisation speed alone. CPU threads: as torch has them
+(`--threads`); with CUDA, the GPU is measured too. All in one run; quote ratios, not absolute times.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ ARCHITECTURES = {"3x51 ReLU (MLP3)": "relu51x51x51", "3x263 tanh": "tanh263x263x
 
 def _train(loss, parameters, updates: int, device: str) -> float:
     """Seconds for `updates` Adam steps on `loss()` (a fresh mini-batch's loss each call)."""
-    opt = torch.optim.Adam(parameters, lr=1e-3)
+    opt = torch.optim.Adam(parameters, lr=1e-3, fused=True)  # the engine's optimiser (training.py)
     t = time.perf_counter()
     for _ in range(updates):
         value = loss()
