@@ -64,9 +64,8 @@ def test_the_scale_target_trains_the_papers_rows_at_1m_rows_with_its_stated_repe
     assert planned == {
         "MLP3 (paper)": {L: ten for L in grid},
         "MLP12 (paper)": {L: three for L in grid},
-        "XGB3": {L: ten for L in grid if L in params.train.other_L},
+        "XGB3": {L: ten for L in grid},  # the boosted trees too at every L of the grid (train.other_L)
     }
-    assert set(planned["XGB3"]) == set(grid)  # the boosted trees too at every L of the grid
 
 
 def test_every_key_is_commented():
