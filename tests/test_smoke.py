@@ -172,8 +172,15 @@ def test_smoke_profile_end_to_end(built, fcl):
     ):
         assert heading in text
     assert "(paper)" in text and "timed on" in text
-    # a resumed train's seconds are its last run's: the header sums the fits themselves
-    assert f"train's {len(runs):,} fits took {runs.fit_seconds.sum() / 60:.0f} core-minutes in all" in text
+    # a resumed stage's seconds are its last run's: the header sums the fits themselves, stage by stage
+    fits = {
+        s: pd.concat([pd.read_csv(declarations.artefact(root, s, name)) for name in names])
+        for s, names in {"train": ["runs"], "sensitivity": ["runs"], "samplesize": ["runs", "scale"]}.items()
+    }
+    costs = ", ".join(
+        f"{s}'s {len(f):,} fits {f.fit_seconds.sum() / 60:.0f} core-minutes" for s, f in fits.items()
+    )
+    assert f"the fits' own times, every run of a resumed stage counted: {costs}" in text
     for figure in (
         "accuracy-mlp.png",
         "accuracy-nets.png",

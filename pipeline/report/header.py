@@ -68,6 +68,21 @@ def _scaled(resolved: dict) -> list[str]:
     return out
 
 
+def _fit_costs(study: Study) -> dict[str, tuple[int, float]]:
+    """Fits and their core-seconds, per stage whose work is fits kept as units (train, sensitivity,
+    samplesize): a resumed stage's wall time is its last run's, its fits' own times are its whole cost."""
+    ctx = study.ctx
+    frames = {
+        "train": [study.runs],
+        "sensitivity": [pd.read_csv(ctx.input("sensitivity", "runs"))],
+        "samplesize": [pd.read_csv(ctx.input("samplesize", name)) for name in ("runs", "scale")],
+    }
+    return {
+        stage: (sum(len(f) for f in parts), sum(f.fit_seconds.sum() for f in parts if "fit_seconds" in f))
+        for stage, parts in frames.items()
+    }
+
+
 def _header(study: Study) -> list[str]:
     """The header's list (templates/header_items.md), one item a line: robot, sampling, dataset, protocol,
     versions, machine, compute time."""
@@ -91,9 +106,7 @@ def _header(study: Study) -> list[str]:
         "pins": {k: packages.get(k, "unpinned") for k in kernels.PINS},
         "machine": study.stages["timing"]["summary"].get("machine"),
         "stages": study.stages,
-        # a resumed stage's seconds are its last run's: the fits' own times give train's whole cost
-        "fit_hours": study.runs.fit_seconds.sum() / 3600,
-        "runs": len(study.runs),
+        "fits": _fit_costs(study),
     }
     return [line for line in prose("header_items", **values) if line]
 

@@ -20,6 +20,8 @@ _PROSE.filters |= {
     "pct": lambda v: f"{v:.0%}",
     # a ratio of times, the other's over this one's: '2.3x faster than' or '1.8x slower than'
     "ratio": lambda r: f"{r:.1f}x faster than" if r >= 1 else f"{1 / r:.1f}x slower than",
+    # core-seconds as '1.2 core-hours' from one hour up, else '43 core-minutes'
+    "core_time": lambda s: f"{s / 3600:.1f} core-hours" if s >= 3600 else f"{s / 60:.0f} core-minutes",
 }
 
 
