@@ -193,6 +193,9 @@ def _stages(args) -> int:
         params, resolved = load_params(args.params, args.profile)
         root = args.root or results_root(args.params, args.profile)
     if args.command == "status":
+        holder = runner.lock_holder(root)
+        if holder:
+            print(f"running now: pid {holder['pid']}, started {holder['started']} ({holder['command']})")
         for name, state, why in runner.status(root, resolved, params):
             print(f"{name:<9} {state:<8} {why}")
         return 0

@@ -319,11 +319,20 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
             and "in use by another run" in proc.stderr
         )
         assert "Traceback" not in proc.stderr and not (root / "generate").exists()
+        status = subprocess.run(
+            [sys.executable, "-m", "pipeline", "status", "--params", str(path)],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=120,
+        )
+        assert status.stdout.startswith(f"running now: pid {holder.pid}, started ")
     finally:
         holder.kill()
         holder.wait()
     # the killed holder left its record in the lock file, but the kernel released its flock
     assert f'"pid": {holder.pid}' in (root / runner.LOCK_FILE).read_text()
+    assert runner.lock_holder(root) is None  # its process is gone: no run holds the folder
     did, logs = run(tmp_path, params, resolved, ["generate"])
     assert did == {"generate": True} and any(
         "taking over the stale lock" in line and str(holder.pid) in line for line in logs

@@ -99,6 +99,9 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path, clean):
     assert summary(killed_dir / "results", "generate")["chunks_resumed"] >= 3
     kill_when(killed, ".units/train/[!.]*.json", 3)
     assert summary(killed_dir / "results", "search")["resumed"] >= 2
+    kept = len(list((killed_dir / "results" / ".units" / "train").glob("[!.]*.json")))
+    status = run_to_end([*cli(killed)[:3], "status", "--params", str(killed)], 120, cwd=ROOT)
+    assert f"train     missing  not finished: {kept} finished units kept in .units/train/" in status.stdout
     final = run_to_end(cli(killed, "train"), 600, cwd=ROOT)
     assert final.returncode == 0, final.stderr[-3000:]
     assert summary(killed_dir / "results", "train")["reused"] >= 3

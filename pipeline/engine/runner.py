@@ -202,6 +202,12 @@ def staleness(root: Path, name: str, part: dict) -> tuple[str, str]:
     the key changed or an output recorded in its stage.json was edited or deleted since."""
     done = read_stage(root, name)
     if done is None:
+        kept = len(list((root / UNITS_DIR / name).glob("[!.]*.json")))  # one record per finished unit
+        if kept:
+            return "missing", (
+                f"not finished: {kept} finished units kept in {UNITS_DIR}/{name}/ "
+                "(a run reuses those its plan holds)"
+            )
         return "missing", "never run (or its last run did not finish)"
     units = damaged_units(root / UNITS_DIR / name, done.get("units", {}))
     damaged = f"damaged units in {UNITS_DIR}/{name}/: {', '.join(units)}" if units else ""
@@ -218,6 +224,23 @@ def staleness(root: Path, name: str, part: dict) -> tuple[str, str]:
 def status(root: Path, resolved: dict, params: Params) -> list[tuple[str, str, str]]:
     """(stage, 'fresh' | 'stale' | 'missing', why) for every stage."""
     return [(name, *staleness(root, name, part)) for name, part in stage_parts(resolved, params).items()]
+
+
+def lock_holder(root: Path) -> dict | None:
+    """The run that holds <root>/.lock (pid, started, command) while its process lives, else None. Read, not
+    locked: asking never keeps a run from starting."""
+    try:
+        text = (root / LOCK_FILE).read_text().strip()
+    except FileNotFoundError:
+        return None
+    holder = json.loads(text) if text.startswith("{") else {}
+    try:
+        os.kill(holder["pid"], 0)
+    except (KeyError, ProcessLookupError):
+        return None  # released cleanly, or left by a killed run
+    except PermissionError:
+        pass  # alive, another user's
+    return holder
 
 
 @contextmanager
