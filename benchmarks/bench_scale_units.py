@@ -2,7 +2,8 @@
 profile's train stage (model, L, repeat), each run as the stage runs it (pipeline.learning.train.run_task,
 one thread a worker, `--jobs` at a time), on the dataset its generate stage labelled (results/scale/generate:
 run `python -m pipeline run --profile scale generate` first). Prints per run its fit seconds, epochs, updates
-and test accuracy, from which docs/scaling.md sizes the target. Quote ratios, not absolute times.
+and test accuracy, from which docs/scaling.md sizes the target; `--rule-of paper` stops them by the paper's
+rule instead (200 epochs, no early stop). Quote ratios, not absolute times.
 """
 
 from __future__ import annotations
@@ -25,9 +26,16 @@ def main() -> None:
     ap.add_argument("--L", type=int, default=0, help="encoding level of every run")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time, one thread each")
     ap.add_argument("--root", default="results/scale", help="the scale profile's results folder")
+    ap.add_argument(
+        "--rule-of",
+        default="scale",
+        help="profile whose train.convergence the runs stop by (paper: the paper's 200 epochs, no early stop)",
+    )
     a = ap.parse_args()
     os.environ.update(pinned_environment())  # the CLI's pins, inherited by the workers as the stage's are
     params, _ = load_params("params.yaml", "scale")
+    rule = load_params("params.yaml", a.rule_of)[0].train.convergence
+    params = params.model_copy(update={"train": params.train.model_copy(update={"convergence": rule})})
     dataset = Path(a.root) / "generate" / "dataset.parquet"
     if not dataset.is_file():
         raise SystemExit(
