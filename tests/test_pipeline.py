@@ -293,6 +293,16 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
     params, resolved = tiny()
     path = tmp_path / "params.yaml"  # written by tiny()
     root = tmp_path / "results"
+
+    def pipeline_cli(command: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "pipeline", command, "--params", str(path)],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=120,
+        )
+
     holder = subprocess.Popen(
         [
             sys.executable,
@@ -306,26 +316,14 @@ def test_lock_stops_a_second_run_and_a_stale_lock_is_taken_over(tmp_path, tiny):
     )
     try:
         assert holder.stdout.readline().strip() == "held"
-        proc = subprocess.run(
-            [sys.executable, "-m", "pipeline", "run", "--params", str(path)],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-            timeout=120,
-        )
+        proc = pipeline_cli("run")
         assert (
             proc.returncode == 2
             and f"pid {holder.pid}" in proc.stderr
             and "in use by another run" in proc.stderr
         )
         assert "Traceback" not in proc.stderr and not (root / "generate").exists()
-        status = subprocess.run(
-            [sys.executable, "-m", "pipeline", "status", "--params", str(path)],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-            timeout=120,
-        )
+        status = pipeline_cli("status")
         assert status.stdout.startswith(f"running now: pid {holder.pid}, started ")
     finally:
         holder.kill()
