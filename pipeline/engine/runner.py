@@ -226,6 +226,12 @@ def status(root: Path, resolved: dict, params: Params) -> list[tuple[str, str, s
     return [(name, *staleness(root, name, part)) for name, part in stage_parts(resolved, params).items()]
 
 
+def _lock_record(text: str) -> dict:
+    """The lock file's record of the run that took it (pid, started, command); {} for an empty file (released
+    cleanly)."""
+    return json.loads(text) if text.startswith("{") else {}
+
+
 def lock_holder(root: Path) -> dict | None:
     """The run that holds <root>/.lock (pid, started, command) while its process lives, else None. Read, not
     locked: asking never keeps a run from starting."""
@@ -233,7 +239,7 @@ def lock_holder(root: Path) -> dict | None:
         text = (root / LOCK_FILE).read_text().strip()
     except FileNotFoundError:
         return None
-    holder = json.loads(text) if text.startswith("{") else {}
+    holder = _lock_record(text)
     try:
         os.kill(holder["pid"], 0)
     except (KeyError, ProcessLookupError):
@@ -256,7 +262,7 @@ def results_lock(root: Path, log=print) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = json.loads(previous) if previous.startswith("{") else {}
+            holder = _lock_record(previous)
             raise PipelineError(
                 f"results folder {root} is in use by another run: pid {holder.get('pid', '?')}, "
                 f"started {holder.get('started', '?')} "
