@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
+
+from pipeline.engine import declarations
 
 ROOT = Path(__file__).resolve().parents[1]
 LONGEST = ("test_smoke.py", "test_resume.py")  # the end-to-end modules, several minutes each
@@ -89,6 +93,47 @@ def chain7_urdf(tmp_path: Path) -> Path:
     path = tmp_path / "chain7.urdf"
     path.write_text(f'<?xml version="1.0"?><robot name="chain7">{"".join(body)}</robot>')
     return path
+
+
+# the smallest end-to-end study: 400 training rows, two searches of the paper backend, 2 repeats of 10 epochs
+TINY = {
+    "generate": {"n_train": 400, "chunk_size": 300},
+    "encode": {"L": [0, 1, 2]},
+    "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
+    "train": {
+        "repeats": 2,
+        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
+        "max_samples": {},
+        "paper_architectures": [],
+        "other_L": [0, 1],
+        "nets": {},
+    },
+}
+
+
+# train's runs.csv columns that a rerun of the same runs gives again (the rest are timings)
+SCORES = [
+    "model",
+    "L",
+    "repeat",
+    "validation_accuracy",
+    "test_accuracy",
+    "false_negative_rate",
+    "false_positive_rate",
+    "train_accuracy",
+    "n_iter",
+]
+
+
+def search_incumbents(results: Path) -> list[dict]:
+    """The search stage's incumbents without their timings, as a rerun of the same search gives them."""
+    found = json.loads(declarations.artefact(results, "search", "incumbents").read_text())
+    return [{k: v for k, v in i.items() if k != "seconds"} for i in found]
+
+
+def train_scores(results: Path) -> pd.DataFrame:
+    """The train stage's runs without their timings (SCORES)."""
+    return pd.read_csv(declarations.artefact(results, "train", "runs"))[SCORES]
 
 
 def write_params(tmp_path: Path, profile: str = "smoke", **overrides: dict) -> Path:

@@ -19,21 +19,7 @@ from pipeline.engine.kernels import check_cluster, pinned_environment
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.learning import train
 from pipeline.studies import sample_size
-from tests.conftest import ROOT, write_params
-
-TINY = {
-    "generate": {"n_train": 400, "chunk_size": 300},
-    "encode": {"L": [0, 1, 2]},
-    "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {
-        "repeats": 2,
-        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
-        "max_samples": {},
-        "paper_architectures": [],
-        "other_L": [0, 1],
-        "nets": {},
-    },
-}
+from tests.conftest import ROOT, TINY, write_params
 
 
 @pytest.fixture

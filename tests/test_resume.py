@@ -17,7 +17,7 @@ import psutil
 import pytest
 
 from pipeline.engine import declarations, records
-from tests.conftest import ROOT, run_to_end, write_params
+from tests.conftest import ROOT, run_to_end, search_incumbents, train_scores, write_params
 
 # one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_resume")
@@ -111,25 +111,8 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path, clean):
         pd.read_parquet(declarations.artefact(a, "generate", "dataset")),
         pd.read_parquet(declarations.artefact(b, "generate", "dataset")),
     )
-    strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    assert strip(json.loads(declarations.artefact(a, "search", "incumbents").read_text())) == strip(
-        json.loads(declarations.artefact(b, "search", "incumbents").read_text())
-    )
-    cols = [
-        "model",
-        "L",
-        "repeat",
-        "validation_accuracy",
-        "test_accuracy",
-        "false_negative_rate",
-        "false_positive_rate",
-        "train_accuracy",
-        "n_iter",
-    ]
-    pd.testing.assert_frame_equal(
-        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
-    )
+    assert search_incumbents(a) == search_incumbents(b)
+    pd.testing.assert_frame_equal(train_scores(a), train_scores(b))
 
     # A damaged cache: one unit truncated (a full disk), one artefact edited. status names both; the next
     # run fits that unit alone again, and the tables are the undamaged run's.
@@ -149,10 +132,7 @@ def test_sigkill_in_generate_search_and_train_then_resume(tmp_path, clean):
     assert healed.returncode == 0, healed.stderr[-3000:]
     assert f"[train] rebuilding 1 damaged unit(s): {unit.stem}" in healed.stdout
     assert summary(b, "train")["fitted"] == 1
-    pd.testing.assert_frame_equal(
-        pd.read_csv(declarations.artefact(a, "train", "runs"))[cols],
-        pd.read_csv(declarations.artefact(b, "train", "runs"))[cols],
-    )
+    pd.testing.assert_frame_equal(train_scores(a), train_scores(b))
     assert records.read_stage(b, "train")["key"] == key  # unchanged: nothing downstream would rerun
 
 

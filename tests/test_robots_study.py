@@ -16,23 +16,10 @@ from pipeline.engine.errors import ConfigError
 from pipeline.report import robots as robots_report
 from pipeline.report.prose import prose
 from pipeline.studies import robots_study
-from tests.conftest import write_params
+from tests.conftest import TINY, write_params
 from tests.figures import closed_figures, colour_pixels, png_pixels
 
-SHARED = {
-    "generate": {"n_train": 400, "chunk_size": 300},
-    "encode": {"L": [0, 1, 2]},
-    "search": {"backend": "paper", "families": {"mlp": [0], "lda": [1]}, "max_samples": 300},
-    "train": {
-        "repeats": 2,
-        "convergence": {"holdout": 0.1, "checks_per_epoch": 4, "patience": 3, "decays": 1, "max_epochs": 10},
-        "max_samples": {},
-        "paper_architectures": [],
-        "other_L": [0, 1],
-        "nets": {},
-    },
-    "robot": {"acm_samples": 100},
-}
+SHARED = {**TINY, "robot": {"acm_samples": 100}}
 
 
 def _direct_gain(runs: pd.DataFrame, model: str) -> float:

@@ -35,7 +35,7 @@ from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
-from tests.conftest import ROOT, run_to_end
+from tests.conftest import ROOT, run_to_end, search_incumbents, train_scores
 
 # one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_smoke")
@@ -573,24 +573,8 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
     assert run.returncode == 0, err[-3000:]
-    strip = lambda incs: [{k: v for k, v in i.items() if k != "seconds"} for i in incs]  # noqa: E731
-    for_both = [
-        json.loads(declarations.artefact(r, "search", "incumbents").read_text()) for r in (built.root, other)
-    ]
-    assert strip(for_both[0]) == strip(for_both[1])
-    cols = [
-        "model",
-        "L",
-        "repeat",
-        "validation_accuracy",
-        "test_accuracy",
-        "false_negative_rate",
-        "false_positive_rate",
-        "train_accuracy",
-    ]
-    first, second = (
-        pd.read_csv(declarations.artefact(r, "train", "runs"))[cols] for r in (built.root, other)
-    )
+    assert search_incumbents(built.root) == search_incumbents(other)
+    first, second = train_scores(built.root), train_scores(other)
     left_out = first.model.str.startswith("NeRF")  # the 256-wide networks, not retrained on Dask
     assert left_out.any() and not second.model.str.startswith("NeRF").any()
     pd.testing.assert_frame_equal(first[~left_out].reset_index(drop=True), second)

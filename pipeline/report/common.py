@@ -49,6 +49,34 @@ def outcome(truth: np.ndarray, pred: np.ndarray) -> np.ndarray:
     return np.select([truth & pred, ~truth & ~pred, ~truth & pred], [0, 1, 2], 3)
 
 
+def show_truth(ax, truth: np.ndarray, extent: tuple, aspect: str | None = None) -> None:
+    """Draw a 2D map of the ground truth on `ax` (free green, collision blue: as TN / TP)."""
+    ax.imshow(
+        truth,
+        origin="lower",
+        extent=extent,
+        cmap=TRUTH_CMAP,
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+        aspect=aspect,
+    )
+
+
+def show_outcomes(ax, truth: np.ndarray, pred: np.ndarray, extent: tuple, aspect: str | None = None) -> None:
+    """Draw a 2D map of each cell's outcome of `pred` against `truth` on `ax` (OUTCOMES' colours)."""
+    ax.imshow(
+        outcome(truth, pred),
+        origin="lower",
+        extent=extent,
+        cmap=OUTCOME_CMAP,
+        vmin=0,
+        vmax=3,
+        interpolation="nearest",
+        aspect=aspect,
+    )
+
+
 def outcome_legend(fig) -> None:
     """Add the TP/TN/FP/FN colour legend below the figure `fig`."""
     fig.legend(

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.report.common import Render, Study, outcome_legend, show_outcomes, show_truth
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -30,31 +30,13 @@ def plot_cspace(
     for r, row in enumerate(panels):
         ax = axes[r, 0]
         if r == 0:
-            ax.imshow(
-                truth.reshape(shape),
-                origin="lower",
-                extent=extent,
-                cmap=TRUTH_CMAP,
-                vmin=0,
-                vmax=1,
-                interpolation="nearest",
-                aspect="auto",
-            )
+            show_truth(ax, truth.reshape(shape), extent, aspect="auto")
             ax.set_title(f"FCL ground truth\n(collision {truth.mean():.0%})", fontsize=9)
         else:
             ax.axis("off")
         for c, (title, pred) in enumerate(row, start=1):
             ax = axes[r, c]
-            ax.imshow(
-                outcome(truth, pred).reshape(shape),
-                origin="lower",
-                extent=extent,
-                cmap=OUTCOME_CMAP,
-                vmin=0,
-                vmax=3,
-                interpolation="nearest",
-                aspect="auto",
-            )
+            show_outcomes(ax, truth.reshape(shape), pred.reshape(shape), extent, aspect="auto")
             ax.set_title(f"{title}\nagreement {np.mean(truth == pred):.3f}", fontsize=9)
     for ax in axes.ravel():
         if ax.axison:

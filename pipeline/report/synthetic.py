@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend
+from pipeline.report.common import Render, Study, outcome_legend, show_outcomes, show_truth
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -54,20 +54,10 @@ def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) ->
     keys = [k for k in titles if k != "truth"]
     fig, axes = plt.subplots(1, 1 + len(keys), figsize=(4.2 * (1 + len(keys)), 4.6))
     extent = (0, 1, 0, 1)
-    axes[0].imshow(
-        maps["truth"], origin="lower", extent=extent, cmap=TRUTH_CMAP, vmin=0, vmax=1, interpolation="nearest"
-    )
+    show_truth(axes[0], maps["truth"], extent)
     axes[0].set_title(titles["truth"])
     for ax, k in zip(axes[1:], keys):
-        ax.imshow(
-            outcome(maps["truth"], maps[k]),
-            origin="lower",
-            extent=extent,
-            cmap=OUTCOME_CMAP,
-            vmin=0,
-            vmax=3,
-            interpolation="nearest",
-        )
+        show_outcomes(ax, maps["truth"], maps[k], extent)
         ax.set_title(titles[k])
     for ax in axes:
         ax.set_xlabel("x")
