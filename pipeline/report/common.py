@@ -49,29 +49,16 @@ def outcome(truth: np.ndarray, pred: np.ndarray) -> np.ndarray:
     return np.select([truth & pred, ~truth & ~pred, ~truth & pred], [0, 1, 2], 3)
 
 
-def show_truth(ax, truth: np.ndarray, extent: tuple, aspect: str | None = None) -> None:
-    """Draw a 2D map of the ground truth on `ax` (free green, collision blue: as TN / TP)."""
+def show_map(ax, cells: np.ndarray, cmap: ListedColormap, extent: tuple, aspect: str | None = None) -> None:
+    """Draw a 2D map of class indices on `ax`, index i in `cmap`'s colour i (TRUTH_CMAP: the labels;
+    OUTCOME_CMAP: `outcome`'s cells)."""
     ax.imshow(
-        truth,
+        cells,
         origin="lower",
         extent=extent,
-        cmap=TRUTH_CMAP,
+        cmap=cmap,
         vmin=0,
-        vmax=1,
-        interpolation="nearest",
-        aspect=aspect,
-    )
-
-
-def show_outcomes(ax, truth: np.ndarray, pred: np.ndarray, extent: tuple, aspect: str | None = None) -> None:
-    """Draw a 2D map of each cell's outcome of `pred` against `truth` on `ax` (OUTCOMES' colours)."""
-    ax.imshow(
-        outcome(truth, pred),
-        origin="lower",
-        extent=extent,
-        cmap=OUTCOME_CMAP,
-        vmin=0,
-        vmax=3,
+        vmax=cmap.N - 1,
         interpolation="nearest",
         aspect=aspect,
     )

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from pipeline.report.common import Render, Study, outcome_legend, show_outcomes, show_truth
+from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend, show_map
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -30,13 +30,13 @@ def plot_cspace(
     for r, row in enumerate(panels):
         ax = axes[r, 0]
         if r == 0:
-            show_truth(ax, truth.reshape(shape), extent, aspect="auto")
+            show_map(ax, truth.reshape(shape), TRUTH_CMAP, extent, aspect="auto")
             ax.set_title(f"FCL ground truth\n(collision {truth.mean():.0%})", fontsize=9)
         else:
             ax.axis("off")
         for c, (title, pred) in enumerate(row, start=1):
             ax = axes[r, c]
-            show_outcomes(ax, truth.reshape(shape), pred.reshape(shape), extent, aspect="auto")
+            show_map(ax, outcome(truth, pred).reshape(shape), OUTCOME_CMAP, extent, aspect="auto")
             ax.set_title(f"{title}\nagreement {np.mean(truth == pred):.3f}", fontsize=9)
     for ax in axes.ravel():
         if ax.axison:

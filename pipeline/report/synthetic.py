@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import Render, Study, outcome_legend, show_outcomes, show_truth
+from pipeline.report.common import OUTCOME_CMAP, TRUTH_CMAP, Render, Study, outcome, outcome_legend, show_map
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -54,10 +54,10 @@ def plot_synthetic(maps: dict[str, np.ndarray], titles: dict[str, str], path) ->
     keys = [k for k in titles if k != "truth"]
     fig, axes = plt.subplots(1, 1 + len(keys), figsize=(4.2 * (1 + len(keys)), 4.6))
     extent = (0, 1, 0, 1)
-    show_truth(axes[0], maps["truth"], extent)
+    show_map(axes[0], maps["truth"], TRUTH_CMAP, extent)
     axes[0].set_title(titles["truth"])
     for ax, k in zip(axes[1:], keys):
-        show_outcomes(ax, maps["truth"], maps[k], extent)
+        show_map(ax, outcome(maps["truth"], maps[k]), OUTCOME_CMAP, extent)
         ax.set_title(titles[k])
     for ax in axes:
         ax.set_xlabel("x")
