@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yourdfpy
@@ -75,26 +77,17 @@ def test_missing_mesh(tmp_path):
 def test_bad_joints_and_ranges(toy_urdf, tmp_path):
     with pytest.raises(RobotError, match="'elbow' is not in toy.urdf"):
         load_robot(toy_urdf, joints=["j1", "elbow"])
-    fixed = tmp_path / "fixed.urdf"
-    fixed.write_text(
-        '<robot name="f">'
-        + box_link("a", (1, 1, 1))
-        + box_link("b", (1, 1, 1))
-        + joint("weld", "a", "b", "fixed")
-        + "</robot>"
-    )
+
+    def two_boxes(joint_name: str, kind: str) -> Path:
+        urdf = tmp_path / f"{kind}.urdf"
+        links = box_link("a", (1, 1, 1)) + box_link("b", (1, 1, 1))
+        urdf.write_text(f'<robot name="{kind}">' + links + joint(joint_name, "a", "b", kind) + "</robot>")
+        return urdf
+
     with pytest.raises(RobotError, match="'weld' is fixed"):
-        load_robot(fixed, joints=["weld"])
-    slider = tmp_path / "slider.urdf"
-    slider.write_text(
-        '<robot name="s">'
-        + box_link("a", (1, 1, 1))
-        + box_link("b", (1, 1, 1))
-        + joint("slide", "a", "b", "prismatic")
-        + "</robot>"
-    )
+        load_robot(two_boxes("weld", "fixed"), joints=["weld"])
     with pytest.raises(RobotError, match="'slide' is prismatic"):
-        load_robot(slider, joints=["slide"])
+        load_robot(two_boxes("slide", "prismatic"), joints=["slide"])
     with pytest.raises(RobotError, match="joint 'j2': need finite low < high, got \\[1.0, 1.0\\]"):
         load_robot(toy_urdf, ranges={"j2": (1.0, 1.0)})
     with pytest.raises(RobotError, match="not configuration joints"):
