@@ -9,6 +9,7 @@ import pandas as pd
 from pipeline.learning.encoding import frequencies
 from pipeline.learning.names import model_name, run_key
 from pipeline.report.common import BEST_ENCODED_L, Render, Study
+from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
 
@@ -65,33 +66,34 @@ def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.D
 
 
 def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
-    """The learned-frequency result in words, a negative one included (Holm-corrected)."""
-    if table.empty:
-        return "No network was trained with both fixed and learned frequencies."
-    parts = []
-    helped = 0
+    """The learned-frequency result in words, a negative one included (Holm-corrected;
+    templates/frequencies_sentence.md)."""
+    models = []
     for model, c in table.items():
-        bits = []
-        for label in ("same L", "each at its own L"):
+        arms = []
+        for label, where in (("same L", "at the same L"), ("each at its own L", "each at its own L")):
             gain, q = c[f"{label}: learned - fixed [points]"], c[f"{label}: p (Holm)"]
             significant = q.endswith("*")
-            helped += significant and gain > 0
             verdict = (
                 ("significantly better" if gain > 0 else "significantly worse")
                 if significant
                 else "not significantly different"
             )
-            where = "at the same L" if label == "same L" else "each at its own L"
-            bits.append(
-                f"{verdict} {where} ({gain:+.2f} points, CI {c[f'{label}: 95% CI [points]']}, "
-                f"Holm p = {q.rstrip(' *')})"
+            ci = c[f"{label}: 95% CI [points]"]
+            arms.append(
+                {
+                    "verdict": verdict,
+                    "where": where,
+                    "gain": gain,
+                    "ci": ci,
+                    "p": q.rstrip(" *"),
+                    "up": significant and gain > 0,
+                }
             )
-        parts.append(f"{model}: learned frequencies are " + "; ".join(bits))
-    head = "Learned frequencies help" if helped else "Learned frequencies do not help here"
-    return (
-        f"{head} (paired t-test over the repeats, Holm-corrected within the table, p < {alpha}): "
-        + "; ".join(parts)
-        + "."
+        models.append({"name": model, "arms": arms})
+    helped = any(a["up"] for m in models for a in m["arms"])
+    return " ".join(
+        line for line in prose("frequencies_sentence", models=models, helped=helped, alpha=alpha) if line
     )
 
 
