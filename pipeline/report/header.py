@@ -18,54 +18,33 @@ from pipeline.studies import statistics
 
 
 def _scaled(resolved: dict) -> list[str]:
-    """What this profile changed from the paper's protocol."""
+    """What this profile changed from the paper's protocol (templates/scaled_items.md, one item a line)."""
+    protocol = paper_results.PROTOCOL
     ours = {  # a key a profile leaves out (the scale profile's search.families.mlp) is "none"
-        k: functools.reduce(lambda d, part: d.get(part, "none"), k.split("."), resolved)
-        for k in paper_results.PROTOCOL
+        k: functools.reduce(lambda d, part: d.get(part, "none"), k.split("."), resolved) for k in protocol
     }
-    out = [
-        f"`{k}` = {v} (paper: {paper_results.PROTOCOL[k]})"
-        for k, v in ours.items()
-        if v != paper_results.PROTOCOL[k]
-        and not (v is None and str(paper_results.PROTOCOL[k]).startswith("none"))
-    ]
-    out += [
-        f"`train.max_samples.{f}` = {n} training rows (paper: all)"
-        for f, n in resolved["train"]["max_samples"].items()
-    ]
-    out += [
-        f"`train.repeats_of`: {m} trains {n} repeats (paper: {paper_results.PROTOCOL['train.repeats']})"
-        for m, n in resolved["train"]["repeats_of"].items()
-    ]
     table_three = {f.name: model_name(f.name, None, "paper") for f in FAMILIES.values() if f.table == "nets"}
     table_three = {f: m for f, m in table_three.items() if m in paper_results.COMPARISON_NETS}
-    left_out = [m for f, m in table_three.items() if f not in resolved["train"]["nets"]]
-    if left_out:
-        out.append(
-            f"`train.nets` leaves out {', '.join(left_out)} (paper: {', '.join(table_three.values())})"
-        )
-    unsearched = [f for f in paper_results.COMPARISON_OTHER if f not in resolved["search"]["families"]]
-    if unsearched:
-        out.append(
-            f"`search.families` leaves out {', '.join(unsearched)} "
-            f"(paper: {', '.join(paper_results.COMPARISON_OTHER)})"
-        )
-    table_one = sorted(a["L"] for a in paper_results.ARCHITECTURES.values())  # each Table 1 MLP's search L
-    ours = resolved["train"]["paper_architectures"]
-    if ours != table_one:
-        out.append(f"`train.paper_architectures` = {ours} (paper: its Table 1's {table_one})")
-    if (
-        not resolved["export"]["pool"]["rows"]
-        and resolved["generate"]["n_train"] < paper_results.PROTOCOL["generate.n_train"]
-    ):
-        out.append(
-            "`export.pool.rows` = 0: no checkers retrained on the paper's 1,000,000 rows (the `scale` profile's)"
-        )
-    if "random_forest" in resolved["search"]["families"]:
-        out.append(
-            f"random forests grow {RF_TREES} trees (auto-sklearn's final forest, which the paper used: 512)"
-        )
-    return out
+    values = {
+        "protocol": protocol,
+        "changed": {
+            k: v
+            for k, v in ours.items()
+            if v != protocol[k] and not (v is None and str(protocol[k]).startswith("none"))
+        },
+        "max_samples": resolved["train"]["max_samples"],
+        "repeats_of": resolved["train"]["repeats_of"],
+        "nets_left_out": [m for f, m in table_three.items() if f not in resolved["train"]["nets"]],
+        "table_three": list(table_three.values()),
+        "unsearched": [f for f in paper_results.COMPARISON_OTHER if f not in resolved["search"]["families"]],
+        "table_four": list(paper_results.COMPARISON_OTHER),
+        "paper_architectures": resolved["train"]["paper_architectures"],
+        "table_one": sorted(a["L"] for a in paper_results.ARCHITECTURES.values()),  # each one's search L
+        "no_pool": not resolved["export"]["pool"]["rows"]
+        and resolved["generate"]["n_train"] < protocol["generate.n_train"],
+        "rf_trees": RF_TREES if "random_forest" in resolved["search"]["families"] else None,
+    }
+    return [line for line in prose("scaled_items", **values) if line]
 
 
 def _fit_costs(study: Study) -> dict[str, tuple[int, float]]:
