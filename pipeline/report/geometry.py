@@ -9,6 +9,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results
 from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 
 
 def section(study: Study) -> Render:
@@ -25,16 +26,4 @@ def section(study: Study) -> Render:
         for g in totals.index
     ]
     md = study.table(totals, "geometry", "Triangles of the robot's two collision models")
-    return lambda prefix: [
-        "",
-        "## The robot's two collision models (paper Fig. fcl_models)",
-        "",
-        "Drawn from the meshes the checker loads, posed at the default configuration: the "
-        "precise model labels the data; the simplified one is what FCL-simplified is timed "
-        "on. "
-        "Primitives (boxes, cylinders) are drawn tessellated; FCL checks them as primitives.",
-        "",
-        md,
-        "",
-        f"![precise and simplified models]({prefix}models.png)",
-    ]
+    return lambda prefix: prose("geometry", table=md, prefix=prefix)

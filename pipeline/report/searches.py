@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 
 
 def search_table(incumbents: list[dict]) -> pd.DataFrame:
@@ -28,13 +29,4 @@ def section(study: Study) -> Render:
     """From the searches' incumbents: table search (backend, holdout accuracy, trials, time, what ended
     each) and its section."""
     md = study.table(search_table(study.incumbents), "search", "Hyperparameter searches")
-    return lambda prefix: [
-        "",
-        "## Searches",
-        "",
-        "The search holdout is the search's own 33% cut of its training rows (auto-sklearn's "
-        "holdout), not the dataset's validation split.",
-        "",
-        md,
-        "",
-    ]
+    return lambda prefix: prose("searches", table=md)
