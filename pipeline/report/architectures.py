@@ -7,6 +7,7 @@ import pandas as pd
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 
 
 def architecture_table(incumbents: list[dict]) -> pd.DataFrame:
@@ -38,13 +39,4 @@ def section(study: Study) -> Render:
         "architectures",
         "MLP found per search L (ours), beside the paper's Table 1",
     )
-    return lambda prefix: [
-        "",
-        "## MLP architectures per search L (paper Table 1)",
-        "",
-        "Searched MLPs are named MLP*L* after the L they were searched at; *MLP*L* (paper)* "
-        "is the paper's Table 1 architecture for that L "
-        "(its N1..N3 and activation, the rest at auto-sklearn's defaults), trained the same way.",
-        "",
-        md,
-    ]
+    return lambda prefix: prose("architectures", table=md)

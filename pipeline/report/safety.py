@@ -8,6 +8,7 @@ import pandas as pd
 from pipeline.learning import paper_results as paper
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import COLOURS, DEPLOYED_L, Render, Study
+from pipeline.report.prose import prose
 
 
 def safety_table(cmp: pd.DataFrame, simplified: dict, n: int = 6) -> pd.DataFrame:
@@ -92,15 +93,4 @@ def section(study: Study) -> Render:
         "Best models chosen on validation, with their test false-negative rates",
     )
     plot_safety(study.cmp, sim, study.figure("safety"))
-    return lambda prefix: [
-        "",
-        "## False negatives of the best models",
-        "",
-        "A false negative is a collision predicted free, the dangerous error for a planner. "
-        "Models are ranked, and their L chosen over the whole grid (L = 0 included), on validation "
-        "accuracy.",
-        "",
-        md,
-        "",
-        f"![accuracy vs false negatives]({prefix}safety.png)",
-    ]
+    return lambda prefix: prose("safety", table=md, prefix=prefix)
