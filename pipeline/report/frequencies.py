@@ -140,25 +140,5 @@ def section(study: Study) -> Render:
         )
     sentence = frequency_sentence(table, study.alpha)
 
-    def render(prefix: str) -> list[str]:
-        lines = [
-            "",
-            "## Learned encoding frequencies (beyond the paper: its future work)",
-            "",
-            "The encoding's frequencies f[k, j] (band k, joint j) become parameters trained "
-            "with the network, initialised at the paper's 2^k pi; the width stays dof (1 "
-            "+ 2L). "
-            "PT-MLP3 is the paper's MLP3 (3 x 51, ReLU) in PyTorch. At L = 0 there are no "
-            "frequencies, so fixed and learned are the same network.",
-            "",
-            sentence,
-            "",
-            md,
-        ]
-        return lines + (
-            ["", f"![learned against initial frequencies]({prefix}frequencies.png)"]
-            if not table.empty
-            else []
-        )
-
-    return render
+    values = {"sentence": sentence, "table": md, "figure": not table.empty}
+    return lambda prefix: prose("frequencies", **values, prefix=prefix)

@@ -11,6 +11,7 @@ import numpy as np
 from pipeline.learning import names
 from pipeline.learning.families import FAMILIES
 from pipeline.report.common import Render, Study
+from pipeline.report.prose import prose
 
 
 def loss_sentence(curves: dict[str, np.ndarray]) -> str:
@@ -80,19 +81,5 @@ def section(study: Study) -> Render:
     panels += [robot] if robot else []
     plot_loss_curves(panels, study.figure("loss"))
 
-    def render(prefix: str) -> list[str]:
-        lines = [
-            "",
-            "## Loss curves (paper: Training performance, Fig. loss_curves)",
-            "",
-            "Mean training cross-entropy per epoch over the repeats, the band one standard deviation.",
-            "",
-        ]
-        lines += [f"- {title}: {loss_sentence(c)}." for title, c in panels]
-        if robot is None:
-            lines += [
-                "- The robot panel needs PT-MLP with fixed frequencies in `train.nets`; this profile has none."
-            ]
-        return lines + ["", f"![loss curves]({prefix}loss.png)"]
-
-    return render
+    values = {"panels": [(title, loss_sentence(c)) for title, c in panels], "robot": robot is not None}
+    return lambda prefix: prose("loss", **values, prefix=prefix)
