@@ -791,6 +791,10 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
     assert table.loc["with: 95% CI [points]", "XGB3"] == f"[{d.mean() - half:+.2f}, {d.mean() + half:+.2f}]"
     text = beside_paper.paragraph(table)
     assert "MLP3 (paper) lie within 0.5 points" in text and "XGB3 do not" in text
+    assert "docs/scaling.md" not in text  # at 1,000 rows the data size may explain a gap
+    runs["n_train_rows"] = paper.PROTOCOL["generate.n_train"]
+    at_scale = beside_paper.paragraph(beside_paper.beside_table(runs, statistics.compare(runs, 0.05)))
+    assert "the data size does not explain a gap; docs/scaling.md" in at_scale
 
 
 @pytest.mark.parametrize(
