@@ -68,30 +68,23 @@ def frequency_table(cmp: pd.DataFrame, runs: pd.DataFrame, alpha: float) -> pd.D
 def frequency_sentence(table: pd.DataFrame, alpha: float) -> str:
     """The learned-frequency result in words, a negative one included (Holm-corrected;
     templates/frequencies_sentence.md)."""
-    models = []
-    for model, c in table.items():
-        arms = []
-        for label, where in (("same L", "at the same L"), ("each at its own L", "each at its own L")):
-            gain, q = c[f"{label}: learned - fixed [points]"], c[f"{label}: p (Holm)"]
-            significant = q.endswith("*")
-            verdict = (
-                ("significantly better" if gain > 0 else "significantly worse")
-                if significant
-                else "not significantly different"
-            )
-            ci = c[f"{label}: 95% CI [points]"]
-            arms.append(
+    models = [
+        {
+            "name": model,
+            "arms": [
                 {
-                    "verdict": verdict,
-                    "where": where,
-                    "gain": gain,
-                    "ci": ci,
-                    "p": q.rstrip(" *"),
-                    "up": significant and gain > 0,
+                    "same_L": label == "same L",
+                    "gain": c[f"{label}: learned - fixed [points]"],
+                    "significant": c[f"{label}: p (Holm)"].endswith("*"),
+                    "ci": c[f"{label}: 95% CI [points]"],
+                    "p": c[f"{label}: p (Holm)"].rstrip(" *"),
                 }
-            )
-        models.append({"name": model, "arms": arms})
-    helped = any(a["up"] for m in models for a in m["arms"])
+                for label in ("same L", "each at its own L")
+            ],
+        }
+        for model, c in table.items()
+    ]
+    helped = any(a["significant"] and a["gain"] > 0 for m in models for a in m["arms"])
     return " ".join(
         line for line in prose("frequencies_sentence", models=models, helped=helped, alpha=alpha) if line
     )
