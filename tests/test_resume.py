@@ -147,7 +147,8 @@ def _descendants(pid: int) -> list[psutil.Process]:
 def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path, clean):
     """`kill PID` (what timeout, Slurm, systemd and CI send) during train with 2 loky workers: the CLI exits
     143 within 10 s, none of its processes outlives it, no joblib memory-map folder is left in /dev/shm,
-    and every unit it finished is kept whole for the next run (the SIGKILL test resumes from them). It
+    and every unit it finished is kept whole for the next run (the SIGKILL test resumes from them); its
+    stderr holds no traceback (a resource tracker ended early is relaunched and reports KeyErrors). It
     starts at train: generate, encode and search come from the clean run."""
     params = write_params(tmp_path, "smoke", **SECTIONS)
     root = tmp_path / "results"
@@ -170,7 +171,7 @@ def test_sigterm_to_the_cli_alone_ends_its_workers(tmp_path, clean):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
-    assert "stopped by SIGTERM" in err
+    assert "stopped by SIGTERM" in err and "Traceback" not in err, err[-2000:]
     assert all(records.read_stage(root, s) == records.read_stage(clean, s) for s in ("generate", "search"))
     _, alive = psutil.wait_procs(children, timeout=2)
     assert not alive, [p.cmdline() for p in alive]

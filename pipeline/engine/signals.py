@@ -4,7 +4,8 @@ and its loky workers and resource trackers then run on, orphaned; raised as an e
 thread instead, the signal unwinds the run: joblib aborts its pool (terminating loky's workers, cancelling
 Dask's futures), the runner discards the stage's temporary folder, the results lock is released, and the
 finished units stay for the next run to resume from. Whatever child process is left after that (a worker
-that ignored its termination) is ended before the CLI exits with 128 + the signal's number."""
+that ignored its termination) is ended before the CLI exits with 128 + the signal's number; the resource
+trackers are left to end with it."""
 
 from __future__ import annotations
 
@@ -44,9 +45,20 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(s, handler)
 
 
+def _resource_tracker(process: psutil.Process) -> bool:
+    """Whether `process` is a resource tracker (loky's or multiprocessing's). It ends by itself when this
+    process exits and closes its pipe, unlinking whatever is still registered; ended before that, it is
+    relaunched at exit and prints a KeyError traceback for every name it never saw."""
+    try:
+        return "resource_tracker import main" in " ".join(process.cmdline())
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
+        return False
+
+
 def end_children() -> list[int]:
-    """Terminate, then after GRACE_S kill, every process descended from this one; returns their pids."""
-    children = psutil.Process().children(recursive=True)
+    """Terminate, then after GRACE_S kill, every process descended from this one but the resource trackers
+    (they end with it); returns their pids."""
+    children = [c for c in psutil.Process().children(recursive=True) if not _resource_tracker(c)]
     for child in children:
         try:
             child.terminate()
