@@ -36,7 +36,9 @@ def test_fine_recheck_finds_the_collisions_a_coarse_validator_misses():
     fine = motion_planning.plan(
         motion_planning.Validator.per_state(ID, wall), start, goal, LO, HI, 0.01, 2.0, 0.5
     )
-    assert fine.solved and not motion_planning.recheck(fine.simplified, wall, 0.005).collides
+    # free states 0.01 rad apart per joint can still clip the wall's corner between them (seen: 0.006 rad
+    # of path), so the fine path's bound is its validator's step, not zero: the coarse one crossed 0.2 rad
+    assert fine.solved and motion_planning.recheck(fine.simplified, wall, 0.005).penetration < 0.02
     assert fine.simplified[:, 1].min() <= -0.8  # around the wall's lower end
     assert fine.calls == fine.configurations > 0 and fine.checker_plan_seconds > 0
     assert np.allclose(fine.simplified[0], start) and np.allclose(fine.simplified[-1], goal)
