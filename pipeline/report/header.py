@@ -4,10 +4,12 @@ scaled from the paper's protocol; how L is chosen."""
 from __future__ import annotations
 
 import functools
+import os
 
 import pandas as pd
 
 from pipeline.engine import kernels
+from pipeline.engine.declarations import PROJECT_ROOT
 from pipeline.learning import paper_results
 from pipeline.learning.families import FAMILIES, RF_TREES
 from pipeline.learning.names import model_name
@@ -109,7 +111,10 @@ def section(study: Study) -> Render:
         "scaled": scaled,
         "walltime_hit": walltime_hit,
     }
-    # the robots study's report, linked from <results>/ or from <results>/report/
+    # the robots study's report (`make robots`: results/robots/), linked from <root>/ or from <root>/report/,
+    # <root> being results/ or a profile's results/<profile>/ (its units live in <root>/.units/<stage>/)
+    robots = PROJECT_ROOT / "results" / "robots"
+    root = study.ctx.units.resolve().parents[1]
     return lambda prefix: prose(
-        "header", **values, robots="robots/report.md" if prefix else "../robots/report.md"
+        "header", **values, robots=os.path.relpath(robots, root if prefix else root / "report")
     )
