@@ -36,12 +36,18 @@ FORBIDDEN_PARTS = (
 COMMITTED_RESULTS = (
     "results/report.md",
     "results/report/",
+    "results/scale/report.md",  # `make scale`: the paper's rows at its scale
+    "results/scale/report/",
     "results/robots/report.md",
     "results/robots/gains.csv",
     "results/robots/gains.png",
     "results/robots/planning.csv",
 )
-IGNORED_IN_REPORT = ("results/report/stage.json", "results/report/params.resolved.yaml")  # machine-specific
+IGNORED_IN_REPORT = tuple(  # machine-specific
+    f"results/{folder}report/{name}"
+    for folder in ("", "scale/")
+    for name in ("stage.json", "params.resolved.yaml")
+)
 
 
 def _git(repo: Path, *args: str) -> str:
