@@ -1,9 +1,9 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores: its stages took 83 minutes in the committed run; resumable run
+# (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores: the report header gives its stage times; resumable run
 # by run). It cuts breadth, never convergence or repeats:
-# MLP0, MLP12 (paper) and the random forest are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
+# MLP0 and MLP12 (paper) are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
 # `profiles:` at the bottom override only the keys that differ.
 
 robot:
@@ -35,12 +35,14 @@ search:
     mlp: [1, 3]           # the paper's MLP1, MLP3 (it searched 0, 1, 3, 6, 9, 12, 16; its best L for every MLP lie in 1-3). MLP0 (76 core-minutes of 10 repeats) is the paper profile's
     lda: [3]              # the paper searched every classical family at L = 3
     gaussian_nb: [3]
+    random_forest: [3]
     k_nearest_neighbors: [3]
     libsvm_svc: [3]
     gradient_boosting: [3]
     xgboost: [3]          # not in the paper: XGBoost beside its gradient boosting
   n_trials: 30            # trial budget per search: a search that ends on trials repeats exactly (paper: 6 hours of wall time instead)
   family_trials:          # trial budget of the families whose trials are slow on 2 cores (the rest take n_trials)
+    random_forest: 6      # ~17 s a trial (512 trees)
     libsvm_svc: 12
     gradient_boosting: 15
   walltime_s: null        # wall-clock safety net per search in s (and a third of it per trial); the report names any search it ended, as that one is not deterministic; null = none: trial budgets alone, so a loaded machine gives the same incumbents (400 s ended the MLP searches under load)

@@ -658,6 +658,12 @@ def test_two_reports_compare_cells_and_corrected_verdicts(runs, tmp_path):
     )
     assert done.returncode == 1, done.stderr
     assert f"comparison-mlp | {target} | {holm}: {expected[target]} -> n.s." in done.stdout
+    # cells differ, so both sides' hosts are named: from each folder's report.md, or "not recorded"
+    (a / "report.md").write_text("# r\n\n- **timed on**: AMD EPYC, X86_V4 (loops run at: numpy X86_V3)\n")
+    text, _ = two_reports.render(a, b)
+    assert "A timed on: AMD EPYC, X86_V4 (loops run at: numpy X86_V3)" in text
+    assert f"B timed on: not recorded ({b / 'report.md'})" in text
+    assert "timed on" not in two_reports.render(a, a)[0]  # equal cells: no host lines
 
 
 @pytest.mark.parametrize(

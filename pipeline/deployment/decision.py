@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from pipeline.deployment import compiled, spheres
 from pipeline.deployment.card import CARD_SUFFIX, POOL_SUFFIX
 from pipeline.deployment.checker import LearnedChecker
+from pipeline.engine import kernels
 from pipeline.engine.versions import package_versions
 from pipeline.labelling import dataset, fast_exact, robot
 from pipeline.labelling.metrics import rates
@@ -38,7 +39,8 @@ SPHERES_TARGET_FPR = 0.10  # share of free validation configurations the spheres
 
 
 def machine(packages: tuple[str, ...]) -> dict:
-    """The CPU, the threads the timings use and the versions of `packages` (the libraries timed)."""
+    """The CPU (its name and x86-64 level, and the levels numpy's and PyTorch's loops run at under the pins),
+    the threads the timings use and the versions of `packages` (the libraries timed)."""
     import platform
 
     cpu = platform.processor() or platform.machine()
@@ -47,7 +49,14 @@ def machine(packages: tuple[str, ...]) -> dict:
             cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "threads": 1, "versions": package_versions(packages)}
+    return {
+        "cpu": cpu,
+        "level": kernels.cpu_level(),
+        "dispatch": kernels.dispatched_levels(),
+        "cores": os.cpu_count(),
+        "threads": 1,
+        "versions": package_versions(packages),
+    }
 
 
 @dataclass(frozen=True)

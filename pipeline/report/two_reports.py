@@ -106,6 +106,15 @@ def compare(a_dir: Path, b_dir: Path) -> tuple[list[TableDiff], list[Verdict], l
     return diffs, found, sorted(a_names ^ b_names)
 
 
+def host_line(folder: Path) -> str:
+    """The folder's report header's "timed on" line: the CPU, its x86-64 level, the levels numpy's and
+    PyTorch's loops ran at, and the versions."""
+    report = folder / "report.md"
+    lines = report.read_text().splitlines() if report.is_file() else []
+    prefix = "- **timed on**: "
+    return next((x.removeprefix(prefix) for x in lines if x.startswith(prefix)), f"not recorded ({report})")
+
+
 def render(a_dir: Path, b_dir: Path, show: int = 5) -> tuple[str, bool]:
     """The comparison as text, and whether every corrected verdict is the same in both folders."""
     diffs, found, alone = compare(a_dir, b_dir)
@@ -118,6 +127,8 @@ def render(a_dir: Path, b_dir: Path, show: int = 5) -> tuple[str, bool]:
             lines.append(f"    ... {len(d.differing) - show} more")
     if alone:
         lines.append(f"in one folder only: {', '.join(alone)}")
+    if any(d.equal < d.cells for d in diffs):  # cells differ: on which hosts each side ran
+        lines += ["", f"A timed on: {host_line(a_dir)}", f"B timed on: {host_line(b_dir)}"]
     lines += ["", f"corrected verdicts: {len(found) - len(changed)} of {len(found)} the same"]
     lines += [f"    {v.table} | {v.column} | {v.row}: {v.a} -> {v.b}" for v in changed]
     return "\n".join(lines), not changed
