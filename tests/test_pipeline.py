@@ -13,9 +13,10 @@ import pytest
 import yaml
 
 from pipeline.engine import code_keys, declarations, kernels, records, runner
+from pipeline.engine.cluster import check_cluster
 from pipeline.engine.config import load_params
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.kernels import check_cluster, pinned_environment
+from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling.collision import SelfCollisionChecker
 from pipeline.learning import train
 from pipeline.studies import sample_size
@@ -214,7 +215,7 @@ WORKER_PROBE = """
 import json, os, subprocess, sys
 from dask.distributed import Client, LocalCluster
 from pipeline.engine.errors import PipelineError
-from pipeline.engine.kernels import check_cluster
+from pipeline.engine.cluster import check_cluster
 
 def refusal(address):
     try:

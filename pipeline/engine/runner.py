@@ -34,7 +34,7 @@ from typing import Iterator
 
 import yaml
 
-from pipeline.engine import kernels
+from pipeline.engine import cluster, kernels
 from pipeline.engine.atomic import replacing, write_json
 from pipeline.engine.code_keys import code_closure
 from pipeline.engine.config import Params, load_resolved, params_slice
@@ -308,7 +308,7 @@ def run(
     folder's lock. Returns stage -> did work."""
     parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
     if params.execution.backend == "dask" and params.execution.scheduler_address:
-        kernels.check_cluster(params.execution.scheduler_address)  # before any stage starts
+        cluster.check_cluster(params.execution.scheduler_address)  # before any stage starts
     with results_lock(root, log):
         did: dict[str, bool] = {}
         for name in _with_upstream(list(targets or STAGE_ORDER)):
