@@ -6,13 +6,18 @@ import json
 import os
 import signal
 import subprocess
+import sys
+import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import pandas as pd
 import pytest
 import yaml
 
 from pipeline.engine import declarations
+from pipeline.engine.kernels import pinned_environment
 
 ROOT = Path(__file__).resolve().parents[1]
 LONGEST = ("test_smoke.py", "test_resume.py")  # the end-to-end modules, several minutes each
@@ -41,6 +46,68 @@ def run_to_end(cmd: list[str], timeout: float, **kwargs) -> subprocess.Completed
                 f"{' '.join(cmd[1:4])} ran past {timeout} s; its process group was killed\n{err[-2000:]}"
             )
     return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+@contextmanager
+def dask_processes(
+    folder: Path, port: int = 0, workers: int = 2
+) -> Iterator[tuple[str, list[subprocess.Popen]]]:
+    """`dask scheduler` (at `port`; 0: any) and `dask worker` (`workers` single-threaded ones under
+    nannies) as separate processes, as on a cluster, started with the CLI's salt and kernel pins (the
+    pipeline refuses workers without them); yields the scheduler's address and the
+    processes (the scheduler first; a test may append its own). A cluster that does not come up fails the
+    test, naming what it waited for; every process is ended on exit."""
+    from dask.distributed import Client
+
+    info = folder / f"scheduler-{time.monotonic_ns()}.json"
+    dask = str(Path(sys.executable).parent / "dask")
+    # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
+    env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(ROOT)}
+    log = open(folder / "dask.log", "a")
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--scheduler-file", str(info), "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            env=env,
+        )
+    ]
+    try:
+        deadline = time.time() + 60
+        while not info.exists() and time.time() < deadline and procs[0].poll() is None:
+            time.sleep(0.2)
+        if not info.exists():
+            pytest.fail(
+                f"dask scheduler wrote no {info.name} in 60 s (exit {procs[0].poll()}): "
+                f"{(folder / 'dask.log').read_text()[-2000:]}"
+            )
+        worker = [
+            dask,
+            "worker",
+            "--scheduler-file",
+            str(info),
+            "--nworkers",
+            str(workers),
+            "--nthreads",
+            "1",
+        ]
+        procs.append(
+            subprocess.Popen(
+                [*worker, "--no-dashboard"],
+                stdout=subprocess.DEVNULL,
+                stderr=log,
+                env=env,
+            )
+        )
+        with Client(scheduler_file=str(info), timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=60)  # raises TimeoutError: loud
+            yield client.scheduler.address, procs
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                proc.terminate()
+            proc.wait(timeout=30)
+        log.close()
 
 
 def box_link(name: str, size: tuple[float, float, float] | None, xyz=(0.0, 0.0, 0.0)) -> str:

@@ -30,12 +30,11 @@ from pipeline.deployment import compiled, plan_summaries, planner_bench, repairs
 from pipeline.deployment.checker import LearnedChecker
 from pipeline.engine import declarations
 from pipeline.engine.config import load_params
-from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
-from tests.conftest import ROOT, run_to_end, search_incumbents, train_scores
+from tests.conftest import ROOT, dask_processes, run_to_end, search_incumbents, train_scores
 
 # one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_smoke")
@@ -486,55 +485,10 @@ def test_a_second_run_is_fresh(built):
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes; a cluster
-    that does not come up fails the test, naming what it waited for."""
-    info = tmp_path / "scheduler.json"
-    bin_dir = Path(sys.executable).parent
-    # scheduler and workers import this checkout's pipeline (the scheduler unpickles task graphs)
-    # and they start as the CLI does (its salt and kernel pins): the pipeline refuses workers that do not
-    env = {**os.environ, **pinned_environment(), "PYTHONPATH": str(ROOT)}
-    log = open(tmp_path / "dask.log", "w")
-    scheduler = [
-        str(bin_dir / "dask"),
-        "scheduler",
-        "--scheduler-file",
-        str(info),
-        "--port",
-        "0",
-        "--no-dashboard",
-    ]
-    procs = [subprocess.Popen(scheduler, stdout=subprocess.DEVNULL, stderr=log, env=env)]
-    try:
-        deadline = time.time() + 60
-        while not info.exists() and time.time() < deadline and procs[0].poll() is None:
-            time.sleep(0.2)
-        if not info.exists():
-            pytest.fail(
-                f"dask scheduler wrote no {info.name} in 60 s (exit {procs[0].poll()}): "
-                f"{(tmp_path / 'dask.log').read_text()[-2000:]}"
-            )
-        worker = [
-            str(bin_dir / "dask"),
-            "worker",
-            "--scheduler-file",
-            str(info),
-            "--nworkers",
-            "2",
-            "--nthreads",
-            "1",
-            "--no-dashboard",
-        ]
-        procs.append(subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=log, env=env))
-        from dask.distributed import Client
-
-        with Client(scheduler_file=str(info), timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)  # raises TimeoutError: loud
-            yield client.scheduler.address
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            proc.wait(timeout=30)
-        log.close()
+    """`dask scheduler` and `dask worker` (2 single-threaded workers) as separate processes, started as
+    the CLI runs (tests.conftest.dask_processes)."""
+    with dask_processes(tmp_path) as (address, _):
+        yield address
 
 
 @pytest.mark.slow

@@ -27,14 +27,14 @@ import os
 import shutil
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
 import yaml
 
-from pipeline.engine import cluster, kernels
+from pipeline.engine import kernels
 from pipeline.engine.atomic import replacing, write_json
 from pipeline.engine.code_keys import code_closure
 from pipeline.engine.config import Params, load_resolved, params_slice
@@ -307,9 +307,14 @@ def run(
     """Run `targets` (default all) and whatever stale stages they depend on, holding the results
     folder's lock. Returns stage -> did work."""
     parts = stage_parts(resolved, params)  # first: a bad input file fails before anything is written
-    if params.execution.backend == "dask" and params.execution.scheduler_address:
-        cluster.check_cluster(params.execution.scheduler_address)  # before any stage starts
-    with results_lock(root, log):
+    address = params.execution.scheduler_address if params.execution.backend == "dask" else None
+    named = nullcontext()
+    if address:
+        from pipeline.engine import cluster  # loads dask's distributed: only for an external cluster
+
+        cluster.check_cluster(address)  # before any stage starts
+        named = cluster.lost_scheduler_named(address)
+    with results_lock(root, log), named:
         did: dict[str, bool] = {}
         for name in _with_upstream(list(targets or STAGE_ORDER)):
             did[name] = _run_stage(root, name, parts[name], params, resolved, n_jobs, log)
