@@ -42,17 +42,21 @@ lock:
 	  .venv-lock/bin/pip freeze --exclude-editable | grep -v '^pe-selfcollision'; } > $(LOCK)
 	rm -rf .venv-lock build *.egg-info
 
+# Each study target ends by joining the committed reports' answers in results/README.md.
 reproduce: $(STAMP)
 	$(PY) -m pipeline run --profile $(PROFILE)
+	$(PY) -m pipeline summary
 
 # The paper's rows at its scale (params.yaml's `scale` profile: 1M training rows) -> results/scale/report.md.
 scale: $(STAMP)
 	$(PY) -m pipeline run --profile scale
+	$(PY) -m pipeline summary
 
 # The study across robots (robots.yaml): the other robots' URDFs and meshes come from example-robot-data's wheel
 # (in the lock file), whose ament index lies in cmeel's prefix inside site-packages.
 robots: $(STAMP)
 	AMENT_PREFIX_PATH="$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cmeel.prefix$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" $(PY) -m pipeline robots
+	$(PY) -m pipeline summary
 
 status: $(STAMP)
 	$(PY) -m pipeline status --profile $(PROFILE)

@@ -1,7 +1,8 @@
 """Command line: `python -m pipeline run [STAGE...]`, `python -m pipeline status`,
 `python -m pipeline check --model PATH q1 ... qn` (an exported learned checker) and
 `python -m pipeline robots` (the study across robots of robots.yaml) and `python -m pipeline compare A B`
-(two runs' report tables, cell by cell and verdict by verdict)."""
+(two runs' report tables, cell by cell and verdict by verdict) and `python -m pipeline summary` (the
+committed reports' answers to the paper's claims, side by side, in results/README.md)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,14 @@ def parser() -> argparse.ArgumentParser:
     _add_check(sub)
     _add_robots(sub)
     _add_compare(sub)
+    s = sub.add_parser(
+        "summary",
+        help="results/README.md: the paper's claims with every committed report's answer beside them",
+    )
+    s.add_argument("--root", type=Path, default=Path("results"), help="results folder (default: %(default)s)")
+    s.add_argument(
+        "--params", type=Path, default=Path("params.yaml"), help="params file (default: %(default)s)"
+    )
     return ap
 
 
@@ -168,6 +177,11 @@ def _command(args) -> int:
         return _check(args)
     if args.command == "compare":
         return _compare(args)
+    if args.command == "summary":
+        from pipeline.report import summary
+
+        print(summary.write(args.root, args.params))
+        return 0
     if args.command == "robots":
         from pipeline.report import robots
         from pipeline.studies import robots_study

@@ -65,6 +65,7 @@ def run(ctx: Context) -> dict:
     model count and the best model by validation for stage.json."""
     # here, not at the top: `status` imports this module for its fingerprint, and must not import plotting
     from pipeline.report.common import Study
+    from pipeline.report.navigation import with_contents
     from pipeline.report.sections import SECTIONS
 
     study = Study.load(ctx, DEPS)
@@ -72,7 +73,7 @@ def run(ctx: Context) -> dict:
     renderers = [section(study) for section in SECTIONS]
 
     def render(prefix: str) -> str:
-        return "\n".join(line for r in renderers for line in r(prefix))
+        return with_contents("\n".join(line for r in renderers for line in r(prefix)))
 
     ctx.output("report").write_text(render(""))
     ctx.output("linked").write_text(render("report/"))

@@ -3,8 +3,11 @@ the figures a plot function closes kept for inspection of what it plotted."""
 
 from __future__ import annotations
 
+import matplotlib.collections
 import matplotlib.colors
+import matplotlib.container
 import matplotlib.image
+import matplotlib.patches
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -33,3 +36,40 @@ def closed_figures(monkeypatch) -> list:
     figures, close = [], plt.close
     monkeypatch.setattr(plt, "close", lambda fig=None: (figures.append(fig), close(fig))[1])
     return figures
+
+
+def unnamed_series(fig) -> list[str]:
+    """Each plotted series of `fig` (a curve of 2 points or more, an error-bar curve, a scatter, a bar)
+    that its axes' legend (or the figure's) does not name: by its label for curves and scatters, by its
+    colour among the legend's patches for bars, which name a colour class. Reference lines (axhline) and
+    single-point markers are marks, not series. Returns 'title: what' per unnamed one."""
+    out = []
+    for ax in fig.axes:
+        legends = [lg for lg in (ax.get_legend(), *fig.legends) if lg is not None]
+        names = {t.get_text() for lg in legends for t in lg.get_texts()}
+        patches = {
+            matplotlib.colors.to_hex(h.get_facecolor(), keep_alpha=False)
+            for lg in legends
+            for h in lg.legend_handles
+            if isinstance(h, matplotlib.patches.Patch)
+        }
+        where = ax.get_title() or fig.get_suptitle() or "untitled"
+        inner = set()
+        for c in ax.containers:
+            if isinstance(c, matplotlib.container.BarContainer):
+                colours = {matplotlib.colors.to_hex(b.get_facecolor(), keep_alpha=False) for b in c}
+                out += [f"{where}: bars in {x}" for x in sorted(colours - patches)]
+            else:
+                inner |= {id(a) for a in c.get_children()}
+                if c.get_label() not in names:
+                    out.append(f"{where}: {c.get_label()}")
+        for line in ax.lines:
+            if id(line) in inner or len(line.get_xdata()) < 2 or line.get_transform() != ax.transData:
+                continue
+            if line.get_label() not in names:
+                out.append(f"{where}: curve {line.get_label()} ({line.get_color()})")
+        for coll in ax.collections:
+            if isinstance(coll, matplotlib.collections.PathCollection) and len(coll.get_offsets()) >= 2:
+                if coll.get_label() not in names:
+                    out.append(f"{where}: scatter {coll.get_label()}")
+    return out

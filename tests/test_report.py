@@ -17,6 +17,7 @@ from pipeline.report import (
     common,
     comparison,
     convergence,
+    findings,
     frequencies,
     header,
     samplesize,
@@ -837,3 +838,80 @@ def test_the_scaling_list_names_each_profiles_cuts(profile, pool_rows, present, 
         resolved["export"]["pool"]["rows"] = pool_rows
     items = "\n".join(header._scaled(resolved))
     assert all(p in items for p in present) and not any(a in items for a in absent), items
+
+
+def _with_without(gains: dict[str, tuple[float, float, float, bool, float]]) -> pd.DataFrame:
+    """A with/without table as the report writes it (strings): per model its gain, interval, Holm star
+    and the paper's gain."""
+    cols = list(gains)
+    rows = {
+        "gain [points]": [f"{g[0]}" for g in gains.values()],
+        "gain 95% CI [points] (paired t)": [f"[{g[1]:+.2f}, {g[2]:+.2f}]" for g in gains.values()],
+        "p (Holm, within this table)": ["0.001 *" if g[3] else "0.4" for g in gains.values()],
+        "gain [points] (paper)": [f"{g[4]}" for g in gains.values()],
+    }
+    return pd.DataFrame(rows, index=cols).T
+
+
+@pytest.mark.parametrize(
+    "gains, word",
+    [
+        ({"A": (1.2, 0.9, 1.5, True, 1.1), "B": (1.0, 0.5, 1.4, True, 1.3)}, "holds"),
+        ({"A": (1.2, 0.9, 1.5, True, 1.1), "B": (0.3, 0.1, 0.5, True, 1.3)}, "holds, smaller"),
+        ({"A": (1.2, 0.9, 1.5, True, 1.1), "B": (0.1, -0.1, 0.3, False, 1.3)}, "partly (1 of 2)"),
+        ({"A": (0.1, -0.2, 0.4, False, 1.1), "B": (0.1, -0.1, 0.3, False, 1.3)}, "not found"),
+        ({"A": (-0.5, -0.7, -0.3, True, 1.1), "B": (0.1, -0.1, 0.3, False, 1.3)}, "opposite"),
+        # the paper's forest lost with the encoding: ours losing too agrees with it
+        ({"RF3": (-0.6, -0.9, -0.3, True, -0.82)}, "holds"),
+        ({"RF3": (0.6, 0.3, 0.9, True, -0.82)}, "opposite"),
+    ],
+)
+def test_a_gain_claims_verdict_follows_the_corrected_tests(gains, word):
+    """The findings' word for a gain claim, on tables whose stars and intervals are flipped one at a time:
+    the word follows VERDICT_RULE (every model agreeing with the paper's sign; an interval wholly short of
+    the paper's gain; one going the other way)."""
+    theirs, ours, got = findings.gain_claim(_with_without(gains), "comparison-mlp")
+    assert got == word
+    assert ours.split("; ")[0].startswith(f"{next(iter(gains))} {next(iter(gains.values()))[0]:+.2f}")
+
+
+def test_no_model_of_a_claim_is_not_measured():
+    table = _with_without({"PT-MLP3": (0.5, 0.2, 0.8, True, 1.0)})
+    assert findings.gain_claim(table, "comparison-nets", list(paper_results.COMPARISON_NETS))[2] == (
+        "not measured in this profile"
+    )
+
+
+def _timing(model_us: float, fcl_us: float, simplified_us: float, batched: float) -> pd.DataFrame:
+    rows = [
+        ("MLP (compiled)", "model", model_us, 0.2, 3.0, batched, 0.9, 0.1),
+        ("FCL precise", "exact", fcl_us, 5.0, 90.0, fcl_us / 5, 1.0, 0.0),
+        ("FCL simplified", "exact", simplified_us, 5.0, 50.0, simplified_us / 5, 0.93, 0.13),
+    ]
+    cols = ["kind", "single call [µs]", "95% interval [µs]", "std [µs]", "batched [µs/config]"]
+    cols += ["test accuracy (one model)", "FP rate"]
+    df = pd.DataFrame([r[1:] for r in rows], index=[r[0] for r in rows], columns=cols)
+    df["95% interval [µs]"] = df["95% interval [µs]"].map(lambda v: f"± {v}")
+    return df.astype(str)
+
+
+def test_the_timing_claims_follow_the_measured_ratios():
+    """The speed claims hold where our interval lies past 1 and reaches the paper's figure, are smaller
+    where it stops short, and flip to opposite where the learned checker or the simplified model is the
+    slower one."""
+    words = [c[3] for c in findings.timing_claims(_timing(6.5, 625.0, 450.0, 0.1))]
+    assert words == ["holds", "holds", "holds", "holds"]
+    words = [c[3] for c in findings.timing_claims(_timing(150.0, 625.0, 600.0, 40.0))]
+    assert words == ["holds, smaller", "holds, smaller", "holds, smaller", "holds"]
+    words = [c[3] for c in findings.timing_claims(_timing(900.0, 625.0, 700.0, 950.0))]
+    assert words == ["opposite", "opposite", "opposite", "holds"]
+
+
+@pytest.mark.parametrize(
+    "raw, encoded, word", [(0.89, 0.99, "holds"), (0.89, 0.92, "holds, smaller"), (0.95, 0.90, "opposite")]
+)
+def test_the_2d_claim_follows_welchs_interval(raw, encoded, word):
+    table = pd.DataFrame(
+        {"test accuracy": [raw, encoded], "std": [0.005, 0.002], "repeats": [5, 5]}, index=["raw", "encoded"]
+    )
+    assert findings.synthetic_claim(table)[2] == word

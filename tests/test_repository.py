@@ -34,6 +34,7 @@ FORBIDDEN_PARTS = (
 )
 # the default profile's report; the study across robots' report, tables and figure
 COMMITTED_RESULTS = (
+    "results/README.md",  # python -m pipeline summary: the reports joined
     "results/report.md",
     "results/report/",
     "results/scale/report.md",  # `make scale`: the paper's rows at its scale

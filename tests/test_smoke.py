@@ -12,12 +12,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
+from html import unescape
 from pathlib import Path
 
 import numpy as np
@@ -28,13 +30,15 @@ from sklearn.linear_model import LogisticRegression
 
 from pipeline.deployment import compiled, plan_summaries, planner_bench, repairs, thresholds
 from pipeline.deployment.checker import LearnedChecker
-from pipeline.engine import declarations
+from pipeline.engine import declarations, records, runner
 from pipeline.engine.config import load_params
+from pipeline.engine.kernels import pinned_environment
 from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
 from tests.conftest import ROOT, dask_processes, run_to_end, search_incumbents, train_scores
+from tests.figures import closed_figures, unnamed_series
 
 # one xdist worker runs the whole module: its module fixtures are built once (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_smoke")
@@ -535,3 +539,55 @@ def test_the_same_results_on_dask(built, tmp_path, dask_cluster):
     acc = ["input", "L", "repeat", "train_accuracy", "test_accuracy", "validation_accuracy"]
     syn = [pd.read_csv(declarations.artefact(r, "synthetic", "runs"))[acc] for r in (built.root, other)]
     pd.testing.assert_frame_equal(syn[0], syn[1])
+
+
+def _github_slugs(html: str) -> list[str]:
+    """The anchors GitHub gives the headings of rendered `html` (github-slugger's rule: lower case, drop
+    every character that is not a word character, a space or a hyphen, spaces to hyphens, repeats -1, -2)."""
+    seen: dict[str, int] = {}
+    out = []
+    for _, inner in re.findall(r"<h([1-6])>(.*?)</h\1>", html, re.S):
+        base = re.sub(r"[^\w\- ]", "", unescape(re.sub(r"<[^>]+>", "", inner)).lower()).replace(" ", "-")
+        seen[base] = seen.get(base, -1) + 1
+        out.append(base if seen[base] == 0 else f"{base}-{seen[base]}")
+    return out
+
+
+def test_the_report_renders_on_github_with_every_link_anchor_and_image_found(built):
+    """Both forms of the report (results/report.md, links into report/; report/report.md) rendered by
+    GitHub's cmark-gfm: every in-page link lands on a heading's anchor, every relative link and image on a
+    file; the findings table opens the report, before its contents and every other section; every
+    section opens with its question."""
+    import cmarkgfm
+
+    for md in (built.root / "report.md", built.root / "report" / "report.md"):
+        text = md.read_text()
+        html = cmarkgfm.github_flavored_markdown_to_html(text)
+        anchors = set(_github_slugs(html))
+        links = [unescape(h) for h in re.findall(r'<a href="([^"]+)"', html)]
+        assert [h for h in links if h.startswith("#") and h[1:] not in anchors] == [], md
+        files = [h for h in links if not h.startswith(("#", "http"))]
+        files += [unescape(s) for s in re.findall(r'<img src="([^"]+)"', html)]
+        assert files and [f for f in files if not (md.parent / f.split("#")[0]).exists()] == [], md
+        heads = [line for line in text.splitlines() if line.startswith("## ")]
+        assert heads[:2] == ["## Findings", "## Contents"] and heads[-1] == "## Protocol"
+        assert text.splitlines().index("## Findings") < 15
+        for h in heads[2:]:
+            after = text.split(f"\n{h}\n", 1)[1].lstrip("\n").split("\n", 1)[0]
+            assert after.startswith("*") and after.endswith("?*"), (h, after)
+
+
+def test_every_figure_names_every_series(built, tmp_path, monkeypatch):
+    """The report stage run again on the smoke results (a hard-linked copy): every figure it draws names
+    in a legend each curve, scatter and bar colour it plots (tests.figures.unnamed_series)."""
+    copy = tmp_path / "results"
+    shutil.copytree(built.root, copy, copy_function=os.link)
+    (copy / "report" / records.STAGE_FILE).unlink()
+    for k, v in pinned_environment().items():  # the keys the upstream stages were built under
+        monkeypatch.setenv(k, v)
+    figures = closed_figures(monkeypatch)
+    params, resolved = load_params(built.params, "smoke")
+    did = runner.run(copy, params, resolved, ["report"], log=lambda *_: None)
+    assert did["report"] and not any(did[s] for s in did if s != "report")
+    assert len(figures) >= 10
+    assert [u for fig in figures for u in unnamed_series(fig)] == []

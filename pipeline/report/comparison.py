@@ -115,13 +115,12 @@ def plot_accuracy(summary: pd.DataFrame, cmp: pd.DataFrame, models: list[str], p
         ax.set_xlabel("L")
         ax.set_ylabel("test accuracy")
         ax.grid(alpha=0.3)
+        # every panel names its own curves (a panel may hold a variant the first one lacks)
+        ax.plot([], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation")
+        ax.plot([], [], "--", color="gray", label="L = 0 level")
+        ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
-    axes.flat[0].plot(
-        [], [], "*", ms=10, color="gray", markeredgecolor="black", label="L chosen on validation"
-    )
-    axes.flat[0].plot([], [], "--", color="gray", label="L = 0 level")
-    axes.flat[0].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -133,6 +132,7 @@ def _section(
     table: str,
     name: str,
     title: str,
+    question: str,
     paper_rows: dict,
     caption: str,
     figure: str,
@@ -154,6 +154,7 @@ def _section(
         plot_accuracy(study.summary, cmp, models, study.figure(figure), figure_title)
     values = {
         "title": title,
+        "question": question,
         "networks": networks,
         "sentence": significance_sentence(shown, study.alpha),
         "table": md,
@@ -170,6 +171,7 @@ def mlp(study: Study) -> Render:
         "mlp",
         "comparison-mlp",
         "MLPs with and without positional encoding (paper Table 2)",
+        "Does the encoding raise the searched MLPs' and the paper's MLP's test accuracy?",
         paper.COMPARISON_MLP,
         "Mean test accuracy without and with positional encoding, MLPs",
         "accuracy-mlp",
@@ -198,6 +200,7 @@ def nets(study: Study) -> Render:
         "nets",
         "comparison-nets",
         "NeRF-like networks with and without positional encoding (paper Table 3)",
+        "Does the encoding raise the NeRF-like networks' test accuracy?",
         paper.COMPARISON_NETS,
         "Mean test accuracy without and with positional encoding, NeRF-like networks",
         "accuracy-nets",
@@ -216,6 +219,7 @@ def other(study: Study) -> Render:
         "other",
         "comparison-other",
         "Classical classifiers with and without positional encoding (paper Table 4)",
+        "Does the encoding raise the classical classifiers' test accuracy, as the paper found for all but the forest?",
         paper.COMPARISON_OTHER,
         "Mean test accuracy without and with positional encoding, classical classifiers",
         "accuracy-other",

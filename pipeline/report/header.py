@@ -1,5 +1,6 @@
-"""The report's title and header: robot, dataset, protocol, versions, time per stage; what this profile
-scaled from the paper's protocol; how L is chosen."""
+"""The report's title and short header (robot, rows, L grid, repeats, selection, the run's time,
+convergence) and its closing Protocol section: search, training rules, versions, pins, time per stage,
+what this profile scaled from the paper's protocol, how L is chosen."""
 
 from __future__ import annotations
 
@@ -92,29 +93,42 @@ def _header(study: Study) -> list[str]:
     return [line for line in prose("header_items", **values) if line]
 
 
+def _robots_link(study: Study, prefix: str) -> str:
+    """The robots study's report (`make robots`: results/robots/), linked from <root>/ or from <root>/report/,
+    <root> being results/ or a profile's results/<profile>/ (its units live in <root>/.units/<stage>/)."""
+    robots = PROJECT_ROOT / "results" / "robots"
+    root = study.ctx.units.resolve().parents[1]
+    return os.path.relpath(robots, root if prefix else root / "report")
+
+
 def section(study: Study) -> Render:
-    """From the manifest, the resolved params, train's runs, the incumbents and each stage's stage.json:
-    the report's title and header (Markdown only: protocol, scaling, how L is chosen; no table or figure)."""
-    header = _header(study)
-    scaled = _scaled(study.ctx.resolved)
+    """From the manifest, the resolved params and each stage's stage.json: the report's title and the few
+    facts a reader needs to trust its numbers (robot, rows, L grid, repeats, selection, the run's time,
+    convergence); the rest is the Protocol section's (`protocol`)."""
     converged = convergence.headline(
         pd.read_csv(study.ctx.input("sensitivity", "sensitivity")),
         pd.read_csv(study.ctx.input("sensitivity", "verdicts")),
         study.ctx.resolved["sensitivity"]["factor"],
     )
-    walltime_hit = [f"{i['family']} at L = {i['L']}" for i in study.incumbents if i["ended_by"] == "walltime"]
-
     values = {
         "citation": paper_results.CITATION,
         "converged": converged,
-        "header": header,
-        "scaled": scaled,
-        "walltime_hit": walltime_hit,
+        "manifest": study.manifest,
+        "resolved": study.ctx.resolved,
+        "minutes": sum(st["seconds"] for st in study.stages.values()) / 60,
+        "machine": study.stages["timing"]["summary"].get("machine"),
     }
-    # the robots study's report (`make robots`: results/robots/), linked from <root>/ or from <root>/report/,
-    # <root> being results/ or a profile's results/<profile>/ (its units live in <root>/.units/<stage>/)
-    robots = PROJECT_ROOT / "results" / "robots"
-    root = study.ctx.units.resolve().parents[1]
-    return lambda prefix: prose(
-        "header", **values, robots=os.path.relpath(robots, root if prefix else root / "report")
-    )
+    return lambda prefix: prose("header", **values)
+
+
+def protocol(study: Study) -> Render:
+    """The report's last section: the whole protocol (search, training rules, versions, pins, the machine,
+    every stage's time), what this profile scaled from the paper's, how L is chosen, the robots study."""
+    walltime_hit = [f"{i['family']} at L = {i['L']}" for i in study.incumbents if i["ended_by"] == "walltime"]
+    values = {
+        "header": _header(study),
+        "scaled": _scaled(study.ctx.resolved),
+        "walltime_hit": walltime_hit,
+        "key": study.ctx.part["key"],
+    }
+    return lambda prefix: prose("protocol", **values, robots=_robots_link(study, prefix))

@@ -7,6 +7,7 @@ from pipeline.report import (
     convergence,
     cspace,
     export,
+    findings,
     frequencies,
     geometry,
     header,
@@ -22,6 +23,7 @@ from pipeline.report import (
 # The report, in order: each entry writes its tables and figures and returns its renderer.
 SECTIONS = (
     header.section,
+    findings.section,
     architectures.section,
     convergence.section,
     comparison.mlp,
@@ -39,4 +41,5 @@ SECTIONS = (
     cspace.section,
     geometry.section,
     searches.section,
+    header.protocol,
 )

@@ -91,7 +91,7 @@ def recommendation(timing: pd.DataFrame, fn: float = FN_TARGET, fp: float = FP_T
     """The fastest checker (single call) whose FN rate is at most `fn` and FP rate at most `fp`, computed
     from the table, and the next; a tie where their 95 % intervals overlap; says so when none is
     (templates/timing_advice.md)."""
-    ok = timing[(timing.fnr <= fn) & (timing.fpr <= fp)].sort_values("single_us_mean")
+    ok = candidates(timing, fn, fp)
     best = runner_up = None
     tie = False
     if len(ok):
@@ -191,40 +191,79 @@ def _covers(covers: pd.DataFrame) -> dict:
     return out
 
 
-def plot_timing(timing: pd.DataFrame, path) -> None:
-    """Microseconds per configuration, log scale: one per call (bar, std whisker) and in batches (dot)."""
+FIGURE_ROWS = 15  # checkers per timing figure, so that every name stays legible
+KIND_COLOURS = {  # bar colour per kind of checker, each named in the figure's legend
+    "model": ("tab:blue", "learned model alone"),
+    "model at scale": ("tab:orange", "learned model at the paper's scale"),
+    "cascade": ("tab:purple", "learned model in front of coal"),
+    "verified": ("tab:purple", "learned model in front of coal"),
+    "exact": ("tab:gray", "exact (FCL, coal)"),
+    "spheres": ("tab:green", "sphere cover"),
+}
+
+
+def candidates(timing: pd.DataFrame, fn: float = FN_TARGET, fp: float = FP_TARGET) -> pd.DataFrame:
+    """The checkers the recommendation chooses among (FN rate at most `fn`, FP rate at most `fp`), fastest
+    single call first: the first is the recommended one."""
+    return timing[(timing.fnr <= fn) & (timing.fpr <= fp)].sort_values("single_us_mean")
+
+
+def plot_timing(timing: pd.DataFrame, path, title: str, recommended: str | None = None) -> None:
+    """Microseconds per configuration of `timing`'s checkers, log scale: one per call (bar coloured by kind,
+    its std as a whisker) and in batches (dot); the `recommended` checker's bar hatched and named."""
+    from matplotlib.patches import Patch
+
     t = timing.sort_values("single_us_mean")
-    fig, ax = plt.subplots(figsize=(7, 0.28 * len(t) + 1.2))
+    fig, ax = plt.subplots(figsize=(7.5, 0.3 * len(t) + 2.0))
     y = np.arange(len(t))
-    palette = {
-        "exact": "tab:gray",
-        "spheres": "tab:green",
-        "model at scale": "tab:orange",
-        "cascade": "tab:purple",
-        "verified": "tab:purple",
-    }
-    colours = [palette.get(k, "tab:blue") for k in t.kind]
-    ax.barh(
-        y,
-        t.single_us_mean,
-        xerr=t.single_us_std,
-        color=colours,
-        alpha=0.8,
-        label="one configuration per call (mean, std)",
+    kinds = list(dict.fromkeys(t.kind))
+    bars = ax.barh(y, t.single_us_mean, color=[KIND_COLOURS[k][0] for k in t.kind], alpha=0.8)
+    spread = ax.errorbar(
+        t.single_us_mean, y, xerr=t.single_us_std, fmt="none", ecolor="black", label="std of one call"
     )
-    ax.scatter(t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration")
-    labels = [label(r) for r in t.itertuples()]
-    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(labels, t.L)], fontsize=7)
+    names = [label(r) for r in t.itertuples()]
+    handles = [Patch(color=c, alpha=0.8, label=n) for c, n in dict(KIND_COLOURS[k] for k in kinds).items()]
+    if recommended in names:
+        bars[names.index(recommended)].set(hatch="///", edgecolor="black")
+        handles.append(
+            Patch(facecolor="white", hatch="///", edgecolor="black", label=f"recommended: {recommended}")
+        )
+    dots = ax.scatter(
+        t.batch_us_per_config, y, color="black", s=12, zorder=3, label="batched, per configuration"
+    )
+    ax.set_yticks(y, [f"{c} (L={int(L)})" if not pd.isna(L) else c for c, L in zip(names, t.L)], fontsize=7)
     ax.set_xscale("log")
-    ax.set_xlabel(
-        "time per configuration [µs] (one thread; grey: exact, green: spheres, orange: at scale, "
-        "purple: in front of coal)"
-    )
+    ax.set_xlabel("µs per configuration, one thread (bar: one call at a time, mean)")
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3, axis="x", which="both")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.invert_yaxis()  # the fastest on top, where the short bars leave room for the legend
+    ax.legend(handles=[*handles, spread, dots], fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def timing_figures(study: Study, timing: pd.DataFrame) -> list[tuple[str, str]]:
+    """The decision's front-runners in figure timing: the FIGURE_ROWS fastest checkers within the error
+    targets, the recommended one marked; every other checker, fastest first, in figures of at most
+    FIGURE_ROWS each (timing-rest-1, ...). Returns (name, alt text) per figure."""
+    chosen = candidates(timing).iloc[:FIGURE_ROWS]
+    out = []
+    if len(chosen):
+        title = (
+            f"The {len(chosen)} fastest checkers with FN rate <= {FN_TARGET:g} and FP rate <= {FP_TARGET:g}"
+        )
+        plot_timing(chosen, study.figure("timing"), title, label(next(chosen.itertuples())))
+        out.append(("timing", "time per configuration, the fastest checkers within the error targets"))
+    rest = timing.drop(chosen.index).sort_values("single_us_mean")
+    parts = -(-len(rest) // FIGURE_ROWS)
+    for i in range(parts):
+        part = rest.iloc[i * FIGURE_ROWS : (i + 1) * FIGURE_ROWS]
+        plot_timing(part, study.figure(f"timing-rest-{i + 1}"), f"Every other checker ({i + 1} of {parts})")
+        out.append(
+            (f"timing-rest-{i + 1}", f"time per configuration, every other checker ({i + 1} of {parts})")
+        )
+    return out
 
 
 def section(study: Study) -> Render:
@@ -244,8 +283,8 @@ def section(study: Study) -> Render:
         "verified",
         "Verified mode (coal confirms every answer short of the high threshold) against coal alone",
     )
-    plot_timing(timing, study.figure("timing"))
     values = {
+        "figures": timing_figures(study, timing),
         "advice": recommendation(timing),
         "sentences": timing_sentences(timing),
         "table": md,
