@@ -21,6 +21,7 @@ from pipeline.report import (
     frequencies,
     header,
     samplesize,
+    summary,
     synthetic,
     two_reports,
 )
@@ -915,3 +916,23 @@ def test_the_2d_claim_follows_welchs_interval(raw, encoded, word):
         {"test accuracy": [raw, encoded], "std": [0.005, 0.002], "repeats": [5, 5]}, index=["raw", "encoded"]
     )
     assert findings.synthetic_claim(table)[2] == word
+
+
+def test_the_robots_answer_counts_each_robots_corrected_test(tmp_path):
+    """results/README.md's robots cell: MLP3 (paper)'s Holm-significant gains and losses per robot, the
+    word by the findings' rule (each robot a model): flipping the losses' significance flips the word."""
+    rows = [("a", 0.3, True), ("b", -0.4, True), ("c", -0.2, True), ("d", 0.1, False)]
+    gains = pd.DataFrame(
+        [{"robot": r, "model": "MLP3 (paper)", "gain [points]": g, "significant": s} for r, g, s in rows]
+        + [{"robot": "a", "model": "XGB0", "gain [points]": 1.0, "significant": True}]
+    )
+    gains.to_csv(tmp_path / "gains.csv", index=False)
+    ours, word, robots = summary.robots_answer(tmp_path / "gains.csv")
+    assert (ours, word, robots) == (
+        "MLP3 (paper): gain on 1 of 4 robots, loss on 2 (b, c)",
+        "partly (1 of 4)",
+        4,
+    )
+    gains.loc[gains.robot == "a", "significant"] = False
+    gains.to_csv(tmp_path / "gains.csv", index=False)
+    assert summary.robots_answer(tmp_path / "gains.csv")[1] == "opposite"

@@ -37,6 +37,7 @@ from pipeline.labelling import dataset
 from pipeline.labelling.robot import load_robot
 from pipeline.learning.names import slug
 from pipeline.learning.splits import Splits, load_splits
+from pipeline.report import summary
 from tests.conftest import ROOT, dask_processes, run_to_end, search_incumbents, train_scores
 from tests.figures import closed_figures, unnamed_series
 
@@ -575,6 +576,12 @@ def test_the_report_renders_on_github_with_every_link_anchor_and_image_found(bui
         for h in heads[2:]:
             after = text.split(f"\n{h}\n", 1)[1].lstrip("\n").split("\n", 1)[0]
             assert after.startswith("*") and after.endswith("?*"), (h, after)
+    # the key the report states is the one this code gives its stage: the summary calls it fresh
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in pinned_environment().items():
+            mp.setenv(k, v)
+        assert summary.freshness(built.root / "report.md", built.params, "smoke") == "fresh"
+        assert summary.freshness(built.root / "report.md", built.params, "default").startswith("stale")
 
 
 def test_every_figure_names_every_series(built, tmp_path, monkeypatch):

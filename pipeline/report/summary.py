@@ -35,8 +35,9 @@ def freshness(report: Path, params_file: Path, profile: str) -> str:
 
 
 def _rows(report: Path) -> str:
-    """The training rows its header states."""
-    found = re.search(r"\*\*rows\*\*: train ([\d,]+)", report.read_text()) if report.is_file() else None
+    """The training rows its header states (**rows**, or **dataset** in a report from before the findings)."""
+    text = report.read_text() if report.is_file() else ""
+    found = re.search(r"\*\*(?:rows|dataset)\*\*: train (\d[\d,]*\d)", text)
     return f"{found.group(1)} training rows" if found else "rows not stated"
 
 
@@ -49,7 +50,10 @@ def robots_answer(gains: Path) -> tuple[str, str, int] | None:
     mlp = g[g.model == "MLP3 (paper)"]
     up = int((mlp.significant & (mlp["gain [points]"] > 0)).sum())
     down = int((mlp.significant & (mlp["gain [points]"] < 0)).sum())
-    ours = f"MLP3 (paper): gain on {up} of {len(mlp)} robots, loss on {down} ({', '.join(mlp.robot)})"
+    lost = mlp.robot[mlp.significant & (mlp["gain [points]"] < 0)]
+    ours = f"MLP3 (paper): gain on {up} of {len(mlp)} robots, loss on {down}" + (
+        f" ({', '.join(lost)})" if down else ""
+    )
     return ours, findings.verdict_word(up, down, len(mlp), False), len(mlp)
 
 
@@ -81,7 +85,7 @@ def write(root: Path, params_file: Path) -> Path:
         table[label] = "-"
         table.iloc[MLP_CLAIM, -1] = f"{robots[0]} **{robots[1]}**"
     out = root / "README.md"
-    missing = [label for label, f in columns if f is None]
+    missing = [label.split("]")[0].lstrip("[") for label, f in columns if f is None]
     write_text(
         out,
         "\n".join(prose("summary", table=table.to_markdown(), rule=findings.VERDICT_RULE, missing=missing)),
