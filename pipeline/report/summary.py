@@ -14,6 +14,7 @@ import pandas as pd
 from pipeline.engine import runner
 from pipeline.engine.atomic import write_text
 from pipeline.engine.config import load_params
+from pipeline.engine.errors import PipelineError
 from pipeline.report import findings
 from pipeline.report.prose import prose
 
@@ -29,7 +30,10 @@ def freshness(report: Path, params_file: Path, profile: str) -> str:
     found = KEY.search(report.read_text())
     if found is None:
         return "stale: its report records no key (built before reports did)"
-    params, resolved = load_params(params_file, profile)
+    try:
+        params, resolved = load_params(params_file, profile)
+    except PipelineError as exc:  # a params file without that profile: say so, the other columns stand
+        return f"unknown ({exc})"
     expected = runner.stage_parts(resolved, params)["report"]["key"]
     return "fresh" if found.group(1) == expected else "stale: params, code, versions or pins changed since"
 
