@@ -15,7 +15,7 @@ from pipeline.learning import paper_results
 from pipeline.learning.families import FAMILIES, RF_TREES
 from pipeline.learning.names import model_name
 from pipeline.report import convergence
-from pipeline.report.common import Render, Study, engine_rule
+from pipeline.report.common import Render, Study
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -75,7 +75,6 @@ def _header(study: Study) -> list[str]:
         "resolved": resolved,
         "idle": study.manifest.get("idle_joints", {}),
         "rowwise": sorted(f.short for f in FAMILIES.values() if not f.seeded),
-        "rule": engine_rule(resolved["train"]),
         "mlp": None
         if mlp.empty
         else {

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.learning import paper_results as paper
-from pipeline.report.common import BEST_ENCODED_L, Render, Study, engine_rule
+from pipeline.report.common import BEST_ENCODED_L, Render, Study
 from pipeline.report.prose import prose
 from pipeline.studies import statistics
 
@@ -222,7 +222,6 @@ def section(study: Study) -> Render:
         "pool_rows": fit["pool"]["rows"],
         "pool_draws": fit["pool"]["draws"],
         "trials": ctx.params.samplesize.trials,
-        "rule": engine_rule(ctx.resolved["train"]),
         "median_epochs": summary.epochs.median(),
         "largest": summary.n_train.max(),
         "sentences": sentences,
