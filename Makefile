@@ -85,8 +85,8 @@ $(ASKL)/.installed:
 	$(ASKL)/bin/pip install --quiet "auto-sklearn==0.15.0" "numpy<1.24" "scipy<1.11"
 	touch $@
 
-# Removes every stage's artefacts and caches; keeps the committed reports (the default profile's, results/scale/'s and results/robots/).
+# Removes every stage's artefacts and caches; keeps the committed reports (results/README.md, the default profile's, results/scale/'s and results/robots/).
 clean:
-	find results -mindepth 1 -maxdepth 1 ! -name report ! -name report.md ! -name robots ! -name scale -exec rm -rf {} +
+	find results -mindepth 1 -maxdepth 1 ! -name report ! -name report.md ! -name README.md ! -name robots ! -name scale -exec rm -rf {} +
 	[ ! -d results/scale ] || find results/scale -mindepth 1 -maxdepth 1 ! -name report ! -name report.md -exec rm -rf {} +
 	rm -rf .pytest_cache
