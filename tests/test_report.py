@@ -885,6 +885,7 @@ def test_no_model_of_a_claim_is_not_measured():
 
 def _timing(model_us: float, fcl_us: float, simplified_us: float, batched: float) -> pd.DataFrame:
     rows = [
+        ("LDA (ONNX Runtime)", "model", 8 * model_us, 0.5, 9.0, 1.0, 0.6, 0.9),  # slower, yet first as text
         ("MLP (compiled)", "model", model_us, 0.2, 3.0, batched, 0.9, 0.1),
         ("FCL precise", "exact", fcl_us, 5.0, 90.0, fcl_us / 5, 1.0, 0.0),
         ("FCL simplified", "exact", simplified_us, 5.0, 50.0, simplified_us / 5, 0.93, 0.13),

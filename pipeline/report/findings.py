@@ -105,7 +105,7 @@ def timing_claims(timing: pd.DataFrame) -> list[tuple[str, str, str, str]]:
     models = timing[timing.kind == "model"]
     if models.empty or "FCL precise" not in timing.index:
         return []
-    fast = models.sort_values("single call [µs]").iloc[0]
+    fast = models.loc[pd.to_numeric(models["single call [µs]"]).idxmin()]  # the table's cells are text
     m, hm = _single(fast)
     f, hf = _single(timing.loc["FCL precise"])
     speed = (f - hf) / (m + hm), f / m, (f + hf) / (m - hm)
