@@ -192,6 +192,7 @@ def _covers(covers: pd.DataFrame) -> dict:
 
 
 FIGURE_ROWS = 15  # checkers per timing figure, so that every name stays legible
+LEGEND_IN = 1.0  # inches under a timing figure's axes for its legend
 KIND_COLOURS = {  # bar colour per kind of checker, each named in the figure's legend
     "model": ("tab:blue", "learned model alone"),
     "model at scale": ("tab:orange", "learned model at the paper's scale"),
@@ -214,7 +215,7 @@ def plot_timing(timing: pd.DataFrame, path, title: str, recommended: str | None 
     from matplotlib.patches import Patch
 
     t = timing.sort_values("single_us_mean")
-    fig, ax = plt.subplots(figsize=(7.5, 0.3 * len(t) + 2.0))
+    fig, ax = plt.subplots(figsize=(7.5, 0.3 * len(t) + 2.0 + LEGEND_IN))
     y = np.arange(len(t))
     kinds = list(dict.fromkeys(t.kind))
     bars = ax.barh(y, t.single_us_mean, color=[KIND_COLOURS[k][0] for k in t.kind], alpha=0.8)
@@ -236,9 +237,9 @@ def plot_timing(timing: pd.DataFrame, path, title: str, recommended: str | None 
     ax.set_xlabel("µs per configuration, one thread (bar: one call at a time, mean)")
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3, axis="x", which="both")
-    ax.invert_yaxis()  # the fastest on top, where the short bars leave room for the legend
-    ax.legend(handles=[*handles, spread, dots], fontsize=7, loc="upper right")
-    fig.tight_layout()
+    ax.invert_yaxis()  # the fastest on top
+    fig.legend(handles=[*handles, spread, dots], fontsize=7, loc="lower center", ncol=2, frameon=False)
+    fig.tight_layout(rect=(0, LEGEND_IN / fig.get_figheight(), 1, 1))  # the legend below the axes
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
