@@ -811,8 +811,8 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
         (
             "default",
             None,
-            ["`search.families` leaves out random_forest ("],
-            ["random forests", "export.pool"],
+            ["`search.families.mlp` = [1, 3]", "random forests grow"],
+            ["leaves out random_forest", "export.pool"],
         ),
         ("default", 0, ["`export.pool.rows` = 0"], []),
         (
@@ -831,9 +831,9 @@ def test_the_paper_rows_table_tells_a_model_at_the_paper_from_one_below_it():
 )
 def test_the_scaling_list_names_each_profiles_cuts(profile, pool_rows, present, absent):
     """The header's "Scaled from the paper" list from params.yaml's profiles: the scale profile searches no
-    MLP (its key reads "none", and its own 1M rows are no cut), the default searches no forest (and, without
-    its pool, retrains no 1M-row checker), and the paper's protocol lists neither its own wall-clock budget
-    nor its patience (both None) as cuts."""
+    MLP (its key reads "none", and its own 1M rows are no cut), the default grows fewer trees in its forest
+    (and, without its pool, retrains no 1M-row checker), and the paper's protocol lists neither its own
+    wall-clock budget nor its patience (both None) as cuts."""
     resolved = load_params(ROOT / "params.yaml", profile)[1]
     if pool_rows is not None:
         resolved["export"]["pool"]["rows"] = pool_rows
@@ -883,7 +883,7 @@ def test_no_model_of_a_claim_is_not_measured():
     )
 
 
-def _timing(model_us: float, fcl_us: float, simplified_us: float, batched: float) -> pd.DataFrame:
+def _timing_table(model_us: float, fcl_us: float, simplified_us: float, batched: float) -> pd.DataFrame:
     rows = [
         ("LDA (ONNX Runtime)", "model", 8 * model_us, 0.5, 9.0, 1.0, 0.6, 0.9),  # slower, yet first as text
         ("MLP (compiled)", "model", model_us, 0.2, 3.0, batched, 0.9, 0.1),
@@ -901,11 +901,11 @@ def test_the_timing_claims_follow_the_measured_ratios():
     """The speed claims hold where our interval lies past 1 and reaches the paper's figure, are smaller
     where it stops short, and flip to opposite where the learned checker or the simplified model is the
     slower one."""
-    words = [c[3] for c in findings.timing_claims(_timing(6.5, 625.0, 450.0, 0.1))]
+    words = [c[3] for c in findings.timing_claims(_timing_table(6.5, 625.0, 450.0, 0.1))]
     assert words == ["holds", "holds", "holds", "holds"]
-    words = [c[3] for c in findings.timing_claims(_timing(150.0, 625.0, 600.0, 40.0))]
+    words = [c[3] for c in findings.timing_claims(_timing_table(150.0, 625.0, 600.0, 40.0))]
     assert words == ["holds, smaller", "holds, smaller", "holds, smaller", "holds"]
-    words = [c[3] for c in findings.timing_claims(_timing(900.0, 625.0, 700.0, 950.0))]
+    words = [c[3] for c in findings.timing_claims(_timing_table(900.0, 625.0, 700.0, 950.0))]
     assert words == ["opposite", "opposite", "opposite", "holds"]
 
 

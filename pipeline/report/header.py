@@ -128,6 +128,6 @@ def protocol(study: Study) -> Render:
         "header": _header(study),
         "scaled": _scaled(study.ctx.resolved),
         "walltime_hit": walltime_hit,
-        "key": study.ctx.part["key"],
+        "key": study.ctx.part.get("key"),  # None for a report stage called outside the runner
     }
     return lambda prefix: prose("protocol", **values, robots=_robots_link(study, prefix))

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from pipeline.engine.declarations import artefact_name
+
 NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 
 
@@ -109,7 +111,7 @@ def compare(a_dir: Path, b_dir: Path) -> tuple[list[TableDiff], list[Verdict], l
 def host_line(folder: Path) -> str:
     """The folder's report header's "timed on" line: the CPU, its x86-64 level, the levels numpy's and
     PyTorch's loops ran at, and the versions."""
-    report = folder / "report.md"
+    report = folder / artefact_name("report", "report")
     lines = report.read_text().splitlines() if report.is_file() else []
     prefix = "- **timed on**: "
     return next((x.removeprefix(prefix) for x in lines if x.startswith(prefix)), f"not recorded ({report})")
