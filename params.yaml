@@ -1,7 +1,7 @@
 # The single source of truth for the study. Every key is required; `python -m pipeline` rejects unknown
 # keys, wrong types and out-of-range values (naming the key) before doing any work.
 # The top-level sections are the default profile: the paper's study scaled to a 2-core machine
-# (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores: the report header gives its stage times; resumable run
+# (`make reproduce`: 10 paired repeats, within 2 hours on 2 cores: the report's Protocol section gives its stage times; resumable run
 # by run). It cuts breadth, never convergence or repeats:
 # MLP0 and MLP12 (paper) are the `scale` and `paper` profiles' (the report's "Scaled from the paper" lists them).
 # `profiles:` at the bottom override only the keys that differ.
