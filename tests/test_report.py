@@ -913,10 +913,13 @@ def test_the_timing_claims_follow_the_measured_ratios():
     "raw, encoded, word", [(0.89, 0.99, "holds"), (0.89, 0.92, "holds, smaller"), (0.95, 0.90, "opposite")]
 )
 def test_the_2d_claim_follows_welchs_interval(raw, encoded, word):
-    table = pd.DataFrame(
-        {"test accuracy": [raw, encoded], "std": [0.005, 0.002], "repeats": [5, 5]}, index=["raw", "encoded"]
+    """The 2D claim's word from its runs (5 repeats each, spread about 0.5 points): an interval past 0 and
+    reaching the paper's +10.2 points holds, one short of it is smaller, one below 0 is opposite."""
+    spread = np.array([-0.01, -0.005, 0.0, 0.005, 0.01])
+    runs = pd.DataFrame(
+        {"input": ["raw"] * 5 + ["encoded"] * 5, "test_accuracy": [*(raw + spread), *(encoded + spread / 2)]}
     )
-    assert findings.synthetic_claim(table)[2] == word
+    assert findings.synthetic_claim(runs)[2] == word
 
 
 def test_the_robots_answer_counts_each_robots_corrected_test(tmp_path):

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from pipeline.learning import paper_results as paper
 from pipeline.report import timing as decision
@@ -19,6 +18,7 @@ from pipeline.report.common import Render, Study, write_table
 from pipeline.report.navigation import anchor
 from pipeline.report.prose import prose
 from pipeline.report.two_reports import NUMBER, read_table, verdicts
+from pipeline.studies import statistics
 
 HOLDS, SMALLER, NOT_FOUND, OPPOSITE, UNMEASURED = (
     "holds",
@@ -152,26 +152,22 @@ def timing_claims(timing: pd.DataFrame) -> list[tuple[str, str, str, str]]:
     return out
 
 
-def synthetic_claim(table: pd.DataFrame) -> tuple[str, str, str]:
-    """(paper, ours, verdict) of the 2D study: encoded minus raw test accuracy, Welch's 95 % interval from
-    the table's means, standard deviations and repeats."""
-    raw, enc = table.loc["raw"], table.loc["encoded"]
-    n1, n2 = int(raw["repeats"]), int(enc["repeats"])
-    v1, v2 = float(raw["std"]) ** 2 / n1, float(enc["std"]) ** 2 / n2
-    diff = (float(enc["test accuracy"]) - float(raw["test accuracy"])) * 100
-    df = (v1 + v2) ** 2 / (v1**2 / (n1 - 1) + v2**2 / (n2 - 1)) if v1 + v2 > 0 else np.inf
-    half = float(stats.t.ppf(0.975, df)) * np.sqrt(v1 + v2) * 100
+def synthetic_claim(runs: pd.DataFrame) -> tuple[str, str, str]:
+    """(paper, ours, verdict) of the 2D study from its runs: encoded minus raw test accuracy in points, with
+    Welch's 95 % interval (statistics.contrast_interval, as the section's test)."""
+    raw, enc = (runs[runs.input == k].test_accuracy.to_numpy() * 100 for k in ("raw", "encoded"))
+    diff, low, high = statistics.contrast_interval([enc], [raw])
     theirs = (paper.SYNTHETIC_ACCURACY[1] - paper.SYNTHETIC_ACCURACY[0]) * 100
-    if diff - half > 0:
-        word = SMALLER if diff + half < theirs else HOLDS
+    if low > 0:
+        word = SMALLER if high < theirs else HOLDS
     else:
-        word = OPPOSITE if diff + half < 0 else NOT_FOUND
-    return f"{theirs:+.1f} points", f"{diff:+.1f} [{diff - half:+.1f}, {diff + half:+.1f}] points", word
+        word = OPPOSITE if high < 0 else NOT_FOUND  # NaN bounds (no spread): nothing shown either way
+    return f"{theirs:+.1f} points", f"{diff:+.1f} [{low:+.1f}, {high:+.1f}] points", word
 
 
-def claims(folder: Path, rows: int) -> list[Claim]:
+def claims(folder: Path, rows: int, synthetic: pd.DataFrame | None = None) -> list[Claim]:
     """Every claim's row from the tables in the report folder `folder` (`rows`: the training rows of the
-    accuracy tables)."""
+    accuracy tables) and the 2D study's runs (`synthetic`)."""
     table = {p.stem: read_table(p) for p in folder.glob("*.csv") if p.stat().st_size > 3}
     out = []
     at = f"{rows:,} rows"
@@ -192,8 +188,8 @@ def claims(folder: Path, rows: int) -> list[Claim]:
     ):
         theirs, ours, word = gain_claim(table.get(name, pd.DataFrame()), name, models)
         out.append(Claim(words, theirs, ours if ours == "-" else f"{ours} ({at})", word, where))
-    if "synthetic" in table:
-        theirs, ours, word = synthetic_claim(table["synthetic"].apply(pd.to_numeric, errors="coerce"))
+    if synthetic is not None and len(synthetic):
+        theirs, ours, word = synthetic_claim(synthetic)
         out.append(Claim("It raises a small MLP's accuracy on the 2D circles task", theirs, ours, word, "2d"))
     if "timing" in table:
         out += [Claim(*c, "checker") for c in timing_claims(table["timing"])]
@@ -207,7 +203,7 @@ def section(study: Study) -> Render:
 
     @cache
     def lines() -> tuple[str, ...]:
-        found = claims(study.ctx.out, rows)
+        found = claims(study.ctx.out, rows, pd.read_csv(study.ctx.input("synthetic", "runs")))
         df = pd.DataFrame([vars(c) for c in found]).set_index("claim")
         shown = df.assign(section=[link(a) for a in df.section])
         write_table(df, study.ctx.out, "findings", "The paper's claims and our answers")
