@@ -60,7 +60,7 @@ def test_a_lost_scheduler_is_named_and_a_new_one_resumes(tmp_path):
             if run.poll() is None:
                 run.kill()
     assert run.returncode == 2, err[-3000:]
-    assert "Traceback" not in err
+    assert "Traceback" not in err, err
     assert f"the Dask scheduler at {address} went away" in err
     assert "finished stages and units are kept; run again to resume" in err
     assert time.time() - lost < 90
@@ -110,3 +110,20 @@ def test_a_worker_joining_later_with_other_pins_is_refused(tmp_path):
     assert out["other pins"]["exited"] and out["other pins"]["workers"] == 1, out["other pins"]["log"]
     assert "'ATEN_CPU_CAPABILITY': 'default'" in out["other pins"]["log"]
     assert not out["same pins"]["exited"] and out["same pins"]["workers"] == 2, out["same pins"]["log"]
+
+
+def test_only_the_schedulers_own_failures_read_as_a_lost_scheduler():
+    """A stage's own OSError (a missing file) on a Dask run is raised as itself, not named a lost
+    scheduler; a refused or timed-out connection to the scheduler's address, a closed comm and the
+    futures cancelled by a lost connection are."""
+    from distributed.client import FutureCancelledError
+    from distributed.comm.core import CommClosedError
+
+    from pipeline.engine.cluster import scheduler_lost
+
+    address = "tcp://10.0.0.7:8786"
+    assert scheduler_lost(OSError(f"Timed out trying to connect to {address} after 30 s"), address)
+    assert scheduler_lost(CommClosedError("in <TCP>: ConnectionRefusedError"), address)
+    assert scheduler_lost(FutureCancelledError("k", "scheduler-connection-lost"), address)
+    assert not scheduler_lost(FutureCancelledError("k", "unknown"), address)
+    assert not scheduler_lost(FileNotFoundError(2, "No such file", "results/train/runs.csv"), address)

@@ -74,28 +74,38 @@ class PinGuard(WorkerPlugin):
         worker.loop.add_callback(worker.close, nanny=True, reason=f"pe-selfcollision refused it: {why}")
 
 
-def scheduler_lost(exc: BaseException) -> bool:
-    """Whether `exc`, raised out of a stage on an external cluster, is the scheduler going away: the
-    futures it held cancelled as the client lost it, or the client's (re)connection refused or timed out."""
+def scheduler_lost(exc: BaseException, address: str) -> bool:
+    """Whether `exc`, raised out of a stage on the cluster at `address`, is its scheduler going away: the
+    futures it held cancelled as the client lost it, its connection closed, or a (re)connection to it
+    refused or timed out (an OSError naming the address; any other OSError is the stage's own)."""
     from distributed.client import FutureCancelledError
+    from distributed.comm.core import CommClosedError
 
     if isinstance(exc, FutureCancelledError):
         return exc.reason == "scheduler-connection-lost"
-    return isinstance(exc, (OSError, TimeoutError))
+    return isinstance(exc, CommClosedError) or (
+        isinstance(exc, (OSError, TimeoutError)) and address in str(exc)
+    )
 
 
 @contextmanager
 def lost_scheduler_named(address: str) -> Iterator[None]:
     """Inside: a scheduler at `address` that goes away stops the run as a PipelineError (exit 2) naming it,
     instead of the client's reconnection tracebacks; its units are committed as they finish, so the next
-    run resumes. The client's own error log is quieted meanwhile: what went wrong is this message."""
-    client_log = logging.getLogger("distributed.client")
-    level = client_log.level
-    client_log.setLevel(logging.CRITICAL)
+    run resumes. Dask's own loggers in this process (the client's, its comms') are quieted meanwhile: what
+    goes wrong reaches the CLI as an exception, and a lost scheduler as this message."""
+    logs = [
+        logging.getLogger(n)
+        for n in ("distributed", *logging.root.manager.loggerDict)
+        if n.startswith("distributed")
+    ]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL)
     try:
         yield
     except Exception as exc:
-        if not scheduler_lost(exc):
+        if not scheduler_lost(exc, address):
             raise
         raise PipelineError(
             f"the Dask scheduler at {address} went away ({type(exc).__name__}: {str(exc).splitlines()[0]}); "
@@ -103,4 +113,5 @@ def lost_scheduler_named(address: str) -> Iterator[None]:
             "execution.scheduler_address)"
         ) from None
     finally:
-        client_log.setLevel(level)
+        for log, level in zip(logs, levels):
+            log.setLevel(level)

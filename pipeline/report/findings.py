@@ -14,7 +14,7 @@ import pandas as pd
 
 from pipeline.learning import paper_results as paper
 from pipeline.report import timing as decision
-from pipeline.report.common import Render, Study, write_table
+from pipeline.report.common import Render, Study
 from pipeline.report.navigation import anchor
 from pipeline.report.prose import prose
 from pipeline.report.two_reports import NUMBER, read_table, verdicts
@@ -165,10 +165,15 @@ def synthetic_claim(runs: pd.DataFrame) -> tuple[str, str, str]:
     return f"{theirs:+.1f} points", f"{diff:+.1f} [{low:+.1f}, {high:+.1f}] points", word
 
 
-def claims(folder: Path, rows: int, synthetic: pd.DataFrame | None = None) -> list[Claim]:
-    """Every claim's row from the tables in the report folder `folder` (`rows`: the training rows of the
+def report_tables(folder: Path) -> dict[str, pd.DataFrame]:
+    """Every table the report wrote into `folder`, by name, as compare reads them (an empty table's CSV,
+    a bare '""' line, left out)."""
+    return {p.stem: read_table(p) for p in folder.glob("*.csv") if p.stat().st_size > 3}
+
+
+def claims(table: dict[str, pd.DataFrame], rows: int, synthetic: pd.DataFrame | None = None) -> list[Claim]:
+    """Every claim's row from the report's tables (`report_tables`; `rows`: the training rows of the
     accuracy tables) and the 2D study's runs (`synthetic`)."""
-    table = {p.stem: read_table(p) for p in folder.glob("*.csv") if p.stat().st_size > 3}
     out = []
     at = f"{rows:,} rows"
     for name, words, models, where in (
@@ -203,20 +208,21 @@ def section(study: Study) -> Render:
 
     @cache
     def lines() -> tuple[str, ...]:
-        found = claims(study.ctx.out, rows, pd.read_csv(study.ctx.input("synthetic", "runs")))
+        tables = report_tables(study.ctx.out)
+        found = claims(tables, rows, pd.read_csv(study.ctx.input("synthetic", "runs")))
         df = pd.DataFrame([vars(c) for c in found]).set_index("claim")
         shown = df.assign(section=[link(a) for a in df.section])
-        write_table(df, study.ctx.out, "findings", "The paper's claims and our answers")
-        return tuple(prose("findings", table=shown.to_markdown(), rule=VERDICT_RULE, adds=adds(study)))
+        study.table(df, "findings", "The paper's claims and our answers")
+        return tuple(
+            prose("findings", table=shown.to_markdown(), rule=VERDICT_RULE, adds=adds(study, tables))
+        )
 
     return lambda prefix: list(lines())
 
 
-def adds(study: Study) -> list[str]:
+def adds(study: Study, table: dict[str, pd.DataFrame]) -> list[str]:
     """What this study measures that the paper does not, from the report's own tables: convergence, the
     cost of choosing L on the test split, the checker a planner should call."""
-    folder = study.ctx.out
-    table = {p.stem: read_table(p) for p in folder.glob("*.csv") if p.stat().st_size > 3}
     out = []
     if "sensitivity" in table:
         s = table["sensitivity"]

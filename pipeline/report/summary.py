@@ -63,6 +63,8 @@ def robots_answer(gains: Path) -> tuple[str, str, int] | None:
 
 def write(root: Path, params_file: Path) -> Path:
     """results/README.md from the default and scale reports' findings.csv and the robots' gains.csv."""
+    if not root.is_dir():
+        raise PipelineError(f"--root {root}: no results folder there (make reproduce writes results/)")
     reports = {"default": root / "report.md", "scale": root / "scale" / "report.md"}
     columns = []
     table = None
